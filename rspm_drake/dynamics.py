@@ -1,0 +1,200 @@
+"""Explicit task-space dynamics of the RSPM (Eqs. (29)-(35), rspm-model.md §4-5).
+
+tau = H(x) xddot + C(x, xdot) xdot + G(x)                                   # Eq. (34)
+H = (J^T AT)^-1 J^T M J, C = (J^T AT)^-1 (J^T W M J + J^T M Jdot), G = -(J^T AT)^-1 J^T w_G
+with J the 42 x 3 twist Jacobian of the seven bodies, M and W block diagonal, and
+J^T AT = J_sigma^T (the motor torque acts on proximal i as the moment -tau_i u_i).
+
+``task_space_dynamics`` and ``task_space_dynamics_batch`` evaluate these blockwise in a
+compiled kernel (one pass over the bodies, exact J-dot); ``twist_jacobian`` and
+``block_inertia`` expose the literal 42 x 3 / 42 x 42 objects of the paper.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rspm_drake import _kernels as kern
+from rspm_drake.errors import WorkspaceError
+from rspm_drake.kinematics import (
+    as_states,
+    as_vector3,
+    check_singularity,
+    format_pose,
+    kinematic_state,
+    raise_for_status,
+)
+from rspm_drake.params import RobotParams
+
+BODY_NAMES = ("proximal_1", "distal_1", "proximal_2", "distal_2", "proximal_3", "distal_3", "mp")
+
+
+def task_space_dynamics(params: RobotParams, x, xdot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """H (3, 3), C (3, 3), G (3,) of Eq. (35) at (x, xdot).
+
+    H lives in actuator space and is not symmetric; J_sigma^T H is the symmetric positive
+    definite task-space mass matrix.
+
+    Raises
+    ------
+    ValueError
+        NaN/inf or wrong shape. WorkspaceError for an unreachable orientation.
+    """
+    x = as_vector3(x, "x")
+    xdot = as_vector3(xdot, "xdot")
+    h, c, g, js = np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((3, 3))
+    status, limb = kern.dynamics_into(params.packed, x, xdot, h, c, g, js, _WORK)
+    if status != kern.OK:
+        raise_for_status(status, limb, x)
+    return h, c, g
+
+
+_WORK = np.empty((3, 3, 3))
+
+
+def task_space_dynamics_batch(
+    params: RobotParams, X, Xdot, return_jacobian: bool = False
+):
+    """H (N, 3, 3), C (N, 3, 3), G (N, 3) at N states (X, Xdot each (N, 3)).
+
+    With ``return_jacobian`` also J_sigma (N, 3, 3). Raises WorkspaceError naming the first
+    unreachable row.
+    """
+    xs = as_states(X, "X")
+    xds = as_states(Xdot, "Xdot")
+    if xs.shape != xds.shape:
+        raise ValueError(f"X has shape {xs.shape} but Xdot has shape {xds.shape}; expected equal")
+    n = xs.shape[0]
+    h, c, g = np.empty((n, 3, 3)), np.empty((n, 3, 3)), np.empty((n, 3))
+    js = np.empty((n, 3, 3))
+    status = np.empty(n, dtype=np.int64)
+    first_bad = kern.dynamics_batch(params.packed, xs, xds, h, c, g, js, status)
+    if first_bad >= 0:
+        code = int(status[first_bad])
+        try:
+            raise_for_status(code // 10, code % 10 - 1, xs[first_bad])
+        except WorkspaceError as e:
+            raise WorkspaceError(f"X[{first_bad}]: {e}") from None
+    return (h, c, g, js) if return_jacobian else (h, c, g)
+
+
+def jacobian_sigma_batch(params: RobotParams, X) -> np.ndarray:
+    """J_sigma (N, 3, 3) at N orientations."""
+    xs = as_states(X, "X")
+    return task_space_dynamics_batch(params, xs, np.zeros_like(xs), return_jacobian=True)[3]
+
+
+def twist_jacobian(params: RobotParams, x, xdot=None) -> tuple[np.ndarray, np.ndarray]:
+    """The 42 x 3 twist Jacobian J of Eq. (29) and its time derivative along xdot.
+
+    Rows per body (order of ``BODY_NAMES``): [omega; v_com], world frame.
+    """
+    state = kinematic_state(params, x, xdot)
+    j = np.concatenate(
+        [np.vstack([state.twist_angular[b], state.twist_linear[b]]) for b in range(7)]
+    )
+    j_dot = np.concatenate(
+        [np.vstack([state.twist_angular_dot[b], state.twist_linear_dot[b]]) for b in range(7)]
+    )
+    return j, j_dot
+
+
+def body_poses(params: RobotParams, x) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """World rotation (columns = body axes of rspm-model.md §3) and com of each body."""
+    state = kinematic_state(params, x)
+    c2 = np.cos(params.alpha2)
+    rotations, coms = [], []
+    for i in range(3):
+        u, w, v = state.u[i], state.w[i], state.v[i]
+        x_p = w - np.cos(params.alpha1) * u
+        x_p /= np.linalg.norm(x_p)
+        rotations.append(np.column_stack([x_p, np.cross(u, x_p), u]))
+        coms.append(params.proximal_com_radius * (u + w) / np.linalg.norm(u + w))
+        x_d = v - c2 * w
+        x_d /= np.linalg.norm(x_d)
+        rotations.append(np.column_stack([x_d, np.cross(w, x_d), w]))
+        coms.append(params.distal_com_radius * (w + v) / np.linalg.norm(w + v))
+    rotations.append(state.Q)
+    coms.append(state.Q @ params.platform_com)
+    return rotations, coms
+
+
+def block_inertia(params: RobotParams, x, xdot=None) -> tuple[np.ndarray, np.ndarray]:
+    """Block-diagonal M (42 x 42) and W (42 x 42) of Eqs. (18)-(19), world frame."""
+    xdot = np.zeros(3) if xdot is None else xdot
+    state = kinematic_state(params, x, xdot)
+    rotations, _ = body_poses(params, x)
+    bodies = [params.proximal, params.distal] * 3 + [params.platform]
+    m = np.zeros((42, 42))
+    w = np.zeros((42, 42))
+    for b, (rot, body) in enumerate(zip(rotations, bodies, strict=True)):
+        s = slice(6 * b, 6 * b + 6)
+        m[s, s] = np.block(
+            [[rot @ body.inertia @ rot.T, np.zeros((3, 3))], [np.zeros((3, 3)), body.mass * np.eye(3)]]
+        )
+        omega_b = state.twist_angular[b] @ state.xdot
+        w[6 * b : 6 * b + 3, 6 * b : 6 * b + 3] = skew(omega_b)
+    return m, w
+
+
+def gravity_wrench(params: RobotParams) -> np.ndarray:
+    """^G w (42,): [0; m_j g] for each body (applied at the centre of mass)."""
+    masses = [params.proximal.mass, params.distal.mass] * 3 + [params.platform.mass]
+    return np.concatenate([np.concatenate([np.zeros(3), m * params.gravity]) for m in masses])
+
+
+def skew(a) -> np.ndarray:
+    """CPM(a): skew(a) @ b = a x b."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def potential_energy(params: RobotParams, x) -> float:
+    """V(x) = -sum_j m_j g . c_j (J)."""
+    _, coms = body_poses(params, x)
+    masses = [params.proximal.mass, params.distal.mass] * 3 + [params.platform.mass]
+    return float(-sum(m * params.gravity @ c for m, c in zip(masses, coms, strict=True)))
+
+
+def kinetic_energy(params: RobotParams, x, xdot) -> float:
+    """T = 1/2 xdot^T (J^T M J) xdot (J)."""
+    j, _ = twist_jacobian(params, x, xdot)
+    m, _ = block_inertia(params, x)
+    t = j @ as_vector3(xdot, "xdot")
+    return float(0.5 * t @ m @ t)
+
+
+def actuator_moment_map(params: RobotParams, x) -> np.ndarray:
+    """J_a^-T: a world-frame moment m on the MP enters actuator space as J_a^-T m (§5)."""
+    state = kinematic_state(params, x)
+    return np.linalg.inv(state.J_a).T
+
+
+def forward_dynamics(
+    params: RobotParams,
+    x,
+    xdot,
+    tau,
+    joint_disturbance=None,
+    platform_moment=None,
+) -> np.ndarray:
+    """xddot from H xddot + C xdot + G = tau + d + J_a^-T m (rspm-model.md §5).
+
+    Parameters
+    ----------
+    tau : (3,) motor torques, N·m.
+    joint_disturbance : (3,) joint-space disturbance d added to tau, N·m.
+    platform_moment : (3,) external moment m on the MP about O, world frame, N·m.
+    """
+    x = as_vector3(x, "x")
+    h, c, g = task_space_dynamics(params, x, xdot)
+    rhs = as_vector3(tau, "tau") - c @ np.asarray(xdot, float) - g
+    if joint_disturbance is not None:
+        rhs = rhs + as_vector3(joint_disturbance, "joint_disturbance")
+    if platform_moment is not None:
+        rhs = rhs + actuator_moment_map(params, x) @ as_vector3(platform_moment, "platform_moment")
+    try:
+        return np.linalg.solve(h, rhs)
+    except np.linalg.LinAlgError as e:
+        state = kinematic_state(params, x, check=False)
+        check_singularity(state.J_theta_diag, state.J_x, x)
+        raise WorkspaceError(f"H is singular at {format_pose(x)}") from e

@@ -1,0 +1,409 @@
+"""Kinematics of the 3-RRR RSPM: inverse, passive joints, Jacobians, forward, workspace.
+
+Conventions of rspm-model.md §1-2: x = (phi, theta, psi) XYZ Euler angles (rad) of the MP,
+omega = E(x) xdot, the working mode (w_i x u_i) . v_i > 0, Thetadot = J_a omega with
+J_a = +J_theta^-1 J_x (Eq. (9) with the sign fixed), J_sigma = J_a E (Eq. (12a)).
+
+The math lives in the compiled kernels of ``_kernels.py``; this module validates inputs,
+raises the toolkit's errors and returns plain numpy arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rspm_drake import _kernels as kern
+from rspm_drake.errors import ConvergenceError, SingularityError, WorkspaceError
+from rspm_drake.params import RobotParams
+
+# Below these the pose is treated as singular (rspm-model.md §2). J_theta,ii is at most
+# sin(alpha1) sin(alpha2) ~ 0.98; det J_x is ~0.5 at home.
+SERIAL_SINGULARITY_TOL = 1e-3
+PARALLEL_SINGULARITY_TOL = 1e-4
+# The operating box and conditioning limit checked before motion (rspm-model.md §2).
+DEFAULT_BOX_DEG = 30.0
+DEFAULT_COND_LIMIT = 20.0
+
+
+def format_pose(x) -> str:
+    d = np.degrees(np.asarray(x, dtype=float))
+    return f"(phi, theta, psi) = ({d[0]:.3f}°, {d[1]:.3f}°, {d[2]:.3f}°)"
+
+
+def as_vector3(value, name: str = "x") -> np.ndarray:
+    """``value`` as a finite float array of shape (3,), else ValueError naming ``name``."""
+    array = np.asarray(value, dtype=float)
+    if array.shape != (3,):
+        raise ValueError(f"{name} has shape {array.shape}; expected (3,)")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} = {array.tolist()} contains NaN or inf; expected finite values")
+    return array
+
+
+def as_states(value, name: str = "X") -> np.ndarray:
+    """``value`` as a C-contiguous finite float array of shape (N, 3)."""
+    array = np.ascontiguousarray(value, dtype=float)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise ValueError(f"{name} has shape {array.shape}; expected (N, 3)")
+    bad = ~np.all(np.isfinite(array), axis=1)
+    if bad.any():
+        row = int(np.argmax(bad))
+        raise ValueError(f"{name}[{row}] = {array[row].tolist()} contains NaN or inf")
+    return array
+
+
+def raise_for_status(status: int, limb: int, x, ratio: float | None = None) -> None:
+    """Raise the error for a kernel status code (limb 0-based)."""
+    if status == kern.UNREACHABLE:
+        detail = f" (|cos| = {abs(ratio):.4f} > 1)" if ratio is not None else ""
+        raise WorkspaceError(
+            f"orientation {format_pose(x)} is outside the workspace: "
+            f"limb {limb + 1} has no real solution{detail}"
+        )
+
+
+@dataclass(frozen=True)
+class KinematicState:
+    """All kinematic quantities of the RSPM at one state (x, xdot). Arrays, SI units.
+
+    Rows are limbs i = 1, 2, 3 (index 0, 1, 2). Body order of ``twist_*``: proximal 1,
+    distal 1, proximal 2, distal 2, proximal 3, distal 3, MP.
+    """
+
+    x: np.ndarray
+    xdot: np.ndarray
+    theta: np.ndarray  # actuated angles Theta_i (rad)
+    beta: np.ndarray  # passive angles beta_i (Eq. (7), signed about w_i)
+    zeta: np.ndarray  # MP-distal joint angles about v_i (signed)
+    u: np.ndarray  # (3, 3) rows u_i (Eq. (1))
+    w: np.ndarray  # (3, 3) rows w_i (Eq. (2))
+    v: np.ndarray  # (3, 3) rows v_i (Eq. (3))
+    Q: np.ndarray  # rotation of the MP, Rx Ry Rz
+    E: np.ndarray  # omega = E xdot (Eq. (10))
+    E_dot: np.ndarray
+    omega: np.ndarray
+    J_theta_diag: np.ndarray  # (w_i x u_i) . v_i
+    J_x: np.ndarray  # rows (w_i x v_i)^T
+    J_sigma: np.ndarray  # Thetadot = J_sigma xdot (Eq. (11))
+    J_p: np.ndarray  # betadot = J_p xdot (Eq. (14))
+    J_zeta: np.ndarray  # zetadot = J_zeta xdot
+    J_sigma_dot: np.ndarray
+    J_p_dot: np.ndarray
+    J_zeta_dot: np.ndarray
+    theta_dot: np.ndarray
+    beta_dot: np.ndarray
+    zeta_dot: np.ndarray
+    twist_angular: np.ndarray  # (7, 3, 3): d omega_body / d xdot
+    twist_linear: np.ndarray  # (7, 3, 3): d v_com / d xdot
+    twist_angular_dot: np.ndarray
+    twist_linear_dot: np.ndarray
+
+    @property
+    def J_theta(self) -> np.ndarray:
+        return np.diag(self.J_theta_diag)
+
+    @property
+    def J_a(self) -> np.ndarray:
+        """Thetadot = J_a omega, J_a = J_theta^-1 J_x (Eq. (9), sign per rspm-model.md)."""
+        return self.J_x / self.J_theta_diag[:, None]
+
+
+def kinematic_state(params: RobotParams, x, xdot=None, check: bool = True) -> KinematicState:
+    """Compute every kinematic quantity at (x, xdot).
+
+    Parameters
+    ----------
+    params : RobotParams
+    x : array (3,)
+        MP orientation (phi, theta, psi), rad.
+    xdot : array (3,), optional
+        Euler-angle rates, rad/s (default zero).
+    check : bool
+        Raise SingularityError at serial or parallel singularities.
+
+    Raises
+    ------
+    ValueError
+        NaN/inf or wrong shape.
+    WorkspaceError
+        A limb has no real inverse-kinematic solution.
+    SingularityError
+        |J_theta,ii| or |det J_x| below the tolerances of this module.
+    """
+    x = as_vector3(x, "x")
+    xdot = np.zeros(3) if xdot is None else as_vector3(xdot, "xdot")
+    ints = np.zeros(2, dtype=np.int64)
+    vecs = np.zeros((12, 3))
+    mats = np.zeros((13, 3, 3))
+    bodies = np.zeros((7, 4, 3, 3))
+    kern.kinematics_into(params.packed, x, xdot, ints, vecs, mats, bodies)
+    if ints[0] != kern.OK:
+        raise_for_status(int(ints[0]), int(ints[1]), x, vecs[1, ints[1]])
+    if check:
+        check_singularity(vecs[2], mats[3], x)
+    # Stored by columns: [body, kind, column, component] -> matrices (component, column).
+    cols = np.transpose(bodies, (0, 1, 3, 2))
+    return KinematicState(
+        x=x,
+        xdot=xdot,
+        theta=vecs[0].copy(),
+        beta=vecs[3].copy(),
+        zeta=vecs[4].copy(),
+        u=mats[0].copy(),
+        w=mats[1].copy(),
+        v=mats[2].copy(),
+        Q=mats[11].copy(),
+        E=mats[4].copy(),
+        E_dot=mats[12].copy(),
+        omega=vecs[11].copy(),
+        J_theta_diag=vecs[2].copy(),
+        J_x=mats[3].copy(),
+        J_sigma=mats[5].copy(),
+        J_p=mats[6].copy(),
+        J_zeta=mats[7].copy(),
+        J_sigma_dot=mats[8].copy(),
+        J_p_dot=mats[9].copy(),
+        J_zeta_dot=mats[10].copy(),
+        theta_dot=vecs[5].copy(),
+        beta_dot=vecs[6].copy(),
+        zeta_dot=vecs[7].copy(),
+        twist_angular=cols[:, 0].copy(),
+        twist_linear=cols[:, 1].copy(),
+        twist_angular_dot=cols[:, 2].copy(),
+        twist_linear_dot=cols[:, 3].copy(),
+    )
+
+
+def check_singularity(j_theta_diag, j_x, x) -> None:
+    """Raise SingularityError at a serial (J_theta) or parallel (J_x) singularity."""
+    limb = int(np.argmin(j_theta_diag))
+    if j_theta_diag[limb] <= SERIAL_SINGULARITY_TOL:
+        raise SingularityError(
+            f"orientation {format_pose(x)} is at a serial singularity: limb {limb + 1} has "
+            f"(w x u) . v = {j_theta_diag[limb]:.3g}; the working mode needs > "
+            f"{SERIAL_SINGULARITY_TOL:g}"
+        )
+    det = abs(np.linalg.det(j_x))
+    if det <= PARALLEL_SINGULARITY_TOL:
+        raise SingularityError(
+            f"orientation {format_pose(x)} is at a parallel singularity: |det J_x| = {det:.3g}"
+            f" <= {PARALLEL_SINGULARITY_TOL:g}"
+        )
+
+
+# -- the named API of rspm-model.md ---------------------------------------------------------
+def actuated_axes(params: RobotParams) -> np.ndarray:
+    """Rows u_i of Eq. (1), shape (3, 3)."""
+    return np.array([kern.actuated_axis(params.packed, i)[0] for i in range(3)])
+
+
+def intermediate_axes(params: RobotParams, theta) -> np.ndarray:
+    """Rows w_i(Theta_i) of Eq. (2), shape (3, 3)."""
+    theta = as_vector3(theta, "theta")
+    c1, s1 = np.cos(params.alpha1), np.sin(params.alpha1)
+    rows = []
+    for i in range(3):
+        u, a, b = (np.array(vec) for vec in kern.actuated_axis(params.packed, i))
+        rows.append(c1 * u + s1 * (np.cos(theta[i]) * a + np.sin(theta[i]) * b))
+    return np.array(rows)
+
+
+def platform_axes(params: RobotParams, x) -> np.ndarray:
+    """Rows v_i = Q v_i0 of Eq. (3), shape (3, 3)."""
+    x = as_vector3(x, "x")
+    q_cols = kern.euler_terms(x, np.zeros(3))[0]
+    return np.array([kern.platform_axis(params.packed, i, q_cols)[0] for i in range(3)])
+
+
+def rotation(x) -> np.ndarray:
+    """Q(x) = Rx(phi) Ry(theta) Rz(psi)."""
+    x = as_vector3(x, "x")
+    return np.array(kern.euler_terms(x, np.zeros(3))[0]).T
+
+
+def euler_rate_matrix(x) -> np.ndarray:
+    """E(x) of Eq. (10): omega = E xdot."""
+    x = as_vector3(x, "x")
+    return np.array(kern.euler_terms(x, np.zeros(3))[1]).T
+
+
+def inverse_kinematics(params: RobotParams, x) -> np.ndarray:
+    """Actuated angles Theta (rad, shape (3,)) of orientation x in the working mode."""
+    return kinematic_state(params, x).theta
+
+
+def passive_angles(params: RobotParams, x) -> np.ndarray:
+    """Passive angles beta_i (Eq. (7)), signed about w_i, rad."""
+    return kinematic_state(params, x).beta
+
+
+def passive_rates(params: RobotParams, x, xdot) -> np.ndarray:
+    """betadot_i = J_p xdot (Eq. (14))."""
+    return kinematic_state(params, x, xdot).beta_dot
+
+
+def jacobian_theta(params: RobotParams, x) -> np.ndarray:
+    return kinematic_state(params, x).J_theta
+
+
+def jacobian_x(params: RobotParams, x) -> np.ndarray:
+    return kinematic_state(params, x).J_x
+
+
+def jacobian_a(params: RobotParams, x) -> np.ndarray:
+    return kinematic_state(params, x).J_a
+
+
+def jacobian_sigma(params: RobotParams, x) -> np.ndarray:
+    """J_sigma = J_a E (Eq. (12a)): theta_dot = J_sigma @ x_dot."""
+    return kinematic_state(params, x).J_sigma
+
+
+def jacobian_passive(params: RobotParams, x) -> np.ndarray:
+    """J_p (Eq. (14)): beta_dot = J_p @ x_dot."""
+    return kinematic_state(params, x).J_p
+
+
+def singularity_measures(params: RobotParams, x) -> dict[str, float]:
+    """Serial and parallel singularity measures at x (rspm-model.md §2).
+
+    Returns ``serial`` = min_i (w_i x u_i) . v_i (> 0 in the working mode), ``parallel`` =
+    |det J_x| and ``cond`` = cond(J_sigma).
+    """
+    state = kinematic_state(params, x, check=False)
+    return {
+        "serial": float(state.J_theta_diag.min()),
+        "parallel": float(abs(np.linalg.det(state.J_x))),
+        "cond": float(np.linalg.cond(state.J_sigma)),
+    }
+
+
+def check_operating_pose(
+    params: RobotParams,
+    x,
+    box_deg: float = DEFAULT_BOX_DEG,
+    cond_limit: float = DEFAULT_COND_LIMIT,
+) -> None:
+    """Raise WorkspaceError unless x is in the operating box and well conditioned.
+
+    The IK alone does not bound the workspace (rspm-model.md §2): motion is limited to
+    |phi|, |theta|, |psi| <= ``box_deg`` and cond(J_sigma) <= ``cond_limit``.
+    """
+    x = as_vector3(x, "x")
+    worst = int(np.argmax(np.abs(x)))
+    if np.degrees(abs(x[worst])) > box_deg:
+        name = ("phi", "theta", "psi")[worst]
+        raise WorkspaceError(
+            f"orientation {format_pose(x)} leaves the operating box: |{name}| = "
+            f"{np.degrees(abs(x[worst])):.3f}° > {box_deg:g}°"
+        )
+    cond = np.linalg.cond(kinematic_state(params, x).J_sigma)  # raises at singularities
+    if cond > cond_limit:
+        raise WorkspaceError(
+            f"orientation {format_pose(x)} is too badly conditioned: cond(J_sigma) = "
+            f"{cond:.3g} > {cond_limit:g}"
+        )
+
+
+def forward_kinematics(
+    params: RobotParams,
+    theta,
+    x_guess=None,
+    tol: float = 1e-12,
+    max_iterations: int = 50,
+) -> np.ndarray:
+    """Orientation x whose working-mode IK is ``theta`` (Newton on IK(x) = theta).
+
+    Warm-start with ``x_guess`` (e.g. the previous sample) for real-time use; the default
+    guess is the home pose. Converges quadratically; typically 3-5 iterations.
+
+    Raises
+    ------
+    ValueError
+        NaN/inf or wrong shape.
+    ConvergenceError
+        No x within ``tol`` rad of satisfying IK(x) = theta (the joint angles admit no
+        assembly in the working mode, or the guess is too far off).
+    """
+    theta = as_vector3(theta, "theta")
+    x = np.zeros(3) if x_guess is None else as_vector3(x_guess, "x_guess").copy()
+    packed = params.packed
+    ints = np.zeros(2, dtype=np.int64)
+    vecs = np.zeros((12, 3))
+    mats = np.zeros((13, 3, 3))
+    bodies = np.zeros((7, 4, 3, 3))
+    zero = np.zeros(3)
+
+    def residual(x_try):
+        kern.kinematics_into(packed, x_try, zero, ints, vecs, mats, bodies)
+        if ints[0] != kern.OK:
+            return None
+        return np.angle(np.exp(1j * (vecs[0] - theta))), mats[5].copy()
+
+    evaluated = residual(x)
+    if evaluated is None:
+        raise ConvergenceError(
+            f"forward kinematics of Theta = {np.degrees(theta).round(4).tolist()}°: the guess "
+            f"{format_pose(x)} is outside the workspace"
+        )
+    error, jac = evaluated
+    for _ in range(max_iterations):
+        norm = np.linalg.norm(error)
+        if norm <= tol:
+            return x
+        step = np.linalg.solve(jac, error)
+        # Backtracking keeps the iterate inside the workspace and the residual decreasing.
+        for _ in range(30):
+            trial = residual(x - step)
+            if trial is not None and np.linalg.norm(trial[0]) < norm:
+                x = x - step
+                error, jac = trial
+                break
+            step = 0.5 * step
+        else:
+            break
+    raise ConvergenceError(
+        f"forward kinematics of Theta = {np.degrees(theta).round(4).tolist()}° did not converge "
+        f"(residual {np.linalg.norm(error):.3g} rad after {max_iterations} iterations from "
+        f"{'the home pose' if x_guess is None else 'the given guess'}); the joint angles may "
+        "admit no assembly in the working mode"
+    )
+
+
+@dataclass(frozen=True)
+class WorkspaceMap:
+    """Grid over (phi, theta, psi) in degrees: reachability and conditioning."""
+
+    phi_deg: np.ndarray
+    theta_deg: np.ndarray
+    psi_deg: np.ndarray
+    reachable: np.ndarray  # bool, shape (len(phi), len(theta), len(psi))
+    serial: np.ndarray  # min_i J_theta,ii (nan where unreachable)
+    cond: np.ndarray  # cond(J_sigma) (inf where unreachable or singular)
+
+
+def workspace_map(params: RobotParams, phi_deg, theta_deg, psi_deg) -> WorkspaceMap:
+    """Reachability (working mode) and cond(J_sigma) on a grid of orientations."""
+    phi_deg, theta_deg, psi_deg = (np.atleast_1d(np.asarray(a, float)) for a in (phi_deg, theta_deg, psi_deg))
+    grid = np.stack(np.meshgrid(phi_deg, theta_deg, psi_deg, indexing="ij"), axis=-1)
+    xs = as_states(np.radians(grid.reshape(-1, 3)), "grid")
+    n = xs.shape[0]
+    from rspm_drake import dynamics  # local: dynamics imports this module
+
+    jtheta = np.empty((n, 3))
+    theta = np.empty((n, 3))
+    status = np.empty(n, dtype=np.int64)
+    kern.theta_batch(params.packed, xs, theta, jtheta, status)
+    serial = np.where(status == 0, jtheta.min(axis=1), np.nan)
+    reachable = (status == 0) & (serial > SERIAL_SINGULARITY_TOL)
+    cond = np.full(n, np.inf)
+    if reachable.any():
+        js = dynamics.jacobian_sigma_batch(params, xs[reachable])
+        cond[reachable] = np.linalg.cond(js)
+    shape = grid.shape[:3]
+    return WorkspaceMap(
+        phi_deg, theta_deg, psi_deg, reachable.reshape(shape), serial.reshape(shape),
+        cond.reshape(shape),
+    )  # fmt: skip

@@ -1,0 +1,405 @@
+"""The robot description: geometry, masses and inertias of the 3-RRR RSPM.
+
+Conventions are those of ``shared/design/rspm-model.md`` (sections 2 and 3). SI units inside;
+degrees and g·mm² only in YAML files, in fields whose names say so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from rspm_drake.errors import ParameterError
+
+G_MM2_TO_KG_M2 = 1e-9
+_PAPER_YAML = Path(__file__).with_name("models") / "rspm_paper.yaml"
+
+
+def _read_only(array) -> np.ndarray:
+    array = np.array(array, dtype=float)
+    array.setflags(write=False)
+    return array
+
+
+def _check_finite(name: str, value) -> None:
+    if not np.all(np.isfinite(np.asarray(value, dtype=float))):
+        raise ParameterError(f"{name} = {value!r} is not finite; expected a real number")
+
+
+def check_inertia(name: str, inertia: np.ndarray) -> None:
+    """Raise ParameterError unless ``inertia`` is a physical rotational inertia about a centre of mass.
+
+    Physical means symmetric, positive definite, and principal moments obeying the triangle
+    inequality (I1 + I2 >= I3 for every ordering).
+    """
+    inertia = np.asarray(inertia, dtype=float)
+    if inertia.shape != (3, 3):
+        raise ParameterError(f"{name} has shape {inertia.shape}; expected (3, 3)")
+    _check_finite(name, inertia)
+    scale = max(np.abs(inertia).max(), 1e-300)
+    if np.abs(inertia - inertia.T).max() > 1e-12 * scale:
+        raise ParameterError(f"{name} is not symmetric: {inertia.tolist()}")
+    moments = np.linalg.eigvalsh(inertia)
+    if moments[0] <= 0.0:
+        raise ParameterError(
+            f"{name} is not positive definite: principal moments {moments.tolist()} kg·m²; "
+            "expected all > 0"
+        )
+    if moments[0] + moments[1] < moments[2] * (1.0 - 1e-9):
+        raise ParameterError(
+            f"{name} violates the triangle inequality: principal moments {moments.tolist()} "
+            f"kg·m² have I1 + I2 = {moments[0] + moments[1]:.6g} < I3 = {moments[2]:.6g}"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class BodyParams:
+    """Mass and rotational inertia of one rigid body.
+
+    Attributes
+    ----------
+    mass : float
+        kg, > 0.
+    inertia : ndarray (3, 3)
+        kg·m², about the centre of mass, expressed in the body frame of rspm-model.md §3.
+    """
+
+    mass: float
+    inertia: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "inertia", _read_only(self.inertia))
+
+    def validate(self, name: str) -> None:
+        _check_finite(f"{name}.mass", self.mass)
+        if not self.mass > 0.0:
+            raise ParameterError(f"{name}.mass = {self.mass} kg is not physical; expected > 0")
+        check_inertia(f"{name}.inertia", self.inertia)
+
+    def scaled(self, factor: float) -> BodyParams:
+        return BodyParams(mass=self.mass * factor, inertia=self.inertia * factor)
+
+
+@dataclass(frozen=True, eq=False)
+class RobotParams:
+    """The RSPM robot description (rspm-model.md §2-3). All angles in rad, lengths in m.
+
+    Attributes
+    ----------
+    alpha1, alpha2 : float
+        Arc angles of the proximal and distal links (Table II), in (0, pi).
+    gamma : float
+        Angle between the base normal and each actuated axis u_i (Table II), in (0, pi).
+    eta : ndarray (3,)
+        Limb placement angles eta_i (Eq. (1)).
+    proximal, distal, platform : BodyParams
+        Table I masses and inertias (every limb shares the link values).
+    proximal_com_radius, distal_com_radius : float
+        Distance r_p, r_d from O to the link's centre of mass along unit(u_i + w_i) and
+        unit(w_i + v_i).
+    platform_com : ndarray (3,)
+        Centre of mass of the MP in the MP frame (default (0, 0, -h), h = 0.10 m).
+    gravity : ndarray (3,)
+        m/s², world frame.
+    """
+
+    alpha1: float
+    alpha2: float
+    gamma: float
+    eta: np.ndarray
+    proximal: BodyParams
+    distal: BodyParams
+    platform: BodyParams
+    proximal_com_radius: float = 0.263
+    distal_com_radius: float = 0.192
+    platform_com: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -0.10]))
+    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
+
+    def __post_init__(self):
+        for name in ("eta", "platform_com", "gravity"):
+            object.__setattr__(self, name, _read_only(getattr(self, name)))
+        self.validate()
+
+    # -- construction -------------------------------------------------------------------
+    @classmethod
+    def paper(cls) -> RobotParams:
+        """The paper's robot (Tables I and II, rspm-model.md §3)."""
+        return cls.from_yaml(_PAPER_YAML)
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike) -> RobotParams:
+        """Load a robot description file (see ``rspm_drake/models/rspm_paper.yaml``).
+
+        Raises
+        ------
+        ParameterError
+            Malformed YAML, a missing or unknown key, or a value outside its valid range.
+        """
+        path = Path(path)
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as e:
+            raise ParameterError(f"{path}: malformed YAML: {e}") from e
+        return cls.from_dict(data, source=str(path))
+
+    @classmethod
+    def from_dict(cls, data, source: str = "robot description") -> RobotParams:
+        reader = _Reader(data, source)
+        geometry = reader.section("geometry", ("alpha1_deg", "alpha2_deg", "gamma_deg", "eta_deg"))
+        bodies = reader.section("bodies", ("proximal", "distal", "platform"))
+        reader.finish(("geometry", "bodies", "gravity_m_s2"))
+
+        def body(name: str, position_key: str):
+            sub = _Reader(bodies[name], f"{source}: bodies.{name}")
+            sub.finish(("mass_kg", position_key, "inertia_g_mm2"))
+            inertia = _inertia_from_table(sub.require("inertia_g_mm2"), f"{source}: bodies.{name}")
+            return BodyParams(float(sub.require("mass_kg")), inertia), sub.require(position_key)
+
+        proximal, r_p = body("proximal", "com_radius_m")
+        distal, r_d = body("distal", "com_radius_m")
+        platform, com = body("platform", "com_m")
+        try:
+            return cls(
+                alpha1=math.radians(float(geometry["alpha1_deg"])),
+                alpha2=math.radians(float(geometry["alpha2_deg"])),
+                gamma=math.radians(float(geometry["gamma_deg"])),
+                eta=np.radians(_vector(geometry["eta_deg"], 3, "geometry.eta_deg")),
+                proximal=proximal,
+                distal=distal,
+                platform=platform,
+                proximal_com_radius=float(r_p),
+                distal_com_radius=float(r_d),
+                platform_com=_vector(com, 3, "bodies.platform.com_m"),
+                gravity=_vector(data.get("gravity_m_s2", [0.0, 0.0, -9.81]), 3, "gravity_m_s2"),
+            )
+        except ParameterError as e:
+            raise ParameterError(f"{source}: {e}") from e
+        except (TypeError, ValueError) as e:
+            raise ParameterError(f"{source}: {e}") from e
+
+    def to_dict(self) -> dict:
+        def table(inertia):
+            i = np.asarray(inertia) / G_MM2_TO_KG_M2
+            return {
+                "Ix": float(i[0, 0]),
+                "Iy": float(i[1, 1]),
+                "Iz": float(i[2, 2]),
+                "Ixy": float(i[0, 1]),
+                "Ixz": float(i[0, 2]),
+                "Iyz": float(i[1, 2]),
+            }
+
+        return {
+            "geometry": {
+                "alpha1_deg": math.degrees(self.alpha1),
+                "alpha2_deg": math.degrees(self.alpha2),
+                "gamma_deg": math.degrees(self.gamma),
+                "eta_deg": [float(e) for e in np.degrees(self.eta)],
+            },
+            "bodies": {
+                "proximal": {
+                    "mass_kg": self.proximal.mass,
+                    "com_radius_m": self.proximal_com_radius,
+                    "inertia_g_mm2": table(self.proximal.inertia),
+                },
+                "distal": {
+                    "mass_kg": self.distal.mass,
+                    "com_radius_m": self.distal_com_radius,
+                    "inertia_g_mm2": table(self.distal.inertia),
+                },
+                "platform": {
+                    "mass_kg": self.platform.mass,
+                    "com_m": [float(c) for c in self.platform_com],
+                    "inertia_g_mm2": table(self.platform.inertia),
+                },
+            },
+            "gravity_m_s2": [float(g) for g in self.gravity],
+        }
+
+    def to_yaml(self, path: str | os.PathLike, overwrite: bool = False) -> Path:
+        """Write this description as YAML, atomically; refuses to overwrite unless asked."""
+        path = Path(path)
+        if path.exists() and not overwrite:
+            raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+        text = (
+            "# RSPM robot description (rspm-drake). Angles in degrees, masses in kg, lengths in m,\n"
+            "# inertias in g·mm² about each body's centre of mass in its body frame\n"
+            "# (rspm-model.md section 3).\n" + yaml.safe_dump(self.to_dict(), sort_keys=False)
+        )
+        write_text_atomic(path, text)
+        return path
+
+    # -- validation -----------------------------------------------------------------------
+    def validate(self) -> None:
+        for name in ("alpha1", "alpha2", "gamma"):
+            value = getattr(self, name)
+            _check_finite(name, value)
+            if not 0.0 < value < math.pi:
+                raise ParameterError(
+                    f"{name} = {math.degrees(value):.4g}° is outside the valid range (0°, 180°)"
+                )
+        if self.eta.shape != (3,):
+            raise ParameterError(f"eta has shape {self.eta.shape}; expected (3,)")
+        _check_finite("eta", self.eta)
+        for name in ("proximal", "distal", "platform"):
+            getattr(self, name).validate(name)
+        for name in ("proximal_com_radius", "distal_com_radius"):
+            value = getattr(self, name)
+            _check_finite(name, value)
+            if not 0.0 < value < 10.0:
+                raise ParameterError(f"{name} = {value} m is outside the valid range (0, 10) m")
+        for name in ("platform_com", "gravity"):
+            vector = getattr(self, name)
+            if vector.shape != (3,):
+                raise ParameterError(f"{name} has shape {vector.shape}; expected (3,)")
+            _check_finite(name, vector)
+
+    # -- derived data -----------------------------------------------------------------------
+    @cached_property
+    def packed(self) -> np.ndarray:
+        """Flat float64 array read by the compiled kernels (layout in ``_kernels.py``)."""
+        return _read_only(
+            np.concatenate(
+                [
+                    [self.alpha1, self.alpha2, self.gamma],
+                    self.eta,
+                    [self.proximal.mass, self.proximal_com_radius],
+                    self.proximal.inertia.ravel(),
+                    [self.distal.mass, self.distal_com_radius],
+                    self.distal.inertia.ravel(),
+                    [self.platform.mass],
+                    self.platform_com,
+                    self.platform.inertia.ravel(),
+                    self.gravity,
+                ]
+            )
+        )
+
+    def replace(self, **changes) -> RobotParams:
+        return dataclasses.replace(self, **changes)
+
+
+def perturbed(
+    params: RobotParams, inertia_scale: float = 1.0, kinematic_scale: float = 1.0
+) -> RobotParams:
+    """The controller's uncertain model of ``params`` (scenarios.md, Table IV bounds).
+
+    Every mass and inertia is multiplied by ``inertia_scale``; alpha1, alpha2, gamma, eta_2 and
+    eta_3 by ``kinematic_scale`` (eta_1 = 0 stays 0). Centre-of-mass distances are kept.
+    Upper bound: (1.30, 1.15); lower bound: (0.70, 0.85).
+    """
+    for name, value in (("inertia_scale", inertia_scale), ("kinematic_scale", kinematic_scale)):
+        if not (np.isfinite(value) and value > 0.0):
+            raise ParameterError(f"{name} = {value} is not valid; expected a finite value > 0")
+    eta = np.array(params.eta, dtype=float)
+    eta[1:] *= kinematic_scale
+    return params.replace(
+        alpha1=params.alpha1 * kinematic_scale,
+        alpha2=params.alpha2 * kinematic_scale,
+        gamma=params.gamma * kinematic_scale,
+        eta=eta,
+        proximal=params.proximal.scaled(inertia_scale),
+        distal=params.distal.scaled(inertia_scale),
+        platform=params.platform.scaled(inertia_scale),
+    )
+
+
+def with_payload(
+    params: RobotParams, mass: float, com: np.ndarray, inertia: np.ndarray
+) -> RobotParams:
+    """``params`` with a rigid payload (e.g. the foot) fixed to the MP, merged into the MP body.
+
+    ``com`` is the payload's centre of mass in the MP frame (m), ``inertia`` its rotational
+    inertia about that point in the MP frame (kg·m²).
+    """
+    payload = BodyParams(mass, inertia)
+    payload.validate("payload")
+    com = np.asarray(com, dtype=float)
+    m_total = params.platform.mass + mass
+    com_total = (params.platform.mass * params.platform_com + mass * com) / m_total
+
+    def shifted(inertia_c, m, c):  # parallel-axis theorem, from the body's com to com_total
+        d = c - com_total
+        return inertia_c + m * (d @ d * np.eye(3) - np.outer(d, d))
+
+    inertia_total = shifted(params.platform.inertia, params.platform.mass, params.platform_com)
+    inertia_total = inertia_total + shifted(payload.inertia, mass, com)
+    return params.replace(
+        platform=BodyParams(m_total, inertia_total), platform_com=com_total
+    )
+
+
+def box_inertia(mass: float, size: tuple[float, float, float]) -> np.ndarray:
+    """Rotational inertia (kg·m²) of a solid box of ``size`` (m) about its centre."""
+    a, b, c = size
+    return mass / 12.0 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b])
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename (no torn files)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# -- YAML helpers --------------------------------------------------------------------------
+class _Reader:
+    """Strict reader of one YAML mapping: names missing and unknown keys."""
+
+    def __init__(self, data, where: str):
+        if not isinstance(data, dict):
+            raise ParameterError(f"{where}: expected a mapping, got {type(data).__name__}")
+        self.data, self.where = data, where
+
+    def require(self, key: str):
+        if key not in self.data:
+            raise ParameterError(f"{self.where}: missing key '{key}'")
+        return self.data[key]
+
+    def section(self, key: str, keys: tuple[str, ...]) -> dict:
+        sub = _Reader(self.require(key), f"{self.where}: {key}")
+        sub.finish(keys)
+        for k in keys:
+            sub.require(k)
+        return sub.data
+
+    def finish(self, allowed: tuple[str, ...]) -> None:
+        unknown = sorted(set(self.data) - set(allowed))
+        if unknown:
+            raise ParameterError(
+                f"{self.where}: unknown key(s) {unknown}; expected only {list(allowed)}"
+            )
+
+
+def _vector(value, n: int, name: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise ParameterError(f"{name} = {value!r} is not a list of {n} numbers") from e
+    if array.shape != (n,):
+        raise ParameterError(f"{name} = {value!r} has {array.size} entries; expected {n}")
+    _check_finite(name, array)
+    return array
+
+
+def _inertia_from_table(table, where: str) -> np.ndarray:
+    reader = _Reader(table, f"{where}.inertia_g_mm2")
+    keys = ("Ix", "Iy", "Iz", "Ixy", "Ixz", "Iyz")
+    reader.finish(keys)
+    ix, iy, iz, ixy, ixz, iyz = (float(reader.require(k)) for k in keys)
+    return G_MM2_TO_KG_M2 * np.array([[ix, ixy, ixz], [ixy, iy, iyz], [ixz, iyz, iz]])
