@@ -191,7 +191,11 @@ def limb(p, i, q_cols, e_cols, ed_cols, omega, xd):
     k_dot = axpy(-n2_dot_ratio, k, scale(-1.0 / n2, add(cross(w_dot, n), cross(w, n_dot))))
 
     # Columns of d(omega + Thetadot u)/dxdot and their rates.
-    r_cols = (axpy(sigma[0], u, e_cols[0]), axpy(sigma[1], u, e_cols[1]), axpy(sigma[2], u, e_cols[2]))
+    r_cols = (
+        axpy(sigma[0], u, e_cols[0]),
+        axpy(sigma[1], u, e_cols[1]),
+        axpy(sigma[2], u, e_cols[2]),
+    )
     rd_cols = (
         axpy(sigma_dot[0], u, ed_cols[0]),
         axpy(sigma_dot[1], u, ed_cols[1]),
@@ -369,8 +373,8 @@ def kinematics_into(p, x, xd, ints, vecs, mats, bodies):
             mats[12, r, k] = ed_cols[k][r]
     for i in range(3):
         lk = limb(p, i, q_cols, e_cols, ed_cols, omega, xd)
-        (status, ratio, theta, u, w, v, v0, in_plane, t, n, j_theta,
-         sigma, sigma_dot, rho, rho_dot, zeta, zeta_dot, w_dot) = lk  # fmt: skip
+        (status, ratio, theta, u, w, v, v0, _, t, n, j_theta,
+         sigma, sigma_dot, rho, rho_dot, zeta, zeta_dot, _) = lk  # fmt: skip
         vecs[0, i], vecs[1, i] = theta, ratio
         if status != OK:
             ints[0], ints[1] = status, i
@@ -396,9 +400,7 @@ def kinematics_into(p, x, xd, ints, vecs, mats, bodies):
             mats[8, i, k], mats[9, i, k], mats[10, i, k] = sigma_dot[k], rho_dot[k], zeta_dot[k]
         omega_p = scale(-vecs[5, i], u)
         omega_d = axpy(vecs[6, i], w, omega_p)
-        frame_p, com_p, jw_p, jwd_p, frame_d, com_d, jw_d, jwd_d = limb_bodies(
-            p, lk, omega_p, omega_d
-        )
+        _, com_p, jw_p, jwd_p, _, com_d, jw_d, jwd_d = limb_bodies(p, lk, omega_p, omega_d)
         _store_body(bodies[2 * i], jw_p, jwd_p, com_p, omega_p)
         _store_body(bodies[2 * i + 1], jw_d, jwd_d, com_d, omega_d)
     com_mp = combine3((p[29], p[30], p[31]), q_cols)

@@ -52,9 +52,7 @@ def task_space_dynamics(params: RobotParams, x, xdot) -> tuple[np.ndarray, np.nd
 _WORK = np.empty((3, 3, 3))
 
 
-def task_space_dynamics_batch(
-    params: RobotParams, X, Xdot, return_jacobian: bool = False
-):
+def task_space_dynamics_batch(params: RobotParams, X, Xdot, return_jacobian: bool = False):
     """H (N, 3, 3), C (N, 3, 3), G (N, 3) at N states (X, Xdot each (N, 3)).
 
     With ``return_jacobian`` also J_sigma (N, 3, 3). Raises WorkspaceError naming the first
@@ -130,7 +128,10 @@ def block_inertia(params: RobotParams, x, xdot=None) -> tuple[np.ndarray, np.nda
     for b, (rot, body) in enumerate(zip(rotations, bodies, strict=True)):
         s = slice(6 * b, 6 * b + 6)
         m[s, s] = np.block(
-            [[rot @ body.inertia @ rot.T, np.zeros((3, 3))], [np.zeros((3, 3)), body.mass * np.eye(3)]]
+            [
+                [rot @ body.inertia @ rot.T, np.zeros((3, 3))],
+                [np.zeros((3, 3)), body.mass * np.eye(3)],
+            ]
         )
         omega_b = state.twist_angular[b] @ state.xdot
         w[6 * b : 6 * b + 3, 6 * b : 6 * b + 3] = skew(omega_b)
@@ -190,7 +191,7 @@ def forward_dynamics(
     rhs = as_vector3(tau, "tau") - c @ np.asarray(xdot, float) - g
     if joint_disturbance is not None:
         rhs = rhs + as_vector3(joint_disturbance, "joint_disturbance")
-    if platform_moment is not None:
+    if platform_moment is not None and np.any(platform_moment):
         rhs = rhs + actuator_moment_map(params, x) @ as_vector3(platform_moment, "platform_moment")
     try:
         return np.linalg.solve(h, rhs)

@@ -386,7 +386,9 @@ class WorkspaceMap:
 
 def workspace_map(params: RobotParams, phi_deg, theta_deg, psi_deg) -> WorkspaceMap:
     """Reachability (working mode) and cond(J_sigma) on a grid of orientations."""
-    phi_deg, theta_deg, psi_deg = (np.atleast_1d(np.asarray(a, float)) for a in (phi_deg, theta_deg, psi_deg))
+    phi_deg, theta_deg, psi_deg = (
+        np.atleast_1d(np.asarray(a, float)) for a in (phi_deg, theta_deg, psi_deg)
+    )
     grid = np.stack(np.meshgrid(phi_deg, theta_deg, psi_deg, indexing="ij"), axis=-1)
     xs = as_states(np.radians(grid.reshape(-1, 3)), "grid")
     n = xs.shape[0]

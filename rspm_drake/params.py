@@ -35,7 +35,7 @@ def _check_finite(name: str, value) -> None:
 
 
 def check_inertia(name: str, inertia: np.ndarray) -> None:
-    """Raise ParameterError unless ``inertia`` is a physical rotational inertia about a centre of mass.
+    """Raise ParameterError unless ``inertia`` is a physical central rotational inertia.
 
     Physical means symmetric, positive definite, and principal moments obeying the triangle
     inequality (I1 + I2 >= I3 for every ordering).
@@ -230,8 +230,8 @@ class RobotParams:
         if path.exists() and not overwrite:
             raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
         text = (
-            "# RSPM robot description (rspm-drake). Angles in degrees, masses in kg, lengths in m,\n"
-            "# inertias in g·mm² about each body's centre of mass in its body frame\n"
+            "# RSPM robot description (rspm-drake). Angles in degrees, masses in kg,\n"
+            "# lengths in m, inertias in g·mm² about each body's centre of mass in its body frame\n"
             "# (rspm-model.md section 3).\n" + yaml.safe_dump(self.to_dict(), sort_keys=False)
         )
         write_text_atomic(path, text)
@@ -332,9 +332,7 @@ def with_payload(
 
     inertia_total = shifted(params.platform.inertia, params.platform.mass, params.platform_com)
     inertia_total = inertia_total + shifted(payload.inertia, mass, com)
-    return params.replace(
-        platform=BodyParams(m_total, inertia_total), platform_com=com_total
-    )
+    return params.replace(platform=BodyParams(m_total, inertia_total), platform_com=com_total)
 
 
 def box_inertia(mass: float, size: tuple[float, float, float]) -> np.ndarray:
