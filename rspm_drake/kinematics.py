@@ -223,6 +223,26 @@ def rotation(x) -> np.ndarray:
     return np.array(kern.euler_terms(x, np.zeros(3))[0]).T
 
 
+def euler_from_rotation(rotation_matrix) -> np.ndarray:
+    """XYZ Euler angles x with Q(x) = ``rotation_matrix`` (theta in (-90°, 90°)).
+
+    Raises SingularityError at theta = ±90°, where E(x) is singular.
+    """
+    r = np.asarray(rotation_matrix, dtype=float)
+    if r.shape != (3, 3) or not np.all(np.isfinite(r)):
+        raise ValueError(f"rotation_matrix must be a finite 3x3 array, got shape {r.shape}")
+    cos_theta = np.hypot(r[1, 2], r[2, 2])
+    if cos_theta < 1e-9:
+        raise SingularityError("rotation has theta = ±90°: XYZ Euler angles are singular there")
+    return np.array(
+        [
+            np.arctan2(-r[1, 2], r[2, 2]),
+            np.arctan2(r[0, 2], cos_theta),
+            np.arctan2(-r[0, 1], r[0, 0]),
+        ]
+    )
+
+
 def euler_rate_matrix(x) -> np.ndarray:
     """E(x) of Eq. (10): omega = E xdot."""
     x = as_vector3(x, "x")
@@ -352,7 +372,7 @@ def forward_kinematics(
     for _ in range(max_iterations):
         norm = np.linalg.norm(error)
         if norm <= tol:
-            return x
+            return (x + np.pi) % (2.0 * np.pi) - np.pi
         step = np.linalg.solve(jac, error)
         # Backtracking keeps the iterate inside the workspace and the residual decreasing.
         for _ in range(30):

@@ -20,7 +20,7 @@ import yaml
 from rspm_drake.errors import ParameterError
 
 G_MM2_TO_KG_M2 = 1e-9
-_PAPER_YAML = Path(__file__).with_name("models") / "rspm_paper.yaml"
+PAPER_YAML = Path(__file__).with_name("models") / "rspm_paper.yaml"
 
 
 def _read_only(array) -> np.ndarray:
@@ -132,7 +132,7 @@ class RobotParams:
     @classmethod
     def paper(cls) -> RobotParams:
         """The paper's robot (Tables I and II, rspm-model.md §3)."""
-        return cls.from_yaml(_PAPER_YAML)
+        return cls.from_yaml(PAPER_YAML)
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> RobotParams:

@@ -1,0 +1,27 @@
+import numpy as np
+import pytest
+
+from rspm_drake.params import RobotParams, perturbed
+
+
+@pytest.fixture(scope="session")
+def paper():
+    return RobotParams.paper()
+
+
+ROBOTS = {
+    "paper": lambda: RobotParams.paper(),
+    "upper": lambda: perturbed(RobotParams.paper(), inertia_scale=1.3, kinematic_scale=1.15),
+    "lower": lambda: perturbed(RobotParams.paper(), inertia_scale=0.7, kinematic_scale=0.85),
+}
+
+
+@pytest.fixture(scope="session", params=list(ROBOTS))
+def robot(request):
+    """The paper's robot and the Table IV upper/lower-bound models: identities hold for all."""
+    return ROBOTS[request.param]()
+
+
+def random_states(seed: int, n: int, box_deg: float = 25.0, rate: float = 1.0):
+    rng = np.random.default_rng(seed)
+    return np.radians(rng.uniform(-box_deg, box_deg, (n, 3))), rng.uniform(-rate, rate, (n, 3))
