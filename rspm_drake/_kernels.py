@@ -15,7 +15,8 @@ Every "dot" quantity is the time derivative along the given xdot, computed analy
 
 Packed parameter layout (``RobotParams.packed``):
   0 alpha1, 1 alpha2, 2 gamma, 3:6 eta, 6 m_prox, 7 r_prox, 8:17 I_prox (row-major),
-  17 m_dist, 18 r_dist, 19:28 I_dist, 28 m_mp, 29:32 com_mp (MP frame), 32:41 I_mp, 41:44 g.
+  17 m_dist, 18 r_dist, 19:28 I_dist, 28 m_mp, 29:32 com_mp (MP frame), 32:41 I_mp, 41:44 g,
+  44:88 the derived constants of ``geometry_block``.
 """
 
 import math
@@ -27,7 +28,7 @@ from numba import njit
 OK = 0
 UNREACHABLE = 1  # no real root of the loop-closure equation (Eq. (4))
 
-_jit = njit(cache=True, fastmath=False, nogil=True)
+_jit = njit(cache=True, fastmath={"contract", "nsz", "arcp"}, nogil=True)
 
 
 # -- 3-vectors as tuples ----------------------------------------------------------------------
@@ -74,32 +75,44 @@ def combine3(c, cols):
 
 
 @_jit
-def sym_matvec(m, a):
-    """m (flat row-major 3x3 array slice, symmetric) times a."""
-    return (
-        m[0] * a[0] + m[1] * a[1] + m[2] * a[2],
-        m[3] * a[0] + m[4] * a[1] + m[5] * a[2],
-        m[6] * a[0] + m[7] * a[1] + m[8] * a[2],
-    )
+def geometry_block(p_base):
+    """Derived constants appended to the packed parameters (trigonometry done once).
+
+    Layout: 44 cos alpha1, 45 sin alpha1, 46 cos alpha2, 47 sin alpha2, then for each limb i
+    at 48 + 12 i: u_i (Eq. (1)), a_i, b_i (w_i = c1 u_i + s1 (cos T a_i + sin T b_i), Eq. (2)),
+    and v_i0 = u_(i-1) (cyclic); 84: the proximal link's inertia about its axis u_i,
+    I_zz + m r_p^2 sin^2(alpha1 / 2) (its com lies at r_p unit(u_i + w_i)); 85-87: the
+    constant norms of u + w, w + v and v - cos alpha2 w (the link arcs are rigid).
+    """
+    out = np.empty(44)
+    out[0], out[1] = math.cos(p_base[0]), math.sin(p_base[0])
+    out[2], out[3] = math.cos(p_base[1]), math.sin(p_base[1])
+    sg, cg = math.sin(p_base[2]), math.cos(p_base[2])
+    for i in range(3):
+        se, ce = math.sin(p_base[3 + i]), math.cos(p_base[3 + i])
+        k = 4 + 12 * i
+        out[k : k + 3] = (-se * sg, -ce * sg, cg)
+        out[k + 3 : k + 6] = (-ce, se, 0.0)
+        out[k + 6 : k + 9] = (cg * se, ce * cg, sg)
+    for i in range(3):
+        j = (i + 2) % 3
+        out[4 + 12 * i + 9 : 4 + 12 * i + 12] = out[4 + 12 * j : 4 + 12 * j + 3]
+    out[40] = p_base[16] + p_base[6] * (p_base[7] * math.sin(0.5 * p_base[0])) ** 2
+    out[41] = p_base[7] / math.sqrt(2.0 + 2.0 * out[0])  # com_p = out[41] (u + w)
+    out[42] = p_base[18] / math.sqrt(2.0 + 2.0 * out[2])  # com_d = out[42] (w + v)
+    out[43] = 1.0 / out[3]  # distal x axis = (v - cos alpha2 w) / sin alpha2
+    return out
 
 
-@_jit
-def frame_matvec(frame, inertia_body, a):
-    """R I_B R^T a, with R's columns the body axes ``frame`` expressed in the world."""
-    a_body = (dot(frame[0], a), dot(frame[1], a), dot(frame[2], a))
-    return combine3(sym_matvec(inertia_body, a_body), frame)
-
-
-# -- geometry ---------------------------------------------------------------------------------
 @_jit
 def actuated_axis(p, i):
     """u_i of Eq. (1) and the in-plane basis (a_i, b_i): w_i = c1 u_i + s1 (cT a_i + sT b_i)."""
-    se, ce = math.sin(p[3 + i]), math.cos(p[3 + i])
-    sg, cg = math.sin(p[2]), math.cos(p[2])
-    u = (-se * sg, -ce * sg, cg)
-    a = (-ce, se, 0.0)
-    b = (cg * se, ce * cg, sg)
-    return u, a, b
+    k = 48 + 12 * i
+    return (
+        (p[k], p[k + 1], p[k + 2]),
+        (p[k + 3], p[k + 4], p[k + 5]),
+        (p[k + 6], p[k + 7], p[k + 8]),
+    )
 
 
 @_jit
@@ -127,32 +140,33 @@ def euler_terms(x, xd):
 @_jit
 def platform_axis(p, i, q_cols):
     """v_i = Q v_i0 with v_i0 = u_(i-1) (cyclic), and v_i0 itself."""
-    v0, _, _ = actuated_axis(p, (i + 2) % 3)
+    k = 48 + 12 * i + 9
+    v0 = (p[k], p[k + 1], p[k + 2])
     return combine3(v0, q_cols), v0
 
 
 @_jit
 def solve_theta(p, u, a, b, v):
-    """Actuated angle of one limb in the working mode (rspm-model.md §2), and its status.
+    """cos and sin of the actuated angle in the working mode (rspm-model.md §2), and status.
 
     w.v = A cos T + B sin T + C = cos alpha2; with R cos(T - phi0) = A cos T + B sin T the two
-    roots are phi0 +- acos(-D/R); the working mode (J_theta,ii = -R sin(T - phi0) > 0) is the
-    minus root.
+    roots are T = phi0 +- delta, cos delta = -D/R; the working mode (J_theta,ii =
+    -R sin(T - phi0) > 0) is the minus root. cos T and sin T follow algebraically, and
+    T = atan2(sin T, cos T) lies in (-pi, pi].
     """
-    s1 = math.sin(p[0])
+    s1 = p[45]
     big_a = s1 * dot(a, v)
     big_b = s1 * dot(b, v)
-    big_d = math.cos(p[0]) * dot(u, v) - math.cos(p[1])
+    big_d = p[44] * dot(u, v) - p[46]
     r = math.sqrt(big_a * big_a + big_b * big_b)
     ratio = -big_d / r if r > 0.0 else math.inf
     if not abs(ratio) <= 1.0:
-        return math.nan, ratio, UNREACHABLE
-    theta = math.atan2(big_b, big_a) - math.acos(ratio)
-    if theta <= -math.pi:
-        theta += 2.0 * math.pi
-    elif theta > math.pi:
-        theta -= 2.0 * math.pi
-    return theta, ratio, OK
+        return math.nan, math.nan, ratio, UNREACHABLE
+    cos_phi0, sin_phi0 = big_a / r, big_b / r
+    sin_delta = math.sqrt(1.0 - ratio * ratio)
+    cos_theta = cos_phi0 * ratio + sin_phi0 * sin_delta
+    sin_theta = sin_phi0 * ratio - cos_phi0 * sin_delta
+    return cos_theta, sin_theta, ratio, OK
 
 
 @_jit
@@ -163,9 +177,8 @@ def limb(p, i, q_cols, e_cols, ed_cols, omega, xd):
     """
     u, a, b = actuated_axis(p, i)
     v, v0 = platform_axis(p, i, q_cols)
-    theta, ratio, status = solve_theta(p, u, a, b, v)
-    st, ct = math.sin(theta), math.cos(theta)
-    s1, c1 = math.sin(p[0]), math.cos(p[0])
+    ct, st, ratio, status = solve_theta(p, u, a, b, v)
+    c1, s1 = p[44], p[45]
     in_plane = axpy(ct, a, scale(st, b))  # proximal body x axis
     w = axpy(c1, u, scale(s1, in_plane))
     t = cross(w, u)  # dw/dTheta
@@ -173,7 +186,6 @@ def limb(p, i, q_cols, e_cols, ed_cols, omega, xd):
     j_theta = dot(t, v)
     n2 = dot(n, n)
     g = scale(1.0 / n2, cross(v, n))  # betadot = g . (omega + Thetadot u)
-    k = scale(-1.0 / n2, cross(w, n))  # zetadot = k . (omega + Thetadot u)
 
     sigma = (dot(n, e_cols[0]) / j_theta, dot(n, e_cols[1]) / j_theta, dot(n, e_cols[2]) / j_theta)
     theta_dot = dot(sigma, xd)
@@ -188,7 +200,6 @@ def limb(p, i, q_cols, e_cols, ed_cols, omega, xd):
     )
     n2_dot_ratio = 2.0 * dot(n, n_dot) / n2
     g_dot = axpy(-n2_dot_ratio, g, scale(1.0 / n2, add(cross(v_dot, n), cross(v, n_dot))))
-    k_dot = axpy(-n2_dot_ratio, k, scale(-1.0 / n2, add(cross(w_dot, n), cross(w, n_dot))))
 
     # Columns of d(omega + Thetadot u)/dxdot and their rates.
     r_cols = (
@@ -207,61 +218,161 @@ def limb(p, i, q_cols, e_cols, ed_cols, omega, xd):
         dot(g_dot, r_cols[1]) + dot(g, rd_cols[1]),
         dot(g_dot, r_cols[2]) + dot(g, rd_cols[2]),
     )
+    return (
+        status, ratio, (ct, st), u, w, v, v0, in_plane, t, n, j_theta,
+        sigma, sigma_dot, rho, rho_dot, r_cols, rd_cols, w_dot, v_dot, n_dot,
+    )  # fmt: skip
+
+
+@_jit
+def zeta_rows(lk):
+    """Row of zetadot = J_zeta xdot (MP about v_i relative to distal i) and its rate.
+
+    zetadot = k . (omega + Thetadot u) with k = -(w x n) / |n|^2.
+    """
+    w, n = lk[4], lk[9]
+    r_cols, rd_cols, w_dot, n_dot = lk[15], lk[16], lk[17], lk[19]
+    n2 = dot(n, n)
+    k = scale(-1.0 / n2, cross(w, n))
+    k_dot = axpy(
+        -2.0 * dot(n, n_dot) / n2, k, scale(-1.0 / n2, add(cross(w_dot, n), cross(w, n_dot)))
+    )
     zeta = (dot(k, r_cols[0]), dot(k, r_cols[1]), dot(k, r_cols[2]))
     zeta_dot = (
         dot(k_dot, r_cols[0]) + dot(k, rd_cols[0]),
         dot(k_dot, r_cols[1]) + dot(k, rd_cols[1]),
         dot(k_dot, r_cols[2]) + dot(k, rd_cols[2]),
     )
-    return (
-        status, ratio, theta, u, w, v, v0, in_plane, t, n, j_theta,
-        sigma, sigma_dot, rho, rho_dot, zeta, zeta_dot, w_dot,
-    )  # fmt: skip
+    return zeta, zeta_dot
 
 
 @_jit
-def body_terms(frame, inertia_body, mass, com, omega_b, jw, jw_dot, gravity, mx, cx, gx):
-    """Add one body's share of J^T M J, J^T (W M J + M J-dot) and -J^T w_G (Eqs. (29)-(35)).
+def rotated_inertia(frame, inertia_body):
+    """Rows of R I_B R^T, with R's columns the body axes ``frame`` expressed in the world."""
+    ib = inertia_body
+    # T = R I_B (rows r: sum_j R[r, j] I_B[j, :]); I_W = T R^T.
+    rows_r = (
+        (frame[0][0], frame[1][0], frame[2][0]),
+        (frame[0][1], frame[1][1], frame[2][1]),
+        (frame[0][2], frame[1][2], frame[2][2]),
+    )
+    ib_cols = ((ib[0], ib[3], ib[6]), (ib[1], ib[4], ib[7]), (ib[2], ib[5], ib[8]))
+    t = (
+        (dot(rows_r[0], ib_cols[0]), dot(rows_r[0], ib_cols[1]), dot(rows_r[0], ib_cols[2])),
+        (dot(rows_r[1], ib_cols[0]), dot(rows_r[1], ib_cols[1]), dot(rows_r[1], ib_cols[2])),
+        (dot(rows_r[2], ib_cols[0]), dot(rows_r[2], ib_cols[1]), dot(rows_r[2], ib_cols[2])),
+    )
+    return (
+        (dot(t[0], rows_r[0]), dot(t[0], rows_r[1]), dot(t[0], rows_r[2])),
+        (dot(t[1], rows_r[0]), dot(t[1], rows_r[1]), dot(t[1], rows_r[2])),
+        (dot(t[2], rows_r[0]), dot(t[2], rows_r[1]), dot(t[2], rows_r[2])),
+    )
+
+
+@_jit
+def matvec(rows, a):
+    return (dot(rows[0], a), dot(rows[1], a), dot(rows[2], a))
+
+
+@_jit
+def body_terms(frame, inertia_body, mass, com, omega_b, jw, jw_dot, gravity):
+    """One body's share of J^T M J, J^T (W M J + M J-dot) and -J^T w_G (Eqs. (29)-(35)).
 
     ``jw``/``jw_dot``: columns of the body's angular-velocity Jacobian and its rate; the linear
     rows of the twist Jacobian are J_v = -CPM(c) J_w (the com moves on a sphere about O).
+    Returns the upper triangle of J^T M J (6-tuple: 00 01 02 11 12 22), the 3 x 3 Coriolis
+    share by rows (3-tuple of rows) and the gravity share.
     """
+    inertia_world = rotated_inertia(frame, inertia_body)
     com_dot = cross(omega_b, com)
     jv = (cross(jw[0], com), cross(jw[1], com), cross(jw[2], com))
-    jv_dot = (
+    i_jw = (
+        matvec(inertia_world, jw[0]),
+        matvec(inertia_world, jw[1]),
+        matvec(inertia_world, jw[2]),
+    )
+    mass_jv = (scale(mass, jv[0]), scale(mass, jv[1]), scale(mass, jv[2]))
+    m_upper = (
+        dot(jw[0], i_jw[0]) + dot(mass_jv[0], jv[0]),
+        dot(jw[0], i_jw[1]) + dot(mass_jv[0], jv[1]),
+        dot(jw[0], i_jw[2]) + dot(mass_jv[0], jv[2]),
+        dot(jw[1], i_jw[1]) + dot(mass_jv[1], jv[1]),
+        dot(jw[1], i_jw[2]) + dot(mass_jv[1], jv[2]),
+        dot(jw[2], i_jw[2]) + dot(mass_jv[2], jv[2]),
+    )
+    # Columns of (W M J + M J-dot): angular rows omega x I J_w + I J_w-dot, linear m J_v-dot.
+    ang = (
+        add(cross(omega_b, i_jw[0]), matvec(inertia_world, jw_dot[0])),
+        add(cross(omega_b, i_jw[1]), matvec(inertia_world, jw_dot[1])),
+        add(cross(omega_b, i_jw[2]), matvec(inertia_world, jw_dot[2])),
+    )
+    lin = (
         add(cross(jw_dot[0], com), cross(jw[0], com_dot)),
         add(cross(jw_dot[1], com), cross(jw[1], com_dot)),
         add(cross(jw_dot[2], com), cross(jw[2], com_dot)),
     )
-    i_jw = (
-        frame_matvec(frame, inertia_body, jw[0]),
-        frame_matvec(frame, inertia_body, jw[1]),
-        frame_matvec(frame, inertia_body, jw[2]),
+    c_rows = (
+        (
+            dot(jw[0], ang[0]) + dot(mass_jv[0], lin[0]),
+            dot(jw[0], ang[1]) + dot(mass_jv[0], lin[1]),
+            dot(jw[0], ang[2]) + dot(mass_jv[0], lin[2]),
+        ),
+        (
+            dot(jw[1], ang[0]) + dot(mass_jv[1], lin[0]),
+            dot(jw[1], ang[1]) + dot(mass_jv[1], lin[1]),
+            dot(jw[1], ang[2]) + dot(mass_jv[1], lin[2]),
+        ),
+        (
+            dot(jw[2], ang[0]) + dot(mass_jv[2], lin[0]),
+            dot(jw[2], ang[1]) + dot(mass_jv[2], lin[1]),
+            dot(jw[2], ang[2]) + dot(mass_jv[2], lin[2]),
+        ),
     )
-    i_jw_dot = (
-        frame_matvec(frame, inertia_body, jw_dot[0]),
-        frame_matvec(frame, inertia_body, jw_dot[1]),
-        frame_matvec(frame, inertia_body, jw_dot[2]),
-    )
-    for col in range(3):
-        coriolis_col = add(cross(omega_b, i_jw[col]), i_jw_dot[col])  # W M J + M J-dot
-        for row in range(3):
-            mx[row, col] += dot(jw[row], i_jw[col]) + mass * dot(jv[row], jv[col])
-            cx[row, col] += dot(jw[row], coriolis_col) + mass * dot(jv[row], jv_dot[col])
-    for row in range(3):
-        gx[row] -= mass * dot(jv[row], gravity)
+    g_share = (-dot(mass_jv[0], gravity), -dot(mass_jv[1], gravity), -dot(mass_jv[2], gravity))
+    return m_upper, c_rows, g_share
+
+
+@_jit
+def rotor_terms(axial_inertia, mass, axis, com, sigma, sigma_dot, gravity):
+    """``body_terms`` for a proximal link, a rotor about the fixed axis u_i.
+
+    With J_w = -u sigma, every term collapses exactly: J^T M J = I_axis sigma^T sigma,
+    J^T (W M J + M J-dot) = I_axis sigma^T sigma-dot, -J^T w_G = m sigma^T (u x c) . g.
+    """
+    lever = mass * dot(cross(axis, com), gravity)
+    s = scale(axial_inertia, sigma)
+    m_upper = (
+        s[0] * sigma[0], s[0] * sigma[1], s[0] * sigma[2],
+        s[1] * sigma[1], s[1] * sigma[2], s[2] * sigma[2],
+    )  # fmt: skip
+    c_rows = (scale(s[0], sigma_dot), scale(s[1], sigma_dot), scale(s[2], sigma_dot))
+    return m_upper, c_rows, scale(lever, sigma)
+
+
+@_jit
+def add6(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5])
+
+
+@_jit
+def add_terms(acc, terms):
+    """Sum of two (J^T M J upper, Coriolis rows, gravity) triples."""
+    m, c, g = acc
+    dm, dc, dg = terms
+    return add6(m, dm), (add(c[0], dc[0]), add(c[1], dc[1]), add(c[2], dc[2])), add(g, dg)
 
 
 @_jit
 def limb_bodies(p, lk, omega_p, omega_d):
     """Frames, coms and Jacobian columns of the proximal and distal links of one limb."""
-    (_, _, _, u, w, v, _, in_plane, _, _, _, sigma, sigma_dot, rho, rho_dot, _, _, w_dot) = lk
-    c2 = math.cos(p[1])
+    (_, _, _, u, w, v, _, in_plane, _, _, _, sigma, sigma_dot, rho, rho_dot) = lk[:15]
+    w_dot = lk[17]
+    c2 = p[46]
     frame_p = (in_plane, cross(u, in_plane), u)
-    dx = unit(axpy(-c2, w, v))
+    dx = scale(p[87], axpy(-c2, w, v))
     frame_d = (dx, cross(w, dx), w)
-    com_p = scale(p[7], unit(add(u, w)))
-    com_d = scale(p[18], unit(add(w, v)))
+    com_p = scale(p[85], add(u, w))
+    com_d = scale(p[86], add(w, v))
     jw_p = (scale(-sigma[0], u), scale(-sigma[1], u), scale(-sigma[2], u))
     jwd_p = (scale(-sigma_dot[0], u), scale(-sigma_dot[1], u), scale(-sigma_dot[2], u))
     jw_d = (axpy(rho[0], w, jw_p[0]), axpy(rho[1], w, jw_p[1]), axpy(rho[2], w, jw_p[2]))
@@ -274,76 +385,58 @@ def limb_bodies(p, lk, omega_p, omega_d):
 
 
 @_jit
-def inverse3(m):
-    """Inverse of a 3x3 array and its determinant (adjugate formula)."""
-    out = np.empty((3, 3))
-    out[0, 0] = m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1]
-    out[0, 1] = m[0, 2] * m[2, 1] - m[0, 1] * m[2, 2]
-    out[0, 2] = m[0, 1] * m[1, 2] - m[0, 2] * m[1, 1]
-    out[1, 0] = m[1, 2] * m[2, 0] - m[1, 0] * m[2, 2]
-    out[1, 1] = m[0, 0] * m[2, 2] - m[0, 2] * m[2, 0]
-    out[1, 2] = m[0, 2] * m[1, 0] - m[0, 0] * m[1, 2]
-    out[2, 0] = m[1, 0] * m[2, 1] - m[1, 1] * m[2, 0]
-    out[2, 1] = m[0, 1] * m[2, 0] - m[0, 0] * m[2, 1]
-    out[2, 2] = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
-    det = m[0, 0] * out[0, 0] + m[0, 1] * out[1, 0] + m[0, 2] * out[2, 0]
-    for r in range(3):
-        for c in range(3):
-            out[r, c] /= det
-    return out, det
+def inverse_columns(m):
+    """Columns of the inverse of the 3x3 array ``m`` (adjugate formula)."""
+    r0 = (m[0, 0], m[0, 1], m[0, 2])
+    r1 = (m[1, 0], m[1, 1], m[1, 2])
+    r2 = (m[2, 0], m[2, 1], m[2, 2])
+    # m @ [r1 x r2, r2 x r0, r0 x r1] = det I.
+    c0, c1, c2 = cross(r1, r2), cross(r2, r0), cross(r0, r1)
+    inv_det = 1.0 / dot(r0, c0)
+    return scale(inv_det, c0), scale(inv_det, c1), scale(inv_det, c2)
 
 
 @_jit
-def dynamics_into(p, x, xd, h_out, c_out, g_out, js_out, work):
-    """H, C, G (Eq. (35)) and J_sigma at one state; returns (status, limb) of the first failure.
-
-    ``work`` is a (3, 3, 3) scratch array: J^T M J, J^T(WMJ + MJdot), and J_sigma.
-    """
+def dynamics_into(p, x, xd, h_out, c_out, g_out, js_out):
+    """H, C, G (Eq. (35)) and J_sigma at one state; returns (status, limb) of the first failure."""
     q_cols, e_cols, ed_cols, omega = euler_terms(x, xd)
     gravity = (p[41], p[42], p[43])
-    mx, cx, jsig = work[0], work[1], work[2]
-    mx[:] = 0.0
-    cx[:] = 0.0
-    gx = g_out
-    gx[:] = 0.0
+    com_mp = combine3((p[29], p[30], p[31]), q_cols)
+    acc = body_terms(q_cols, p[32:41], p[28], com_mp, omega, e_cols, ed_cols, gravity)
     for i in range(3):
         lk = limb(p, i, q_cols, e_cols, ed_cols, omega, xd)
         if lk[0] != OK:
             return lk[0], i
         u, w = lk[3], lk[4]
         sigma, rho = lk[11], lk[13]
-        theta_dot = dot(sigma, xd)
-        omega_p = scale(-theta_dot, u)
+        omega_p = scale(-dot(sigma, xd), u)
         omega_d = axpy(dot(rho, xd), w, omega_p)
-        frame_p, com_p, jw_p, jwd_p, frame_d, com_d, jw_d, jwd_d = limb_bodies(
-            p, lk, omega_p, omega_d
+        _, com_p, _, _, frame_d, com_d, jw_d, jwd_d = limb_bodies(p, lk, omega_p, omega_d)
+        acc = add_terms(acc, rotor_terms(p[84], p[6], u, com_p, sigma, lk[12], gravity))
+        acc = add_terms(
+            acc, body_terms(frame_d, p[19:28], p[17], com_d, omega_d, jw_d, jwd_d, gravity)
         )
-        body_terms(frame_p, p[8:17], p[6], com_p, omega_p, jw_p, jwd_p, gravity, mx, cx, gx)
-        body_terms(frame_d, p[19:28], p[17], com_d, omega_d, jw_d, jwd_d, gravity, mx, cx, gx)
         for k in range(3):
-            jsig[i, k] = sigma[k]
-    com_mp = combine3((p[29], p[30], p[31]), q_cols)
-    body_terms(q_cols, p[32:41], p[28], com_mp, omega, e_cols, ed_cols, gravity, mx, cx, gx)
-    # tau = J_sigma^-T (...) since J^T AT = J_sigma^T.
-    inv, _ = inverse3(jsig)
+            js_out[i, k] = sigma[k]
+    m, c, g = acc
+    m_rows = ((m[0], m[1], m[2]), (m[1], m[3], m[4]), (m[2], m[4], m[5]))
+    # tau = J_sigma^-T (...) since J^T AT = J_sigma^T: row r of J_sigma^-T is column r of inv.
+    inv_cols = inverse_columns(js_out)
     for r in range(3):
-        for c in range(3):
-            js_out[r, c] = jsig[r, c]
-            h_out[r, c] = inv[0, r] * mx[0, c] + inv[1, r] * mx[1, c] + inv[2, r] * mx[2, c]
-            c_out[r, c] = inv[0, r] * cx[0, c] + inv[1, r] * cx[1, c] + inv[2, r] * cx[2, c]
-    g0, g1, g2 = gx[0], gx[1], gx[2]
-    for r in range(3):
-        g_out[r] = inv[0, r] * g0 + inv[1, r] * g1 + inv[2, r] * g2
+        col = inv_cols[r]
+        for k in range(3):
+            h_out[r, k] = col[0] * m_rows[0][k] + col[1] * m_rows[1][k] + col[2] * m_rows[2][k]
+            c_out[r, k] = col[0] * c[0][k] + col[1] * c[1][k] + col[2] * c[2][k]
+        g_out[r] = dot(col, g)
     return OK, -1
 
 
 @_jit
 def dynamics_batch(p, xs, xds, h_out, c_out, g_out, js_out, status_out):
-    work = np.empty((3, 3, 3))
     first_bad = -1
     for s in range(xs.shape[0]):
         status, limb_index = dynamics_into(
-            p, xs[s], xds[s], h_out[s], c_out[s], g_out[s], js_out[s], work
+            p, xs[s], xds[s], h_out[s], c_out[s], g_out[s], js_out[s]
         )
         status_out[s] = status * 10 + limb_index + 1 if status != OK else 0
         if status != OK and first_bad < 0:
@@ -373,9 +466,10 @@ def kinematics_into(p, x, xd, ints, vecs, mats, bodies):
             mats[12, r, k] = ed_cols[k][r]
     for i in range(3):
         lk = limb(p, i, q_cols, e_cols, ed_cols, omega, xd)
-        (status, ratio, theta, u, w, v, v0, _, t, n, j_theta,
-         sigma, sigma_dot, rho, rho_dot, zeta, zeta_dot, _) = lk  # fmt: skip
-        vecs[0, i], vecs[1, i] = theta, ratio
+        (status, ratio, cos_sin, u, w, v, v0, _, t, n, j_theta,
+         sigma, sigma_dot, rho, rho_dot) = lk[:15]  # fmt: skip
+        zeta, zeta_dot = zeta_rows(lk)
+        vecs[0, i], vecs[1, i] = math.atan2(cos_sin[1], cos_sin[0]), ratio
         if status != OK:
             ints[0], ints[1] = status, i
             return
@@ -430,12 +524,11 @@ def theta_batch(p, xs, theta_out, jtheta_out, status_out):
         for i in range(3):
             u, a, b = actuated_axis(p, i)
             v, _ = platform_axis(p, i, q_cols)
-            theta, _, status = solve_theta(p, u, a, b, v)
-            theta_out[s, i] = theta
+            ct, st, _, status = solve_theta(p, u, a, b, v)
+            theta_out[s, i] = math.atan2(st, ct)
             if status != OK:
                 status_out[s] = 10 * status + i + 1
                 jtheta_out[s, i] = math.nan
                 continue
-            st, ct = math.sin(theta), math.cos(theta)
-            w = axpy(math.cos(p[0]), u, scale(math.sin(p[0]), axpy(ct, a, scale(st, b))))
+            w = axpy(p[44], u, scale(p[45], axpy(ct, a, scale(st, b))))
             jtheta_out[s, i] = dot(cross(w, u), v)

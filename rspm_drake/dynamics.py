@@ -43,13 +43,10 @@ def task_space_dynamics(params: RobotParams, x, xdot) -> tuple[np.ndarray, np.nd
     x = as_vector3(x, "x")
     xdot = as_vector3(xdot, "xdot")
     h, c, g, js = np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((3, 3))
-    status, limb = kern.dynamics_into(params.packed, x, xdot, h, c, g, js, _WORK)
+    status, limb = kern.dynamics_into(params.packed, x, xdot, h, c, g, js)
     if status != kern.OK:
         raise_for_status(status, limb, x)
     return h, c, g
-
-
-_WORK = np.empty((3, 3, 3))
 
 
 def task_space_dynamics_batch(params: RobotParams, X, Xdot, return_jacobian: bool = False):

@@ -266,22 +266,23 @@ class RobotParams:
     @cached_property
     def packed(self) -> np.ndarray:
         """Flat float64 array read by the compiled kernels (layout in ``_kernels.py``)."""
-        return _read_only(
-            np.concatenate(
-                [
-                    [self.alpha1, self.alpha2, self.gamma],
-                    self.eta,
-                    [self.proximal.mass, self.proximal_com_radius],
-                    self.proximal.inertia.ravel(),
-                    [self.distal.mass, self.distal_com_radius],
-                    self.distal.inertia.ravel(),
-                    [self.platform.mass],
-                    self.platform_com,
-                    self.platform.inertia.ravel(),
-                    self.gravity,
-                ]
-            )
+        from rspm_drake._kernels import geometry_block
+
+        base = np.concatenate(
+            [
+                [self.alpha1, self.alpha2, self.gamma],
+                self.eta,
+                [self.proximal.mass, self.proximal_com_radius],
+                self.proximal.inertia.ravel(),
+                [self.distal.mass, self.distal_com_radius],
+                self.distal.inertia.ravel(),
+                [self.platform.mass],
+                self.platform_com,
+                self.platform.inertia.ravel(),
+                self.gravity,
+            ]
         )
+        return _read_only(np.concatenate([base, geometry_block(base)]))
 
     def replace(self, **changes) -> RobotParams:
         return dataclasses.replace(self, **changes)
