@@ -1,0 +1,206 @@
+"""Signal sources of the tracking experiments: desired trajectory, measurement noise and the
+joint-space disturbance of scenarios.md (numpy helpers, then thin LeafSystems).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from rspm_drake.errors import ParameterError
+from rspm_drake.trajectory import SmoothSinusoid
+
+# -- measurement noise ------------------------------------------------------------------
+# Noise samples are a pure function of (seed, sample index): block b of NOISE_BLOCK samples is
+# drawn by np.random.default_rng([seed, b]). Re-running a simulation, or evaluating the port
+# any number of times, gives the same noise.
+NOISE_BLOCK = 4096
+
+
+class UniformNoiseSequence:
+    """Seeded i.i.d. uniform noise in [-amplitude, amplitude] per component and sample."""
+
+    def __init__(self, amplitude, seed: int):
+        self.amplitude = np.asarray(amplitude, dtype=float)
+        if self.amplitude.ndim != 1 or not np.all(np.isfinite(self.amplitude)):
+            raise ParameterError(
+                f"noise amplitude = {amplitude!r} is not valid; expected a finite vector"
+            )
+        if np.any(self.amplitude < 0.0):
+            raise ParameterError(f"noise amplitude = {amplitude!r} has negative entries")
+        self.seed = int(seed)
+        self._blocks: dict[int, np.ndarray] = {}
+
+    def sample(self, index: int) -> np.ndarray:
+        """The noise vector of sample ``index`` (>= 0)."""
+        block, offset = divmod(int(index), NOISE_BLOCK)
+        values = self._blocks.get(block)
+        if values is None:
+            rng = np.random.default_rng([self.seed, block])
+            values = rng.uniform(-1.0, 1.0, size=(NOISE_BLOCK, self.amplitude.size))
+            values *= self.amplitude
+            self._blocks[block] = values
+        return values[offset]
+
+
+def noise_amplitudes(
+    trajectory: SmoothSinusoid, duration_s: float, percent_of_peak: float
+) -> np.ndarray:
+    """(6,) amplitudes on (x, xdot): ``percent_of_peak`` % of max ‖x_d‖ and of max ‖xdot_d‖
+    along the nominal desired trajectory, the same for all three components (scenarios.md).
+    """
+    peak_x, peak_xdot = trajectory.peak_norms(duration_s)
+    fraction = percent_of_peak / 100.0
+    return np.concatenate([np.full(3, fraction * peak_x), np.full(3, fraction * peak_xdot)])
+
+
+class MeasurementNoise(LeafSystem):
+    """Adds seeded uniform noise to the measured state, sampled and held every ``period_s``.
+
+    .. pydrake_system::
+
+        name: MeasurementNoise
+        input_ports:
+        - state
+        output_ports:
+        - measured_state
+
+    ``state`` and ``measured_state``: (x, xdot) (6). The noise added on [k T, (k+1) T) is
+    sample k of a :class:`UniformNoiseSequence`; it is a function of time only, so the system
+    has no state and re-runs reproduce it.
+    """
+
+    def __init__(self, amplitude, seed: int, period_s: float):
+        super().__init__()
+        if not period_s > 0.0:
+            raise ParameterError(f"noise period = {period_s} s is not valid; expected > 0")
+        self.noise = UniformNoiseSequence(amplitude, seed)
+        if self.noise.amplitude.shape != (6,):
+            raise ParameterError(
+                f"noise amplitude has {self.noise.amplitude.size} entries; expected 6"
+            )
+        self.period_s = float(period_s)
+        self.set_name("measurement_noise")
+        self._input = self.DeclareVectorInputPort("state", 6)
+        self._output = self.DeclareVectorOutputPort("measured_state", 6, self._calc)
+
+    def get_state_input_port(self):
+        return self._input
+
+    def get_measured_state_output_port(self):
+        return self._output
+
+    def sample_index(self, time: float) -> int:
+        # The small offset puts a tick time that rounding left just below k T into sample k.
+        return int(np.floor(time / self.period_s + 1e-6))
+
+    def _calc(self, context, output):
+        noise = self.noise.sample(self.sample_index(context.get_time()))
+        output.SetFromVector(self._input.Eval(context) + noise)
+
+
+# -- joint-space disturbance ------------------------------------------------------------------
+@dataclass(frozen=True)
+class DisturbanceProfile:
+    """The joint-space disturbance of scenarios.md (Fig. 17(a) stand-in), N·m:
+
+    d_i(t) = a_s sin(2π f_s t + 2π (i-1)/3) + sum_k a_p p(t - t_ik),
+
+    p a raised-cosine pulse of width w centred on t_ik: p(τ) = (1 + cos(2π τ / w)) / 2 for
+    |τ| <= w / 2, else 0 (peak 1 at τ = 0).
+    """
+
+    sine_amplitude_nm: float = 0.6
+    sine_frequency_hz: float = 0.5
+    pulse_amplitude_nm: float = 2.0
+    pulse_width_s: float = 0.2
+    pulse_times_s: tuple[tuple[float, ...], ...] = field(
+        default_factory=lambda: ((3.0, 7.5), (4.5, 9.0), (6.0, 10.5))
+    )
+
+    def __post_init__(self):
+        if len(self.pulse_times_s) != 3:
+            raise ParameterError(
+                f"pulse_times_s has {len(self.pulse_times_s)} rows; expected one per joint (3)"
+            )
+        if not self.pulse_width_s > 0.0:
+            raise ParameterError(f"pulse_width_s = {self.pulse_width_s} s; expected > 0")
+        object.__setattr__(
+            self, "pulse_times_s", tuple(tuple(float(t) for t in row) for row in self.pulse_times_s)
+        )
+
+    def evaluate(self, t) -> np.ndarray:
+        """d(t): (3,) for a scalar t, (N, 3) for N times."""
+        t = np.asarray(t, dtype=float)
+        phases = 2.0 * np.pi * np.arange(3) / 3.0
+        d = self.sine_amplitude_nm * np.sin(
+            2.0 * np.pi * self.sine_frequency_hz * t[..., None] + phases
+        )
+        half = 0.5 * self.pulse_width_s
+        for i, times in enumerate(self.pulse_times_s):
+            for t_pulse in times:
+                tau = t - t_pulse
+                pulse = np.where(np.abs(tau) <= half, 0.5 * (1.0 + np.cos(np.pi * tau / half)), 0.0)
+                d[..., i] += self.pulse_amplitude_nm * pulse
+        return d
+
+
+class JointDisturbance(LeafSystem):
+    """Source of the joint-space disturbance torques of a :class:`DisturbanceProfile`.
+
+    .. pydrake_system::
+
+        name: JointDisturbance
+        output_ports:
+        - joint_disturbance
+
+    ``joint_disturbance``: (3,) N·m, to the plant's ``joint_disturbance`` port.
+    """
+
+    def __init__(self, profile: DisturbanceProfile):
+        super().__init__()
+        self.profile = profile
+        self.set_name("joint_disturbance")
+        self._output = self.DeclareVectorOutputPort(
+            "joint_disturbance",
+            3,
+            self._calc,
+            prerequisites_of_calc={self.time_ticket()},
+        )
+
+    def get_joint_disturbance_output_port(self):
+        return self._output
+
+    def _calc(self, context, output):
+        output.SetFromVector(self.profile.evaluate(context.get_time()))
+
+
+# -- desired trajectory -----------------------------------------------------------------------
+class DesiredTrajectorySource(LeafSystem):
+    """(x_d, xdot_d, xddot_d) of a trajectory at the context time, analytic.
+
+    .. pydrake_system::
+
+        name: DesiredTrajectorySource
+        output_ports:
+        - desired
+
+    ``desired``: (9,) = (x_d rad, xdot_d rad/s, xddot_d rad/s²). ``trajectory`` is any object
+    with ``desired_vector(t) -> (9,)`` (e.g. :class:`~rspm_drake.trajectory.SmoothSinusoid`).
+    """
+
+    def __init__(self, trajectory):
+        super().__init__()
+        self.trajectory = trajectory
+        self.set_name("desired_trajectory")
+        self._output = self.DeclareVectorOutputPort(
+            "desired", 9, self._calc, prerequisites_of_calc={self.time_ticket()}
+        )
+
+    def get_desired_output_port(self):
+        return self._output
+
+    def _calc(self, context, output):
+        output.SetFromVector(self.trajectory.desired_vector(context.get_time()))
