@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
 
@@ -10,6 +11,13 @@ def _selfcheck(args) -> int:
     from rspm_drake.selfcheck import run_selfcheck
 
     return run_selfcheck(robot=args.robot)
+
+
+# Subcommands whose options live in their scripts (``rspm NAME --help`` shows them).
+SCRIPTS = {
+    "workspace": ("diagrams.workspace_figure", "workspace map figure and table"),
+    "bench-dynamics": ("diagrams.bench_dynamics", "benchmark the explicit dynamics vs Drake"),
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -24,19 +32,33 @@ def build_parser() -> argparse.ArgumentParser:
     )
     check.add_argument("--robot", default=None, help="robot YAML file (default: the paper's)")
     check.set_defaults(func=_selfcheck)
+    for name, (_, help_text) in SCRIPTS.items():
+        sub.add_parser(name, help=help_text, add_help=False)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not hasattr(args, "func"):
-        parser.print_help()
-        return 0
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in SCRIPTS:
+        name = argv[0]
+
+        def run():
+            return importlib.import_module(SCRIPTS[name][0]).main(argv[1:])
+    else:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not hasattr(args, "func"):
+            parser.print_help()
+            return 0
+        name = args.command
+
+        def run():
+            return args.func(args)
+
     try:
-        return int(args.func(args) or 0)
-    except (ValueError, FileExistsError) as e:
-        print(f"rspm {args.command}: error: {e}", file=sys.stderr)
+        return int(run() or 0)
+    except (ValueError, OSError) as e:
+        print(f"rspm {name}: error: {e}", file=sys.stderr)
         return 2
 
 

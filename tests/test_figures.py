@@ -1,0 +1,32 @@
+"""Figure scripts write their files atomically and refuse to overwrite results silently."""
+
+import pytest
+
+from diagrams import workspace_figure
+from rspm_drake.io import prepare_out_dir
+
+
+def test_workspace_figure_writes_its_files_and_matches_the_documented_facts(tmp_path, paper):
+    summary = workspace_figure.simulate(paper, tmp_path, resolution=25)
+    assert (tmp_path / "workspace.png").stat().st_size > 10_000
+    assert "| 30 |" in (tmp_path / "workspace.md").read_text()
+    cubes = {a: (frac, cond) for a, frac, cond in summary["cubes"]}
+    # rspm-model.md §2: the ±30° cube is reachable with cond <= 7.6; at 40° some corners are not.
+    assert cubes[30][0] == 1.0 and cubes[30][1] <= 7.6
+    assert cubes[40][0] < 1.0
+
+
+def test_output_folders_are_never_overwritten_silently(tmp_path):
+    out = prepare_out_dir(tmp_path / "run")
+    (out / "result.txt").write_text("first")
+    with pytest.raises(FileExistsError, match="--force"):
+        prepare_out_dir(out)
+    assert prepare_out_dir(out, force=True) == out
+
+
+def test_cli_reports_bad_input_without_a_traceback(capsys):
+    from rspm_drake.cli import main
+
+    assert main(["selfcheck", "--robot", "/no/such/robot.yaml"]) == 2
+    assert "No such file" in capsys.readouterr().err
+    assert main([]) == 0  # help
