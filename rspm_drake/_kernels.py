@@ -397,8 +397,11 @@ def inverse_columns(m):
 
 
 @_jit
-def dynamics_into(p, x, xd, h_out, c_out, g_out, js_out):
-    """H, C, G (Eq. (35)) and J_sigma at one state; returns (status, limb) of the first failure."""
+def dynamics_into(p, x, xd, h_out, c_out, g_out, js_out, jsd_out):
+    """H, C, G (Eq. (35)), J_sigma and its rate at one state.
+
+    Returns (status, limb) of the first failure (limb -1 when OK).
+    """
     q_cols, e_cols, ed_cols, omega = euler_terms(x, xd)
     gravity = (p[41], p[42], p[43])
     com_mp = combine3((p[29], p[30], p[31]), q_cols)
@@ -418,6 +421,7 @@ def dynamics_into(p, x, xd, h_out, c_out, g_out, js_out):
         )
         for k in range(3):
             js_out[i, k] = sigma[k]
+            jsd_out[i, k] = lk[12][k]
     m, c, g = acc
     m_rows = ((m[0], m[1], m[2]), (m[1], m[3], m[4]), (m[2], m[4], m[5]))
     # tau = J_sigma^-T (...) since J^T AT = J_sigma^T: row r of J_sigma^-T is column r of inv.
@@ -432,11 +436,11 @@ def dynamics_into(p, x, xd, h_out, c_out, g_out, js_out):
 
 
 @_jit
-def dynamics_batch(p, xs, xds, h_out, c_out, g_out, js_out, status_out):
+def dynamics_batch(p, xs, xds, h_out, c_out, g_out, js_out, jsd_out, status_out):
     first_bad = -1
     for s in range(xs.shape[0]):
         status, limb_index = dynamics_into(
-            p, xs[s], xds[s], h_out[s], c_out[s], g_out[s], js_out[s]
+            p, xs[s], xds[s], h_out[s], c_out[s], g_out[s], js_out[s], jsd_out[s]
         )
         status_out[s] = status * 10 + limb_index + 1 if status != OK else 0
         if status != OK and first_bad < 0:

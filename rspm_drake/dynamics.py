@@ -12,6 +12,8 @@ compiled kernel (one pass over the bodies, exact J-dot); ``twist_jacobian`` and
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from rspm_drake import _kernels as kern
@@ -20,6 +22,7 @@ from rspm_drake.kinematics import (
     as_states,
     as_vector3,
     check_singularity,
+    euler_rate_matrix,
     format_pose,
     kinematic_state,
     raise_for_status,
@@ -40,13 +43,49 @@ def task_space_dynamics(params: RobotParams, x, xdot) -> tuple[np.ndarray, np.nd
     ValueError
         NaN/inf or wrong shape. WorkspaceError for an unreachable orientation.
     """
+    terms = dynamics_terms(params, x, xdot)
+    return terms.H, terms.C, terms.G
+
+
+@dataclass(frozen=True)
+class DynamicsTerms:
+    """Everything a model-based controller needs at one state (x, xdot), from one kernel call."""
+
+    x: np.ndarray
+    xdot: np.ndarray
+    H: np.ndarray  # Eq. (35a)
+    C: np.ndarray  # Eq. (35b)
+    G: np.ndarray  # Eq. (35c)
+    J_sigma: np.ndarray  # Thetadot = J_sigma xdot (Eq. (12a))
+    J_sigma_dot: np.ndarray  # its time derivative along xdot
+
+    @property
+    def moment_map(self) -> np.ndarray:
+        """J_a^-T = J_sigma^-T E^T: a world moment m on the MP enters as J_a^-T m (§5)."""
+        return np.linalg.solve(self.J_sigma.T, euler_rate_matrix(self.x).T)
+
+    @property
+    def H_dot(self) -> np.ndarray:
+        """dH/dt along xdot (needed by the observer of Eq. (60)).
+
+        With M_x = J_sigma^T H = J^T M J, dM_x/dt = C_x + C_x^T for the C_x = J_sigma^T C of
+        Eq. (35b) (the angular blocks of dM/dt are Omega I - I Omega), hence
+        dH/dt = J_sigma^-T (C_x + C_x^T - J_sigma_dot^T H).
+        """
+        c_x = self.J_sigma.T @ self.C
+        return np.linalg.solve(self.J_sigma.T, c_x + c_x.T - self.J_sigma_dot.T @ self.H)
+
+
+def dynamics_terms(params: RobotParams, x, xdot) -> DynamicsTerms:
+    """H, C, G, J_sigma and J_sigma-dot at (x, xdot) (one compiled-kernel call)."""
     x = as_vector3(x, "x")
     xdot = as_vector3(xdot, "xdot")
-    h, c, g, js = np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((3, 3))
-    status, limb = kern.dynamics_into(params.packed, x, xdot, h, c, g, js)
+    h, c, g = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    js, jsd = np.empty((3, 3)), np.empty((3, 3))
+    status, limb = kern.dynamics_into(params.packed, x, xdot, h, c, g, js, jsd)
     if status != kern.OK:
         raise_for_status(status, limb, x)
-    return h, c, g
+    return DynamicsTerms(x, xdot, h, c, g, js, jsd)
 
 
 def task_space_dynamics_batch(params: RobotParams, X, Xdot, return_jacobian: bool = False):
@@ -61,9 +100,9 @@ def task_space_dynamics_batch(params: RobotParams, X, Xdot, return_jacobian: boo
         raise ValueError(f"X has shape {xs.shape} but Xdot has shape {xds.shape}; expected equal")
     n = xs.shape[0]
     h, c, g = np.empty((n, 3, 3)), np.empty((n, 3, 3)), np.empty((n, 3))
-    js = np.empty((n, 3, 3))
+    js, jsd = np.empty((n, 3, 3)), np.empty((n, 3, 3))
     status = np.empty(n, dtype=np.int64)
-    first_bad = kern.dynamics_batch(params.packed, xs, xds, h, c, g, js, status)
+    first_bad = kern.dynamics_batch(params.packed, xs, xds, h, c, g, js, jsd, status)
     if first_bad >= 0:
         code = int(status[first_bad])
         try:

@@ -190,3 +190,16 @@ def test_bad_states_raise_named_errors(paper):
         dyn.task_space_dynamics_batch(paper, [[0, 0, 0], [0, np.nan, 0]], np.zeros((2, 3)))
     with pytest.raises(ValueError, match="shape"):
         dyn.task_space_dynamics_batch(paper, np.zeros((4, 3)), np.zeros((3, 3)))
+
+
+def test_dynamics_terms_rates_and_moment_map(robot):
+    """H-dot against a central difference of H along xdot; J_a^-T from J_sigma and E."""
+    for x, xdot in zip(*random_states(20, 20), strict=True):
+        terms = dyn.dynamics_terms(robot, x, xdot)
+        h_plus = dyn.task_space_dynamics(robot, x + STEP * xdot, xdot)[0]
+        h_minus = dyn.task_space_dynamics(robot, x - STEP * xdot, xdot)[0]
+        assert_allclose(terms.H_dot, (h_plus - h_minus) / (2 * STEP), atol=1e-9)
+        js_plus = kin.jacobian_sigma(robot, x + STEP * xdot)
+        js_minus = kin.jacobian_sigma(robot, x - STEP * xdot)
+        assert_allclose(terms.J_sigma_dot, (js_plus - js_minus) / (2 * STEP), atol=2e-8)
+        assert_allclose(terms.moment_map, dyn.actuator_moment_map(robot, x), atol=1e-12)
