@@ -1,0 +1,180 @@
+"""Ankle resistance torque (ART) with hysteresis, its linear predictive model, and the observer.
+
+Section 7 of the paper and scenarios.md ("Ankle resistance torque"). Sagittal ankle angle
+theta_a = phi in degrees, rate in deg/s. ``F`` is the moment (world frame, N·m) that the robot
+must supply to move the ankle: the ankle's moment on the MP is -F, so the plant reads
+H xddot + C xdot + G = tau - J_a^-T F (rspm-model.md §5).
+
+Sign conventions of the compensation (the paper's are inconsistent, see ``ObserverState``):
+- LPM, Eqs. (58)-(59): tau_rl = J_a^-T (F_rl, 0, 0) is added to the controller's torque.
+- The observer of Eq. (60) estimates tau_e = tau_rl - tau_r (Section 7.1, Eq. (61)) as xi_e;
+  the torque that cancels it is -xi_e, so the RLPM adds tau_rl - xi_e (Eq. (69) prints
+  +xi_e, which is right only for tau_e defined as tau_r - tau_rl).
+
+Numpy only (layer 1).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rspm_drake.errors import ParameterError
+from rspm_drake.params import box_inertia
+
+
+def _positive(name: str, value: float, allow_zero: bool = False) -> None:
+    if not np.isfinite(value) or value < 0.0 or (value == 0.0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ParameterError(f"{name} = {value} is not valid; expected a finite value {bound}")
+
+
+@dataclass(frozen=True)
+class AnkleParams:
+    """The "actual" ankle of scenarios.md (defaults), in the units of its fields."""
+
+    f0_nm: float = 1.8  # F0*: resistance at theta_a = 0, N·m
+    k_dorsi_nm_per_deg: float = 0.04  # Kdf*: stiffness for theta_a >= 0
+    k_plantar_nm_per_deg: float = 0.36  # Kpf*: stiffness for theta_a < 0
+    damping_nms_per_deg: float = 0.005  # b
+    hysteresis_nm: float = 0.6  # k_h
+    yield_angle_deg: float = 4.0  # theta_y of the Bouc-Wen state
+    bouc_wen_beta: float = 0.5  # beta in [0, 1]
+    k_inversion_nm_per_deg: float = 0.08
+    k_axial_nm_per_deg: float = 0.02
+    damping_other_nms_per_deg: float = 0.005
+    foot_mass_kg: float = 1.05
+    foot_com_m: tuple[float, float, float] = (0.0, 0.05, -0.05)  # MP frame
+    foot_size_m: tuple[float, float, float] = (0.25, 0.09, 0.07)
+
+    def __post_init__(self):
+        for name in (
+            "k_dorsi_nm_per_deg",
+            "k_plantar_nm_per_deg",
+            "damping_nms_per_deg",
+            "hysteresis_nm",
+            "k_inversion_nm_per_deg",
+            "k_axial_nm_per_deg",
+            "damping_other_nms_per_deg",
+        ):
+            _positive(name, getattr(self, name), allow_zero=True)
+        _positive("yield_angle_deg", self.yield_angle_deg)
+        _positive("foot_mass_kg", self.foot_mass_kg, allow_zero=True)
+        if not np.isfinite(self.f0_nm):
+            raise ParameterError(f"f0_nm = {self.f0_nm} is not finite")
+        if not (np.isfinite(self.bouc_wen_beta) and 0.0 <= self.bouc_wen_beta <= 1.0):
+            raise ParameterError(
+                f"bouc_wen_beta = {self.bouc_wen_beta} is outside the valid range [0, 1]"
+            )
+        for size in self.foot_size_m:
+            _positive("foot_size_m", size)
+
+    @property
+    def foot_payload(self):
+        """(mass, com in the MP frame, inertia about the com) of the foot, for the plant."""
+        mass = self.foot_mass_kg
+        return mass, np.array(self.foot_com_m), box_inertia(mass, self.foot_size_m)
+
+
+@dataclass(frozen=True)
+class LinearPredictiveModel:
+    """Eq. (58): F_rl = F0 + (Kdf theta_a if theta_a > 0 else Kpf theta_a), theta_a in deg."""
+
+    f0_nm: float
+    k_dorsi_nm_per_deg: float
+    k_plantar_nm_per_deg: float
+
+    def __post_init__(self):
+        if not np.isfinite(self.f0_nm):
+            raise ParameterError(f"LPM f0_nm = {self.f0_nm} is not finite")
+        _positive("LPM k_dorsi_nm_per_deg", self.k_dorsi_nm_per_deg, allow_zero=True)
+        _positive("LPM k_plantar_nm_per_deg", self.k_plantar_nm_per_deg, allow_zero=True)
+
+
+# Table V: the four LPM cases (F0 N·m, Kdf, Kpf N·m/deg).
+TABLE_V_CASES = {
+    1: LinearPredictiveModel(1.8, 0.04, 0.36),
+    2: LinearPredictiveModel(6.0, 0.04, 0.36),
+    3: LinearPredictiveModel(-2.0, 0.04, 0.36),
+    4: LinearPredictiveModel(-2.0, 0.1, 0.55),
+}
+
+
+def elastic_sagittal(theta_a_deg, f0: float, k_dorsi: float, k_plantar: float):
+    """The piecewise-linear elastic part F0 + K theta_a (dorsi for theta_a >= 0)."""
+    theta_a_deg = np.asarray(theta_a_deg, dtype=float)
+    return f0 + np.where(theta_a_deg >= 0.0, k_dorsi, k_plantar) * theta_a_deg
+
+
+def bouc_wen_rate(z: float, theta_a_dot_deg: float, ankle: AnkleParams) -> float:
+    """zdot = (thetadot / theta_y) (1 - |z| (beta sgn(thetadot z) + 1 - beta)), 1/s."""
+    beta = ankle.bouc_wen_beta
+    sign = math.copysign(1.0, theta_a_dot_deg * z) if theta_a_dot_deg * z != 0.0 else 0.0
+    return (theta_a_dot_deg / ankle.yield_angle_deg) * (1.0 - abs(z) * (beta * sign + 1.0 - beta))
+
+
+def resistance_moment(x, xdot, z: float, ankle: AnkleParams) -> np.ndarray:
+    """F (3,), world frame, N·m: the moment the robot must supply (scenarios.md).
+
+    Sagittal: F0* + elastic + b thetadot_a + k_h z about the world x axis; inversion/eversion
+    and axial: stiffness and damping about y and z.
+    """
+    deg = np.degrees(np.asarray(x, dtype=float))
+    deg_dot = np.degrees(np.asarray(xdot, dtype=float))
+    sagittal = (
+        elastic_sagittal(deg[0], ankle.f0_nm, ankle.k_dorsi_nm_per_deg, ankle.k_plantar_nm_per_deg)
+        + ankle.damping_nms_per_deg * deg_dot[0]
+        + ankle.hysteresis_nm * z
+    )
+    inversion = ankle.k_inversion_nm_per_deg * deg[1] + ankle.damping_other_nms_per_deg * deg_dot[1]
+    axial = ankle.k_axial_nm_per_deg * deg[2] + ankle.damping_other_nms_per_deg * deg_dot[2]
+    return np.array([float(sagittal), inversion, axial])
+
+
+def lpm_moment(x, lpm: LinearPredictiveModel) -> np.ndarray:
+    """(F_rl, 0, 0) of Eq. (59), N·m (theta_a = 0 uses the dorsiflexion branch's F0)."""
+    theta_a = math.degrees(float(x[0]))
+    k = lpm.k_dorsi_nm_per_deg if theta_a > 0.0 else lpm.k_plantar_nm_per_deg
+    return np.array([lpm.f0_nm + k * theta_a, 0.0, 0.0])
+
+
+def lpm_torque(moment_map: np.ndarray, x, lpm: LinearPredictiveModel) -> np.ndarray:
+    """tau_rl = J_a^-T (F_rl, 0, 0) (Eq. (59)), with the controller's J_a^-T."""
+    return moment_map @ lpm_moment(x, lpm)
+
+
+@dataclass
+class ObserverState:
+    """Discrete state of the observer of Eq. (60) at control period T.
+
+    xi_e = K (H^ xdot - H^ xdot(0) - integral_0^t (tau - C^ xdot - G^ + dH^/dt xdot + xi_e) ds)
+    with tau the torque applied besides the LPM term. Its rate is xi_e-dot = K (tau_e - xi_e)
+    (Eq. (65)) for an exact model, i.e. a first-order estimate with time constant 1/K. The
+    integral is a forward-Euler sum over control ticks.
+    """
+
+    integral: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    momentum0: np.ndarray | None = None
+    xi: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+def observer_update(
+    state: ObserverState,
+    gain: np.ndarray,
+    period_s: float,
+    terms,
+    tau_applied: np.ndarray,
+) -> ObserverState:
+    """Advance the observer one control period and return the new state.
+
+    ``terms`` is the controller model's ``DynamicsTerms`` at the measured (x, xdot);
+    ``tau_applied`` the torque applied during the last period besides the LPM term.
+    """
+    momentum = terms.H @ terms.xdot
+    momentum0 = momentum if state.momentum0 is None else state.momentum0
+    integrand = tau_applied - terms.C @ terms.xdot - terms.G + terms.H_dot @ terms.xdot + state.xi
+    integral = state.integral + period_s * integrand
+    xi = np.asarray(gain) @ (momentum - momentum0 - integral)
+    return ObserverState(integral=integral, momentum0=momentum0, xi=xi)

@@ -1,0 +1,169 @@
+"""LeafSystems of the ankle: the actual resistance (hysteresis) and the LPM/RLPM compensator."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from rspm_drake.ankle import (
+    AnkleParams,
+    LinearPredictiveModel,
+    ObserverState,
+    bouc_wen_rate,
+    lpm_torque,
+    observer_update,
+    resistance_moment,
+)
+from rspm_drake.dynamics import dynamics_terms
+from rspm_drake.errors import ParameterError
+from rspm_drake.params import RobotParams
+
+COMPENSATION_MODES = ("none", "lpm", "rlpm")
+
+
+class AnkleResistance(LeafSystem):
+    """The patient's ankle resisting the motion of the MP (scenarios.md).
+
+    .. pydrake_system::
+
+        name: AnkleResistance
+        input_ports:
+        - state
+        output_ports:
+        - platform_moment
+        - resistance
+
+    ``state``: the plant's true (x, xdot). ``platform_moment``: the ankle's moment on the MP,
+    -F, world frame (connect to the plant's ``platform_moment``). ``resistance``: F, the
+    moment the robot must supply. Continuous state: the Bouc-Wen variable z in [-1, 1].
+    """
+
+    def __init__(self, ankle: AnkleParams):
+        super().__init__()
+        self.ankle = ankle
+        self.DeclareContinuousState(1)
+        self._state = self.DeclareVectorInputPort("state", 6)
+        self._moment = self.DeclareVectorOutputPort(
+            "platform_moment",
+            3,
+            lambda context, out: out.SetFromVector(-self._resistance_of(context)),
+        )
+        self._resistance = self.DeclareVectorOutputPort(
+            "resistance", 3, lambda context, out: out.SetFromVector(self._resistance_of(context))
+        )
+
+    def get_state_input_port(self):
+        return self._state
+
+    def get_platform_moment_output_port(self):
+        return self._moment
+
+    def get_resistance_output_port(self):
+        return self._resistance
+
+    def _resistance_of(self, context) -> np.ndarray:
+        s = self._state.Eval(context)
+        z = context.get_continuous_state_vector()[0]
+        return resistance_moment(s[:3], s[3:], z, self.ankle)
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        s = self._state.Eval(context)
+        z = context.get_continuous_state_vector()[0]
+        derivatives.get_mutable_vector()[0] = bouc_wen_rate(z, np.degrees(s[3]), self.ankle)
+
+
+class ResistanceCompensator(LeafSystem):
+    """Torque added to the PC's: none, the LPM (Eq. (59)) or the RLPM (Eqs. (60), (69)).
+
+    .. pydrake_system::
+
+        name: ResistanceCompensator
+        input_ports:
+        - state
+        - tau_controller
+        output_ports:
+        - tau
+        - xi
+
+    ``state``: measured (x, xdot); ``tau_controller``: the controller's torque (held).
+    ``tau``: the compensation torque, held between ticks (zero-order hold, period
+    ``period_s``). ``xi``: the observer's estimate xi_e of tau_e = tau_rl - tau_r.
+    Discrete state: [tau (3), xi (3), integral (3), momentum0 (3), started (1)].
+    The model terms use ``model`` (the controller's, possibly perturbed, description).
+    """
+
+    def __init__(
+        self,
+        model: RobotParams,
+        lpm: LinearPredictiveModel,
+        mode: str = "rlpm",
+        gain: float = 50.0,
+        period_s: float = 1e-3,
+    ):
+        super().__init__()
+        if mode not in COMPENSATION_MODES:
+            raise ParameterError(
+                f"compensation mode '{mode}' unknown; expected {COMPENSATION_MODES}"
+            )
+        if not (np.isfinite(gain) and gain > 0.0):
+            raise ParameterError(f"observer gain K = {gain} is not valid; expected > 0")
+        if not (np.isfinite(period_s) and period_s > 0.0):
+            raise ParameterError(f"period_s = {period_s} is not valid; expected > 0")
+        self.model, self.lpm, self.mode = model, lpm, mode
+        self.gain = gain * np.eye(3)
+        self.period_s = period_s
+        self._state_in = self.DeclareVectorInputPort("state", 6)
+        self._tau_in = self.DeclareVectorInputPort("tau_controller", 3)
+        self._discrete = self.DeclareDiscreteState(BasicVector(np.zeros(13)))
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        ticket = {self.xd_ticket()}
+        self._tau_out = self.DeclareVectorOutputPort(
+            "tau",
+            3,
+            lambda c, out: out.SetFromVector(c.get_discrete_state(self._discrete).value()[:3]),
+            prerequisites_of_calc=ticket,
+        )
+        self._xi_out = self.DeclareVectorOutputPort(
+            "xi",
+            3,
+            lambda c, out: out.SetFromVector(c.get_discrete_state(self._discrete).value()[3:6]),
+            prerequisites_of_calc=ticket,
+        )
+
+    def get_state_input_port(self):
+        return self._state_in
+
+    def get_tau_controller_input_port(self):
+        return self._tau_in
+
+    def get_tau_output_port(self):
+        return self._tau_out
+
+    def get_xi_output_port(self):
+        return self._xi_out
+
+    def _update(self, context, discrete_state):
+        old = context.get_discrete_state(self._discrete).value()
+        measured = self._state_in.Eval(context)
+        x, xdot = measured[:3], measured[3:]
+        if self.mode == "none":
+            discrete_state.get_mutable_vector(self._discrete).SetFromVector(np.zeros(13))
+            return
+        terms = dynamics_terms(self.model, x, xdot)
+        tau = lpm_torque(terms.moment_map, x, self.lpm)
+        xi = old[3:6]
+        integral, momentum0 = old[6:9], old[9:12]
+        if self.mode == "rlpm":
+            if not old[12]:  # first tick: no torque history yet, only the initial momentum
+                momentum0 = terms.H @ xdot
+            else:
+                observer = ObserverState(integral, momentum0, xi)
+                # The torque applied last period besides the LPM term: the controller's plus
+                # the observer's own compensation -xi.
+                applied = self._tau_in.Eval(context) - xi
+                observer = observer_update(observer, self.gain, self.period_s, terms, applied)
+                xi, integral = observer.xi, observer.integral
+            tau = tau - xi
+        discrete_state.get_mutable_vector(self._discrete).SetFromVector(
+            np.concatenate([tau, xi, integral, momentum0, [1.0]])
+        )
