@@ -45,13 +45,12 @@ class UniformNoiseSequence:
         return values[offset]
 
 
-def noise_amplitudes(
-    trajectory: SmoothSinusoid, duration_s: float, percent_of_peak: float
-) -> np.ndarray:
+def noise_amplitudes(trajectory: SmoothSinusoid, percent_of_peak: float) -> np.ndarray:
     """(6,) amplitudes on (x, xdot): ``percent_of_peak`` % of max ‖x_d‖ and of max ‖xdot_d‖
     along the nominal desired trajectory, the same for all three components (scenarios.md).
+    The peaks are the trajectory's own (``peak_norms()``), whatever the run's length.
     """
-    peak_x, peak_xdot = trajectory.peak_norms(duration_s)
+    peak_x, peak_xdot = trajectory.peak_norms()
     fraction = percent_of_peak / 100.0
     return np.concatenate([np.full(3, fraction * peak_x), np.full(3, fraction * peak_xdot)])
 

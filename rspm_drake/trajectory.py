@@ -113,11 +113,17 @@ class SmoothSinusoid:
         x, xd, xdd = self.evaluate(float(t))
         return np.concatenate([x, xd, xdd])
 
-    def peak_norms(self, duration_s: float, samples_per_s: int = 2000) -> tuple[float, float]:
+    def peak_norms(
+        self, duration_s: float | None = None, samples_per_s: int = 2000
+    ) -> tuple[float, float]:
         """max_t ‖x_d‖ and max_t ‖xdot_d‖ over [0, duration_s] (dense sampling).
 
+        By default over the ramp plus one period, which holds the global maxima (the motion
+        is periodic after the ramp), so the result does not depend on how long a run is.
         These set the measurement-noise amplitude (scenarios.md).
         """
+        if duration_s is None:
+            duration_s = self.ramp_s + 1.0 / self.frequency_hz
         n = max(int(np.ceil(duration_s * samples_per_s)), 2) + 1
         x, xd, _ = self.evaluate(np.linspace(0.0, duration_s, n))
         return float(np.linalg.norm(x, axis=1).max()), float(np.linalg.norm(xd, axis=1).max())

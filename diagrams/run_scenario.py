@@ -1,0 +1,627 @@
+"""Build and run one tracking scenario: trajectory -> controller -> plant -> sensor (+ noise).
+
+``simulate(scenario)`` builds the closed loop of a :class:`~rspm_drake.scenario.Scenario`,
+runs it and returns a :class:`RunResult` (logs, Table IV metrics, stability verdict);
+``save_run`` writes it to a run folder; ``main`` is the command line
+(``python -m diagrams.run_scenario SCENARIO.yaml --out DIR``, wired as ``rspm run``).
+
+The diagram::
+
+    DesiredTrajectorySource ──desired──────────────────────────┐
+                                                               v
+    plant.state ─> MeasurementNoise (if any) ─> measured ─> DigitalController ─tau─┐
+        ^                                                                          v
+        └───── plant (prototype | explicit) <─ tau <─ Adder(controller, extra torques)
+                 ^ joint_disturbance <─ JointDisturbance (if enabled) + extra terms
+                 ^ platform_moment   <─ extra terms (e.g. the ankle, issue 5)
+
+Extensions (callables ``(builder, handles) -> ExtensionPorts``) add systems and return
+torque, disturbance or moment ports to sum into the plant inputs, and ports to log.
+
+A run that leaves the operating box, exceeds the error limit, meets a singularity, loses
+loop closure or produces non-finite values ends with ``verdict.stable = False`` and the
+time, never with an exception.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import DiagramBuilder, OutputPort
+from pydrake.systems.primitives import Adder, LogVectorOutput
+
+from rspm_drake import kinematics
+from rspm_drake.controllers import DigitalController
+from rspm_drake.dynamics import jacobian_sigma_batch
+from rspm_drake.errors import ScenarioError, SimulationError
+from rspm_drake.explicit_plant import ExplicitRspmPlant
+from rspm_drake.metrics import (
+    StabilityVerdict,
+    TrackingMetrics,
+    first_violation,
+    tracking_metrics,
+)
+from rspm_drake.params import RobotParams, write_text_atomic
+from rspm_drake.scenario import Scenario, as_scenario, load_scenario_file
+from rspm_drake.signals import (
+    DesiredTrajectorySource,
+    JointDisturbance,
+    MeasurementNoise,
+    noise_amplitudes,
+)
+
+CHUNK_S = 0.02  # the run is advanced (and checked, and the progress bar moved) in chunks
+PROGRESS_MIN_DURATION_S = 2.0  # shorter runs never show a progress bar
+MIN_EXPLICIT_STEP_S = 1e-7  # the explicit plant's integrator stops below this step
+
+
+# -- diagram ----------------------------------------------------------------------------------
+@dataclass
+class ExtensionPorts:
+    """What an extension returns: output ports to sum into the plant's inputs, and to log."""
+
+    torque: list[OutputPort] = field(default_factory=list)  # added to the controller's tau
+    joint_disturbance: list[OutputPort] = field(default_factory=list)
+    platform_moment: list[OutputPort] = field(default_factory=list)
+    logs: dict[str, OutputPort] = field(default_factory=dict)  # name -> port (logged)
+
+
+Extension = Callable[[DiagramBuilder, "DiagramHandles"], ExtensionPorts | None]
+
+
+@dataclass
+class DiagramHandles:
+    """The systems of a built closed loop, for extensions and for reading results."""
+
+    scenario: Scenario
+    robot: RobotParams  # the plant's (nominal) description
+    model: RobotParams  # the controller's (possibly perturbed) model
+    plant: object  # ExplicitRspmPlant or RspmPrototype
+    controller: DigitalController
+    trajectory: DesiredTrajectorySource
+    measured_state: OutputPort  # what the controller sees (with noise, if any)
+    noise: MeasurementNoise | None = None
+    disturbance: JointDisturbance | None = None
+    loggers: dict = field(default_factory=dict)  # name -> VectorLogSink
+
+
+def make_plant(scenario: Scenario, robot: RobotParams, meshcat=None):
+    """The scenario's plant: the Drake prototype or the explicit model (nominal robot)."""
+    if scenario.plant.kind == "explicit":
+        return ExplicitRspmPlant(robot)
+    from rspm_drake.prototype import make_prototype  # imported here: Drake MBP build is heavy
+
+    return make_prototype(robot, time_step=scenario.plant.time_step_s, meshcat=meshcat)
+
+
+def _summed(builder: DiagramBuilder, ports: Sequence[OutputPort], name: str) -> OutputPort:
+    if len(ports) == 1:
+        return ports[0]
+    adder = builder.AddSystem(Adder(len(ports), 3))
+    adder.set_name(name)
+    for i, port in enumerate(ports):
+        builder.Connect(port, adder.get_input_port(i))
+    return adder.get_output_port()
+
+
+def build_diagram(
+    scenario: Scenario, *, extensions: Sequence[Extension] = (), meshcat=None
+) -> tuple[object, DiagramHandles]:
+    """The closed loop of ``scenario`` with loggers at the control period.
+
+    Logged (names of ``handles.loggers``): ``state`` (the plant's true x, xdot), ``desired``,
+    ``tau`` (the motor torque: controller + extension torques), ``measured`` (with noise),
+    ``joint_disturbance`` and ``internal_state`` (the law's state) when present, and every
+    port an extension asks to log.
+    """
+    robot = scenario.robot()
+    model = scenario.controller_model(robot)
+    period = scenario.controller.period_s
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(make_plant(scenario, robot, meshcat))
+    trajectory = scenario.desired_trajectory()
+    source = builder.AddSystem(DesiredTrajectorySource(trajectory))
+    controller = builder.AddSystem(
+        DigitalController(scenario.controller.kind, model, scenario.gains(), period)
+    )
+
+    measured = plant.get_state_output_port()
+    noise = None
+    if scenario.noise.percent_of_peak > 0.0:
+        amplitude = noise_amplitudes(trajectory, scenario.noise.percent_of_peak)
+        noise = builder.AddSystem(MeasurementNoise(amplitude, scenario.seed, period))
+        builder.Connect(plant.get_state_output_port(), noise.get_state_input_port())
+        measured = noise.get_measured_state_output_port()
+    builder.Connect(measured, controller.get_state_input_port())
+    builder.Connect(source.get_desired_output_port(), controller.get_desired_input_port())
+
+    disturbance = None
+    disturbance_ports = []
+    if scenario.disturbance.enabled:
+        disturbance = builder.AddSystem(JointDisturbance(scenario.disturbance.build()))
+        disturbance_ports.append(disturbance.get_joint_disturbance_output_port())
+
+    handles = DiagramHandles(
+        scenario=scenario,
+        robot=robot,
+        model=model,
+        plant=plant,
+        controller=controller,
+        trajectory=source,
+        measured_state=measured,
+        noise=noise,
+        disturbance=disturbance,
+    )
+    torque_ports = [controller.get_tau_output_port()]
+    moment_ports, extra_logs = [], {}
+    for extension in extensions:
+        ports = extension(builder, handles) or ExtensionPorts()
+        torque_ports += ports.torque
+        disturbance_ports += ports.joint_disturbance
+        moment_ports += ports.platform_moment
+        extra_logs.update(ports.logs)
+
+    tau = _summed(builder, torque_ports, "motor_torque")
+    builder.Connect(tau, plant.get_tau_input_port())
+    if disturbance_ports:
+        d = _summed(builder, disturbance_ports, "joint_disturbance_sum")
+        builder.Connect(d, plant.get_joint_disturbance_input_port())
+    if moment_ports:
+        m = _summed(builder, moment_ports, "platform_moment_sum")
+        builder.Connect(m, plant.get_platform_moment_input_port())
+
+    logs = {
+        "state": plant.get_state_output_port(),
+        "desired": source.get_desired_output_port(),
+        "tau": tau,
+    }
+    if noise is not None:
+        logs["measured"] = measured
+    if disturbance_ports:
+        logs["joint_disturbance"] = d
+    if controller.get_internal_state_output_port() is not None:
+        logs["internal_state"] = controller.get_internal_state_output_port()
+    logs.update(extra_logs)
+    for name, port in logs.items():
+        handles.loggers[name] = LogVectorOutput(port, builder, period)
+    diagram = builder.Build()
+    diagram.set_name(f"rspm_{scenario.name}_{scenario.controller.name}")
+    return diagram, handles
+
+
+# -- result -----------------------------------------------------------------------------------
+@dataclass
+class RunResult:
+    """One run: samples at the control period, metrics and verdict.
+
+    ``t`` (N,), ``x``/``xdot``/``x_d``/``xdot_d`` (N, 3) rad and rad/s, ``tau`` (N, 3) N·m:
+    the motor torque held over [t_k, t_k + T). ``signals`` holds the other logs by name
+    (``measured``, ``joint_disturbance``, ``internal_state`` etc., each (N, n); the internal
+    state at t_k is the one the law used at that tick).
+    """
+
+    scenario: Scenario
+    t: np.ndarray
+    x: np.ndarray
+    xdot: np.ndarray
+    x_d: np.ndarray
+    xdot_d: np.ndarray
+    tau: np.ndarray
+    verdict: StabilityVerdict
+    metrics: TrackingMetrics | None
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    wall_time_s: float = float("nan")
+
+    @property
+    def stable(self) -> bool:
+        return self.verdict.stable
+
+    def summary(self) -> dict:
+        """The JSON-ready record of this run (metrics.json of a run folder)."""
+        simulated = float(self.t[-1]) if self.t.size else 0.0
+        return {
+            "run": self.scenario.run_name,
+            "scenario": self.scenario.name,
+            "controller": self.scenario.controller.name,
+            "controller_kind": self.scenario.controller.kind,
+            "plant": self.scenario.plant.kind,
+            "stable": self.verdict.stable,
+            "end_time_s": self.verdict.end_time_s,
+            "reason": self.verdict.reason,
+            "metrics": None if self.metrics is None else self.metrics.as_dict(),
+            "wall_time_s": self.wall_time_s,
+            "real_time_factor": simulated / self.wall_time_s if self.wall_time_s > 0 else None,
+        }
+
+
+def _progress_bar(enabled: bool, total: float, label: str):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=round(total, 3),
+        unit="s",
+        desc=label,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s "
+        "[{elapsed}<{remaining}]",
+        file=sys.stderr,
+    )
+
+
+def _check_now(handles: DiagramHandles, context, x_d) -> str | None:
+    """A cheap check of the plant's current state (at chunk ends)."""
+    plant_context = handles.plant.GetMyContextFromRoot(context)
+    state = handles.plant.get_state_output_port().Eval(plant_context)
+    limits = handles.scenario.limits
+    t = context.get_time()
+    violation = first_violation(
+        [t], state[None, :3], x_d[None, :], limits.operating_box_deg, limits.max_error_deg
+    )
+    if violation is not None:
+        return violation[1]
+    try:
+        kinematics.check_operating_pose(
+            handles.robot, state[:3], limits.operating_box_deg, limits.cond_limit
+        )
+    except ValueError as e:
+        return f"stopped at t = {t:.3f} s: {e}"
+    return None
+
+
+def simulate(
+    scenario,
+    *,
+    duration_s: float | None = None,
+    plant: str | None = None,
+    extensions: Sequence[Extension] = (),
+    progress: bool | None = None,
+    meshcat=None,
+) -> RunResult:
+    """Run ``scenario`` (a Scenario or a one-controller scenario file) and measure it.
+
+    Parameters
+    ----------
+    scenario : Scenario or path
+    duration_s : float, optional
+        Override the scenario's duration (e.g. short test versions).
+    plant : "prototype" or "explicit", optional
+        Override the scenario's plant.
+    extensions : sequence of callables
+        ``extension(builder, handles) -> ExtensionPorts``: extra systems and input terms.
+    progress : bool, optional
+        Show a tqdm progress bar; default: on for runs of at least 2 s when stderr is a
+        terminal.
+
+    Returns
+    -------
+    RunResult
+        Unstable runs (see module docstring) return with ``verdict.stable = False``.
+
+    Raises
+    ------
+    ScenarioError
+        Bad scenario values. WorkspaceError: the start pose is outside the workspace.
+    """
+    scenario = as_scenario(scenario)
+    if duration_s is not None:
+        scenario = scenario.replace(duration_s=float(duration_s))
+    if plant is not None:
+        scenario = scenario.with_plant(plant)
+    if not scenario.duration_s > 0.0:
+        raise ScenarioError(f"duration_s = {scenario.duration_s} s; expected > 0")
+    diagram, handles = build_diagram(scenario, extensions=extensions, meshcat=meshcat)
+    period = scenario.controller.period_s
+    trajectory = scenario.desired_trajectory()
+    x0, xdot0, _ = trajectory.evaluate(0.0)
+    kinematics.check_operating_pose(
+        handles.robot, x0, scenario.limits.operating_box_deg, scenario.limits.cond_limit
+    )
+
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    handles.plant.set_initial_state(handles.plant.GetMyMutableContextFromRoot(context), x0, xdot0)
+    if scenario.plant.kind == "explicit":
+        integrator = ResetIntegratorFromFlags(simulator, "runge_kutta3", scenario.plant.time_step_s)
+        integrator.set_target_accuracy(scenario.plant.integrator_accuracy)
+        # A diverging run otherwise shrinks the step towards 1e-14 s for a long time before
+        # Drake gives up; a step this small is already a sign of divergence.
+        integrator.set_requested_minimum_step_size(MIN_EXPLICIT_STEP_S)
+        integrator.set_throw_on_minimum_step_size_violation(True)
+
+    # One extra period: the torque held over the last sample's interval is logged at its end.
+    n_samples = round(scenario.duration_s / period) + 1
+    t_end = n_samples * period
+    if progress is None:
+        progress = scenario.duration_s >= PROGRESS_MIN_DURATION_S and sys.stderr.isatty()
+    bar = _progress_bar(bool(progress), scenario.duration_s, scenario.run_name)
+    failure: str | None = None
+    wall = time.perf_counter()
+    try:
+        simulator.Initialize()
+        t_next = 0.0
+        while t_next < t_end - 1e-12:
+            t_next = min(t_next + CHUNK_S, t_end)
+            try:
+                simulator.AdvanceTo(t_next)
+            except (ValueError, SimulationError, ArithmeticError) as e:
+                failure = f"stopped at t = {context.get_time():.3f} s: {e}"
+                break
+            except RuntimeError as e:  # Drake's own failures (e.g. integrator step collapse)
+                failure = f"stopped at t = {context.get_time():.3f} s: {e}"
+                break
+            if bar is not None:
+                bar.update(min(t_next, scenario.duration_s) - bar.n)
+            x_d_now = trajectory.evaluate(context.get_time())[0]
+            failure = _check_now(handles, context, x_d_now)
+            if failure is not None:
+                break
+    finally:
+        wall = time.perf_counter() - wall
+        if bar is not None:
+            bar.close()
+    return _collect(scenario, handles, context, n_samples, failure, wall)
+
+
+def _collect(scenario, handles, context, n_samples, failure, wall) -> RunResult:
+    logs = {name: logger.FindLog(context) for name, logger in handles.loggers.items()}
+    t = logs["state"].sample_times()
+    data = {name: log.data().T for name, log in logs.items()}
+    # The logger samples at t_k before the controller's tick at t_k: the torque held over
+    # [t_k, t_k + T) is the sample logged at t_{k+1}.
+    tau_log = data.pop("tau")
+    n = min(n_samples, t.size - 1)
+    tau = tau_log[1 : n + 1]
+    t = t[:n]
+    data = {name: values[:n] for name, values in data.items()}
+    state, desired = data.pop("state"), data.pop("desired")
+    x, xdot = state[:, :3], state[:, 3:]
+    x_d, xdot_d = desired[:, :3], desired[:, 3:6]
+
+    limits = scenario.limits
+    cut = n
+    reason = failure or ""
+    violation = first_violation(t, x, x_d, limits.operating_box_deg, limits.max_error_deg)
+    if violation is not None:
+        cut, reason = violation[0] + 1, violation[1]
+    cond_cut = _first_bad_conditioning(handles.robot, x[:cut], limits.cond_limit)
+    if cond_cut is not None:
+        k = cond_cut
+        cut = k + 1
+        reason = f"near a singularity at t = {t[k]:.3f} s: cond(J_sigma) > {limits.cond_limit:g}"
+    # A run that stops keeps its finite samples up to the stop.
+    finite = np.all(np.isfinite(x[:cut]), axis=1) & np.all(np.isfinite(tau[:cut]), axis=1)
+    if not finite.all():
+        cut = int(np.argmin(finite))
+        reason = reason or f"non-finite values at t = {t[cut]:.3f} s"
+    stable = not reason and n == n_samples
+    if not stable and not reason:
+        reason = f"stopped at t = {t[-1]:.3f} s"
+    t, x, xdot, x_d, xdot_d, tau = (a[:cut] for a in (t, x, xdot, x_d, xdot_d, tau))
+    data = {name: values[:cut] for name, values in data.items()}
+    if "desired" in data:
+        del data["desired"]
+    metrics = tracking_metrics(t, x, x_d, tau) if t.size >= 2 else None
+    end_time = float(t[-1]) if t.size else 0.0
+    verdict = StabilityVerdict(stable, end_time, "" if stable else reason)
+    return RunResult(scenario, t, x, xdot, x_d, xdot_d, tau, verdict, metrics, data, wall)
+
+
+def _first_bad_conditioning(robot, x, limit) -> int | None:
+    if x.shape[0] == 0:
+        return None
+    try:
+        cond = np.linalg.cond(jacobian_sigma_batch(robot, x))
+    except ValueError:  # an unreachable sample: find it one by one
+        for k, row in enumerate(x):
+            try:
+                kinematics.check_operating_pose(robot, row, 180.0, limit)
+            except ValueError:
+                return k
+        return None
+    bad = cond > limit
+    return int(np.argmax(bad)) if bad.any() else None
+
+
+# -- run folders ------------------------------------------------------------------------------
+RUN_FILES = ("scenario.yaml", "metrics.json", "run.npz")
+
+
+def run_directory(root: str | os.PathLike, scenario: Scenario) -> Path:
+    """<root>/<scenario name>/<controller name>."""
+    return Path(root) / scenario.name / scenario.controller.name
+
+
+def save_run(result: RunResult, directory: str | os.PathLike, overwrite: bool = False) -> Path:
+    """Write a run folder atomically: scenario.yaml (the run's one-controller scenario),
+    metrics.json (verdict, metrics, timing) and run.npz (t, x, xdot, x_d, xdot_d, tau and the
+    other logged signals). Refuses to replace an existing folder unless ``overwrite``.
+    """
+    directory = Path(directory)
+    if directory.exists() and not overwrite:
+        raise FileExistsError(f"{directory} exists; choose another --out or pass overwrite")
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=directory.parent, prefix=f".{directory.name}.tmp-"))
+    try:
+        (staging / "scenario.yaml").write_text(result.scenario.to_yaml_text())
+        summary = result.summary()
+        (staging / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
+        arrays = {
+            "t": result.t,
+            "x": result.x,
+            "xdot": result.xdot,
+            "x_d": result.x_d,
+            "xdot_d": result.xdot_d,
+            "tau": result.tau,
+        }
+        arrays.update({f"signal_{k}": v for k, v in result.signals.items()})
+        np.savez_compressed(staging / "run.npz", **arrays)
+        if directory.exists():
+            old = Path(tempfile.mkdtemp(dir=directory.parent, prefix=f".{directory.name}.old-"))
+            os.replace(directory, old / "run")
+            os.replace(staging, directory)
+            shutil.rmtree(old)
+        else:
+            os.replace(staging, directory)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return directory
+
+
+def load_run(directory: str | os.PathLike) -> RunResult:
+    """A RunResult back from a run folder written by ``save_run``."""
+    directory = Path(directory)
+    missing = [name for name in RUN_FILES if not (directory / name).exists()]
+    if missing:
+        raise FileNotFoundError(f"{directory} is not a run folder: missing {missing}")
+    (scenario,) = load_scenario_file(directory / "scenario.yaml")
+    summary = json.loads((directory / "metrics.json").read_text())
+    with np.load(directory / "run.npz") as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    signals = {k[len("signal_") :]: v for k, v in arrays.items() if k.startswith("signal_")}
+    m = summary["metrics"]
+    metrics = None
+    if m is not None:
+        m = dict(m)
+        m["max_axis_error_deg"] = tuple(m["max_axis_error_deg"])
+        m["rms_torque_nm"] = tuple(m["rms_torque_nm"])
+        metrics = TrackingMetrics(**m)
+    verdict = StabilityVerdict(summary["stable"], summary["end_time_s"], summary["reason"])
+    return RunResult(
+        scenario,
+        arrays["t"],
+        arrays["x"],
+        arrays["xdot"],
+        arrays["x_d"],
+        arrays["xdot_d"],
+        arrays["tau"],
+        verdict,
+        metrics,
+        signals,
+        summary.get("wall_time_s", float("nan")),
+    )
+
+
+def write_json_atomic(path: Path, data) -> None:
+    write_text_atomic(path, json.dumps(data, indent=2) + "\n")
+
+
+# -- command line -----------------------------------------------------------------------------
+def format_results_table(results: Sequence[RunResult]) -> str:
+    """A plain-text table: run, verdict, max/mean/RMS error, peak torque, TV, wall time."""
+    header = (
+        f"{'run':34s} {'stable':>7s} {'max|e| °':>9s} {'mean|e| °':>9s} {'rms|e| °':>9s} "
+        f"{'peak tau':>9s} {'TV N·m/s':>9s} {'wall s':>7s}"
+    )
+    lines = [header, "-" * len(header)]
+    for r in results:
+        m = r.metrics
+        verdict = "yes" if r.stable else f"{r.verdict.end_time_s:.2f}s"
+        if m is None:
+            lines.append(f"{r.scenario.run_name:34s} {verdict:>7s}")
+            continue
+        lines.append(
+            f"{r.scenario.run_name:34s} {verdict:>7s} {m.max_error_deg:9.4f} "
+            f"{m.mean_error_deg:9.4f} {m.rms_error_deg:9.4f} {m.peak_torque_nm:9.3f} "
+            f"{m.torque_variation_nm_per_s:9.2f} {r.wall_time_s:7.2f}"
+        )
+    for r in results:
+        if not r.stable:
+            lines.append(f"  {r.scenario.run_name}: {r.verdict.reason}")
+    return "\n".join(lines)
+
+
+def select_runs(path, controllers: Sequence[str] | None = None, include_optional: bool = False):
+    """The runs of a scenario file: the named controllers, or every default one."""
+    runs = load_scenario_file(path)
+    if controllers:
+        by_name = {r.controller.name: r for r in runs}
+        unknown = [c for c in controllers if c not in by_name]
+        if unknown:
+            raise ScenarioError(
+                f"{path}: no controller named {unknown}; expected some of {list(by_name)}"
+            )
+        return [by_name[c] for c in controllers]
+    return [r for r in runs if include_optional or r.controller.run_by_default]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rspm run",
+        description="Run the controllers of one tracking scenario file; write one folder per run.",
+    )
+    parser.add_argument(
+        "scenario", help="scenario YAML file (e.g. rspm_drake/scenarios/ideal.yaml)"
+    )
+    parser.add_argument("--out", required=True, help="output directory (one folder per run)")
+    parser.add_argument(
+        "--controller",
+        action="append",
+        metavar="NAME",
+        help="run only this controller of the file (repeatable; default: every default one)",
+    )
+    parser.add_argument(
+        "--all", action="store_true", help="also run the controllers marked run_by_default: false"
+    )
+    parser.add_argument("--plant", choices=("prototype", "explicit"), help="override the plant")
+    parser.add_argument("--duration", type=float, metavar="S", help="override duration_s")
+    parser.add_argument("--overwrite", action="store_true", help="replace existing run folders")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``rspm run SCENARIO.yaml --out DIR``: returns 0 when every run was simulated (an
+    unstable run is a result, reported in the table), 2 on bad input."""
+    args = build_parser().parse_args(argv)
+    try:
+        runs = select_runs(args.scenario, args.controller, args.all)
+        out = Path(args.out)
+        targets = [run_directory(out, r) for r in runs]
+        existing = [str(p) for p in targets if p.exists()]
+        if existing and not args.overwrite:
+            raise FileExistsError(f"run folder(s) exist: {existing}; pass --overwrite to replace")
+        results = []
+        for run, target in zip(runs, targets, strict=True):
+            result = simulate(
+                run,
+                duration_s=args.duration,
+                plant=args.plant,
+                progress=None if not args.no_progress else False,
+            )
+            save_run(result, target, overwrite=args.overwrite)
+            results.append(result)
+    except (ValueError, FileExistsError) as e:
+        print(f"rspm run: error: {e}", file=sys.stderr)
+        return 2
+    print(format_results_table(results))
+    print(f"\nrun folders: {out}")
+    return 0
+
+
+__all__ = [
+    "DiagramHandles",
+    "Extension",
+    "ExtensionPorts",
+    "RunResult",
+    "build_diagram",
+    "load_run",
+    "main",
+    "save_run",
+    "simulate",
+]
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,508 @@
+"""Tracking scenarios (Table IV and beyond): typed dataclasses and a strict YAML loader.
+
+A scenario file (``rspm_drake/scenarios/*.yaml``) describes one experiment row: the plant,
+the controller's model, the desired trajectory, noise, disturbance, stop limits, and a list
+of ``controllers``. Loading it gives one :class:`Scenario` per controller, each a complete
+description of one run. A run folder holds its :class:`Scenario` written back as a
+one-controller file, which loads again to the same run.
+
+Every key is checked: unknown keys, missing required keys, values outside their range, an
+unknown controller kind or a negative gain raise :class:`~rspm_drake.errors.ScenarioError`
+naming the file and the field (e.g. ``controllers[2] (smc).gains.kp``). Fields with a
+default may be left out; the defaults are the values of scenarios.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import yaml
+
+from rspm_drake.control_laws import CONTROLLER_KINDS, get_law
+from rspm_drake.errors import ParameterError, ScenarioError
+from rspm_drake.params import RobotParams, perturbed, write_text_atomic
+from rspm_drake.signals import DisturbanceProfile
+from rspm_drake.trajectory import AXIS_NAMES, SmoothSinusoid
+
+SCENARIO_DIR = Path(__file__).with_name("scenarios")
+# The paper's experiments, in report order (Table IV rows, then the inversion/eversion run).
+PAPER_SCENARIOS = ("ideal", "upper_bound", "lower_bound", "disturbance", "inversion_eversion")
+PLANT_KINDS = ("prototype", "explicit")
+
+
+def _fail(where: str, message: str):
+    raise ScenarioError(f"{where}: {message}")
+
+
+def _number(value, where: str, *, minimum=None, exclusive=True, integer=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        _fail(where, f"{value!r} is not a number")
+    if not math.isfinite(value):
+        _fail(where, f"{value!r} is not finite")
+    if integer and int(value) != value:
+        _fail(where, f"{value!r} is not an integer")
+    if minimum is not None:
+        bad = value <= minimum if exclusive else value < minimum
+        if bad:
+            relation = ">" if exclusive else ">="
+            _fail(where, f"{value!r} is out of range; expected {relation} {minimum:g}")
+    return int(value) if integer else float(value)
+
+
+@dataclass(frozen=True)
+class _Section:
+    """A scenario section: dataclass fields are the YAML keys (one comment each, with unit)."""
+
+    KEY: ClassVar[str] = ""
+
+    @classmethod
+    def from_dict(cls, data, where: str):
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            _fail(where, f"expected a mapping, got {type(data).__name__}")
+        names = [f.name for f in dataclasses.fields(cls) if f.init]
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            _fail(where, f"unknown key(s) {unknown}; expected only {names}")
+        for f in dataclasses.fields(cls):
+            required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+            if f.init and required and f.name not in data:
+                _fail(f"{where}.{f.name}", "missing required key")
+        values = {k: cls._parse(k, v, f"{where}.{k}") for k, v in data.items()}
+        return cls(**values)
+
+    @classmethod
+    def _parse(cls, key: str, value, where: str):
+        return value
+
+    def to_dict(self) -> dict:
+        out = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, tuple):
+                value = [list(v) if isinstance(v, tuple) else v for v in value]
+            out[f.name] = value
+        return out
+
+
+@dataclass(frozen=True)
+class PlantConfig(_Section):
+    kind: str = "prototype"  # "prototype" (Drake closed-chain MultibodyPlant) or "explicit"
+    # Prototype: the SAP step (s). Explicit: the integrator's maximum step (s).
+    time_step_s: float = 5e-4
+    # Explicit plant only: the error-controlled integrator's target accuracy.
+    integrator_accuracy: float = 1e-6
+
+    @classmethod
+    def _parse(cls, key, value, where):
+        if key == "kind":
+            if value not in PLANT_KINDS:
+                _fail(where, f"{value!r} is not a plant; expected one of {list(PLANT_KINDS)}")
+            return value
+        return _number(value, where, minimum=0.0)
+
+
+@dataclass(frozen=True)
+class ModelConfig(_Section):
+    """The controller's model: ``perturbed(robot, inertia_scale, kinematic_scale)``."""
+
+    inertia_scale: float = 1.0  # every mass and inertia x this (upper 1.30, lower 0.70)
+    kinematic_scale: float = 1.0  # alpha1, alpha2, gamma, eta_2, eta_3 x this (1.15 / 0.85)
+
+    @classmethod
+    def _parse(cls, key, value, where):
+        return _number(value, where, minimum=0.0)
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig(_Section):
+    """x_d,axis = amplitude · s(t) · sin(2π f t), s the quintic smooth-step over ramp_s."""
+
+    axis: str  # "phi" (plantar/dorsiflexion), "theta" (inversion/eversion) or "psi"
+    amplitude_deg: float  # A, degrees
+    frequency_hz: float  # f, Hz
+    ramp_s: float = 1.0  # smooth-step rise time, s
+
+    @classmethod
+    def _parse(cls, key, value, where):
+        if key == "axis":
+            if value not in AXIS_NAMES:
+                _fail(where, f"{value!r} is not an axis; expected one of {list(AXIS_NAMES)}")
+            return value
+        if key == "amplitude_deg":
+            value = _number(value, where)
+            if not 0.0 < abs(value) <= 30.0:
+                _fail(where, f"{value!r}° is out of range; expected 0 < |A| <= 30°")
+            return value
+        return _number(value, where, minimum=0.0)
+
+    def build(self) -> SmoothSinusoid:
+        return SmoothSinusoid(
+            self.axis, math.radians(self.amplitude_deg), self.frequency_hz, self.ramp_s
+        )
+
+
+@dataclass(frozen=True)
+class NoiseConfig(_Section):
+    """Uniform noise on every component of x and xdot (scenarios.md)."""
+
+    # Amplitude in % of max ‖x_d‖ (for x) and of max ‖xdot_d‖ (for xdot) along the desired
+    # trajectory; 0 = no noise. The paper's value: 0.01 %.
+    percent_of_peak: float = 0.0
+
+    @classmethod
+    def _parse(cls, key, value, where):
+        return _number(value, where, minimum=0.0, exclusive=False)
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig(_Section):
+    """Joint-space disturbance d_i(t) added to tau (scenarios.md, Fig. 17(a) stand-in)."""
+
+    enabled: bool = False
+    sine_amplitude_nm: float = 0.6  # N·m
+    sine_frequency_hz: float = 0.5  # Hz; joint i has phase 2π(i-1)/3
+    pulse_amplitude_nm: float = 2.0  # N·m, raised-cosine pulse peak
+    pulse_width_s: float = 0.2  # s
+    pulse_times_s: tuple = ((3.0, 7.5), (4.5, 9.0), (6.0, 10.5))  # per joint, s
+
+    @classmethod
+    def _parse(cls, key, value, where):
+        if key == "enabled":
+            if not isinstance(value, bool):
+                _fail(where, f"{value!r} is not true/false")
+            return value
+        if key == "pulse_times_s":
+            if not isinstance(value, list) or len(value) != 3:
+                _fail(where, f"{value!r} is not a list of 3 lists of times (one per joint)")
+            rows = []
+            for i, row in enumerate(value):
+                if not isinstance(row, list):
+                    _fail(f"{where}[{i}]", f"{row!r} is not a list of times")
+                rows.append(
+                    tuple(
+                        _number(t, f"{where}[{i}][{k}]", minimum=0.0, exclusive=False)
+                        for k, t in enumerate(row)
+                    )
+                )
+            return tuple(rows)
+        minimum = 0.0 if key == "pulse_width_s" else None
+        if key.endswith("amplitude_nm") or key == "sine_frequency_hz":
+            return _number(value, where, minimum=0.0, exclusive=False)
+        return _number(value, where, minimum=minimum)
+
+    def build(self) -> DisturbanceProfile:
+        return DisturbanceProfile(
+            sine_amplitude_nm=self.sine_amplitude_nm,
+            sine_frequency_hz=self.sine_frequency_hz,
+            pulse_amplitude_nm=self.pulse_amplitude_nm,
+            pulse_width_s=self.pulse_width_s,
+            pulse_times_s=self.pulse_times_s,
+        )
+
+
+@dataclass(frozen=True)
+class LimitsConfig(_Section):
+    """When a run stops and is reported unstable (checked on the plant's true state)."""
+
+    operating_box_deg: float = 30.0  # |phi|, |theta|, |psi| must stay within this, degrees
+    max_error_deg: float = 10.0  # ‖e_x‖ above this counts as diverged, degrees
+    cond_limit: float = 20.0  # cond(J_sigma) above this counts as (near) singular
+
+    @classmethod
+    def _parse(cls, key, value, where):
+        return _number(value, where, minimum=0.0)
+
+
+@dataclass(frozen=True)
+class ControllerConfig(_Section):
+    """One controller of a scenario: a law, its gains and its sampling period."""
+
+    name: str  # unique within the file; names the run folder
+    kind: str  # "ctc", "smc", "smc_tde" or "pc"
+    period_s: float = 1e-3  # control period T (zero-order hold), s
+    # Gains of the law (keys = the fields of its gains dataclass in control_laws.py: scalars
+    # for c · I or lists of 3 for a diagonal); absent keys take the Table III defaults.
+    gains: dict = field(default_factory=dict)
+    # False: listed and runnable (``rspm run FILE --controller NAME``) but not part of the
+    # default set (e.g. SMC + TDE in the disturbance row, absent from the paper's table).
+    run_by_default: bool = True
+
+    @classmethod
+    def _parse(cls, key, value, where):
+        if key == "name":
+            if not isinstance(value, str) or not value or not value.replace("_", "").isalnum():
+                _fail(where, f"{value!r} is not a name (letters, digits and _ only)")
+            return value
+        if key == "kind":
+            if value not in CONTROLLER_KINDS:
+                _fail(
+                    where,
+                    f"{value!r} is not a controller; expected one of {list(CONTROLLER_KINDS)}",
+                )
+            return value
+        if key == "period_s":
+            return _number(value, where, minimum=0.0)
+        if key == "run_by_default":
+            if not isinstance(value, bool):
+                _fail(where, f"{value!r} is not true/false")
+            return value
+        if not isinstance(value, dict):
+            _fail(where, f"expected a mapping of gains, got {type(value).__name__}")
+        return dict(value)
+
+    def gains_fields(self) -> list[str]:
+        gains_type = get_law(self.kind).gains_type
+        return [f.name for f in dataclasses.fields(gains_type) if f.init]
+
+    def build_gains(self, where: str = "controller"):
+        """The law's gains dataclass; ScenarioError naming the gain on a bad value."""
+        gains_type = get_law(self.kind).gains_type
+        allowed = self.gains_fields()
+        unknown = sorted(set(self.gains) - set(allowed))
+        if unknown:
+            _fail(f"{where}.gains", f"unknown key(s) {unknown}; expected only {allowed}")
+        values = {}
+        for key, value in self.gains.items():
+            here = f"{where}.gains.{key}"
+            if key == "variant":
+                values[key] = value
+                continue
+            array = np.asarray(value, dtype=object)
+            flat = array.ravel().tolist() if array.ndim else [value]
+            for item in flat:
+                _number(item, here)
+                if item < 0:
+                    _fail(here, f"{value!r} is negative; gains must be > 0")
+            values[key] = np.asarray(value, dtype=float) if array.ndim else float(value)
+        try:
+            return gains_type(**values)
+        except ParameterError as e:
+            raise ScenarioError(f"{where}.gains: {e}") from e
+
+    def to_dict(self) -> dict:
+        out = super().to_dict()
+        out["gains"] = {
+            k: (list(v) if isinstance(v, list | tuple) else v) for k, v in self.gains.items()
+        }
+        return out
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run: a scenario row with one controller. Read-only once loaded.
+
+    ``name`` is the row (e.g. "upper_bound"), ``run_name`` = "<name>/<controller name>".
+    """
+
+    name: str
+    seed: int  # seeds the measurement noise (np.random.default_rng)
+    duration_s: float  # simulated time, s
+    trajectory: TrajectoryConfig
+    controller: ControllerConfig
+    description: str = ""
+    robot_file: str | None = None  # robot YAML (None: RobotParams.paper())
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
+
+    @property
+    def run_name(self) -> str:
+        return f"{self.name}/{self.controller.name}"
+
+    # -- what the run is built from -------------------------------------------------------
+    def robot(self) -> RobotParams:
+        """The plant's robot (nominal)."""
+        return (
+            RobotParams.paper()
+            if self.robot_file is None
+            else RobotParams.from_yaml(self.robot_file)
+        )
+
+    def controller_model(self, robot: RobotParams | None = None) -> RobotParams:
+        """The controller's model: perturbed(robot, inertia_scale, kinematic_scale)."""
+        robot = self.robot() if robot is None else robot
+        return perturbed(robot, self.model.inertia_scale, self.model.kinematic_scale)
+
+    def gains(self):
+        return self.controller.build_gains(f"controller ({self.controller.name})")
+
+    def desired_trajectory(self) -> SmoothSinusoid:
+        return self.trajectory.build()
+
+    def replace(self, **changes) -> Scenario:
+        return dataclasses.replace(self, **changes)
+
+    def with_plant(self, kind: str) -> Scenario:
+        return self.replace(plant=dataclasses.replace(self.plant, kind=kind))
+
+    # -- YAML -------------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """This run as a scenario-file mapping with a single controller."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "seed": self.seed,
+            "duration_s": self.duration_s,
+            "robot_file": self.robot_file,
+            "plant": self.plant.to_dict(),
+            "model": self.model.to_dict(),
+            "trajectory": self.trajectory.to_dict(),
+            "noise": self.noise.to_dict(),
+            "disturbance": self.disturbance.to_dict(),
+            "limits": self.limits.to_dict(),
+            "controllers": [self.controller.to_dict()],
+        }
+
+    def to_yaml_text(self) -> str:
+        return (
+            f"# rspm-drake scenario: run {self.run_name} (see rspm_drake/scenario.py for the "
+            "meaning and unit of each key)\n" + yaml.safe_dump(self.to_dict(), sort_keys=False)
+        )
+
+    def to_yaml(self, path: str | os.PathLike, overwrite: bool = False) -> Path:
+        path = Path(path)
+        if path.exists() and not overwrite:
+            raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+        write_text_atomic(path, self.to_yaml_text())
+        return path
+
+
+_TOP_LEVEL = {
+    "name": None,
+    "description": None,
+    "seed": None,
+    "duration_s": None,
+    "robot_file": None,
+    "plant": PlantConfig,
+    "model": ModelConfig,
+    "trajectory": TrajectoryConfig,
+    "noise": NoiseConfig,
+    "disturbance": DisturbanceConfig,
+    "limits": LimitsConfig,
+    "controllers": None,
+}
+_REQUIRED = ("name", "seed", "duration_s", "trajectory", "controllers")
+
+
+def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
+    """Every run of a scenario mapping (one per entry of ``controllers``).
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``source`` and the offending field.
+    """
+    if not isinstance(data, dict):
+        _fail(source, f"expected a mapping at the top level, got {type(data).__name__}")
+    unknown = sorted(set(data) - set(_TOP_LEVEL))
+    if unknown:
+        _fail(source, f"unknown key(s) {unknown}; expected only {list(_TOP_LEVEL)}")
+    for key in _REQUIRED:
+        if key not in data:
+            _fail(f"{source}: {key}", "missing required key")
+    name = data["name"]
+    if not isinstance(name, str) or not name or not name.replace("_", "").isalnum():
+        _fail(f"{source}: name", f"{name!r} is not a name (letters, digits and _ only)")
+    description = data.get("description", "") or ""
+    if not isinstance(description, str):
+        _fail(f"{source}: description", f"{description!r} is not text")
+    seed = _number(data["seed"], f"{source}: seed", minimum=0, exclusive=False, integer=True)
+    duration = _number(data["duration_s"], f"{source}: duration_s", minimum=0.0)
+    robot_file = data.get("robot_file")
+    if robot_file is not None and not isinstance(robot_file, str):
+        _fail(f"{source}: robot_file", f"{robot_file!r} is not a path")
+    sections = {
+        key: cls.from_dict(data.get(key), f"{source}: {key}")
+        for key, cls in _TOP_LEVEL.items()
+        if cls is not None
+    }
+    controllers = data["controllers"]
+    if not isinstance(controllers, list) or not controllers:
+        _fail(f"{source}: controllers", "expected a non-empty list of controllers")
+    runs, seen = [], set()
+    for i, entry in enumerate(controllers):
+        label = entry.get("name", "?") if isinstance(entry, dict) else "?"
+        where = f"{source}: controllers[{i}] ({label})"
+        config = ControllerConfig.from_dict(entry, where)
+        if config.name in seen:
+            _fail(f"{where}.name", f"{config.name!r} is used twice; names must be unique")
+        seen.add(config.name)
+        config.build_gains(where)  # validate now, before any run starts
+        runs.append(
+            Scenario(
+                name=name,
+                seed=seed,
+                duration_s=duration,
+                trajectory=sections["trajectory"],
+                controller=config,
+                description=description,
+                robot_file=robot_file,
+                plant=sections["plant"],
+                model=sections["model"],
+                noise=sections["noise"],
+                disturbance=sections["disturbance"],
+                limits=sections["limits"],
+            )
+        )
+    return runs
+
+
+def load_scenario_file(path: str | os.PathLike) -> list[Scenario]:
+    """Every run of a scenario file (one per controller), in file order."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError as e:
+        raise ScenarioError(f"{path}: no such scenario file") from e
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{path}: malformed YAML: {e}") from e
+    return scenarios_from_dict(data, str(path))
+
+
+def load_scenario(path: str | os.PathLike, controller: str | None = None) -> Scenario:
+    """The run of ``path`` for ``controller`` (a controller name; optional if only one)."""
+    runs = load_scenario_file(path)
+    if controller is None:
+        if len(runs) != 1:
+            names = [r.controller.name for r in runs]
+            raise ScenarioError(f"{path}: holds {len(runs)} controllers {names}; choose one")
+        return runs[0]
+    for run in runs:
+        if run.controller.name == controller:
+            return run
+    names = [r.controller.name for r in runs]
+    raise ScenarioError(f"{path}: no controller named {controller!r}; expected one of {names}")
+
+
+def paper_scenario_path(name: str) -> Path:
+    """The shipped scenario file of a paper experiment (one of ``PAPER_SCENARIOS``)."""
+    if name not in PAPER_SCENARIOS:
+        raise ScenarioError(f"{name!r} is not a paper scenario; expected one of {PAPER_SCENARIOS}")
+    return SCENARIO_DIR / f"{name}.yaml"
+
+
+def paper_runs(include_optional: bool = False) -> list[Scenario]:
+    """Every default run of the shipped paper scenarios, in report order."""
+    runs = []
+    for name in PAPER_SCENARIOS:
+        for run in load_scenario_file(paper_scenario_path(name)):
+            if include_optional or run.controller.run_by_default:
+                runs.append(run)
+    return runs
+
+
+def as_scenario(value: Any) -> Scenario:
+    """A Scenario from a Scenario, or from a path to a one-controller file."""
+    if isinstance(value, Scenario):
+        return value
+    return load_scenario(value)

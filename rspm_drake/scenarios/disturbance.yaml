@@ -1,0 +1,60 @@
+# Table IV, row 3: external joint-space disturbance, nominal model, no noise (scenarios.md;
+# the paper's Fig. 17(a) is not published numerically: sinusoid + human-like pulses).
+# One file = one experiment row; `rspm run` runs every controller listed (or the one chosen
+# with --controller), each in its own run folder. Keys and units: rspm_drake/scenario.py.
+name: disturbance
+description: >-
+  Plantar/dorsiflexion tracking with the exact model and no noise, under the joint-space
+  disturbance of scenarios.md added to the motor torques.
+seed: 3
+duration_s: 12.0
+robot_file: null               # null: RobotParams.paper() for the plant
+plant:
+  kind: prototype              # prototype (Drake closed chains, SAP) | explicit
+  time_step_s: 0.0005          # s: prototype step; explicit plant: max integration step
+  integrator_accuracy: 1.0e-6  # explicit plant only
+model:                         # the controllers' model: perturbed(plant robot, ...)
+  inertia_scale: 1.0
+  kinematic_scale: 1.0
+trajectory:                    # phi_d = A s(t) sin(2 pi f t), s: quintic smooth-step
+  axis: phi
+  amplitude_deg: 20.0
+  frequency_hz: 0.25
+  ramp_s: 1.0
+noise:
+  percent_of_peak: 0.0         # % of max |x_d| (on x) and of max |xdot_d| (on xdot)
+disturbance:                   # d_i = a_s sin(2 pi f_s t + 2 pi (i-1)/3) + pulses, N.m
+  enabled: true
+  sine_amplitude_nm: 0.6
+  sine_frequency_hz: 0.5
+  pulse_amplitude_nm: 2.0      # raised-cosine pulses of width pulse_width_s, centred on
+  pulse_width_s: 0.2           # the times below (one list per joint)
+  pulse_times_s: [[3.0, 7.5], [4.5, 9.0], [6.0, 10.5]]
+limits:                        # a run crossing these stops and is reported unstable
+  operating_box_deg: 30.0
+  max_error_deg: 10.0
+  cond_limit: 20.0
+controllers:                   # Table III gains; phi_b, eps, B, Upsilon from scenarios.md
+  - name: ctc
+    kind: ctc
+    period_s: 0.001
+    gains: {kp: 225.0, kd: 225.0}
+  - name: smc
+    kind: smc
+    period_s: 0.001
+    gains: {kp: 220.0, kd: 220.0, surface: 1.0, switching: 60.0, boundary_layer: 0.2}
+  - name: pc
+    kind: pc
+    period_s: 0.001
+    gains: {kp: 220.0, kd: 220.0, adaptation: 300.0, backstepping: 10.0, upsilon: 20.0,
+            epsilon: 0.005, variant: proof}
+  - name: pc_literal
+    kind: pc
+    period_s: 0.001
+    gains: {kp: 220.0, kd: 220.0, adaptation: 300.0, backstepping: 10.0, upsilon: 20.0,
+            epsilon: 0.005, variant: literal}
+  - name: smc_tde              # absent from the paper's disturbance row; runnable
+    kind: smc_tde
+    period_s: 0.001
+    gains: {kp: 175.0, kd: 175.0, surface: 1.0, switching: 60.0, boundary_layer: 0.2}
+    run_by_default: false

@@ -1,0 +1,310 @@
+"""Scenario files, the closed-loop ``simulate()`` of diagrams/run_scenario.py, and metrics.
+
+Short versions of every shipped scenario run through the same ``simulate()`` the command
+line uses, mostly on the explicit plant (fast); one short run per scenario on the Drake
+prototype.
+"""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose, assert_array_equal
+
+from diagrams.run_scenario import load_run, main, save_run, simulate
+from rspm_drake.errors import ScenarioError
+from rspm_drake.metrics import first_violation, tracking_metrics
+from rspm_drake.scenario import (
+    PAPER_SCENARIOS,
+    load_scenario,
+    load_scenario_file,
+    paper_runs,
+    paper_scenario_path,
+    scenarios_from_dict,
+)
+from rspm_drake.trajectory import SmoothSinusoid, smooth_step
+
+
+def scenario_dict(name="ideal"):
+    return yaml.safe_load(paper_scenario_path(name).read_text())
+
+
+def run(name, controller, **changes):
+    return load_scenario(paper_scenario_path(name), controller).replace(**changes)
+
+
+# -- scenario files ------------------------------------------------------------------------
+def test_every_shipped_scenario_loads_with_the_table_iii_gains():
+    runs = paper_runs(include_optional=True)
+    assert {r.name for r in runs} == set(PAPER_SCENARIOS)
+    for r in runs:
+        gains = r.gains()
+        expected_kp = {"ctc": 225.0, "smc": 220.0, "smc_tde": 175.0, "pc": 220.0}
+        assert_allclose(gains.kp, expected_kp[r.controller.kind] * np.eye(3))
+        assert r.controller.period_s == 1e-3
+        if r.controller.kind == "pc":
+            assert_allclose(gains.P, np.eye(3), atol=1e-14)
+    default = {(r.name, r.controller.name) for r in paper_runs()}
+    assert ("disturbance", "smc_tde") not in default  # left out as in the paper ...
+    assert ("disturbance", "smc_tde") in {(r.name, r.controller.name) for r in runs}  # runnable
+    upper = load_scenario(paper_scenario_path("upper_bound"), "pc")
+    assert (upper.model.inertia_scale, upper.model.kinematic_scale) == (1.30, 1.15)
+    assert upper.noise.percent_of_peak == 0.01
+
+
+def test_scenario_round_trips_through_its_one_controller_yaml(tmp_path):
+    original = load_scenario(paper_scenario_path("disturbance"), "pc_literal")
+    path = original.to_yaml(tmp_path / "scenario.yaml")
+    again = load_scenario(path)
+    assert again == original
+    with pytest.raises(FileExistsError):
+        original.to_yaml(path)
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda d: d["controllers"][0].update(kind="lqr"), r"controllers\[0\] \(ctc\)\.kind"),
+        (lambda d: d["controllers"][1]["gains"].update(kp=-220.0), r"\(smc\)\.gains\.kp"),
+        (lambda d: d["controllers"][3]["gains"].update(adaptation=[300, -1, 300]), "adaptation"),
+        (lambda d: d.pop("seed"), "seed"),
+        (lambda d: d["trajectory"].pop("axis"), r"trajectory\.axis"),
+        (lambda d: d.update(sead=3), r"unknown key\(s\) \['sead'\]"),
+        (lambda d: d["noise"].update(amplitude=0.1), r"noise: unknown key\(s\) \['amplitude'\]"),
+        (lambda d: d["controllers"][0]["gains"].update(ki=3.0), r"\(ctc\)\.gains: unknown"),
+        (lambda d: d["plant"].update(kind="simscape"), r"plant\.kind"),
+        (lambda d: d["trajectory"].update(amplitude_deg=45.0), r"trajectory\.amplitude_deg"),
+        (lambda d: d["noise"].update(percent_of_peak=-0.01), r"noise\.percent_of_peak"),
+        (lambda d: d["controllers"][2].update(period_s=0.0), r"\(smc_tde\)\.period_s"),
+        (lambda d: d["controllers"][3]["gains"].update(variant="printed"), "variant"),
+        (lambda d: d["controllers"][4].update(name="pc"), "used twice"),
+        (lambda d: d.update(duration_s="long"), "duration_s"),
+        (lambda d: d["controllers"][3]["gains"].update(backstepping=0.0), "backstepping"),
+    ],
+)
+def test_bad_scenario_values_raise_scenario_error_naming_the_field(edit, field, tmp_path):
+    data = scenario_dict()
+    edit(data)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ScenarioError, match=field) as info:
+        load_scenario_file(path)
+    assert str(path) in str(info.value)
+
+
+def test_malformed_or_missing_files_raise_scenario_error(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: [unclosed\n")
+    with pytest.raises(ScenarioError, match="malformed YAML"):
+        load_scenario_file(bad)
+    with pytest.raises(ScenarioError, match="no such scenario file"):
+        load_scenario_file(tmp_path / "absent.yaml")
+    with pytest.raises(ScenarioError, match="choose one"):
+        load_scenario(paper_scenario_path("ideal"))
+    with pytest.raises(ScenarioError, match="no controller named 'lqr'"):
+        load_scenario(paper_scenario_path("ideal"), "lqr")
+
+
+def test_minimal_scenario_takes_the_scenarios_md_defaults():
+    data = {
+        "name": "mini",
+        "seed": 0,
+        "duration_s": 1.0,
+        "trajectory": {"axis": "psi", "amplitude_deg": 10.0, "frequency_hz": 0.5},
+        "controllers": [{"name": "pc", "kind": "pc"}],
+    }
+    (scenario,) = scenarios_from_dict(data)
+    assert scenario.plant.kind == "prototype" and scenario.plant.time_step_s == 5e-4
+    assert scenario.controller.period_s == 1e-3
+    gains = scenario.gains()
+    assert_allclose(gains.adaptation, 300 * np.eye(3))
+    assert gains.epsilon == 0.005 and gains.variant == "proof"
+
+
+# -- trajectory ----------------------------------------------------------------------------
+def test_smooth_sinusoid_derivatives_match_finite_differences_and_start_at_rest():
+    trajectory = SmoothSinusoid("theta", np.radians(15.0), 0.25, ramp_s=1.0)
+    t = np.linspace(0.05, 3.0, 60)
+    h = 1e-5
+    t = t[np.abs(t - 1.0) > 10 * h]  # the ramp's end: xddot_d is only C0 there (jerk jumps)
+    x, xd, xdd = trajectory.evaluate(t)
+    xp, xdp, _ = trajectory.evaluate(t + h)
+    xm, xdm, _ = trajectory.evaluate(t - h)
+    assert_allclose(xd, (xp - xm) / (2 * h), atol=1e-8)
+    assert_allclose(xdd, (xdp - xdm) / (2 * h), atol=1e-7)
+    assert_allclose(x[:, [0, 2]], 0.0)
+    start = np.concatenate(trajectory.evaluate(0.0))
+    assert_array_equal(start, np.zeros(9))
+    s, s_dot, s_ddot = smooth_step(np.array([0.0, 0.5, 1.0, 2.0]), 1.0)
+    assert_allclose(s, [0.0, 0.5, 1.0, 1.0])
+    assert_allclose(s_dot[[0, 2, 3]], 0.0) and assert_allclose(s_ddot[[0, 2, 3]], 0.0)
+    peak_x, peak_xdot = trajectory.peak_norms(12.0)
+    assert_allclose(peak_x, np.radians(15.0), rtol=1e-6)
+    assert_allclose(trajectory.peak_norms(), (peak_x, peak_xdot), rtol=1e-9)  # ramp + 1 period
+    # Independently: the largest finite-difference rate of x_d on a fine grid. (It lies in
+    # the ramp, where s' adds to the sinusoid's A 2 pi f.)
+    fine = np.linspace(0.0, 12.0, 240_001)
+    rate = np.abs(np.diff(trajectory.evaluate(fine)[0][:, 1])) / (fine[1] - fine[0])
+    assert_allclose(peak_xdot, rate.max(), rtol=1e-4)
+    assert peak_xdot > np.radians(15.0) * 2 * np.pi * 0.25
+
+
+# -- metrics -------------------------------------------------------------------------------
+def test_metrics_of_known_signals():
+    t = np.linspace(0.0, 2.0, 2001)
+    x_d = np.zeros((t.size, 3))
+    x = np.zeros_like(x_d)
+    x[:, 0] = np.radians(0.3)  # constant 0.3° error on phi
+    x[:, 1] = np.radians(0.4) * (t > 1.0)  # plus 0.4° on theta after 1 s
+    tau = np.zeros_like(x_d)
+    tau[:, 2] = 0.5 * np.sin(2 * np.pi * 2.0 * t)  # 2 Hz, 0.5 N·m: TV = 4 · 0.5 · 2 per second
+    m = tracking_metrics(t, x, x_d, tau)
+    assert_allclose(m.max_error_deg, 0.5, rtol=1e-12)
+    assert_allclose(m.mean_error_deg, (0.3 * 1001 + 0.5 * 1000) / 2001, rtol=1e-12)
+    assert_allclose(m.rms_error_deg, np.sqrt((0.09 * 1001 + 0.25 * 1000) / 2001), rtol=1e-12)
+    assert_allclose(m.max_axis_error_deg, [0.3, 0.4, 0.0], atol=1e-12)
+    assert_allclose(m.peak_torque_nm, 0.5, rtol=1e-6)
+    assert_allclose(m.rms_torque_nm[2], 0.5 / np.sqrt(2), rtol=1e-3)
+    assert_allclose(m.torque_variation_nm_per_s, 4.0, rtol=1e-4)
+    with pytest.raises(ValueError, match="NaN"):
+        tracking_metrics(t, x * np.nan, x_d, tau)
+
+
+def test_first_violation_names_box_error_and_non_finite():
+    t = np.arange(5) * 0.1
+    x = np.zeros((5, 3))
+    x_d = np.zeros((5, 3))
+    assert first_violation(t, x, x_d, 30.0, 10.0) is None
+    x[3, 1] = np.radians(31.0)
+    k, reason = first_violation(t, x, x_d, 30.0, 50.0)
+    assert k == 3 and "operating box" in reason and "theta" in reason
+    x[2, 0] = np.nan
+    assert first_violation(t, x, x_d, 30.0, 50.0)[0] == 2
+    x_d[1, 2] = np.radians(12.0)
+    k, reason = first_violation(t, x, x_d, 30.0, 10.0)
+    assert k == 1 and "diverged" in reason
+
+
+# -- closed loop ---------------------------------------------------------------------------
+@pytest.mark.parametrize("name", PAPER_SCENARIOS)
+def test_short_version_of_each_scenario_runs_every_controller(name):
+    for scenario in load_scenario_file(paper_scenario_path(name)):
+        result = simulate(scenario, duration_s=0.4, plant="explicit", progress=False)
+        assert result.stable, result.verdict.reason
+        assert result.t.shape == (401,) and result.tau.shape == (401, 3)
+        assert_allclose(result.t[-1], 0.4)
+        assert np.isfinite(result.metrics.max_error_deg)
+        if scenario.noise.percent_of_peak > 0:
+            assert result.signals["measured"].shape == (401, 6)
+        if scenario.disturbance.enabled:
+            assert_allclose(
+                result.signals["joint_disturbance"],
+                scenario.disturbance.build().evaluate(result.t),
+                rtol=1e-12,
+            )
+
+
+@pytest.mark.parametrize("name", PAPER_SCENARIOS)
+def test_short_version_of_each_scenario_runs_on_the_prototype_like_the_explicit_plant(name):
+    scenario = load_scenario(paper_scenario_path(name), "pc")
+    assert scenario.plant.kind == "prototype"
+    prototype = simulate(scenario, duration_s=0.3, progress=False)
+    explicit = simulate(scenario, duration_s=0.3, plant="explicit", progress=False)
+    assert prototype.stable, prototype.verdict.reason
+    # The same closed loop on both plants: the orientations agree far below the tracking
+    # errors (up to ~0.8° here); what is left is the prototype's one-step (0.5 ms)
+    # actuation delay and its discrete step.
+    assert np.degrees(np.abs(prototype.x - explicit.x).max()) < 0.02
+
+
+@pytest.mark.parametrize("controller", ["ctc", "smc", "smc_tde", "pc", "pc_literal"])
+def test_ideal_scenario_tracks_to_a_small_error_with_every_controller(controller):
+    result = simulate(run("ideal", controller), duration_s=2.5, plant="explicit")
+    assert result.stable
+    # Through the ramp and the first peak of the 20° sinusoid: below 0.01° (0.05 % of A).
+    assert result.metrics.max_error_deg < 0.01
+    assert np.degrees(np.abs(result.x_d[:, 0]).max()) > 15.0
+
+
+def test_ctc_with_the_exact_model_tracks_near_perfectly_limited_only_by_the_hold():
+    # With the exact model and no noise, the only error left is the zero-order hold's:
+    # it is tiny and halves with the control period (first order in T).
+    errors = []
+    for period in (1e-3, 5e-4):
+        scenario = run("ideal", "ctc")
+        controller = dataclasses.replace(scenario.controller, period_s=period)
+        result = simulate(scenario.replace(controller=controller), duration_s=1.5, plant="explicit")
+        errors.append(result.metrics.max_error_deg)
+    assert errors[0] < 2e-3  # degrees, with A = 20°
+    assert_allclose(errors[1] / errors[0], 0.5, rtol=0.1)
+
+
+def test_noise_is_reproducible_by_seed_through_simulate():
+    base = run("upper_bound", "smc_tde")
+    a = simulate(base, duration_s=0.2, plant="explicit")
+    b = simulate(base, duration_s=0.2, plant="explicit")
+    c = simulate(base.replace(seed=base.seed + 1), duration_s=0.2, plant="explicit")
+    noise_a = a.signals["measured"] - np.hstack([a.x, a.xdot])
+    noise_c = c.signals["measured"] - np.hstack([c.x, c.xdot])
+    assert_array_equal(a.tau, b.tau)
+    assert_array_equal(a.signals["measured"], b.signals["measured"])
+    assert not np.allclose(noise_a, noise_c)
+    peak_x, peak_xdot = base.desired_trajectory().peak_norms(base.duration_s)  # 12 s
+    bound = 1e-4 * np.array([peak_x] * 3 + [peak_xdot] * 3)  # 0.01 % of the peaks
+    assert np.all(np.abs(noise_a) <= bound * (1 + 1e-9))
+    assert np.all(np.abs(noise_a).max(axis=0) > 0.9 * bound)
+
+
+@pytest.mark.parametrize("plant", ["explicit", "prototype"])
+def test_a_diverging_run_is_reported_unstable_not_raised(plant):
+    # Kd T = 10 >> 2: the sampled loop is unstable and the orientation blows up in ~0.1 s.
+    scenario = run("ideal", "ctc")
+    controller = dataclasses.replace(
+        scenario.controller, period_s=5e-3, gains={"kp": 2000.0, "kd": 2000.0}
+    )
+    result = simulate(scenario.replace(controller=controller), duration_s=3.0, plant=plant)
+    assert not result.stable
+    assert result.verdict.end_time_s < 1.0
+    assert result.verdict.reason.startswith(("stopped", "diverged", "left", "near"))
+    assert result.t.size >= 2 and np.all(np.isfinite(result.x))
+    assert result.metrics is not None
+
+
+def test_run_folder_is_written_once_and_loads_back(tmp_path):
+    result = simulate(run("disturbance", "pc"), duration_s=0.2, plant="explicit")
+    folder = save_run(result, tmp_path / "disturbance" / "pc")
+    assert sorted(p.name for p in folder.iterdir()) == ["metrics.json", "run.npz", "scenario.yaml"]
+    summary = json.loads((folder / "metrics.json").read_text())
+    assert summary["stable"] is True
+    assert_allclose(summary["metrics"]["max_error_deg"], result.metrics.max_error_deg)
+    again = load_run(folder)
+    assert again.scenario == result.scenario.with_plant("explicit")
+    assert_array_equal(again.tau, result.tau)
+    assert_array_equal(again.signals["internal_state"], result.signals["internal_state"])
+    with pytest.raises(FileExistsError):
+        save_run(result, folder)
+    save_run(result, folder, overwrite=True)
+    assert not [p for p in folder.parent.iterdir() if p.name.startswith(".")]  # no leftovers
+
+
+def test_command_line_runs_a_scenario_and_refuses_to_overwrite(tmp_path, capsys):
+    argv = [
+        str(paper_scenario_path("lower_bound")),
+        "--out",
+        str(tmp_path),
+        "--controller",
+        "smc",
+        "--plant",
+        "explicit",
+        "--duration",
+        "0.1",
+        "--no-progress",
+    ]
+    assert main(argv) == 0
+    assert (tmp_path / "lower_bound" / "smc" / "metrics.json").exists()
+    assert "lower_bound/smc" in capsys.readouterr().out
+    assert main(argv) == 2
+    assert "exist" in capsys.readouterr().err
+    assert main([*argv[:3], "--controller", "lqr"]) == 2
