@@ -12,6 +12,7 @@ xddot_d are analytic. Numpy only.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,6 +95,8 @@ class SmoothSinusoid:
         Returns arrays of shape (3,) for a scalar t, (N, 3) for an array of N times
         (rad, rad/s, rad/s²).
         """
+        if np.ndim(t) == 0:
+            return self._evaluate_scalar(float(t))
         t_array = np.asarray(t, dtype=float)
         s, s_dot, s_ddot = smooth_step(t_array, self.ramp_s)
         omega = 2.0 * np.pi * self.frequency_hz
@@ -108,10 +111,29 @@ class SmoothSinusoid:
         out[2, ..., self.axis] = accel
         return out[0], out[1], out[2]
 
+    def _evaluate_scalar(self, t: float):
+        # The same formulas with math on floats: called once per control tick, where numpy's
+        # per-call overhead on scalars would cost more than the arithmetic.
+        ramp = self.ramp_s
+        tau = min(max(t / ramp, 0.0), 1.0)
+        s = tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+        if 0.0 < t < ramp:
+            s_dot = 30.0 * tau**2 * (1.0 - tau) ** 2 / ramp
+            s_ddot = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / ramp**2
+        else:
+            s_dot = s_ddot = 0.0
+        omega = 2.0 * math.pi * self.frequency_hz
+        sin, cos = math.sin(omega * t), math.cos(omega * t)
+        a = self.amplitude
+        out = np.zeros((3, 3))
+        out[0, self.axis] = a * s * sin
+        out[1, self.axis] = a * (s_dot * sin + s * omega * cos)
+        out[2, self.axis] = a * (s_ddot * sin + 2.0 * s_dot * omega * cos - s * omega**2 * sin)
+        return out[0], out[1], out[2]
+
     def desired_vector(self, t: float) -> np.ndarray:
         """(x_d, xdot_d, xddot_d) stacked into one (9,) vector: the controllers' input."""
-        x, xd, xdd = self.evaluate(float(t))
-        return np.concatenate([x, xd, xdd])
+        return np.concatenate(self._evaluate_scalar(float(t)))
 
     def peak_norms(
         self, duration_s: float | None = None, samples_per_s: int = 2000

@@ -135,6 +135,14 @@ def test_smooth_sinusoid_derivatives_match_finite_differences_and_start_at_rest(
     assert_allclose(xd, (xp - xm) / (2 * h), atol=1e-8)
     assert_allclose(xdd, (xdp - xdm) / (2 * h), atol=1e-7)
     assert_allclose(x[:, [0, 2]], 0.0)
+    # The scalar path (one tick) and the vectorised path give the same numbers.
+    for row, t_k in enumerate(t):
+        assert_allclose(
+            trajectory.desired_vector(t_k),
+            np.concatenate([x[row], xd[row], xdd[row]]),
+            rtol=1e-13,
+            atol=1e-15,
+        )
     start = np.concatenate(trajectory.evaluate(0.0))
     assert_array_equal(start, np.zeros(9))
     s, s_dot, s_ddot = smooth_step(np.array([0.0, 0.5, 1.0, 2.0]), 1.0)
