@@ -1,0 +1,232 @@
+"""What the controllers see of the virtual prototype, and the loop-closure watchdog.
+
+Layer 1 (numpy only): ``euler_angles`` (the inverse of Q(x) = Rx Ry Rz, rspm-model.md §1),
+``euler_rates`` (xdot = E(x)^-1 omega, Eq. (10)) and ``loop_closure_error``.
+Layer 2: ``RspmSensor`` turns the MultibodyPlant's body poses, spatial velocities and state
+into (x, xdot), (Theta, Thetadot) and the loop-closure error; ``LoopClosureMonitor`` stops a
+simulation whose closed chains come apart.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+from rspm_drake.errors import SimulationError
+from rspm_drake.kinematics import format_pose
+
+
+# -- layer 1 ------------------------------------------------------------------------------
+def euler_angles(R_WM) -> np.ndarray:
+    """XYZ Euler angles x = (phi, theta, psi) with Rx(phi) Ry(theta) Rz(psi) = R_WM (§1).
+
+    Q = [[c2 c3, -c2 s3, s2], [., ., -s1 c2], [., ., c1 c2]], so theta = atan2(Q02,
+    hypot(Q00, Q01)) in [-pi/2, pi/2], phi = atan2(-Q12, Q22), psi = atan2(-Q01, Q00).
+    """
+    q = np.asarray(R_WM, dtype=float)
+    return np.array(
+        [
+            math.atan2(-q[1, 2], q[2, 2]),
+            math.atan2(q[0, 2], math.hypot(q[0, 0], q[0, 1])),
+            math.atan2(-q[0, 1], q[0, 0]),
+        ]
+    )
+
+
+def euler_rates(x, w_WM_W) -> np.ndarray:
+    """xdot = E(x)^-1 omega (Eq. (10)), omega the MP's angular velocity in the world frame.
+
+    With E = [e_x, Rx(phi) e_y, Rx(phi) Ry(theta) e_z], omega = (phidot + s2 psidot,
+    c1 thetadot - s1 c2 psidot, s1 thetadot + c1 c2 psidot), solved in closed form
+    (singular only at theta = ±90°, far outside the workspace).
+    """
+    s1, c1 = math.sin(x[0]), math.cos(x[0])
+    s2, c2 = math.sin(x[1]), math.cos(x[1])
+    wx, wy, wz = (float(w) for w in w_WM_W)
+    psi_dot = (c1 * wz - s1 * wy) / c2
+    return np.array([wx - s2 * psi_dot, c1 * wy + s1 * wz, psi_dot])
+
+
+def loop_closure_error(points_a_W, points_b_W) -> float:
+    """Largest distance (m) between paired points that a closed loop keeps coincident."""
+    gaps = np.asarray(points_a_W, dtype=float) - np.asarray(points_b_W, dtype=float)
+    return float(np.sqrt(np.max(np.sum(np.atleast_2d(gaps) ** 2, axis=1))))
+
+
+# -- layer 2 ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LoopPoint:
+    """A ball constraint of the prototype: point P on body A meets point Q on body B."""
+
+    body_a_index: int
+    p_AP: np.ndarray  # m, in body A's frame
+    body_b_index: int
+    p_BQ: np.ndarray  # m, in body B's frame
+
+
+class RspmSensor(LeafSystem):
+    """The prototype's sensor block: MP orientation and rates, actuated joints, loop error.
+
+    .. pydrake_system::
+
+        name: RspmSensor
+        input_ports:
+        - body_poses
+        - body_spatial_velocities
+        - plant_state
+        output_ports:
+        - state
+        - actuated_state
+        - loop_error
+
+    ``body_poses`` and ``body_spatial_velocities`` are the MultibodyPlant's ports of the same
+    names, ``plant_state`` its (q, v). ``state`` = (x, xdot) of the MP from its pose and
+    angular velocity (XYZ Euler angles, rad and rad/s); ``actuated_state`` = (Theta,
+    Thetadot), Theta = actuated joint angle + home Theta (the paper's convention, the joint
+    axis being -u_i); ``loop_error`` = the largest gap of the ball-constraint point pairs (m).
+
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        The finalized plant whose ports feed this system.
+    platform_index : int
+        BodyIndex of the MP.
+    actuated_positions, actuated_velocities : sequence of int
+        Indices of the actuated joints' angle and rate in q and v.
+    home_theta : array (3,)
+        Theta at the home pose (rad).
+    loop_points : sequence of LoopPoint
+    """
+
+    def __init__(
+        self,
+        plant,
+        platform_index: int,
+        actuated_positions,
+        actuated_velocities,
+        home_theta,
+        loop_points,
+    ):
+        super().__init__()
+        self._platform = int(platform_index)
+        self._num_q = plant.num_positions()
+        self._q_index = np.asarray(actuated_positions, dtype=int)
+        self._v_index = self._num_q + np.asarray(actuated_velocities, dtype=int)
+        self._home_theta = np.asarray(home_theta, dtype=float).copy()
+        self._loop_points = tuple(loop_points)
+        self._poses = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate()
+        )
+        self._velocities = self.DeclareAbstractInputPort(
+            "body_spatial_velocities", plant.get_body_spatial_velocities_output_port().Allocate()
+        )
+        self._plant_state = self.DeclareVectorInputPort(
+            "plant_state", plant.num_positions() + plant.num_velocities()
+        )
+        # Recompute only when the plant's outputs change, not at every time advance.
+        kinematics_tickets = {
+            self.input_port_ticket(self._poses.get_index()),
+            self.input_port_ticket(self._velocities.get_index()),
+        }
+        self._state = self.DeclareVectorOutputPort(
+            "state", 6, self._calc_state, prerequisites_of_calc=kinematics_tickets
+        )
+        self._actuated = self.DeclareVectorOutputPort(
+            "actuated_state",
+            6,
+            self._calc_actuated,
+            prerequisites_of_calc={self.input_port_ticket(self._plant_state.get_index())},
+        )
+        self._loop_error = self.DeclareVectorOutputPort(
+            "loop_error",
+            1,
+            self._calc_loop_error,
+            prerequisites_of_calc={self.input_port_ticket(self._poses.get_index())},
+        )
+
+    def get_body_poses_input_port(self):
+        return self._poses
+
+    def get_body_spatial_velocities_input_port(self):
+        return self._velocities
+
+    def get_plant_state_input_port(self):
+        return self._plant_state
+
+    def get_state_output_port(self):
+        return self._state
+
+    def get_actuated_state_output_port(self):
+        return self._actuated
+
+    def get_loop_error_output_port(self):
+        return self._loop_error
+
+    def _calc_state(self, context, output):
+        R_WM = self._poses.Eval(context)[self._platform].rotation().matrix()
+        w_WM_W = self._velocities.Eval(context)[self._platform].rotational()
+        x = euler_angles(R_WM)
+        output.SetFromVector(np.concatenate([x, euler_rates(x, w_WM_W)]))
+
+    def _calc_actuated(self, context, output):
+        s = self._plant_state.Eval(context)
+        output.SetFromVector(
+            np.concatenate([s[self._q_index] + self._home_theta, s[self._v_index]])
+        )
+
+    def _calc_loop_error(self, context, output):
+        poses = self._poses.Eval(context)
+        worst = 0.0
+        for point in self._loop_points:
+            X_WA = poses[point.body_a_index].GetAsMatrix34()
+            X_WB = poses[point.body_b_index].GetAsMatrix34()
+            gap = X_WA[:, :3] @ point.p_AP + X_WA[:, 3] - X_WB[:, :3] @ point.p_BQ - X_WB[:, 3]
+            squared = float(gap @ gap)
+            if not squared <= worst:  # also propagates NaN, which max() would drop
+                worst = squared
+        output.SetAtIndex(0, math.sqrt(worst))
+
+
+class LoopClosureMonitor(LeafSystem):
+    """Stops a run whose loop-closure error exceeds a limit or whose state is not finite.
+
+    .. pydrake_system::
+
+        name: LoopClosureMonitor
+        input_ports:
+        - loop_error
+        - state
+
+    Checks every ``period`` seconds (a periodic publish event) and raises SimulationError
+    naming the time, the error and the MP orientation.
+    """
+
+    def __init__(self, limit: float, period: float):
+        super().__init__()
+        self.limit = float(limit)
+        self._loop_error = self.DeclareVectorInputPort("loop_error", 1)
+        self._state = self.DeclareVectorInputPort("state", 6)
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._check)
+
+    def get_loop_error_input_port(self):
+        return self._loop_error
+
+    def get_state_input_port(self):
+        return self._state
+
+    def _check(self, context):
+        error = float(self._loop_error.Eval(context)[0])
+        t = context.get_time()
+        if not math.isfinite(error):
+            raise SimulationError(f"the prototype's state is not finite at t = {t:.4f} s")
+        if error > self.limit:
+            x = self._state.Eval(context)[:3]
+            raise SimulationError(
+                f"loop closure lost at t = {t:.4f} s: the ball-constraint points are "
+                f"{error * 1e3:.4g} mm apart (limit {self.limit * 1e3:.4g} mm) at "
+                f"{format_pose(x)}"
+            )
+        return EventStatus.Succeeded()
