@@ -121,9 +121,9 @@ def build_diagram(
     """The closed loop of ``scenario`` with loggers at the control period.
 
     Logged (names of ``handles.loggers``): ``state`` (the plant's true x, xdot), ``desired``,
-    ``tau`` (the motor torque: controller + extension torques), ``measured`` (with noise),
-    ``joint_disturbance`` and ``internal_state`` (the law's state) when present, and every
-    port an extension asks to log.
+    ``tau`` (the motor torque: controller + extension torques), ``joint_disturbance`` and
+    ``internal_state`` (the law's state) when present, and every port an extension asks to
+    log. (``RunResult.signals["measured"]`` is rebuilt from the state and the noise sequence.)
     """
     robot = scenario.robot()
     model = scenario.controller_model(robot)
@@ -186,8 +186,8 @@ def build_diagram(
         "desired": source.get_desired_output_port(),
         "tau": tau,
     }
-    if noise is not None:
-        logs["measured"] = measured
+    # The measured signal is not logged: it is the logged state plus the noise sample of each
+    # tick, rebuilt after the run (saves a noise + sensor evaluation per tick).
     if disturbance_ports:
         logs["joint_disturbance"] = d
     if controller.get_internal_state_output_port() is not None:
@@ -410,8 +410,9 @@ def _collect(scenario, handles, context, n_samples, failure, wall) -> RunResult:
         reason = f"stopped at t = {t[-1]:.3f} s"
     t, x, xdot, x_d, xdot_d, tau = (a[:cut] for a in (t, x, xdot, x_d, xdot_d, tau))
     data = {name: values[:cut] for name, values in data.items()}
-    if "desired" in data:
-        del data["desired"]
+    if handles.noise is not None:
+        noise = np.array([handles.noise.noise.sample(handles.noise.sample_index(tk)) for tk in t])
+        data["measured"] = np.hstack([x, xdot]) + noise.reshape(-1, 6)
     metrics = tracking_metrics(t, x, x_d, tau) if t.size >= 2 else None
     end_time = float(t[-1]) if t.size else 0.0
     verdict = StabilityVerdict(stable, end_time, "" if stable else reason)
@@ -491,13 +492,10 @@ def load_run(directory: str | os.PathLike) -> RunResult:
     with np.load(directory / "run.npz") as npz:
         arrays = {k: npz[k] for k in npz.files}
     signals = {k[len("signal_") :]: v for k, v in arrays.items() if k.startswith("signal_")}
-    m = summary["metrics"]
+    # The metrics are recomputed from the arrays (metrics.json is the record for readers).
     metrics = None
-    if m is not None:
-        m = dict(m)
-        m["max_axis_error_deg"] = tuple(m["max_axis_error_deg"])
-        m["rms_torque_nm"] = tuple(m["rms_torque_nm"])
-        metrics = TrackingMetrics(**m)
+    if arrays["t"].size >= 2:
+        metrics = tracking_metrics(arrays["t"], arrays["x"], arrays["x_d"], arrays["tau"])
     verdict = StabilityVerdict(summary["stable"], summary["end_time_s"], summary["reason"])
     return RunResult(
         scenario,

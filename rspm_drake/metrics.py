@@ -31,6 +31,7 @@ class TrackingMetrics:
     max_error_deg: float  # max_t ‖e_x‖
     mean_error_deg: float  # mean_t ‖e_x‖
     rms_error_deg: float  # sqrt(mean_t ‖e_x‖²)
+    time_of_max_error_s: float  # argmax_t ‖e_x‖, s
     max_axis_error_deg: tuple[float, float, float]  # max_t |e_x,j| for phi, theta, psi
     peak_torque_nm: float  # max_t max_i |tau_i|
     rms_torque_nm: tuple[float, float, float]  # sqrt(mean_t tau_i²) per motor
@@ -78,6 +79,7 @@ def tracking_metrics(t, x, x_d, tau) -> TrackingMetrics:
         max_error_deg=float(norm.max()),
         mean_error_deg=float(norm.mean()),
         rms_error_deg=float(np.sqrt(np.mean(norm**2))),
+        time_of_max_error_s=float(t[int(np.argmax(norm))]),
         max_axis_error_deg=tuple(float(v) for v in np.abs(error).max(axis=0)),
         peak_torque_nm=float(np.abs(tau).max()),
         rms_torque_nm=tuple(float(v) for v in np.sqrt(np.mean(tau**2, axis=0))),

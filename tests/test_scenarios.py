@@ -173,6 +173,7 @@ def test_metrics_of_known_signals():
     assert_allclose(m.mean_error_deg, (0.3 * 1001 + 0.5 * 1000) / 2001, rtol=1e-12)
     assert_allclose(m.rms_error_deg, np.sqrt((0.09 * 1001 + 0.25 * 1000) / 2001), rtol=1e-12)
     assert_allclose(m.max_axis_error_deg, [0.3, 0.4, 0.0], atol=1e-12)
+    assert_allclose(m.time_of_max_error_s, 1.001)  # the first sample after 1 s
     assert_allclose(m.peak_torque_nm, 0.5, rtol=1e-6)
     assert_allclose(m.rms_torque_nm[2], 0.5 / np.sqrt(2), rtol=1e-3)
     assert_allclose(m.torque_variation_nm_per_s, 4.0, rtol=1e-4)
@@ -254,10 +255,14 @@ def test_noise_is_reproducible_by_seed_through_simulate():
     a = simulate(base, duration_s=0.2, plant="explicit")
     b = simulate(base, duration_s=0.2, plant="explicit")
     c = simulate(base.replace(seed=base.seed + 1), duration_s=0.2, plant="explicit")
+    assert_array_equal(a.tau, b.tau)  # same seed: the same closed loop, bit for bit
+    assert not np.allclose(a.tau, c.tau, rtol=0, atol=1e-9)  # another seed: other torques
+    # The controller really saw state + noise: the TDE keeps the (x, xdot) of its last tick,
+    # logged one sample later.
+    seen = a.signals["internal_state"][1:, [6, 7, 8, 3, 4, 5]]
+    assert_allclose(seen, a.signals["measured"][:-1], rtol=0, atol=1e-15)
     noise_a = a.signals["measured"] - np.hstack([a.x, a.xdot])
     noise_c = c.signals["measured"] - np.hstack([c.x, c.xdot])
-    assert_array_equal(a.tau, b.tau)
-    assert_array_equal(a.signals["measured"], b.signals["measured"])
     assert not np.allclose(noise_a, noise_c)
     peak_x, peak_xdot = base.desired_trajectory().peak_norms(base.duration_s)  # 12 s
     bound = 1e-4 * np.array([peak_x] * 3 + [peak_xdot] * 3)  # 0.01 % of the peaks
@@ -316,3 +321,24 @@ def test_command_line_runs_a_scenario_and_refuses_to_overwrite(tmp_path, capsys)
     assert main(argv) == 2
     assert "exist" in capsys.readouterr().err
     assert main([*argv[:3], "--controller", "lqr"]) == 2
+
+
+def test_reproduce_writes_the_report_from_its_runs(tmp_path):
+    from diagrams.reproduce import main as reproduce_main
+    from diagrams.reproduce import reproduce
+
+    runs = [load_scenario(paper_scenario_path("disturbance"), n) for n in ("ctc", "smc", "pc")]
+    report = reproduce(
+        tmp_path, runs=runs, duration_s=0.3, plant="explicit", workers=1, progress=False
+    )
+    text = report.read_text()
+    assert "| external disturbance | PC (proof δa) |" in text
+    assert "37.5 %" in text  # the abstract's claim is checked
+    rows = (tmp_path / "table_iv.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 3
+    assert "paper_max_error_deg" in rows[0] and ",2.166," in rows[1]
+    for name in ("fig11_desired_trajectory.png", "fig17_disturbance.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    with pytest.raises(FileExistsError):
+        reproduce(tmp_path, runs=runs, duration_s=0.3, plant="explicit", workers=1, progress=False)
+    assert reproduce_main(["--out", str(tmp_path), "--report-only"]) == 0

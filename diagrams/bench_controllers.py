@@ -1,0 +1,185 @@
+"""Benchmark: per-tick cost of each control law and controller system, and scenario wall time.
+
+Prints a table (median of repeats):
+
+1. each law of ``control_laws.py`` called on numpy arrays (the controller's model is the
+   upper-bound perturbed robot, the state a typical one along the trajectory);
+2. each ``DigitalController`` tick: the periodic discrete update evaluated on a context whose
+   inputs are fixed (the law plus the Drake port and state plumbing; the cost of re-fixing
+   the input, which forces a fresh evaluation, is measured and subtracted);
+3. the wall time of a 12 s scenario (upper bound + noise, PC) on the Drake prototype and on
+   the explicit plant, and of the prototype alone under a constant torque for the same time
+   (how much of the prototype run is the plant itself).
+
+Targets of issue 4: controller tick <= 200 us; a 12 s prototype scenario <= 4 s wall.
+
+``python -m diagrams.bench_controllers [--repeats N] [--duration S]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from rspm_drake.control_laws import LAWS, Desired
+from rspm_drake.controllers import DigitalController
+from rspm_drake.params import RobotParams, perturbed
+from rspm_drake.scenario import load_scenario, paper_scenario_path
+
+TICK_TARGET_US = 200.0
+SCENARIO_TARGET_S = 4.0
+
+
+def _law_inputs():
+    model = perturbed(RobotParams.paper(), 1.3, 1.15)
+    x = np.radians([12.0, 0.4, -0.3])
+    xdot = np.array([0.35, 0.01, -0.02])
+    desired = Desired(
+        np.radians([12.3, 0.0, 0.0]), np.array([0.34, 0.0, 0.0]), np.array([-1.2, 0, 0])
+    )
+    return model, x, xdot, desired
+
+
+def time_call(fn, calls: int, repeats: int) -> float:
+    """Median over ``repeats`` of the mean time per call of ``fn()`` (s)."""
+    fn()  # warm-up (compiled kernels, caches)
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        samples.append((time.perf_counter() - start) / calls)
+    return float(np.median(samples))
+
+
+def law_costs(calls: int, repeats: int) -> dict[str, float]:
+    model, x, xdot, desired = _law_inputs()
+    costs = {}
+    for kind, law in LAWS.items():
+        gains = law.gains_type()
+        state = law.initial_state()
+        if kind == "smc_tde":  # a started TDE: both model evaluations of the steady state
+            state = np.concatenate([[0.6, 1.2, 1.1], xdot * 0.99, x - 3e-4, [1.0]])
+        costs[kind] = time_call(
+            lambda law=law, gains=gains, state=state: law(
+                model, gains, x, xdot, desired, state, 1e-3
+            ),
+            calls,
+            repeats,
+        )
+    return costs
+
+
+def system_tick_costs(calls: int, repeats: int) -> dict[str, float]:
+    model, x, xdot, desired = _law_inputs()
+    costs = {}
+    for kind in LAWS:
+        controller = DigitalController(kind, model)
+        context = controller.CreateDefaultContext()
+        controller.get_state_input_port().FixValue(context, np.concatenate([x, xdot]))
+        controller.get_desired_input_port().FixValue(context, np.concatenate(desired))
+        if kind == "smc_tde":
+            internal = np.concatenate([[0.6, 1.2, 1.1], xdot * 0.99, x - 3e-4, [1.0]])
+            context.SetDiscreteState(1, internal)
+        port, value = controller.get_state_input_port(), np.concatenate([x, xdot])
+
+        def tick(c=controller, ctx=context, port=port, value=value):
+            port.FixValue(ctx, value)  # invalidates the cached update, as a new sample would
+            c.EvalUniquePeriodicDiscreteUpdate(ctx)
+
+        def fix_only(ctx=context, port=port, value=value):
+            port.FixValue(ctx, value)
+
+        costs[kind] = time_call(tick, calls, repeats) - time_call(fix_only, calls, repeats)
+    return costs
+
+
+def scenario_wall_times(duration_s: float, repeats: int) -> dict[str, float]:
+    from diagrams.run_scenario import simulate
+
+    scenario = load_scenario(paper_scenario_path("upper_bound"), "pc")
+    times = {}
+    for plant in ("prototype", "explicit"):
+        walls = []
+        for _ in range(repeats):
+            result = simulate(scenario, duration_s=duration_s, plant=plant, progress=False)
+            walls.append(result.wall_time_s)
+        times[plant] = float(np.median(walls))
+    times["prototype alone"] = float(
+        np.median([prototype_alone_wall(duration_s) for _ in range(repeats)])
+    )
+    return times
+
+
+def prototype_alone_wall(duration_s: float) -> float:
+    """Wall time of the prototype under a constant (gravity-compensating) torque."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from rspm_drake.dynamics import task_space_dynamics
+    from rspm_drake.prototype import make_prototype
+
+    robot = RobotParams.paper()
+    builder = DiagramBuilder()
+    prototype = builder.AddSystem(make_prototype(robot))
+    _, _, g = task_space_dynamics(robot, np.zeros(3), np.zeros(3))
+    torque = builder.AddSystem(ConstantVectorSource(g))
+    builder.Connect(torque.get_output_port(), prototype.get_tau_input_port())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    prototype.set_initial_state(
+        prototype.GetMyMutableContextFromRoot(context), np.zeros(3), np.zeros(3)
+    )
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(duration_s)
+    return time.perf_counter() - start
+
+
+def format_table(laws, ticks, walls, duration_s) -> str:
+    lines = [
+        "per-tick controller cost (median; target <= 200 us per tick)",
+        f"{'controller':12s} {'law (numpy) us':>15s} {'LeafSystem tick us':>19s} {'target':>7s}",
+    ]
+    for kind in LAWS:
+        ok = "ok" if ticks[kind] * 1e6 <= TICK_TARGET_US else "MISSED"
+        lines.append(f"{kind:12s} {laws[kind] * 1e6:15.1f} {ticks[kind] * 1e6:19.1f} {ok:>7s}")
+    lines.append("")
+    lines.append(
+        f"wall time of a {duration_s:g} s scenario (upper bound + noise, PC; "
+        f"target <= {SCENARIO_TARGET_S:g} s for 12 s on the prototype)"
+    )
+    lines.append(f"{'plant':18s} {'wall s':>8s} {'x real time':>12s}")
+    for name, wall in walls.items():
+        lines.append(f"{name:18s} {wall:8.2f} {duration_s / wall:12.2f}")
+    if "prototype" in walls and "prototype alone" in walls:
+        share = walls["prototype"] - walls["prototype alone"]
+        lines.append(
+            f"closed-loop extras on the prototype (controller, trajectory, noise, loggers, "
+            f"checks): {share:.2f} s of {walls['prototype']:.2f} s"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="bench_controllers", description=__doc__.split("\n")[0])
+    parser.add_argument("--repeats", type=int, default=5, help="repeats for the per-tick costs")
+    parser.add_argument("--scenario-repeats", type=int, default=1, help="repeats per scenario")
+    parser.add_argument("--duration", type=float, default=12.0, help="scenario duration (s)")
+    parser.add_argument("--calls", type=int, default=2000, help="calls per repeat")
+    args = parser.parse_args(argv)
+    laws = law_costs(args.calls, args.repeats)
+    ticks = system_tick_costs(args.calls, args.repeats)
+    walls = scenario_wall_times(args.duration, args.scenario_repeats)
+    print(format_table(laws, ticks, walls, args.duration))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
