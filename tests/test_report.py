@@ -1,0 +1,62 @@
+"""``rspm verify``: never overwrites silently, writes atomically, and says what it found."""
+
+import json
+
+import pytest
+
+from analysis import report
+
+
+def test_refuses_a_non_empty_out_before_running(tmp_path, capsys):
+    out = tmp_path / "verify"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    assert report.main(["--out", str(out), "--quick", "--quiet"]) == 2
+    assert "not empty" in capsys.readouterr().err
+    assert (out / "keep.txt").read_text() == "mine"  # untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["verify"]  # no staging left
+
+
+def test_refuses_an_out_that_is_a_file(tmp_path):
+    out = tmp_path / "report.md"
+    out.write_text("x")
+    with pytest.raises(FileExistsError, match="not a directory"):
+        report._check_writable(out, overwrite=True)
+
+
+@pytest.fixture(scope="module")
+def quick_results():
+    return report.run_verification(report.VerifyConfig.quick(), quiet=True)
+
+
+@pytest.mark.slow
+def test_quick_verify_writes_the_report_and_replaces_only_when_asked(tmp_path, quick_results):
+    out = tmp_path / "verify"
+    report.write_report(quick_results, out)
+    names = {p.name for p in out.iterdir()}
+    assert {"report.md", "sdp_log.csv", "results.json", "fig_vc.png", "fig_radius.png",
+            "fig_bounds.png", "fig_runs.png", "fig_eigenvalues.png"} <= names  # fmt: skip
+    text = (out / "report.md").read_text()
+    for heading in ("## Verdicts", "## Misprints", "Eq. (50)", "Certified robustness",
+                    "Ultimate error bound", "Margins", "SDP log"):  # fmt: skip
+        assert heading in text
+    data = json.loads((out / "results.json").read_text())
+    assert data["printed_equation_has_pd_solution"] is False
+    verdict = {v["claim"][:22]: v["verdict"] for v in data["verdicts"]}
+    assert verdict["Eq. (50) as printed (B"] == "refuted"
+    log = (out / "sdp_log.csv").read_text().splitlines()
+    assert log[0].startswith("group,name,solver,status,solve_time_s")
+    assert all(",CLARABEL," in line for line in log[1:])
+    with pytest.raises(FileExistsError):
+        report.write_report(quick_results, out)
+    (out / "stale.txt").write_text("old")
+    report.write_report(quick_results, out, overwrite=True)
+    assert not (out / "stale.txt").exists() and (out / "report.md").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["verify"]
+
+
+@pytest.mark.slow
+def test_every_bound_is_at_least_every_simulation(quick_results):
+    for comparison in quick_results.bounds.values():
+        for value in comparison.simulated.values():
+            assert value <= comparison.ellipsoid.bound
