@@ -86,6 +86,9 @@ COLORS = {
     "smc_chattering": "tab:brown",
 }
 DEFAULT_WORKERS = 2
+# A torque whose total variation exceeds this (N·m/s, summed over motors) is not one a motor
+# could follow: the smooth controllers here stay below ~10 N·m/s.
+USABLE_TORQUE_VARIATION = 100.0
 
 
 # -- the runs ---------------------------------------------------------------------------------
@@ -225,6 +228,24 @@ def error_dynamics_poles(scenario: Scenario) -> dict[str, np.ndarray]:
     return {
         "poles": np.roots([1.0, g.kd[0, 0] + p, g.kp[0, 0] + p * b + 2 * ga * p, 2 * ga * p * b])
     }
+
+
+def sampling_offset_ticks(result) -> float | None:
+    """Where, within a tick, the controller's sample of x lies relative to the logged state.
+
+    Uses the SMC + TDE's internal state, which stores the x it saw at its last tick: least
+    squares of (x_seen(k) - x(t_k)) on (x(t_k) - x(t_{k-1})). 0 means the controller saw the
+    logged x(t_k); 0.5 means the state half a tick later.
+    """
+    internal = result.signals.get("internal_state")
+    if internal is None or internal.shape[0] < 10:
+        return None
+    seen = internal[1:, 6:9]
+    k = np.arange(2, seen.shape[0] - 1)
+    offset = seen[k] - result.x[k]
+    step = result.x[k] - result.x[k - 1]
+    denominator = float((step * step).sum())
+    return float((offset * step).sum() / denominator) if denominator > 0 else None
 
 
 def literal_threshold(results) -> float:
@@ -771,7 +792,11 @@ def discussion(results) -> str:
         if not ranking:
             continue
         best, value = ranking[0]
-        text = f"- **{ROW_TITLES[row]}**: lowest max ‖e‖ {CONTROLLER_TITLES[best]} ({value:.3g}°)"
+        when = results[(row, best)].metrics.time_of_max_error_s
+        text = (
+            f"- **{ROW_TITLES[row]}**: lowest max ‖e‖ {CONTROLLER_TITLES[best]} ({value:.3g}° "
+            f"at t = {when:.2f} s)"
+        )
         if len(ranking) > 1:
             second, value2 = ranking[1]
             text += (
@@ -787,7 +812,37 @@ def discussion(results) -> str:
         if paper_rank:
             text += " (paper: " + " < ".join(CONTROLLER_TITLES[n] for n in paper_rank) + ")"
         lines.append(text + ".")
-    paragraphs.append("Who wins, by the max error norm:\n\n" + "\n".join(lines))
+    usable = []
+    for row in (*TABLE_ROWS, "inversion_eversion"):
+        names = [
+            n
+            for n in PAPER_CONTROLLERS
+            if _stable(results, row, n)
+            and results[(row, n)].metrics.torque_variation_nm_per_s < USABLE_TORQUE_VARIATION
+        ]
+        ranking = _ranking(results, row, names)
+        excluded = sorted(set(PAPER_CONTROLLERS) - set(names) & {n for r, n in results if r == row})
+        if ranking:
+            usable.append(
+                f"- {ROW_TITLES[row]}: "
+                + " < ".join(
+                    f"{CONTROLLER_TITLES[n]} {v:.3g}° (t = "
+                    f"{results[(row, n)].metrics.time_of_max_error_s:.2f} s)"
+                    for n, v in ranking
+                )
+                + (
+                    f"; set aside: {', '.join(CONTROLLER_TITLES[n] for n in excluded)}"
+                    if excluded
+                    else ""
+                )
+            )
+    paragraphs.append(
+        "Who wins, by the max error norm:\n\n"
+        + "\n".join(lines)
+        + f"\n\nThe same among the controllers whose torque is usable (total variation below "
+        f"{USABLE_TORQUE_VARIATION:g} N·m/s; the time is when the max error occurs):\n\n"
+        + "\n".join(usable)
+    )
 
     # Why the errors are larger than the paper's under uncertainty.
     mismatch_lines = []
@@ -983,6 +1038,23 @@ def discussion(results) -> str:
             f"{chat.metrics.peak_torque_nm:.1f} N·m) for a max error of "
             f"{chat.metrics.max_error_deg:.3f}° instead of {smc.metrics.max_error_deg:.3f}°."
         )
+    # Sampling on the plant: what the ideal-row residual is made of.
+    tde_ideal = results.get(("ideal", "smc_tde"))
+    if tde_ideal is not None:
+        fraction = sampling_offset_ticks(tde_ideal)
+        if fraction is not None:
+            period = tde_ideal.scenario.controller.period_s
+            peak_rate = tde_ideal.scenario.desired_trajectory().peak_norms()[1]
+            lag_deg = np.degrees(peak_rate * abs(fraction) * period)
+            worst = max((_max(results, "ideal", n) or 0.0) for n in PAPER_CONTROLLERS)
+            paragraphs.append(
+                f"Sampling ({tde_ideal.scenario.plant.kind} plant). The x the controllers "
+                f"sample at tick t_k lies {fraction:+.2f} of a tick from the logged state "
+                "x(t_k) (measured from the states SMC + TDE stores at its ticks); they pair it "
+                f"with x_d(t_k), a mismatch of up to {lag_deg:.4f}° at the trajectory's peak "
+                f"rate. The ideal-row errors (at most {worst:.4f}°) are of this size: in ideal "
+                "conditions what is left is sampling, not the laws."
+            )
     return "\n\n".join(paragraphs)
 
 
@@ -1003,6 +1075,8 @@ def _git_revision() -> str:
 def write_report(out: Path, results, wall_time_s: float | None = None) -> Path:
     """Tables, figures and report.md from the runs in ``results``."""
     out.mkdir(parents=True, exist_ok=True)
+    if wall_time_s is None and (out / "summary.json").exists():  # a rebuilt report keeps it
+        wall_time_s = json.loads((out / "summary.json").read_text()).get("wall_time_s")
     records = table_records(results)
     write_csv(records, out / "table_iv.csv")
     table = markdown_table(records, TABLE_ROWS, with_paper=True)
