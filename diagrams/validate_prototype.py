@@ -38,11 +38,12 @@ from pydrake.systems.primitives import LogVectorOutput
 from scipy.integrate import cumulative_simpson
 
 from rspm_drake import kinematics
+from rspm_drake.ankle import AnkleParams
 from rspm_drake.controllers import DigitalController
 from rspm_drake.dynamics import kinetic_energy, potential_energy, task_space_dynamics
 from rspm_drake.explicit_plant import ExplicitRspmPlant
 from rspm_drake.io import prepare_out_dir, save_figure, write_text_atomic
-from rspm_drake.params import RobotParams, box_inertia, with_payload
+from rspm_drake.params import RobotParams, with_payload
 from rspm_drake.prototype import make_prototype
 from rspm_drake.signals import DesiredTrajectorySource
 from rspm_drake.trajectory import SmoothSinusoid
@@ -58,8 +59,8 @@ SAMPLE_PERIOD_S = 1e-3  # the explicit plant is logged (and compared) every 1 ms
 EXPLICIT_ACCURACY = 1e-10
 STATIC_POSES = 200
 STATIC_BOX_DEG = 25.0
-# scenarios.md: the foot, 1.05 kg at (0, 0.05, -0.05) m in the MP frame, a 0.25 x 0.09 x 0.07 m box.
-FOOT = (1.05, np.array([0.0, 0.05, -0.05]), box_inertia(1.05, (0.25, 0.09, 0.07)))
+# scenarios.md's foot: 1.05 kg at (0, 0.05, -0.05) m in the MP frame, a 0.25 x 0.09 x 0.07 m box.
+FOOT = AnkleParams().foot_payload
 
 # Targets of issue 3.
 TARGET_STATIC_RELATIVE = 1e-8

@@ -394,9 +394,10 @@ def make_prototype(
         Discrete step of the SAP plant (s), > 0 and <= 0.01 (default 0.5 ms, scenarios.md).
     payload : tuple (mass, com, inertia), optional
         A rigid load welded to the MP as its own body ``foot`` with a box visual of the same
-        inertia: mass (kg), centre of mass in the MP frame (m), rotational inertia about the
-        centre of mass in the MP frame (kg·m²). scenarios.md's foot: 1.05 kg at
-        (0, 0.05, -0.05) m, the inertia of a 0.25 x 0.09 x 0.07 m box.
+        inertia: mass (kg, > 0; exactly 0 means no payload), centre of mass in the MP frame
+        (m), rotational inertia about the centre of mass in the MP frame (kg·m²).
+        scenarios.md's foot (``AnkleParams().foot_payload``): 1.05 kg at (0, 0.05, -0.05) m,
+        the inertia of a 0.25 x 0.09 x 0.07 m box.
     meshcat : pydrake.geometry.Meshcat, optional
         Adds a MeshcatVisualizer of the illustration geometry.
     loop_error_limit : float
@@ -445,6 +446,8 @@ def _check_payload(payload):
     inertia = np.asarray(inertia, dtype=float)
     if com.shape != (3,) or not np.all(np.isfinite(com)):
         raise ParameterError(f"payload com = {com.tolist()} is not a finite 3-vector (m)")
+    if mass == 0.0:  # a massless payload (e.g. an ankle model without a foot) is no payload
+        return None
     BodyParams(float(mass), inertia).validate("payload")
     return float(mass), com, inertia
 

@@ -318,6 +318,11 @@ def test_bad_payload_is_refused(paper, payload, match):
         make_prototype(paper, payload=payload)
 
 
+def test_a_massless_payload_is_no_payload(paper):
+    prototype = make_prototype(paper, payload=(0.0, np.zeros(3), np.zeros((3, 3))))
+    assert prototype.payload is None and not prototype.plant.HasBodyNamed("foot")
+
+
 def test_bad_loop_error_limit_is_refused(paper):
     with pytest.raises(ParameterError, match="loop_error_limit"):
         make_prototype(paper, loop_error_limit=0.0)
