@@ -506,3 +506,43 @@ def lyapunov_decrease(
     duration = float(t[-1] - t[0])
     fraction = float(np.sum(dt[increasing]) / duration) if duration > 0 else 0.0
     return DecreaseReport(t, v, v_dot, terms, increasing, float(tolerance), intervals, fraction)
+
+
+def decrease_along_run(
+    t,
+    x,
+    xdot,
+    x_d,
+    xdot_d,
+    xddot_d,
+    eta_hat,
+    gains: BacksteppingGains | None = None,
+    variant: str = "proof",
+    tolerance: float | None = None,
+    difference: str = "forward",
+) -> DecreaseReport:
+    """:func:`lyapunov_decrease` from a PC run's log in task-space quantities.
+
+    z1 = x - x_d, z2 = xdot - xdot_d; a_r of Eq. (37) with the logged etâ and ``variant``'s
+    delta_a; eta = xddot - a_r (Eq. (38)). xddot from the logged xdot: "forward"
+    differences (the mean acceleration over [t_k, t_k+1), exact for a zero-order-hold law
+    logged at its ticks; the last sample repeats) or "central" (np.gradient, for logs of
+    a continuous law). All arrays (N, 3) at the times t (N,); rad, rad/s, rad/s².
+    """
+    gains = gains or BacksteppingGains()
+    t = np.asarray(t, dtype=float)
+    x, xdot, x_d, xdot_d, xddot_d, eta_hat = (
+        np.asarray(a, dtype=float) for a in (x, xdot, x_d, xdot_d, xddot_d, eta_hat)
+    )
+    z1, z2 = x - x_d, xdot - xdot_d
+    h = (z2 + z1 @ gains.backstepping.T) @ gains.P.T
+    a_r = xddot_d - z2 @ gains.kd.T - z1 @ gains.kp.T + delta_a(gains, h, eta_hat, variant)
+    if difference == "forward":
+        xddot = np.diff(xdot, axis=0) / np.diff(t)[:, None]
+        xddot = np.vstack([xddot, xddot[-1:]])
+    elif difference == "central":
+        xddot = np.gradient(xdot, t, axis=0)
+    else:
+        raise ParameterError(f"difference = {difference!r}; expected 'forward' or 'central'")
+    eta = xddot - a_r
+    return lyapunov_decrease(t, z1, z2, eta_hat, eta, gains, variant, tolerance)

@@ -242,8 +242,6 @@ def _feedback_rows(family: str, spec: ControllerSpec) -> list[np.ndarray]:
         return [np.hstack(_pd_feedback(spec, k)) for k in _sector_vertices(spec)]
     if base == "smc_linear":
         return [np.hstack(_pd_feedback(spec, np.full(3, 1.0 / spec.boundary_layer)))]
-    if base == "smc_tde":  # perfect TDE: the SMC loop in its boundary layer, Δ-free
-        return [np.hstack(_pd_feedback(spec, np.full(3, 1.0 / spec.boundary_layer)))]
     return [np.hstack([spec.kp, spec.kd])]
 
 

@@ -212,3 +212,25 @@ def test_decrease_report_rejects_bad_logs():
         lyapunov.lyapunov_decrease(t, z, bad, z, z)
     with pytest.raises(ParameterError, match="variant"):
         lyapunov.lyapunov_decrease(t, z, z, z, z, variant="other")
+
+
+def test_decrease_along_run_rebuilds_eta_from_a_task_space_log():
+    from analysis import robustness
+    from rspm_drake.params import RobotParams
+
+    inputs = robustness.trajectory_inputs(RobotParams.paper(), 1.3, 1.15, duration_s=2.0)
+    run = robustness.simulate_error_model("pc", inputs)
+    x, xdot = inputs.x_d - run.e, inputs.xdot_d - run.edot
+    from_log = lyapunov.decrease_along_run(
+        run.t, x, xdot, inputs.x_d, inputs.xdot_d, inputs.xddot_d, run.eta_hat
+    )
+    exact = lyapunov.lyapunov_decrease(run.t, -run.e, -run.edot, run.eta_hat, run.eta)
+    np.testing.assert_allclose(from_log.terms["quadratic"], exact.terms["quadratic"], rtol=1e-12)
+    # forward differences of xdot recover the held acceleration of each tick, up to the
+    # O(T) difference between xddot_d(t_k) and the mean of xddot_d over the tick
+    np.testing.assert_allclose(from_log.V, exact.V, rtol=0, atol=1e-4 * exact.V.max())
+    central = lyapunov.decrease_along_run(
+        run.t, x, xdot, inputs.x_d, inputs.xdot_d, inputs.xddot_d, run.eta_hat,
+        difference="central",
+    )  # fmt: skip
+    assert np.abs(central.V - exact.V).max() > 1e3 * np.abs(from_log.V - exact.V).max()

@@ -7,6 +7,7 @@ import pytest
 
 from analysis import margins, robustness
 from analysis.lyapunov import BacksteppingGains
+from rspm_drake import control_laws
 from rspm_drake.errors import ParameterError
 from rspm_drake.params import RobotParams, perturbed
 
@@ -132,7 +133,6 @@ def test_unknown_law_is_refused():
 
 
 # -- the laws' equations against rspm_drake.control_laws ------------------------------------------
-control_laws = pytest.importorskip("rspm_drake.control_laws")
 
 
 @pytest.mark.parametrize(
