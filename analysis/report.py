@@ -136,6 +136,7 @@ class VerificationResults:
     runs: dict = field(default_factory=dict)  # (scenario, law, variant, noise) -> ErrorModelRun
     decrease: dict = field(default_factory=dict)  # (scenario, variant, noise) -> DecreaseReport
     tubes: dict = field(default_factory=dict)  # (scenario, family) -> (tube, fixed, in box)
+    validations: list = field(default_factory=list)  # robustness.ModelValidation
     margin_rows: list = field(default_factory=list)
     multiloop_note: str = ""
     timings: dict = field(default_factory=dict)
@@ -259,7 +260,13 @@ def run_verification(
                 results.runs[(scenario, law, variant, with_noise)] = run
                 if law == "pc":
                     results.decrease[(scenario, variant, with_noise)] = _decrease(run, gains)
-    timings["error-model runs and V_C"] = time.perf_counter() - start
+    for scenario in ("upper", "lower"):
+        inertia, kinematic, _ = SCENARIOS[scenario]
+        for law in ("ctc", "smc"):
+            results.validations.append(robustness.validate_error_model(
+                params, inertia, kinematic, law, duration_s=min(config.duration_s, 3.0)
+            ))  # fmt: skip
+    timings["error-model runs, V_C, validation"] = time.perf_counter() - start
 
     # -- (c) ---------------------------------------------------------------------------------
     start = time.perf_counter()
@@ -736,6 +743,17 @@ def render_markdown(results: VerificationResults) -> str:
             label = law + (f" ({variant})" if law == "pc" else "")
             rows.append([scenario, label, _run_cell(run), shown])
     parts.append(_table(["scenario", "law", "error model", "paper (Table IV)"], rows))
+    parts.append(
+        "\nThe error model (Δ and ν evaluated on x_d, not on x) against runs of the full "
+        "explicit model (the same 1 kHz law and controller model, RK4):\n"
+    )
+    parts.append(_table(
+        ["law", "model (inertia, kinematic scale)", "duration (s)", "full model max ‖e‖ (°)",
+         "error model max ‖e‖ (°)", "max abs difference (°)"],
+        [[v.law, str(v.scales), f"{v.duration_s:g}", f"{v.full_max_deg:.3f}",
+          f"{v.error_model_max_deg:.3f}", f"{v.max_difference_deg:.3f}"]
+         for v in r.validations],
+    ))  # fmt: skip
     parts.append("\n![bounds vs simulation](fig_bounds.png)\n\n![error-model runs](fig_runs.png)\n")
 
     parts += ["## 5. Margins of the linearized loops\n",

@@ -59,7 +59,7 @@ from scipy.optimize import minimize_scalar
 from scipy.signal import lfilter
 
 from analysis.lyapunov import BacksteppingGains
-from rspm_drake.dynamics import task_space_dynamics, task_space_dynamics_batch
+from rspm_drake.dynamics import forward_dynamics, task_space_dynamics, task_space_dynamics_batch
 from rspm_drake.errors import ParameterError, WorkspaceError
 from rspm_drake.params import RobotParams, perturbed
 from rspm_drake.signals import DisturbanceProfile
@@ -1279,3 +1279,83 @@ def simulate_error_model(
     if law != "pc":
         eta_hat[:] = 0.0
     return ErrorModelRun(law, variant if law == "pc" else "", inputs.t, e, edot, eta_hat, eta)
+
+
+@dataclass(frozen=True)
+class ModelValidation:
+    """The error model against a run of the full explicit model (same law, same model)."""
+
+    law: str
+    scales: tuple
+    duration_s: float
+    full_max_deg: float
+    error_model_max_deg: float
+    max_difference_deg: float
+
+
+def explicit_model_run(
+    params: RobotParams,
+    inertia_scale: float,
+    kinematic_scale: float,
+    law: str = "ctc",
+    duration_s: float = 2.0,
+    substeps: int = 2,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(t, ‖e(t)‖) of a digital (1 kHz, zero-order hold) CTC or SMC run of the full explicit
+    model (``forward_dynamics`` of the nominal plant, RK4 with ``substeps`` per tick), the
+    controller using ``perturbed(params, inertia_scale, kinematic_scale)``: the reference the
+    error model is checked against."""
+    if law not in ("ctc", "smc"):
+        raise ParameterError(f"law = {law!r}; expected ctc or smc")
+    spec = paper_controller(law)
+    model = perturbed(params, inertia_scale, kinematic_scale)
+    period = spec.period_s
+    t = np.arange(0.0, duration_s + 0.5 * period, period)
+    _, x_d, xdot_d, xddot_d = paper_trajectories(t)[0]
+    state = np.zeros(6)
+    errors = np.zeros(len(t))
+    dt = period / substeps
+
+    def rhs(s, tau):
+        return np.concatenate([s[3:], forward_dynamics(params, s[:3], s[3:], tau)])
+
+    for k in range(len(t) - 1):
+        x, v = state[:3], state[3:]
+        e, edot = x_d[k] - x, xdot_d[k] - v
+        a = xddot_d[k] + spec.kd @ edot + spec.kp @ e
+        if law == "smc":
+            sigma = spec.surface @ e + edot
+            a = a + spec.switching @ np.clip(sigma / spec.boundary_layer, -1.0, 1.0)
+        h, c, g = task_space_dynamics(model, x, v)
+        tau = h @ a + c @ v + g
+        for _ in range(substeps):
+            k1 = rhs(state, tau)
+            k2 = rhs(state + 0.5 * dt * k1, tau)
+            k3 = rhs(state + 0.5 * dt * k2, tau)
+            k4 = rhs(state + dt * k3, tau)
+            state = state + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        errors[k + 1] = np.linalg.norm(x_d[k + 1] - state[:3])
+    return t, errors
+
+
+def validate_error_model(
+    params: RobotParams,
+    inertia_scale: float,
+    kinematic_scale: float,
+    law: str = "ctc",
+    duration_s: float = 2.0,
+) -> ModelValidation:
+    """Max ‖e‖ of the error model (Δ and ν evaluated at x_d) and of the full explicit model
+    for the same digital law and model, and their largest difference (degrees)."""
+    _, full = explicit_model_run(params, inertia_scale, kinematic_scale, law, duration_s)
+    inputs = trajectory_inputs(params, inertia_scale, kinematic_scale, duration_s=duration_s)
+    run = simulate_error_model(law, inputs)
+    approx = np.linalg.norm(run.e, axis=1)
+    return ModelValidation(
+        law,
+        (inertia_scale, kinematic_scale),
+        duration_s,
+        float(np.degrees(full.max())),
+        float(np.degrees(approx.max())),
+        float(np.degrees(np.abs(full - approx).max())),
+    )

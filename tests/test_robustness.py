@@ -7,9 +7,8 @@ from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
 from analysis import robustness
-from rspm_drake.dynamics import forward_dynamics, task_space_dynamics
 from rspm_drake.errors import ParameterError
-from rspm_drake.params import RobotParams, perturbed
+from rspm_drake.params import RobotParams
 
 K = 225.0  # CTC gains of Table III, Kp = Kd = K I
 
@@ -177,40 +176,20 @@ def test_operating_set_is_reproducible_by_seed():
     assert not np.array_equal(a.X, c.X)
 
 
-def test_error_model_agrees_with_the_explicit_model_under_ctc():
-    """The Δ/ν error model against a run of the full explicit model (1 kHz CTC, ZOH, RK4)."""
+@pytest.mark.parametrize("law", ["ctc", "smc"])
+def test_error_model_agrees_with_the_explicit_model(law):
+    """The Δ/ν error model against a run of the full explicit model (1 kHz law, ZOH, RK4)."""
     params = RobotParams.paper()
-    model = perturbed(params, 1.3, 1.15)
-    duration, period = 1.5, 1e-3
-    t = np.arange(0.0, duration + 0.5 * period, period)
-    _, x_d, xdot_d, xddot_d = robustness.paper_trajectories(t)[0]
-    x, v = np.zeros(3), np.zeros(3)
-    errors = [0.0]
-    for k in range(len(t) - 1):
-        h, c, g = task_space_dynamics(model, x, v)
-        tau = h @ (xddot_d[k] + K * (xdot_d[k] - v) + K * (x_d[k] - x)) + c @ v + g
-        for _ in range(2):  # RK4, two substeps per tick
-            dt = 0.5 * period
-            state = np.concatenate([x, v])
-
-            def f(s, tau=tau):
-                return np.concatenate([s[3:], forward_dynamics(params, s[:3], s[3:], tau)])
-
-            k1 = f(state)
-            k2 = f(state + 0.5 * dt * k1)
-            k3 = f(state + 0.5 * dt * k2)
-            k4 = f(state + dt * k3)
-            state = state + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-            x, v = state[:3], state[3:]
-        errors.append(np.linalg.norm(x_d[k + 1] - x))
-    run = robustness.simulate_error_model(
-        "ctc", robustness.trajectory_inputs(params, 1.3, 1.15, duration_s=duration)
-    )
-    model_errors = np.linalg.norm(run.e, axis=1)
-    peak = max(errors)
-    assert peak > np.radians(1.0)  # a real test: the model error matters here
+    t, full = robustness.explicit_model_run(params, 1.3, 1.15, law, duration_s=1.5)
+    inputs = robustness.trajectory_inputs(params, 1.3, 1.15, duration_s=1.5)
+    np.testing.assert_array_equal(t, inputs.t)
+    approx = np.linalg.norm(robustness.simulate_error_model(law, inputs).e, axis=1)
+    peak = full.max()
+    assert peak > np.radians(0.5)  # a real test: the model error matters here
     # Δ and ν are evaluated at x_d instead of x: agreement to a few per cent of the peak
-    assert np.abs(np.array(errors) - model_errors).max() <= 0.06 * peak
+    assert np.abs(full - approx).max() <= 0.06 * peak
+    # and the error model is not trivially equal to the plant's own tracking of x_d
+    assert np.abs(full - approx).max() > 0.0
 
 
 def test_destabilizing_search_finds_the_double_integrator_limit():
