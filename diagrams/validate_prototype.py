@@ -425,21 +425,22 @@ def realtime_run(
     simulator = Simulator(prototype, context)
     simulator.Initialize()
     bare_duration = 2.0
-    wall = time.perf_counter()
+    cpu = time.process_time()
     simulator.AdvanceTo(bare_duration)
-    bare = (time.perf_counter() - wall) / round(bare_duration / time_step)
-    median = float(np.median(walls))
+    bare = (time.process_time() - cpu) / round(bare_duration / time_step)
+    median, median_cpu = float(np.median(walls)), float(np.median(cpus))
     return {
         "duration_s": duration_s,
         "time_step_ms": time_step * 1e3,
         "repeats": repeats,
         "wall_s": walls,
         "median_wall_s": median,
-        "median_cpu_s": float(np.median(cpus)),
+        "median_cpu_s": median_cpu,
         "realtime_factor": duration_s / median,
+        "realtime_factor_cpu": duration_s / median_cpu,
         "max_tracking_error_deg": max(errors),
-        "plant_alone_us_per_step": bare * 1e6,
-        "plant_alone_share": bare * round(duration_s / time_step) / median,
+        "plant_alone_us_per_step": bare * 1e6,  # CPU time
+        "plant_alone_share": bare * round(duration_s / time_step) / median_cpu,
     }
 
 
@@ -518,24 +519,31 @@ def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -
         "",
         "## 3. Speed: 12 s closed loop, 1 kHz Python CTC in the loop",
         "",
-        "| plant step (ms) | repeats | median wall (s) | median CPU (s) | real-time factor | "
-        "target | plant alone (µs/step) | plant share of wall | max tracking error (deg) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| plant step (ms) | repeats | median wall (s) | median CPU (s) | real-time factor "
+        "(wall) | (CPU) | target ≥ 4x | plant alone (CPU µs/step) | plant share of CPU | "
+        "max tracking error (deg) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for run in realtime:
         lines.append(
             f"| {run['time_step_ms']:g} | {run['repeats']} | {run['median_wall_s']:.2f} | "
             f"{run['median_cpu_s']:.2f} | {run['realtime_factor']:.2f}x | "
-            f"{_verdict(run['realtime_factor'] >= TARGET_REALTIME_FACTOR)} (≥ "
-            f"{TARGET_REALTIME_FACTOR:g}x) | {run['plant_alone_us_per_step']:.0f} | "
-            f"{run['plant_alone_share']:.0%} | {run['max_tracking_error_deg']:.3f} |"
+            f"{run['realtime_factor_cpu']:.2f}x | "
+            f"{_verdict(run['realtime_factor'] >= TARGET_REALTIME_FACTOR)} | "
+            f"{run['plant_alone_us_per_step']:.0f} | {run['plant_alone_share']:.0%} | "
+            f"{run['max_tracking_error_deg']:.3f} |"
         )
     lines += [
         "",
-        "'Plant alone' is the prototype stepped at a constant torque with no Python system "
-        "re-evaluated per step: the cost of the SAP solve with the two ball constraints, a "
-        "floor no controller code can lower. The machine has 2 cores shared with other "
-        "jobs; wall times vary with their load.",
+        "The closed loop is the prototype, `DigitalController('ctc')` (Table III gains, 1 kHz, "
+        "Python) and the desired-trajectory source, tracking the plantar/dorsiflexion of "
+        "scenarios.md. 'Plant alone' is the prototype stepped at a constant torque with no "
+        "Python system re-evaluated per step: the cost of Drake's SAP solve with the two "
+        "ball constraints (about 17 µs per step without constraints), a floor no controller "
+        "code can lower; the rest is the Python controller, sensor and trajectory (each "
+        "Python system evaluation costs tens of µs through pybind). The target is judged on "
+        "wall time; the machine has 2 cores shared with other jobs, so the CPU-time factor "
+        "is also given (what an unloaded core would reach).",
         "",
     ]
     return "\n".join(lines)
@@ -613,9 +621,6 @@ def validate(
     """
     params = RobotParams.paper() if params is None else params
     out = prepare_out_dir(out_dir, force=force)
-    existing = [name for name in OUTPUT_FILES if (out / name).exists()]
-    if existing and not force:
-        raise FileExistsError(f"{out} already holds {existing}; pass --force to replace them")
     static_rows = [
         static_validation(params, count=static_count),
         static_validation(params, count=static_count, payload=FOOT),

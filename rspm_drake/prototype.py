@@ -44,7 +44,7 @@ from rspm_drake.dynamics import BODY_NAMES, body_poses
 from rspm_drake.errors import ParameterError, SingularityError, WorkspaceError
 from rspm_drake.multibody import RspmTree, add_rspm_tree
 from rspm_drake.params import BodyParams, RobotParams, with_payload
-from rspm_drake.sensors import LoopClosureMonitor, LoopPoint, RspmSensor
+from rspm_drake.sensors import LoopClosureMonitor, LoopPoint, PlatformChain, RspmSensor
 
 BALL_CONSTRAINT_RADIUS = 0.2  # m, distance from O of the ball-constraint point on v_i
 DEFAULT_TIME_STEP = 5e-4  # s (scenarios.md)
@@ -130,41 +130,26 @@ def equivalent_box_size(mass: float, inertia) -> tuple[np.ndarray, np.ndarray]:
 
 
 # -- layer 2: the input block --------------------------------------------------------------
-class PrototypeInputs(LeafSystem):
-    """Maps the paper's inputs onto the MultibodyPlant's actuation and applied-force ports.
+class PlatformMomentInput(LeafSystem):
+    """The moment on the MP as the MultibodyPlant's applied spatial force.
 
     .. pydrake_system::
 
-        name: PrototypeInputs
+        name: PlatformMomentInput
         input_ports:
-        - tau
-        - joint_disturbance
         - platform_moment
         output_ports:
-        - actuation
         - spatial_forces
 
-    ``actuation`` = tau + joint_disturbance (N·m, one per JointActuator, in the paper's
-    sign); ``spatial_forces`` = the moment on the MP about O, world frame (N·m), as an
-    ExternallyAppliedSpatialForce at the MP's body origin (O). Unconnected inputs are zero.
+    ``platform_moment``: the moment on the MP about O, world frame (N·m; unconnected: zero).
+    ``spatial_forces``: it as an ExternallyAppliedSpatialForce at the MP's body origin (O).
+    Recomputed only when the input changes (never, when it is unconnected).
     """
 
     def __init__(self, platform_index):
         super().__init__()
         self._platform = platform_index
-        self._tau = self.DeclareVectorInputPort("tau", 3)
-        self._disturbance = self.DeclareVectorInputPort("joint_disturbance", 3)
         self._moment = self.DeclareVectorInputPort("platform_moment", 3)
-        # Recompute only when an input changes (an unconnected moment port: never).
-        self.DeclareVectorOutputPort(
-            "actuation",
-            3,
-            self._calc_actuation,
-            prerequisites_of_calc={
-                self.input_port_ticket(self._tau.get_index()),
-                self.input_port_ticket(self._disturbance.get_index()),
-            },
-        )
         self.DeclareAbstractOutputPort(
             "spatial_forces",
             lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
@@ -172,20 +157,12 @@ class PrototypeInputs(LeafSystem):
             prerequisites_of_calc={self.input_port_ticket(self._moment.get_index())},
         )
 
-    @staticmethod
-    def _read(port, context) -> np.ndarray:
-        return port.Eval(context) if port.HasValue(context) else np.zeros(port.size())
-
-    def _calc_actuation(self, context, output):
-        output.SetFromVector(
-            self._read(self._tau, context) + self._read(self._disturbance, context)
-        )
-
     def _calc_spatial_forces(self, context, output):
+        moment = self._moment.Eval(context) if self._moment.HasValue(context) else np.zeros(3)
         force = ExternallyAppliedSpatialForce()
         force.body_index = self._platform
         force.p_BoBq_B = np.zeros(3)
-        force.F_Bq_W = SpatialForce(self._read(self._moment, context), np.zeros(3))
+        force.F_Bq_W = SpatialForce(moment, np.zeros(3))
         output.set_value([force])
 
 
@@ -244,8 +221,12 @@ class RspmPrototype(Diagram):
         self.home = assemble_home(params)
 
         builder = DiagramBuilder()
+        # Unsampled output ports: the poses and velocities the sensor reads are computed from
+        # the discrete state when asked, not stored at every step (~10 % of a step's cost).
         config = MultibodyPlantConfig(
-            time_step=self.time_step, discrete_contact_approximation="sap"
+            time_step=self.time_step,
+            discrete_contact_approximation="sap",
+            use_sampled_output_ports=False,
         )
         plant, scene_graph = AddMultibodyPlant(config, builder)
         plant.set_name("rspm_plant")
@@ -255,34 +236,39 @@ class RspmPrototype(Diagram):
         if self.payload is not None:
             foot = _add_foot(plant, tree, *self.payload)
         loop_points = _add_ball_constraints(plant, tree, params, self.home)
-        for i in range(3):
+        actuators = [
             plant.AddJointActuator(f"motor_{i + 1}", tree.joints[f"actuated_{i + 1}"])
+            for i in range(3)
+        ]
         _add_visuals(plant, tree, params, self.home, foot, self.payload)
         plant.Finalize()
 
         mp_index = tree.bodies["mp"].index()
-        inputs = builder.AddSystem(PrototypeInputs(mp_index))
-        inputs.set_name("inputs")
-        builder.Connect(inputs.GetOutputPort("actuation"), plant.get_actuation_input_port())
+        # tau and the joint disturbance go straight to the plant, which sums its full
+        # actuation port and the model instance's one (each zero when unconnected); only the
+        # MP moment needs a (Python) conversion.
+        moment_input = builder.AddSystem(PlatformMomentInput(mp_index))
+        moment_input.set_name("platform_moment_input")
         builder.Connect(
-            inputs.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port()
+            moment_input.GetOutputPort("spatial_forces"),
+            plant.get_applied_spatial_force_input_port(),
         )
+        chain_joints = [tree.joints[name] for name in ("actuated_1", "passive_1", "platform_1")]
+        actuated_joints = [tree.joints[f"actuated_{i + 1}"] for i in range(3)]
         sensor = builder.AddSystem(
             RspmSensor(
                 plant,
-                int(mp_index),
-                [tree.joints[f"actuated_{i + 1}"].position_start() for i in range(3)],
-                [tree.joints[f"actuated_{i + 1}"].velocity_start() for i in range(3)],
+                PlatformChain([joint.revolute_axis() for joint in chain_joints]),
+                [joint.position_start() for joint in chain_joints],
+                [joint.velocity_start() for joint in chain_joints],
+                [joint.position_start() for joint in actuated_joints],
+                [joint.velocity_start() for joint in actuated_joints],
                 self.home.theta,
                 loop_points,
             )
         )
         sensor.set_name("sensor")
         builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
-        builder.Connect(
-            plant.get_body_spatial_velocities_output_port(),
-            sensor.get_body_spatial_velocities_input_port(),
-        )
         builder.Connect(plant.get_state_output_port(), sensor.get_plant_state_input_port())
         monitor = builder.AddSystem(LoopClosureMonitor(self.loop_error_limit, check_period))
         monitor.set_name("loop_closure_monitor")
@@ -291,8 +277,12 @@ class RspmPrototype(Diagram):
         if meshcat is not None:
             MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
 
-        for name in ("tau", "joint_disturbance", "platform_moment"):
-            builder.ExportInput(inputs.GetInputPort(name), name)
+        instance = tree.joints["actuated_1"].model_instance()
+        if any(actuator.model_instance() != instance for actuator in actuators):
+            raise ParameterError("the motors must share one model instance")  # add_rspm_tree
+        builder.ExportInput(plant.get_actuation_input_port(), "tau")
+        builder.ExportInput(plant.get_actuation_input_port(instance), "joint_disturbance")
+        builder.ExportInput(moment_input.GetInputPort("platform_moment"), "platform_moment")
         for name in ("state", "actuated_state", "loop_error"):
             builder.ExportOutput(sensor.GetOutputPort(name), name)
         builder.ExportOutput(plant.get_state_output_port(), "plant_state")

@@ -2,8 +2,9 @@
 
 Layer 1 (numpy only): ``euler_angles`` (the inverse of Q(x) = Rx Ry Rz, rspm-model.md §1),
 ``euler_rates`` (xdot = E(x)^-1 omega, Eq. (10)) and ``loop_closure_error``.
-Layer 2: ``RspmSensor`` turns the MultibodyPlant's body poses, spatial velocities and state
-into (x, xdot), (Theta, Thetadot) and the loop-closure error; ``LoopClosureMonitor`` stops a
+``PlatformChain`` gives the MP's pose and angular velocity from the joints of one chain.
+Layer 2: ``RspmSensor`` turns the MultibodyPlant's state and body poses into (x, xdot),
+(Theta, Thetadot) and the loop-closure error; ``LoopClosureMonitor`` stops a
 simulation whose closed chains come apart.
 """
 
@@ -56,6 +57,94 @@ def loop_closure_error(points_a_W, points_b_W) -> float:
     return float(np.sqrt(np.max(np.sum(np.atleast_2d(gaps) ** 2, axis=1))))
 
 
+def _rotation(axis, angle: float) -> tuple:
+    """Rodrigues: the rotation by ``angle`` about the unit ``axis``, 9 floats row-major."""
+    x, y, z = axis
+    c, s = math.cos(angle), math.sin(angle)
+    k = 1.0 - c
+    return (
+        c + x * x * k, x * y * k - z * s, x * z * k + y * s,
+        y * x * k + z * s, c + y * y * k, y * z * k - x * s,
+        z * x * k - y * s, z * y * k + x * s, c + z * z * k,
+    )  # fmt: skip
+
+
+def _product(a: tuple, b: tuple) -> tuple:
+    """a @ b for 3 x 3 matrices stored as 9 floats row-major (unrolled: this is hot)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = a
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = b
+    return (
+        a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8,
+        a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7, a3 * b2 + a4 * b5 + a5 * b8,
+        a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8,
+    )  # fmt: skip
+
+
+def _apply(a: tuple, v) -> tuple:
+    """a @ v for a 3 x 3 matrix stored as 9 floats row-major."""
+    return (
+        a[0] * v[0] + a[1] * v[1] + a[2] * v[2],
+        a[3] * v[0] + a[4] * v[1] + a[5] * v[2],
+        a[6] * v[0] + a[7] * v[1] + a[8] * v[2],
+    )
+
+
+class PlatformChain:
+    """The MP's orientation and angular velocity from the joints of one serial chain to it.
+
+    Every joint of the RSPM tree turns about an axis through O fixed in its parent, and every
+    joint frame is aligned with the world at home (``multibody.py``), so along the chain
+    base -> proximal_1 -> distal_1 -> MP, with a_k the joint axes in the world at home
+    (-u_1, w_1, v_1):
+
+        R_WM = Rot(a_1, q_1) Rot(a_2, q_2) Rot(a_3, q_3),
+        omega = a_1 qdot_1 + R_1 a_2 qdot_2 + R_1 R_2 a_3 qdot_3.
+
+    Plain floats: a controller reads this at every tick, where numpy's per-call overhead on
+    3 x 3 matrices would cost more than the arithmetic.
+    """
+
+    def __init__(self, axes_W):
+        axes = np.asarray(axes_W, dtype=float)
+        if axes.shape != (3, 3):
+            raise ValueError(f"axes_W has shape {axes.shape}; expected (3, 3) (one row a joint)")
+        self._axes = tuple(tuple(float(c) for c in a / np.linalg.norm(a)) for a in axes)
+
+    def rotation_and_rate(self, q, qdot) -> tuple[np.ndarray, np.ndarray]:
+        """R_WM (3, 3) and omega = w_WM_W (3,) at joint angles q and rates qdot (rad, rad/s)."""
+        r, omega = self._evaluate(q, qdot)
+        return np.array(r).reshape(3, 3), np.array(omega)
+
+    def platform_state(self, q, qdot) -> np.ndarray:
+        """(x, xdot) of the MP (6,): XYZ Euler angles and their rates.
+
+        The same as ``euler_angles`` and ``euler_rates`` on ``rotation_and_rate``, in floats.
+        """
+        r, (wx, wy, wz) = self._evaluate(q, qdot)
+        phi = math.atan2(-r[5], r[8])
+        theta = math.atan2(r[2], math.hypot(r[0], r[1]))
+        psi = math.atan2(-r[1], r[0])
+        s1, c1 = math.sin(phi), math.cos(phi)
+        psi_dot = (c1 * wz - s1 * wy) / math.cos(theta)
+        return np.array(
+            [phi, theta, psi, wx - math.sin(theta) * psi_dot, c1 * wy + s1 * wz, psi_dot]
+        )
+
+    def _evaluate(self, q, qdot) -> tuple[tuple, tuple]:
+        a1, a2, a3 = self._axes
+        r1 = _rotation(a1, q[0])
+        r12 = _product(r1, _rotation(a2, q[1]))
+        r = _product(r12, _rotation(a3, q[2]))
+        b2, b3 = _apply(r1, a2), _apply(r12, a3)
+        v1, v2, v3 = qdot
+        omega = (
+            a1[0] * v1 + b2[0] * v2 + b3[0] * v3,
+            a1[1] * v1 + b2[1] * v2 + b3[1] * v3,
+            a1[2] * v1 + b2[2] * v2 + b3[2] * v3,
+        )
+        return r, omega
+
+
 # -- layer 2 ------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class LoopPoint:
@@ -74,26 +163,28 @@ class RspmSensor(LeafSystem):
 
         name: RspmSensor
         input_ports:
-        - body_poses
-        - body_spatial_velocities
         - plant_state
+        - body_poses
         output_ports:
         - state
         - actuated_state
         - loop_error
 
-    ``body_poses`` and ``body_spatial_velocities`` are the MultibodyPlant's ports of the same
-    names, ``plant_state`` its (q, v). ``state`` = (x, xdot) of the MP from its pose and
-    angular velocity (XYZ Euler angles, rad and rad/s); ``actuated_state`` = (Theta,
-    Thetadot), Theta = actuated joint angle + home Theta (the paper's convention, the joint
-    axis being -u_i); ``loop_error`` = the largest gap of the ball-constraint point pairs (m).
+    ``plant_state`` is the MultibodyPlant's (q, v), ``body_poses`` its port of that name.
+    ``state`` = (x, xdot) of the MP (XYZ Euler angles and rates, rad and rad/s) from its pose
+    and angular velocity, evaluated along limb 1's joints by ``PlatformChain``;
+    ``actuated_state`` = (Theta, Thetadot), Theta = actuated joint angle + home Theta (the
+    paper's convention, the joint axis being -u_i); ``loop_error`` = the largest gap of the
+    ball-constraint point pairs (m), from the plant's body poses.
 
     Parameters
     ----------
     plant : MultibodyPlant
         The finalized plant whose ports feed this system.
-    platform_index : int
-        BodyIndex of the MP.
+    chain : PlatformChain
+        The chain base -> MP whose joints are at ``chain_positions`` / ``chain_velocities``.
+    chain_positions, chain_velocities : sequence of 3 int
+        Indices of the chain's joint angles and rates in q and v.
     actuated_positions, actuated_velocities : sequence of int
         Indices of the actuated joints' angle and rate in q and v.
     home_theta : array (3,)
@@ -104,41 +195,36 @@ class RspmSensor(LeafSystem):
     def __init__(
         self,
         plant,
-        platform_index: int,
+        chain: PlatformChain,
+        chain_positions,
+        chain_velocities,
         actuated_positions,
         actuated_velocities,
         home_theta,
         loop_points,
     ):
         super().__init__()
-        self._platform = int(platform_index)
-        self._num_q = plant.num_positions()
+        num_q = plant.num_positions()
+        self._chain = chain
+        self._chain_q = [int(i) for i in chain_positions]
+        self._chain_v = [num_q + int(i) for i in chain_velocities]
         self._q_index = np.asarray(actuated_positions, dtype=int)
-        self._v_index = self._num_q + np.asarray(actuated_velocities, dtype=int)
+        self._v_index = num_q + np.asarray(actuated_velocities, dtype=int)
         self._home_theta = np.asarray(home_theta, dtype=float).copy()
         self._loop_points = tuple(loop_points)
-        self._poses = self.DeclareAbstractInputPort(
-            "body_poses", plant.get_body_poses_output_port().Allocate()
-        )
-        self._velocities = self.DeclareAbstractInputPort(
-            "body_spatial_velocities", plant.get_body_spatial_velocities_output_port().Allocate()
-        )
         self._plant_state = self.DeclareVectorInputPort(
             "plant_state", plant.num_positions() + plant.num_velocities()
         )
-        # Recompute only when the plant's outputs change, not at every time advance.
-        kinematics_tickets = {
-            self.input_port_ticket(self._poses.get_index()),
-            self.input_port_ticket(self._velocities.get_index()),
-        }
+        self._poses = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate()
+        )
+        # Recompute only when the plant's state changes, not at every time advance.
+        state_ticket = {self.input_port_ticket(self._plant_state.get_index())}
         self._state = self.DeclareVectorOutputPort(
-            "state", 6, self._calc_state, prerequisites_of_calc=kinematics_tickets
+            "state", 6, self._calc_state, prerequisites_of_calc=state_ticket
         )
         self._actuated = self.DeclareVectorOutputPort(
-            "actuated_state",
-            6,
-            self._calc_actuated,
-            prerequisites_of_calc={self.input_port_ticket(self._plant_state.get_index())},
+            "actuated_state", 6, self._calc_actuated, prerequisites_of_calc=state_ticket
         )
         self._loop_error = self.DeclareVectorOutputPort(
             "loop_error",
@@ -147,14 +233,11 @@ class RspmSensor(LeafSystem):
             prerequisites_of_calc={self.input_port_ticket(self._poses.get_index())},
         )
 
-    def get_body_poses_input_port(self):
-        return self._poses
-
-    def get_body_spatial_velocities_input_port(self):
-        return self._velocities
-
     def get_plant_state_input_port(self):
         return self._plant_state
+
+    def get_body_poses_input_port(self):
+        return self._poses
 
     def get_state_output_port(self):
         return self._state
@@ -166,10 +249,10 @@ class RspmSensor(LeafSystem):
         return self._loop_error
 
     def _calc_state(self, context, output):
-        R_WM = self._poses.Eval(context)[self._platform].rotation().matrix()
-        w_WM_W = self._velocities.Eval(context)[self._platform].rotational()
-        x = euler_angles(R_WM)
-        output.SetFromVector(np.concatenate([x, euler_rates(x, w_WM_W)]))
+        s = self._plant_state.Eval(context).tolist()
+        q = [s[i] for i in self._chain_q]
+        v = [s[i] for i in self._chain_v]
+        output.SetFromVector(self._chain.platform_state(q, v))
 
     def _calc_actuated(self, context, output):
         s = self._plant_state.Eval(context)

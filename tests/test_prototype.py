@@ -150,9 +150,14 @@ def _first_step_acceleration(params, x0, tau=None, disturbance=None, moment=None
         {"tau": np.array([0.3, -0.2, 0.5])},
         {"disturbance": np.array([0.3, -0.2, 0.5])},
         {"moment": np.array([0.4, 0.3, -0.6])},
+        {
+            "tau": np.array([0.3, -0.2, 0.5]),
+            "disturbance": np.array([-0.1, 0.4, 0.2]),
+            "moment": np.array([0.4, 0.3, -0.6]),
+        },
         {},  # unconnected inputs read as zero: free fall under gravity
     ],
-    ids=["tau", "joint_disturbance", "platform_moment", "unconnected"],
+    ids=["tau", "joint_disturbance", "platform_moment", "all_three", "unconnected"],
 )
 def test_first_step_acceleration_matches_the_explicit_forward_dynamics(paper, inputs):
     x0 = np.radians([5.0, -8.0, 10.0])
@@ -351,3 +356,40 @@ def test_geometry_helpers():
     size, axes = equivalent_box_size(1.05, box_inertia(1.05, (0.25, 0.09, 0.07)))
     assert_allclose(sorted(size), [0.07, 0.09, 0.25], rtol=1e-12)
     assert np.linalg.det(axes) == pytest.approx(1.0)
+
+
+# -- the validation script ---------------------------------------------------------------------
+def test_validation_script_writes_its_report_and_refuses_to_overwrite(paper, tmp_path):
+    from diagrams.validate_prototype import OUTPUT_FILES, main, validate
+
+    out = tmp_path / "validation"
+    options = dict(
+        time_steps=(1e-3, 5e-4),
+        duration_s=0.2,
+        static_count=10,
+        realtime_duration_s=0.1,
+        realtime_repeats=1,
+        realtime_time_steps=(5e-4,),
+    )
+    result = validate(out, params=paper, **options)
+    for name in OUTPUT_FILES:
+        assert (out / name).stat().st_size > 0
+    report = (out / "validation.md").read_text()
+    assert "| 0.5 |" in report and "real-time factor" in report
+    assert (out / "convergence.csv").read_text().count("\n") == 1 + len(result["dynamic"])
+    before = report
+    with pytest.raises(FileExistsError, match="not empty"):
+        validate(out, params=paper, **options)
+    assert main(["--out", str(out), "--quick"]) == 2
+    assert (out / "validation.md").read_text() == before
+
+
+@pytest.mark.slow
+def test_two_second_validation_meets_the_issue_targets(paper):
+    result = dynamic_validation(paper, time_steps=(1e-3, 5e-4, 2.5e-4), duration_s=2.0)
+    rows = {row["time_step_ms"]: row for row in result.rows}
+    assert rows[0.5]["max_orientation_difference_deg"] < 0.05
+    assert rows[0.5]["max_loop_error_um"] < 10.0
+    for row in result.rows[1:]:
+        assert 0.8 < row["order"] < 1.3
+        assert 1.6 < row["loop_error_order"] < 2.4
