@@ -436,6 +436,37 @@ def dynamics_into(p, x, xd, h_out, c_out, g_out, js_out, jsd_out):
 
 
 @_jit
+def accelerations(p, x, xd, tau, moment, xdd_out):
+    """xddot of H xddot + C xdot + G = tau + J_a^-T moment (rspm-model.md §5).
+
+    J_a^-T = J_sigma^-T E^T. Returns (status, limb) like ``dynamics_into``; NaN where H is
+    singular.
+    """
+    h, c, g = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    js, jsd = np.empty((3, 3)), np.empty((3, 3))
+    status, limb_index = dynamics_into(p, x, xd, h, c, g, js, jsd)
+    if status != OK:
+        return status, limb_index
+    _, e_cols, _, _ = euler_terms(x, xd)
+    e_t_moment = (dot(e_cols[0], moment), dot(e_cols[1], moment), dot(e_cols[2], moment))
+    js_inv_cols = inverse_columns(js)  # row r of J_sigma^-T is column r of J_sigma^-1
+    h_inv_cols = inverse_columns(h)
+    rhs = np.empty(3)
+    for r in range(3):
+        rhs[r] = (
+            tau[r]
+            + dot(js_inv_cols[r], e_t_moment)
+            - (c[r, 0] * xd[0] + c[r, 1] * xd[1] + c[r, 2] * xd[2])
+            - g[r]
+        )
+    for r in range(3):
+        xdd_out[r] = (
+            h_inv_cols[0][r] * rhs[0] + h_inv_cols[1][r] * rhs[1] + h_inv_cols[2][r] * rhs[2]
+        )
+    return OK, -1
+
+
+@_jit
 def dynamics_batch(p, xs, xds, h_out, c_out, g_out, js_out, jsd_out, status_out):
     first_bad = -1
     for s in range(xs.shape[0]):

@@ -15,6 +15,11 @@ def _selfcheck(args) -> int:
 
 # Subcommands whose options live in their scripts (``rspm NAME --help`` shows them).
 SCRIPTS = {
+    "run": ("diagrams.run_scenario", "run one scenario file: rspm run SCENARIO.yaml --out DIR"),
+    "reproduce": (
+        "diagrams.reproduce",
+        "run every paper scenario and write the reproduction report: rspm reproduce --out DIR",
+    ),
     "workspace": ("diagrams.workspace_figure", "workspace map figure and table"),
     "bench-dynamics": ("diagrams.bench_dynamics", "benchmark the explicit dynamics vs Drake"),
 }

@@ -221,17 +221,37 @@ def forward_dynamics(
     tau : (3,) motor torques, N·m.
     joint_disturbance : (3,) joint-space disturbance d added to tau, N·m.
     platform_moment : (3,) external moment m on the MP about O, world frame, N·m.
+
+    Raises
+    ------
+    ValueError
+        NaN/inf or wrong shape. WorkspaceError / SingularityError where the pose is
+        unreachable or H is singular.
     """
     x = as_vector3(x, "x")
-    h, c, g = task_space_dynamics(params, x, xdot)
-    rhs = as_vector3(tau, "tau") - c @ np.asarray(xdot, float) - g
+    total = as_vector3(tau, "tau")
     if joint_disturbance is not None:
-        rhs = rhs + as_vector3(joint_disturbance, "joint_disturbance")
-    if platform_moment is not None and np.any(platform_moment):
-        rhs = rhs + actuator_moment_map(params, x) @ as_vector3(platform_moment, "platform_moment")
-    try:
-        return np.linalg.solve(h, rhs)
-    except np.linalg.LinAlgError as e:
+        total = total + as_vector3(joint_disturbance, "joint_disturbance")
+    moment = (
+        np.zeros(3) if platform_moment is None else as_vector3(platform_moment, "platform_moment")
+    )
+    xddot = accelerations_unchecked(params, x, as_vector3(xdot, "xdot"), total, moment)
+    if not np.all(np.isfinite(xddot)):
         state = kinematic_state(params, x, check=False)
         check_singularity(state.J_theta_diag, state.J_x, x)
-        raise WorkspaceError(f"H is singular at {format_pose(x)}") from e
+        raise WorkspaceError(f"H is singular at {format_pose(x)}")
+    return xddot
+
+
+def accelerations_unchecked(params: RobotParams, x, xdot, tau, moment) -> np.ndarray:
+    """``forward_dynamics`` without input validation, for integrators' inner loops.
+
+    ``x``, ``xdot``, ``tau`` (total joint torque) and ``moment`` must be writable float arrays
+    of shape (3,). Raises WorkspaceError for an unreachable pose; returns NaN where H is
+    singular.
+    """
+    xddot = np.empty(3)
+    status, limb = kern.accelerations(params.packed, x, xdot, tau, moment, xddot)
+    if status != kern.OK:
+        raise_for_status(status, limb, x)
+    return xddot

@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from rspm_drake import kinematics
-from rspm_drake.dynamics import forward_dynamics
+from rspm_drake.dynamics import accelerations_unchecked
 from rspm_drake.params import RobotParams
 
 
@@ -80,12 +80,7 @@ class ExplicitRspmPlant(LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         s = context.get_continuous_state_vector().CopyToVector()
-        xddot = forward_dynamics(
-            self.params,
-            s[:3],
-            s[3:],
-            self._tau.Eval(context),
-            _input_or_zero(self._disturbance, context),
-            _input_or_zero(self._moment, context),
-        )
+        tau = np.array(self._tau.Eval(context)) + _input_or_zero(self._disturbance, context)
+        moment = np.array(_input_or_zero(self._moment, context))
+        xddot = accelerations_unchecked(self.params, s[:3].copy(), s[3:].copy(), tau, moment)
         derivatives.get_mutable_vector().SetFromVector(np.concatenate([s[3:], xddot]))

@@ -33,8 +33,12 @@ def format_pose(x) -> str:
 
 
 def as_vector3(value, name: str = "x") -> np.ndarray:
-    """``value`` as a finite float array of shape (3,), else ValueError naming ``name``."""
-    array = np.asarray(value, dtype=float)
+    """``value`` as a finite float array of shape (3,), else ValueError naming ``name``.
+
+    Always a fresh writable copy: the compiled kernels are typed on writability, and a
+    read-only view (e.g. of Drake state) would make numba compile a second version.
+    """
+    array = np.array(value, dtype=float)
     if array.shape != (3,):
         raise ValueError(f"{name} has shape {array.shape}; expected (3,)")
     if not np.all(np.isfinite(array)):
@@ -43,8 +47,10 @@ def as_vector3(value, name: str = "x") -> np.ndarray:
 
 
 def as_states(value, name: str = "X") -> np.ndarray:
-    """``value`` as a C-contiguous finite float array of shape (N, 3)."""
+    """``value`` as a C-contiguous, writable, finite float array of shape (N, 3)."""
     array = np.ascontiguousarray(value, dtype=float)
+    if not array.flags.writeable:
+        array = array.copy()
     if array.ndim != 2 or array.shape[1] != 3:
         raise ValueError(f"{name} has shape {array.shape}; expected (N, 3)")
     bad = ~np.all(np.isfinite(array), axis=1)
