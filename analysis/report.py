@@ -72,6 +72,7 @@ FAMILY_TITLES = {
     "smc_linear_sampled": "SMC linear region, 1 kHz sampled-data",
     "pc_sampled": "PC proof variant, 1 kHz sampled-data",
 }
+TUBE_LIMIT = (10.0, 300.0)  # the largest tube (deg, deg/s) ν̄ is taken over
 RUN_LAWS = (
     ("ctc", "proof"),
     ("smc", "proof"),
@@ -137,6 +138,7 @@ class VerificationResults:
     decrease: dict = field(default_factory=dict)  # (scenario, variant, noise) -> DecreaseReport
     tubes: dict = field(default_factory=dict)  # (scenario, family) -> (tube, fixed, in box)
     validations: list = field(default_factory=list)  # robustness.ModelValidation
+    tde_radius_along: dict = field(default_factory=dict)  # scenario -> max ρ(I - Δ(x_d(t)))
     margin_rows: list = field(default_factory=list)
     multiloop_note: str = ""
     timings: dict = field(default_factory=dict)
@@ -261,6 +263,9 @@ def run_verification(
                 if law == "pc":
                     results.decrease[(scenario, variant, with_noise)] = _decrease(run, gains)
     for scenario in ("upper", "lower"):
+        delta = inputs[scenario].delta
+        rho = np.abs(np.linalg.eigvals(np.eye(3)[None] - delta)).max()
+        results.tde_radius_along[scenario] = float(rho)
         inertia, kinematic, _ = SCENARIOS[scenario]
         for law in ("ctc", "smc"):
             results.validations.append(robustness.validate_error_model(
@@ -298,19 +303,24 @@ def run_verification(
             fam = robustness.error_family(family, samples.delta)
             unit = robustness.invariant_ellipsoid(fam, 1.0, seed=config.seed)
             # the tube must contain the error it bounds: grow it to the bounds (fixed point)
+            # it stops when the tube contains the bounds, or when it would pass TUBE_LIMIT
+            # (ν grows with the rate through C xdot: the fixed point need not exist)
             tube = (ops.tube_deg, ops.tube_rate_deg)
             nu_bar = nu_over_tube(tube, scenario)
             consistent = False
-            for _ in range(5):
+            for _ in range(6):
                 e_deg = float(np.degrees(unit.bound * nu_bar))
                 v_deg = float(np.degrees(unit.state_bound(slice(3, 6)) * nu_bar))
-                if not (np.isfinite(e_deg) and np.isfinite(v_deg)):
-                    break
                 if e_deg <= tube[0] and v_deg <= tube[1]:
                     consistent = True
                     break
-                tube = (max(tube[0], 1.05 * e_deg), max(tube[1], 1.05 * v_deg))
-                nu_bar = nu_over_tube(tube, scenario)
+                grown = (
+                    min(max(tube[0], 1.05 * e_deg), TUBE_LIMIT[0]),
+                    min(max(tube[1], 1.05 * v_deg), TUBE_LIMIT[1]),
+                )
+                if grown == tube:  # at the limit: the bound outgrows every allowed tube
+                    break
+                tube, nu_bar = grown, nu_over_tube(grown, scenario)
             ellipsoid = unit.scaled(nu_bar)
             blocks = None
             if family in ("ctc", "smc_linear", "pc"):
@@ -482,6 +492,15 @@ def verdicts(results: VerificationResults) -> list[tuple[str, str, str]]:
         run = r.runs.get(("upper", "smc_tde", "proof", False))
         if run is not None:
             evidence += f"; error model along the trajectory, upper bound: {_run_cell(run)}°"
+        if r.tde_radius_along:
+            shown = ", ".join(f"{k} {v:.3f}" for k, v in r.tde_radius_along.items())
+            contracts = max(r.tde_radius_along.values()) < 1.0
+            evidence += f"; max over the phi trajectory of ρ(I - Δ(x_d(t))): {shown}" + (
+                " (< 1: the frozen recursion contracts along the trajectory itself; the "
+                "instability is at poses of the box away from it)"
+                if contracts
+                else " (>= 1 on the trajectory itself)"
+            )
         out.append(
             (
                 "SMC + TDE is robust to the model uncertainty of the box",
@@ -658,8 +677,10 @@ BOUNDS_TEXT = (
     "maximum over a tube around the trajectory (in brackets: on the trajectory alone); the "
     "tube starts at ±3°, ±30°/s and is grown to the ellipsoid's own bounds on e and edot "
     "until it contains them (a fixed point: the bound scales linearly in ν̄), so assumption "
-    "(ii) is met; the last column checks that x_d plus the bound stays in the ±25° box where "
-    "Δ was sampled (assumption (i))."
+    "(ii) is met, up to ±10°, ±300°/s; 'not reached' marks a bound that outgrows its tube "
+    "(ν grows with the rate through C xdot), which then holds only while the error stays in "
+    "the tube shown. The last column checks that x_d plus the bound stays in the ±25° box "
+    "where Δ was sampled (assumption (i))."
 )
 MARGINS_TEXT = (
     "Frozen-time linearization at points of the phi trajectory (x = x_d, xdot = xdot_d; the "

@@ -461,7 +461,9 @@ class MismatchModel:
             raise WorkspaceError("the nominal plant cannot reach every operating-set orientation")
         self.h = h
         self._cache: dict[bytes, MismatchSamples] = {}
-        self.h_tube, self.c_tube, self.g_tube, _ = _dynamics_rows(params, ops.X_tube, ops.Xdot_tube)
+        self.h_tube, self.c_tube, self.g_tube, self.tube_ok = _dynamics_rows(
+            params, ops.X_tube, ops.Xdot_tube
+        )
 
     def delta(self, scales: np.ndarray) -> MismatchSamples:
         """Δ at every operating-set orientation for every (inertia, kinematic) scale pair
@@ -506,6 +508,7 @@ class MismatchModel:
         )
         if disturbance:
             torque = torque - joint_disturbance(ops.t_tube)
+        ok &= self.tube_ok  # rows the plant itself cannot reach are left out too
         if trajectory is not None:
             ok &= ops.trajectory_tube == trajectory
         return np.linalg.solve(h_hat[ok], torque[ok][..., None])[..., 0]
