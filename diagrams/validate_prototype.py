@@ -381,32 +381,87 @@ def dynamic_validation(
 
 
 # -- 3. speed ------------------------------------------------------------------------------------
+class PdGravityController(LeafSystem):
+    """A lean digital PD + gravity law: tau = G(x) + H(0) (Kp e + Kd edot + xddot_d).
+
+    .. pydrake_system::
+
+        name: PdGravityController
+        input_ports:
+        - state
+        output_ports:
+        - tau
+
+    One system, one ``task_space_dynamics`` call per tick (for G), the desired motion
+    evaluated inside, the torque held between ticks (discrete state). It measures what the
+    prototype allows with the least Python per tick; the paper's controllers are in
+    ``rspm_drake.controllers``.
+    """
+
+    def __init__(self, params: RobotParams, trajectory, period_s=1e-3, kp=225.0, kd=30.0):
+        super().__init__()
+        self.params, self.trajectory = params, trajectory
+        self._inertia = task_space_dynamics(params, np.zeros(3), np.zeros(3))[0]
+        self._kp, self._kd = float(kp), float(kd)
+        self._state = self.DeclareVectorInputPort("state", 6)
+        self._tau_index = self.DeclareDiscreteState(3)
+        self._tau = self.DeclareStateOutputPort("tau", self._tau_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._tick)
+
+    def get_state_input_port(self):
+        return self._state
+
+    def get_tau_output_port(self):
+        return self._tau
+
+    def _tick(self, context, discrete_state):
+        s = self._state.Eval(context)
+        x_d, xdot_d, xddot_d = self.trajectory.evaluate(context.get_time())
+        _, _, gravity = task_space_dynamics(self.params, s[:3], s[3:])
+        a = self._kp * (x_d - s[:3]) + self._kd * (xdot_d - s[3:]) + xddot_d
+        discrete_state.get_mutable_vector(self._tau_index).SetFromVector(
+            gravity + self._inertia @ a
+        )
+
+
+def _closed_loop(params, controller: str, trajectory, time_step):
+    builder = DiagramBuilder()
+    prototype = builder.AddSystem(make_prototype(params, time_step=time_step))
+    if controller == "ctc":
+        law = builder.AddSystem(DigitalController("ctc", params))
+        source = builder.AddSystem(DesiredTrajectorySource(trajectory))
+        builder.Connect(source.get_desired_output_port(), law.get_desired_input_port())
+    else:
+        law = builder.AddSystem(PdGravityController(params, trajectory))
+    builder.Connect(prototype.get_state_output_port(), law.get_state_input_port())
+    builder.Connect(law.get_tau_output_port(), prototype.get_tau_input_port())
+    log = LogVectorOutput(prototype.get_state_output_port(), builder, 1e-2)
+    return builder.Build(), log
+
+
 def realtime_run(
     params: RobotParams,
     *,
     duration_s: float = 12.0,
     time_step: float = 5e-4,
     repeats: int = 3,
+    controller: str = "ctc",
 ) -> dict:
-    """Wall and CPU time of a closed-loop run: prototype + 1 kHz Python CTC + trajectory.
+    """Wall and CPU time of a closed-loop run: prototype + a 1 kHz Python controller.
 
     The desired motion is the plantar/dorsiflexion of scenarios.md (phi: 20°, 0.25 Hz,
-    1 s smooth start); the controller is ``DigitalController("ctc", params)`` (Table III
-    gains). Also measured: the prototype alone at a constant torque (the SAP solve and
-    Drake's stepping, no Python per step), to show where the time goes.
+    1 s smooth start). ``controller``: "ctc" = the project's ``DigitalController("ctc")``
+    (Table III gains) fed by ``DesiredTrajectorySource``; "pd_gravity" = the lean
+    ``PdGravityController``. Also measured: the prototype alone at a constant torque (the
+    SAP solve and Drake's stepping, no Python per step), to show where the time goes.
     """
+    if controller not in ("ctc", "pd_gravity"):
+        raise ValueError(f"controller = {controller!r}; expected 'ctc' or 'pd_gravity'")
     trajectory = SmoothSinusoid(axis=0, amplitude=np.radians(20.0), frequency_hz=0.25)
     walls, cpus, errors = [], [], []
     for _ in range(repeats):
-        builder = DiagramBuilder()
-        prototype = builder.AddSystem(make_prototype(params, time_step=time_step))
-        controller = builder.AddSystem(DigitalController("ctc", params))
-        source = builder.AddSystem(DesiredTrajectorySource(trajectory))
-        builder.Connect(prototype.get_state_output_port(), controller.get_state_input_port())
-        builder.Connect(source.get_desired_output_port(), controller.get_desired_input_port())
-        builder.Connect(controller.get_tau_output_port(), prototype.get_tau_input_port())
-        log = LogVectorOutput(prototype.get_state_output_port(), builder, 1e-2)
-        simulator = Simulator(builder.Build())
+        diagram, log = _closed_loop(params, controller, trajectory, time_step)
+        simulator = Simulator(diagram)
         simulator.Initialize()
         wall, cpu = time.perf_counter(), time.process_time()
         simulator.AdvanceTo(duration_s)
@@ -430,6 +485,7 @@ def realtime_run(
     bare = (time.process_time() - cpu) / round(bare_duration / time_step)
     median, median_cpu = float(np.median(walls)), float(np.median(cpus))
     return {
+        "controller": controller,
         "duration_s": duration_s,
         "time_step_ms": time_step * 1e3,
         "repeats": repeats,
@@ -519,14 +575,15 @@ def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -
         "",
         "## 3. Speed: 12 s closed loop, 1 kHz Python CTC in the loop",
         "",
-        "| plant step (ms) | repeats | median wall (s) | median CPU (s) | real-time factor "
-        "(wall) | (CPU) | target ≥ 4x | plant alone (CPU µs/step) | plant share of CPU | "
-        "max tracking error (deg) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| controller | plant step (ms) | repeats | median wall (s) | median CPU (s) | "
+        "real-time factor (wall) | (CPU) | target ≥ 4x | plant alone (CPU µs/step) | "
+        "plant share of CPU | max tracking error (deg) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for run in realtime:
         lines.append(
-            f"| {run['time_step_ms']:g} | {run['repeats']} | {run['median_wall_s']:.2f} | "
+            f"| {run['controller']} | {run['time_step_ms']:g} | {run['repeats']} | "
+            f"{run['median_wall_s']:.2f} | "
             f"{run['median_cpu_s']:.2f} | {run['realtime_factor']:.2f}x | "
             f"{run['realtime_factor_cpu']:.2f}x | "
             f"{_verdict(run['realtime_factor'] >= TARGET_REALTIME_FACTOR)} | "
@@ -535,10 +592,12 @@ def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -
         )
     lines += [
         "",
-        "The closed loop is the prototype, `DigitalController('ctc')` (Table III gains, 1 kHz, "
-        "Python) and the desired-trajectory source, tracking the plantar/dorsiflexion of "
-        "scenarios.md. 'Plant alone' is the prototype stepped at a constant torque with no "
-        "Python system re-evaluated per step: the cost of Drake's SAP solve with the two "
+        "The closed loop tracks the plantar/dorsiflexion of scenarios.md with a 1 kHz Python "
+        "controller: `ctc` = the project's `DigitalController('ctc')` (Table III gains) fed "
+        "by the desired-trajectory source (two Python systems per tick); `pd_gravity` = a "
+        "lean one-system PD + gravity law written in this script. 'Plant alone' is the "
+        "prototype stepped at a constant torque with no Python system re-evaluated per "
+        "step: the cost of Drake's SAP solve with the two "
         "ball constraints (about 17 µs per step without constraints), a floor no controller "
         "code can lower; the rest is the Python controller, sensor and trajectory (each "
         "Python system evaluation costs tens of µs through pybind). The target is judged on "
@@ -612,6 +671,7 @@ def validate(
     realtime_duration_s: float = 12.0,
     realtime_repeats: int = 3,
     realtime_time_steps: Sequence[float] = (5e-4, 1e-3),
+    realtime_controllers: Sequence[str] = ("ctc", "pd_gravity"),
     force: bool = False,
 ) -> dict:
     """Run checks 1-3 and write validation.md, convergence.csv, static.csv, validation.png.
@@ -628,7 +688,14 @@ def validate(
     dynamic = dynamic_validation(params, time_steps=time_steps, duration_s=duration_s)
     foot = dynamic_validation(params, time_steps=(5e-4,), duration_s=duration_s, payload=FOOT)
     realtime = [
-        realtime_run(params, duration_s=realtime_duration_s, time_step=dt, repeats=realtime_repeats)
+        realtime_run(
+            params,
+            duration_s=realtime_duration_s,
+            time_step=dt,
+            repeats=realtime_repeats,
+            controller=controller,
+        )
+        for controller in realtime_controllers
         for dt in realtime_time_steps
     ]
     report = format_report(static_rows, dynamic, foot.rows[0], realtime)
