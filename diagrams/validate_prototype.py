@@ -573,7 +573,7 @@ def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -
         "step and of its regularized (slightly compliant) constraints: it shrinks with the "
         "time step. The explicit plant conserves energy to the integrator's accuracy.",
         "",
-        "## 3. Speed: 12 s closed loop, 1 kHz Python CTC in the loop",
+        "## 3. Speed: 12 s closed loop, 1 kHz Python controller in the loop",
         "",
         "| controller | plant step (ms) | repeats | median wall (s) | median CPU (s) | "
         "real-time factor (wall) | (CPU) | target ≥ 4x | plant alone (CPU µs/step) | "

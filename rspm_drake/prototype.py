@@ -129,7 +129,7 @@ def equivalent_box_size(mass: float, inertia) -> tuple[np.ndarray, np.ndarray]:
     return np.sqrt(np.maximum(squares, 1e-8)), axes
 
 
-# -- layer 2: the input block --------------------------------------------------------------
+# -- layer 2: the platform-moment input ------------------------------------------------------------
 class PlatformMomentInput(LeafSystem):
     """The moment on the MP as the MultibodyPlant's applied spatial force.
 
@@ -168,7 +168,7 @@ class PlatformMomentInput(LeafSystem):
 
 # -- the prototype ---------------------------------------------------------------------------
 class RspmPrototype(Diagram):
-    """The virtual prototype: closed-chain MultibodyPlant + input block + sensor + watchdog.
+    """The virtual prototype: closed-chain MultibodyPlant + moment input + sensor + watchdog.
 
     .. pydrake_system::
 
@@ -183,11 +183,12 @@ class RspmPrototype(Diagram):
         - loop_error
         - plant_state
 
-    The ports mean what they mean on ``ExplicitRspmPlant``: ``tau`` motor torques (N·m),
-    ``joint_disturbance`` added to tau, ``platform_moment`` the world-frame moment on the MP
-    about O (unconnected inputs are zero); ``state`` = (x, xdot) of the MP, ``actuated_state``
-    = (Theta, Thetadot), ``loop_error`` the largest ball-constraint gap (m), ``plant_state``
-    the MultibodyPlant's (q, v).
+    The ports mean what they mean on ``ExplicitRspmPlant``: ``tau`` motor torques (N·m; the
+    plant's actuation port), ``joint_disturbance`` added to tau (the model instance's
+    actuation port, which the plant sums with the first), ``platform_moment`` the
+    world-frame moment on the MP about O (unconnected inputs are zero); ``state`` = (x, xdot)
+    of the MP, ``actuated_state`` = (Theta, Thetadot), ``loop_error`` the largest
+    ball-constraint gap (m), ``plant_state`` the MultibodyPlant's (q, v).
 
     Use ``make_prototype`` to build one. Attributes: ``plant`` (the MultibodyPlant),
     ``scene_graph``, ``tree`` (RspmTree handles), ``params`` (the robot description it was
