@@ -354,6 +354,21 @@ class RspmPrototype(Diagram):
         self.plant.SetPositions(plant_context, q)
         self.plant.SetVelocities(plant_context, v)
 
+    def set_initial_actuated_state(self, context, theta, theta_dot=None) -> None:
+        """Assemble the mechanism from the actuated angles Theta (rad) and rates (rad/s).
+
+        x = forward_kinematics(Theta), xdot = J_sigma(x)^-1 Thetadot (Eq. (11)), then as
+        ``set_initial_state``. Raises ConvergenceError when Theta admits no assembly in the
+        working mode, and what ``assembled_state`` raises.
+        """
+        theta = kinematics.as_vector3(theta, "theta")
+        theta_dot = (
+            np.zeros(3) if theta_dot is None else kinematics.as_vector3(theta_dot, "theta_dot")
+        )
+        x = kinematics.forward_kinematics(self.params, theta)
+        xdot = np.linalg.solve(kinematics.jacobian_sigma(self.params, x), theta_dot)
+        self.set_initial_state(context, x, xdot)
+
     def plant_context(self, context):
         """The MultibodyPlant's subcontext of this diagram's context."""
         return self.GetSubsystemContext(self.plant, context)

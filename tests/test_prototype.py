@@ -98,6 +98,38 @@ def test_assembly_from_the_kinematics_is_exact_and_the_sensor_reads_it_back(prot
         assert_allclose(speeds[0], speeds[1], atol=1e-12)
 
 
+def test_sensor_reads_the_platform_pose_and_angular_velocity_of_the_plant(paper):
+    prototype = make_prototype(paper)
+    context = prototype.CreateDefaultContext()
+    prototype.set_initial_state(context, np.radians([5.0, -3.0, 8.0]), np.array([0.3, -0.2, 0.4]))
+    prototype.get_tau_input_port().FixValue(context, np.array([0.9, 0.2, 0.5]))
+    Simulator(prototype, context).AdvanceTo(0.15)
+    plant, plant_context = prototype.plant, prototype.plant_context(context)
+    mp = plant.GetBodyByName("mp")
+    R_WM = plant.EvalBodyPoseInWorld(plant_context, mp).rotation().matrix()
+    w_WM_W = plant.EvalBodySpatialVelocityInWorld(plant_context, mp).rotational()
+    x = euler_angles(R_WM)
+    assert np.degrees(np.abs(x).max()) > 5.0  # it moved
+    assert_allclose(
+        prototype.get_state_output_port().Eval(context),
+        np.r_[x, euler_rates(x, w_WM_W)],
+        atol=1e-12,
+    )
+
+
+def test_assembly_from_the_actuated_angles_round_trips(prototype, paper):
+    (x,), (xdot,) = random_states(4, 1, box_deg=20.0, rate=1.0)
+    state = kinematics.kinematic_state(paper, x, xdot)
+    context = prototype.CreateDefaultContext()
+    prototype.set_initial_actuated_state(context, state.theta, state.theta_dot)
+    assert_allclose(prototype.get_state_output_port().Eval(context), np.r_[x, xdot], atol=1e-10)
+    assert_allclose(
+        prototype.get_actuated_state_output_port().Eval(context),
+        np.r_[state.theta, state.theta_dot],
+        atol=1e-10,
+    )
+
+
 def test_ball_constraint_points_lie_on_the_missing_axes_at_the_documented_radius(prototype, paper):
     home = kinematics.kinematic_state(paper, np.zeros(3))
     context = prototype.plant_context(prototype.CreateDefaultContext())
