@@ -20,6 +20,7 @@ SCRIPTS = {
         "diagrams.reproduce",
         "run every paper scenario and write the reproduction report: rspm reproduce --out DIR",
     ),
+    "verify": ("analysis.report", "stability-verification report (Markdown + figures) into --out"),
     "workspace": ("diagrams.workspace_figure", "workspace map figure and table"),
     "bench-dynamics": ("diagrams.bench_dynamics", "benchmark the explicit dynamics vs Drake"),
 }
