@@ -18,9 +18,7 @@ import csv
 import io
 import json
 import os
-import shutil
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis import lyapunov, margins, robustness
+from rspm_drake.io import check_writable, staged_directory
 from rspm_drake.kinematics import singularity_measures
 from rspm_drake.params import RobotParams, perturbed
 from rspm_drake.scenario import load_scenario_file, paper_scenario_path
@@ -1004,34 +1003,12 @@ def write_report(
         ``out`` exists and is not an empty directory, and ``overwrite`` is False.
     """
     out = Path(out)
-    _check_writable(out, overwrite)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
-    try:
+    with staged_directory(out, overwrite) as staging:
         (staging / "report.md").write_text(render_markdown(results))
         (staging / "sdp_log.csv").write_text(write_sdp_log(results))
         (staging / "results.json").write_text(results_json(results))
         make_figures(results, staging)
-        if out.exists():
-            backup = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
-            os.replace(out, backup / "previous")
-            os.replace(staging, out)
-            shutil.rmtree(backup)
-        else:
-            os.replace(staging, out)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return out
-
-
-def _check_writable(out: Path, overwrite: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"--out {out} exists and is not a directory")
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        raise FileExistsError(
-            f"--out {out} exists and is not empty; pass --overwrite to replace it"
-        )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -1046,7 +1023,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run_from_args(args: argparse.Namespace) -> int:
     """Run ``rspm verify`` from parsed arguments (see :func:`add_arguments`)."""
     out = Path(args.out)
-    _check_writable(out, args.overwrite)  # fail before minutes of work, not after
+    check_writable(out, args.overwrite)  # fail before minutes of work, not after
     config = VerifyConfig.quick() if args.quick else VerifyConfig()
     config = VerifyConfig(**{**config.__dict__, "seed": args.seed})
     start = time.perf_counter()

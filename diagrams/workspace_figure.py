@@ -6,7 +6,7 @@ Writes ``workspace.png`` and ``workspace.md`` (a summary table) into --out:
 - cond(J_sigma) along single-axis rotations, which reach much further than combined ones;
 - the worst conditioning in growing cubes |phi|, |theta|, |psi| <= a (rspm-model.md §2).
 
-Usage: python -m diagrams.workspace_figure --out results/workspace [--force]
+Usage: python -m diagrams.workspace_figure --out results/workspace [--overwrite]
 """
 
 from __future__ import annotations
@@ -92,10 +92,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("results/workspace"))
     parser.add_argument("--robot", type=Path, default=None, help="robot YAML (default: paper)")
-    parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    parser.add_argument("--overwrite", action="store_true", help="write into a non-empty --out")
     args = parser.parse_args(argv)
     params = RobotParams.from_yaml(args.robot) if args.robot else RobotParams.paper()
-    out = prepare_out_dir(args.out, args.force)
+    out = prepare_out_dir(args.out, args.overwrite)
     summary = simulate(params, out)
     for a, frac, cond in summary["cubes"]:
         print(f"cube ±{a:g}°: reachable {frac:.3f}, worst cond(J_sigma) {cond:.2f}")

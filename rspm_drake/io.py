@@ -4,24 +4,63 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from rspm_drake.params import write_text_atomic
 
-__all__ = ["prepare_out_dir", "save_figure", "write_json", "write_text_atomic"]
+__all__ = [
+    "check_writable",
+    "prepare_out_dir",
+    "save_figure",
+    "staged_directory",
+    "write_json",
+    "write_text_atomic",
+]
 
 
-def prepare_out_dir(path: str | os.PathLike, force: bool = False) -> Path:
-    """Create the output folder ``path``; refuse a non-empty one unless ``force``.
-
-    Raises FileExistsError naming the folder, so a CLI can tell the user to pass --force.
-    """
+def check_writable(path: str | os.PathLike, overwrite: bool = False) -> Path:
+    """Raise FileExistsError unless ``path`` is absent, an empty folder, or ``overwrite``."""
     path = Path(path)
-    if path.exists() and any(path.iterdir()) and not force:
-        raise FileExistsError(f"{path} exists and is not empty; pass --force to write into it")
+    if path.exists() and not path.is_dir():
+        raise FileExistsError(f"{path} exists and is not a directory")
+    if path.exists() and any(path.iterdir()) and not overwrite:
+        raise FileExistsError(f"{path} exists and is not empty; pass --overwrite to replace it")
+    return path
+
+
+def prepare_out_dir(path: str | os.PathLike, overwrite: bool = False) -> Path:
+    """Create the output folder ``path`` to write into; refuse a non-empty one unless asked."""
+    path = check_writable(path, overwrite)
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+@contextmanager
+def staged_directory(target: str | os.PathLike, overwrite: bool = False) -> Iterator[Path]:
+    """Yield a fresh staging folder; on success it replaces ``target`` in one rename.
+
+    Readers never see a half-written ``target``; a failure leaves ``target`` as it was. An
+    existing non-empty ``target`` is refused unless ``overwrite``.
+    """
+    target = check_writable(target, overwrite)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
+    try:
+        yield staging
+        if target.exists():
+            backup = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.old-"))
+            os.replace(target, backup / "previous")
+            os.replace(staging, target)
+            shutil.rmtree(backup)
+        else:
+            os.replace(staging, target)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
 
 
 def save_figure(figure, path: str | os.PathLike, **savefig_kwargs) -> Path:

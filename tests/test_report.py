@@ -21,7 +21,7 @@ def test_refuses_an_out_that_is_a_file(tmp_path):
     out = tmp_path / "report.md"
     out.write_text("x")
     with pytest.raises(FileExistsError, match="not a directory"):
-        report._check_writable(out, overwrite=True)
+        report.write_report(None, out, overwrite=True)  # refused before any use of the results
 
 
 @pytest.fixture(scope="module")
