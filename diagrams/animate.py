@@ -10,7 +10,7 @@ as a self-contained HTML page (``Meshcat.StaticHtml``) that plays offline in a b
 ``simulate(motion, ...)`` runs one motion and returns its log; ``record_animation`` writes
 one HTML file; ``main`` is the command line::
 
-    python -m diagrams.animate --out results/animation        # both motions, 5 s each
+    python -m diagrams.animate --out results/animation [--overwrite]   # both motions, 5 s
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from diagrams.validate_prototype import FOOT
 from rspm_drake.control_laws import CONTROLLER_KINDS
 from rspm_drake.controllers import DigitalController
-from rspm_drake.io import prepare_out_dir, write_text_atomic
+from rspm_drake.io import check_writable, staged_directory, write_text_atomic
 from rspm_drake.params import RobotParams
 from rspm_drake.prototype import make_prototype
 from rspm_drake.signals import DesiredTrajectorySource
@@ -144,7 +144,7 @@ def record_animation(
     """
     path = Path(path)
     if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists; pass overwrite (--force) to replace it")
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
     meshcat = Meshcat()
     meshcat.SetProperty("/Grid", "visible", False)
     meshcat.SetProperty("/Axes", "visible", False)
@@ -170,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--duration", type=float, default=DEFAULT_DURATION_S, help="s (5)")
     parser.add_argument("--controller", choices=CONTROLLER_KINDS, default="pc")
     parser.add_argument("--robot", default=None, help="robot YAML file (default: the paper's)")
-    parser.add_argument("--force", action="store_true", help="write into a non-empty folder")
+    parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     return parser
 
 
@@ -179,21 +179,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     motions = list(MOTIONS) if args.motion == "both" else [args.motion]
     try:
         params = RobotParams.paper() if args.robot is None else RobotParams.from_yaml(args.robot)
-        out = prepare_out_dir(args.out, force=args.force)
-        for motion in motions:
-            path, run = record_animation(
-                motion,
-                out / f"fig18_{motion}.html",
-                duration_s=args.duration,
-                controller=args.controller,
-                params=params,
-                overwrite=args.force,
-            )
-            print(
-                f"{TITLES[motion]}: {path} ({path.stat().st_size / 1e6:.1f} MB); "
-                f"{args.controller} max ||e|| = {run.max_error_deg:.3f}°, max loop error "
-                f"{run.max_loop_error_m * 1e6:.2f} µm"
-            )
+        check_writable(args.out, args.overwrite)
+        lines = []
+        with staged_directory(args.out, args.overwrite) as stage:
+            for motion in motions:
+                path, run = record_animation(
+                    motion,
+                    stage / f"fig18_{motion}.html",
+                    duration_s=args.duration,
+                    controller=args.controller,
+                    params=params,
+                )
+                lines.append(
+                    f"{TITLES[motion]}: {Path(args.out) / path.name} "
+                    f"({path.stat().st_size / 1e6:.1f} MB); {args.controller} max ||e|| = "
+                    f"{run.max_error_deg:.3f}°, max loop error {run.max_loop_error_m * 1e6:.2f} µm"
+                )
+        print("\n".join(lines))
     except (ValueError, FileExistsError) as e:
         print(f"animate: error: {e}", file=sys.stderr)
         return 2

@@ -18,7 +18,7 @@ Three checks, as the paper validates its explicit dynamics against Simscape:
 ``dynamic_validation`` and ``realtime_run`` do (1)-(3); ``validate`` writes the figure and
 the tables; ``main`` parses the command line::
 
-    python -m diagrams.validate_prototype --out results/prototype
+    python -m diagrams.validate_prototype --out results/prototype [--overwrite] [--quick]
 """
 
 from __future__ import annotations
@@ -35,14 +35,13 @@ import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
-from scipy.integrate import cumulative_simpson
 
 from rspm_drake import kinematics
 from rspm_drake.ankle import AnkleParams
 from rspm_drake.controllers import DigitalController
 from rspm_drake.dynamics import kinetic_energy, potential_energy, task_space_dynamics
 from rspm_drake.explicit_plant import ExplicitRspmPlant
-from rspm_drake.io import prepare_out_dir, save_figure, write_text_atomic
+from rspm_drake.io import check_writable, save_figure, staged_directory, write_text_atomic
 from rspm_drake.params import RobotParams, with_payload
 from rspm_drake.prototype import make_prototype
 from rspm_drake.signals import DesiredTrajectorySource
@@ -119,6 +118,24 @@ class GravityCompensationExcitation(LeafSystem):
         output.SetFromVector(gravity + excitation_torque(context.get_time()))
 
 
+def cumulative_integral(values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Running integral of samples on an even grid, 3rd-order accurate (0 at t[0]).
+
+    Each interval uses the quadratic through it and one neighbour:
+    h/12 (5 f_k + 8 f_k+1 - f_k+2), and h/12 (-f_k-1 + 8 f_k + 5 f_k+1) for the last.
+    """
+    f = np.asarray(values, dtype=float)
+    if len(f) < 3:
+        raise ValueError(f"{len(f)} samples; the rule needs at least 3")
+    h = float(t[1] - t[0])
+    if not np.allclose(np.diff(t), h, rtol=1e-9, atol=1e-12):
+        raise ValueError("the samples are not evenly spaced")
+    pieces = np.empty(len(f) - 1)
+    pieces[:-1] = h / 12.0 * (5.0 * f[:-2] + 8.0 * f[1:-1] - f[2:])
+    pieces[-1] = h / 12.0 * (-f[-3] + 8.0 * f[-2] + 5.0 * f[-1])
+    return np.concatenate([[0.0], np.cumsum(pieces)])
+
+
 # -- one open-loop run ----------------------------------------------------------------------------
 @dataclass
 class OpenLoopRun:
@@ -168,7 +185,7 @@ def simulate_open_loop(
     OpenLoopRun
         The prototype is sampled at every step: its motor work is summed exactly as the
         discrete scheme applies it, W += tau_n · (Theta_{n+1} - Theta_n). The explicit
-        plant's work is the cumulative Simpson integral of tau · Thetadot.
+        plant's work is the running integral of tau · Thetadot (``cumulative_integral``).
     """
     if plant not in ("prototype", "explicit"):
         raise ValueError(f"plant = {plant!r} is not valid; expected 'prototype' or 'explicit'")
@@ -211,7 +228,7 @@ def simulate_open_loop(
             ]
         )
         power = np.einsum("ij,ij->i", tau, theta_dot)
-        work = cumulative_simpson(power, x=t, initial=0.0)
+        work = cumulative_integral(power, t)
         return OpenLoopRun(
             "explicit", SAMPLE_PERIOD_S, t, s[:, :3], s[:, 3:], tau, energy, work, None, wall
         )
@@ -672,15 +689,15 @@ def validate(
     realtime_repeats: int = 3,
     realtime_time_steps: Sequence[float] = (5e-4, 1e-3),
     realtime_controllers: Sequence[str] = ("ctc", "pd_gravity"),
-    force: bool = False,
+    overwrite: bool = False,
 ) -> dict:
     """Run checks 1-3 and write validation.md, convergence.csv, static.csv, validation.png.
 
-    Refuses to write into a non-empty ``out_dir`` unless ``force``; every file is written
-    atomically. Returns the numbers.
+    Refuses a non-empty ``out_dir`` unless ``overwrite`` (checked before the runs); the
+    folder is written in a staging directory and renamed into place. Returns the numbers.
     """
     params = RobotParams.paper() if params is None else params
-    out = prepare_out_dir(out_dir, force=force)
+    check_writable(out_dir, overwrite)
     static_rows = [
         static_validation(params, count=static_count),
         static_validation(params, count=static_count, payload=FOOT),
@@ -699,11 +716,12 @@ def validate(
         for dt in realtime_time_steps
     ]
     report = format_report(static_rows, dynamic, foot.rows[0], realtime)
-    write_text_atomic(out / "validation.md", report)
-    write_text_atomic(out / "convergence.csv", _csv(dynamic.rows))
-    write_text_atomic(out / "static.csv", _csv(static_rows))
     figure = make_figure(dynamic)
-    save_figure(figure, out / "validation.png", dpi=120)
+    with staged_directory(out_dir, overwrite) as stage:
+        write_text_atomic(stage / "validation.md", report)
+        write_text_atomic(stage / "convergence.csv", _csv(dynamic.rows))
+        write_text_atomic(stage / "static.csv", _csv(static_rows))
+        save_figure(figure, stage / "validation.png", dpi=120)
     return {
         "static": static_rows,
         "dynamic": dynamic.rows,
@@ -720,7 +738,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--out", required=True, help="output folder (must be new or empty)")
     parser.add_argument("--robot", default=None, help="robot YAML file (default: the paper's)")
-    parser.add_argument("--force", action="store_true", help="write into a non-empty folder")
+    parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     parser.add_argument(
         "--quick",
         action="store_true",
@@ -743,7 +761,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             realtime_time_steps=(5e-4,),
         )
     try:
-        result = validate(args.out, params=params, force=args.force, **options)
+        result = validate(args.out, params=params, overwrite=args.overwrite, **options)
     except (ValueError, FileExistsError) as e:
         print(f"validate_prototype: error: {e}", file=sys.stderr)
         return 2

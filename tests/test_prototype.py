@@ -381,6 +381,16 @@ def test_loop_closure_error_is_the_largest_gap():
     assert math.isnan(loop_closure_error(a, np.full((2, 3), math.nan)))
 
 
+def test_running_integral_is_third_order():
+    from diagrams.validate_prototype import cumulative_integral
+
+    errors = []
+    for n in (21, 41, 81):
+        t = np.linspace(0.0, 2.0, n)
+        errors.append(np.abs(cumulative_integral(np.cos(3.0 * t), t) - np.sin(3.0 * t) / 3.0).max())
+    assert 7.0 < errors[0] / errors[1] < 9.0 and 7.0 < errors[1] / errors[2] < 9.0
+
+
 def test_geometry_helpers():
     points = great_circle_points([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.3, 5)
     assert_allclose(np.linalg.norm(points, axis=1), 0.3, atol=1e-15)
