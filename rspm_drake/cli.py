@@ -21,8 +21,17 @@ SCRIPTS = {
         "run every paper scenario and write the reproduction report: rspm reproduce --out DIR",
     ),
     "verify": ("analysis.report", "stability-verification report (Markdown + figures) into --out"),
+    "validate-prototype": (
+        "diagrams.validate_prototype",
+        "validate the Drake prototype against the explicit model (table + figure)",
+    ),
+    "animate": ("diagrams.animate", "Meshcat HTML animations of the Fig. 18 motions"),
     "workspace": ("diagrams.workspace_figure", "workspace map figure and table"),
     "bench-dynamics": ("diagrams.bench_dynamics", "benchmark the explicit dynamics vs Drake"),
+    "bench-controllers": (
+        "diagrams.bench_controllers",
+        "benchmark controller ticks and 12 s scenario wall times",
+    ),
 }
 
 

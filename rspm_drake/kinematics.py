@@ -10,6 +10,7 @@ raises the toolkit's errors and returns plain numpy arrays.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,12 +37,14 @@ def as_vector3(value, name: str = "x") -> np.ndarray:
     """``value`` as a finite float array of shape (3,), else ValueError naming ``name``.
 
     Always a fresh writable copy: the compiled kernels are typed on writability, and a
-    read-only view (e.g. of Drake state) would make numba compile a second version.
+    read-only view (e.g. of Drake state) would make numba compile a second version. Called
+    on every controller tick, hence the plain-float finiteness test (~1 us).
     """
     array = np.array(value, dtype=float)
     if array.shape != (3,):
         raise ValueError(f"{name} has shape {array.shape}; expected (3,)")
-    if not np.all(np.isfinite(array)):
+    a0, a1, a2 = array.tolist()
+    if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
         raise ValueError(f"{name} = {array.tolist()} contains NaN or inf; expected finite values")
     return array
 
