@@ -13,10 +13,22 @@ The diagram::
         ^                                                                          v
         └───── plant (prototype | explicit) <─ tau <─ Adder(controller, extra torques)
                  ^ joint_disturbance <─ JointDisturbance (if enabled) + extra terms
-                 ^ platform_moment   <─ extra terms (e.g. the ankle, issue 5)
+                 ^ platform_moment   <─ AnkleResistance (if an ankle) + extra terms
 
 Extensions (callables ``(builder, handles) -> ExtensionPorts``) add systems and return
 torque, disturbance or moment ports to sum into the plant inputs, and ports to log.
+
+A scenario with an ``ankle`` section (Section 7, Table V) gets the ankle extension
+(``ankle_extension``): the foot rides on the MP in the plant only, ``AnkleResistance`` (fed the
+plant's true state) drives the plant's ``platform_moment`` with -F, and, for a controller
+whose ``compensation`` is "lpm" or "rlpm", a ``ResistanceCompensator`` (fed the measured state
+and the controller's torque, using the controller's model) adds its torque to the
+controller's. Logged: F (``ankle_resistance``), the compensation torque
+(``compensation_tau``) and the controller's own (``controller_tau``), xi_e (``observer_xi``,
+RLPM), and after the run tau_r = J_a^-T F (``ankle_tau_r``, the plant's J_a at the true
+state) and, with an LPM, tau_rl = J_a^-T (F_rl, 0, 0) (``lpm_tau``, the controller's model
+at the measured state, as applied), tau_e = tau_rl - tau_r (``ankle_tau_e``) and what the
+observer's estimate converges to (``observer_target``).
 
 A run that leaves the operating box, exceeds the error limit, meets a singularity, loses
 loop closure or produces non-finite values ends with ``verdict.stable = False`` and the
@@ -42,8 +54,9 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Adder, LogVectorOutput
 
 from rspm_drake import kinematics
+from rspm_drake.ankle_systems import AnkleResistance, ResistanceCompensator
 from rspm_drake.controllers import DigitalController
-from rspm_drake.dynamics import jacobian_sigma_batch
+from rspm_drake.dynamics import jacobian_sigma_batch, task_space_dynamics_batch
 from rspm_drake.errors import ScenarioError, SimulationError
 from rspm_drake.explicit_plant import ExplicitRspmPlant
 from rspm_drake.metrics import (
@@ -52,7 +65,7 @@ from rspm_drake.metrics import (
     first_violation,
     tracking_metrics,
 )
-from rspm_drake.params import RobotParams, write_text_atomic
+from rspm_drake.params import RobotParams, with_payload, write_text_atomic
 from rspm_drake.scenario import Scenario, as_scenario, load_scenario_file
 from rspm_drake.signals import (
     DesiredTrajectorySource,
@@ -75,6 +88,9 @@ class ExtensionPorts:
     joint_disturbance: list[OutputPort] = field(default_factory=list)
     platform_moment: list[OutputPort] = field(default_factory=list)
     logs: dict[str, OutputPort] = field(default_factory=dict)  # name -> port (logged)
+    # Ports of zero-order-held outputs updated at the control ticks (like the controller's
+    # tau): logged, and aligned like tau (the sample at t_k is the value held from t_k on).
+    held_logs: dict[str, OutputPort] = field(default_factory=dict)
 
 
 Extension = Callable[[DiagramBuilder, "DiagramHandles"], ExtensionPorts | None]
@@ -94,15 +110,71 @@ class DiagramHandles:
     noise: MeasurementNoise | None = None
     disturbance: JointDisturbance | None = None
     loggers: dict = field(default_factory=dict)  # name -> VectorLogSink
+    held_logs: set = field(default_factory=set)  # names of loggers of held (ZOH) outputs
+    ankle: AnkleResistance | None = None
+    compensator: ResistanceCompensator | None = None
 
 
 def make_plant(scenario: Scenario, robot: RobotParams, meshcat=None):
-    """The scenario's plant: the Drake prototype or the explicit model (nominal robot)."""
+    """The scenario's plant: the Drake prototype or the explicit model (nominal robot).
+
+    With an ankle the foot rides on the MP: a welded body of the prototype, or merged into
+    the MP body of the explicit model (``with_payload``).
+    """
+    payload = None
+    if scenario.ankle is not None:
+        payload = scenario.ankle.ankle_params().foot_payload
+        if payload[0] == 0.0:  # a massless foot is no foot
+            payload = None
     if scenario.plant.kind == "explicit":
-        return ExplicitRspmPlant(robot)
+        return ExplicitRspmPlant(robot if payload is None else with_payload(robot, *payload))
     from rspm_drake.prototype import make_prototype  # imported here: Drake MBP build is heavy
 
-    return make_prototype(robot, time_step=scenario.plant.time_step_s, meshcat=meshcat)
+    return make_prototype(
+        robot, time_step=scenario.plant.time_step_s, payload=payload, meshcat=meshcat
+    )
+
+
+def ankle_extension(builder: DiagramBuilder, handles: DiagramHandles) -> ExtensionPorts:
+    """The patient's ankle and the controller's compensation (Section 7; scenarios.md).
+
+    ``AnkleResistance`` reads the plant's true state and drives ``platform_moment`` (-F);
+    with compensation "lpm" or "rlpm" a ``ResistanceCompensator`` on the measured state and
+    the controller's torque, with the controller's model, period and the scenario's K.
+    """
+    config = handles.scenario.ankle
+    resistance = builder.AddSystem(AnkleResistance(config.ankle_params()))
+    resistance.set_name("ankle_resistance")
+    builder.Connect(handles.plant.get_state_output_port(), resistance.get_state_input_port())
+    handles.ankle = resistance
+    ports = ExtensionPorts(
+        platform_moment=[resistance.get_platform_moment_output_port()],
+        logs={"ankle_resistance": resistance.get_resistance_output_port()},
+    )
+    mode = handles.scenario.controller.compensation
+    if mode == "none":
+        return ports
+    compensator = builder.AddSystem(
+        ResistanceCompensator(
+            handles.model,
+            config.linear_predictive_model(),
+            mode,
+            config.observer_gain,
+            handles.scenario.controller.period_s,
+        )
+    )
+    compensator.set_name(f"compensator_{mode}")
+    builder.Connect(handles.measured_state, compensator.get_state_input_port())
+    builder.Connect(
+        handles.controller.get_tau_output_port(), compensator.get_tau_controller_input_port()
+    )
+    handles.compensator = compensator
+    ports.torque.append(compensator.get_tau_output_port())
+    ports.held_logs["compensation_tau"] = compensator.get_tau_output_port()
+    ports.held_logs["controller_tau"] = handles.controller.get_tau_output_port()
+    if mode == "rlpm":
+        ports.held_logs["observer_xi"] = compensator.get_xi_output_port()
+    return ports
 
 
 def _summed(builder: DiagramBuilder, ports: Sequence[OutputPort], name: str) -> OutputPort:
@@ -164,13 +236,16 @@ def build_diagram(
         disturbance=disturbance,
     )
     torque_ports = [controller.get_tau_output_port()]
-    moment_ports, extra_logs = [], {}
+    moment_ports, extra_logs, held_logs = [], {}, {}
+    if scenario.ankle is not None:
+        extensions = (ankle_extension, *extensions)
     for extension in extensions:
         ports = extension(builder, handles) or ExtensionPorts()
         torque_ports += ports.torque
         disturbance_ports += ports.joint_disturbance
         moment_ports += ports.platform_moment
         extra_logs.update(ports.logs)
+        held_logs.update(ports.held_logs)
 
     tau = _summed(builder, torque_ports, "motor_torque")
     builder.Connect(tau, plant.get_tau_input_port())
@@ -193,6 +268,8 @@ def build_diagram(
     if controller.get_internal_state_output_port() is not None:
         logs["internal_state"] = controller.get_internal_state_output_port()
     logs.update(extra_logs)
+    logs.update(held_logs)
+    handles.held_logs = set(held_logs)
     for name, port in logs.items():
         handles.loggers[name] = LogVectorOutput(port, builder, period)
     diagram = builder.Build()
@@ -379,12 +456,15 @@ def _collect(scenario, handles, context, n_samples, failure, wall) -> RunResult:
     t = logs["state"].sample_times()
     data = {name: log.data().T for name, log in logs.items()}
     # The logger samples at t_k before the controller's tick at t_k: the torque held over
-    # [t_k, t_k + T) is the sample logged at t_{k+1}.
+    # [t_k, t_k + T) is the sample logged at t_{k+1}. The same holds for every held log.
     tau_log = data.pop("tau")
     n = min(n_samples, t.size - 1)
     tau = tau_log[1 : n + 1]
     t = t[:n]
-    data = {name: values[:n] for name, values in data.items()}
+    data = {
+        name: values[1 : n + 1] if name in handles.held_logs else values[:n]
+        for name, values in data.items()
+    }
     state, desired = data.pop("state"), data.pop("desired")
     x, xdot = state[:, :3], state[:, 3:]
     x_d, xdot_d = desired[:, :3], desired[:, 3:6]
@@ -413,10 +493,71 @@ def _collect(scenario, handles, context, n_samples, failure, wall) -> RunResult:
     if handles.noise is not None:
         noise = np.array([handles.noise.noise.sample(handles.noise.sample_index(tk)) for tk in t])
         data["measured"] = np.hstack([x, xdot]) + noise.reshape(-1, 6)
+    if scenario.ankle is not None:
+        data.update(ankle_signals(scenario, handles, t, x, xdot, data))
     metrics = tracking_metrics(t, x, x_d, tau) if t.size >= 2 else None
     end_time = float(t[-1]) if t.size else 0.0
     verdict = StabilityVerdict(stable, end_time, "" if stable else reason)
     return RunResult(scenario, t, x, xdot, x_d, xdot_d, tau, verdict, metrics, data, wall)
+
+
+def moment_map_batch(robot: RobotParams, x) -> np.ndarray:
+    """J_a^-T = J_sigma^-T E^T (N, 3, 3) at N orientations x (N, 3) (``actuator_moment_map``)."""
+    phi, theta = x[:, 0], x[:, 1]
+    e = np.zeros((x.shape[0], 3, 3))  # omega = E xdot, columns e_x, Rx e_y, Rx Ry e_z (Eq. (10))
+    e[:, 0, 0] = 1.0
+    e[:, 1, 1], e[:, 2, 1] = np.cos(phi), np.sin(phi)
+    e[:, 0, 2] = np.sin(theta)
+    e[:, 1, 2] = -np.sin(phi) * np.cos(theta)
+    e[:, 2, 2] = np.cos(phi) * np.cos(theta)
+    return np.linalg.solve(np.swapaxes(jacobian_sigma_batch(robot, x), 1, 2), np.swapaxes(e, 1, 2))
+
+
+def ankle_signals(scenario: Scenario, handles: DiagramHandles, t, x, xdot, data) -> dict:
+    """Joint-space resistance terms rebuilt from the logs (each (N, 3), N·m).
+
+    ``ankle_tau_r`` = J_a^-T F (the plant's J_a at the true x: what the ankle loads the motors
+    with); with an LPM, ``lpm_tau`` = tau_rl = J_a^-T (F_rl, 0, 0) as the compensator applied
+    it (the controller's model at the measured x; the compensation torque plus xi_e) and
+    ``ankle_tau_e`` = tau_rl - tau_r (Section 7.1), and ``observer_target`` = tau_e - d, what
+    the observer's xi_e converges to (``model_mismatch_torque``).
+    """
+    out = {}
+    resistance = data.get("ankle_resistance")
+    if resistance is None or x.shape[0] == 0:
+        return out
+    tau_r = moment_map_batch(handles.robot, x) @ resistance[:, :, None]
+    out["ankle_tau_r"] = tau_r[:, :, 0]
+    tau_r = out["ankle_tau_r"]
+    compensation = data.get("compensation_tau")
+    if compensation is not None:  # the compensator applied tau_rl - xi_e (xi_e = 0 for LPM)
+        tau_rl = compensation + data.get("observer_xi", 0.0)
+        out["lpm_tau"] = tau_rl
+        out["ankle_tau_e"] = tau_rl - tau_r
+        if x.shape[0] >= 3:
+            out["observer_target"] = (
+                tau_rl - tau_r - model_mismatch_torque(scenario, handles, t, x, xdot)
+            )
+    return out
+
+
+def model_mismatch_torque(scenario: Scenario, handles: DiagramHandles, t, x, xdot) -> np.ndarray:
+    """d = (H xddot + C xdot + G)_plant - (H xddot + C xdot + G)_model along the run (N, 3).
+
+    The plant is the explicit model of the nominal robot with the foot; xddot is the central
+    difference of the logged xdot. The observer of Eq. (60), with the controller's model,
+    sees tau_e - d: its xi_e converges to that, not to tau_e alone (unless the model is exact).
+    """
+    plant_robot = handles.robot
+    payload = scenario.ankle.ankle_params().foot_payload
+    if payload[0] > 0.0:
+        plant_robot = with_payload(plant_robot, *payload)
+    xddot = np.gradient(xdot, t, axis=0)
+    torques = []
+    for params in (plant_robot, handles.model):
+        h, c, g = task_space_dynamics_batch(params, x, xdot)
+        torques.append(np.einsum("nij,nj->ni", h, xddot) + np.einsum("nij,nj->ni", c, xdot) + g)
+    return torques[0] - torques[1]
 
 
 def _first_bad_conditioning(robot, x, limit) -> int | None:
@@ -614,6 +755,8 @@ __all__ = [
     "Extension",
     "ExtensionPorts",
     "RunResult",
+    "ankle_extension",
+    "ankle_signals",
     "build_diagram",
     "load_run",
     "main",

@@ -1,8 +1,10 @@
 """Tracking scenarios (Table IV and beyond): typed dataclasses and a strict YAML loader.
 
 A scenario file (``rspm_drake/scenarios/*.yaml``) describes one experiment row: the plant,
-the controller's model, the desired trajectory, noise, disturbance, stop limits, and a list
-of ``controllers``. Loading it gives one :class:`Scenario` per controller, each a complete
+the controller's model, the desired trajectory, noise, disturbance, stop limits, optionally
+the patient's ``ankle`` (Section 7: the actual resistance, the foot, the LPM and the observer
+gain), and a list of ``controllers`` (each with its ``compensation`` of the ankle: none, LPM
+or RLPM). Loading it gives one :class:`Scenario` per controller, each a complete
 description of one run. A run folder holds its :class:`Scenario` written back as a
 one-controller file, which loads again to the same run.
 
@@ -10,6 +12,13 @@ Every key is checked: unknown keys, missing required keys, values outside their 
 unknown controller kind or a negative gain raise :class:`~rspm_drake.errors.ScenarioError`
 naming the file and the field (e.g. ``controllers[2] (smc).gains.kp``). Fields with a
 default may be left out; the defaults are the values of scenarios.md.
+
+Shipped files: the Table IV rows (``PAPER_SCENARIOS``: ideal, upper_bound, lower_bound,
+disturbance, inversion_eversion; one file per row, every controller in it) and Table V
+(``TABLE_V_SCENARIOS``: ``ankle_case{1..4}`` with the nominal model and no noise, and
+``ankle_case{1..4}_uncertain`` with the upper-bound model and noise; one file per case and
+model, holding the PC three times: ``pc_none``, ``pc_lpm``, ``pc_rlpm``). ``pc_none`` uses no
+LPM, so it is the same run in every case: only case 1 runs it by default.
 """
 
 from __future__ import annotations
@@ -24,6 +33,7 @@ from typing import Any, ClassVar
 import numpy as np
 import yaml
 
+from rspm_drake.ankle import TABLE_V_CASES, AnkleParams, LinearPredictiveModel
 from rspm_drake.control_laws import CONTROLLER_KINDS, get_law
 from rspm_drake.errors import ParameterError, ScenarioError
 from rspm_drake.params import RobotParams, perturbed, write_text_atomic
@@ -33,7 +43,15 @@ from rspm_drake.trajectory import AXIS_NAMES, SmoothSinusoid
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 # The paper's experiments, in report order (Table IV rows, then the inversion/eversion run).
 PAPER_SCENARIOS = ("ideal", "upper_bound", "lower_bound", "disturbance", "inversion_eversion")
+# Table V (Section 8.2, second half): each LPM case with the nominal model and no noise, then
+# with the Table IV upper-bound model uncertainty and measurement noise.
+TABLE_V_SCENARIOS = tuple(f"ankle_case{case}" for case in TABLE_V_CASES) + tuple(
+    f"ankle_case{case}_uncertain" for case in TABLE_V_CASES
+)
 PLANT_KINDS = ("prototype", "explicit")
+# What is added to the controller's torque against the ankle resistance (Section 7): nothing,
+# the LPM of Eq. (59), or the RLPM of Eqs. (60), (69) (LPM + observer).
+COMPENSATION_MODES = ("none", "lpm", "rlpm")
 
 
 def _fail(where: str, message: str):
@@ -221,6 +239,119 @@ class LimitsConfig(_Section):
         return _number(value, where, minimum=0.0)
 
 
+_ANKLE_VECTORS = ("foot_com_m", "foot_size_m")  # AnkleParams fields that are 3-vectors
+
+
+def _ankle_field(key: str, value, where: str):
+    """One field of AnkleParams, checked alone so that the error names it."""
+    if key in _ANKLE_VECTORS:
+        if not isinstance(value, list | tuple) or len(value) != 3:
+            _fail(where, f"{value!r} is not a list of 3 numbers (m)")
+        value = tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(value))
+    else:
+        value = _number(value, where)
+    try:
+        AnkleParams(**{key: value})
+    except ParameterError as e:
+        _fail(where, str(e))
+    return value
+
+
+@dataclass(frozen=True)
+class AnkleConfig(_Section):
+    """The patient's ankle resisting the motion (Section 7, scenarios.md), and its LPM.
+
+    With this section the foot (``actual.foot_*``) rides on the MP in the plant only (the
+    controllers' model does not have it; the paper counts it as uncertainty), the actual
+    resistance F acts on the MP (the ankle's moment is -F), and each controller adds the
+    torque of its ``compensation``. ``ankle: {}`` is the ankle of scenarios.md with the
+    case-1 LPM; leaving the section out means no ankle.
+    """
+
+    # The actual ankle: fields of rspm_drake.ankle.AnkleParams (unit in each name: f0_nm,
+    # k_dorsi_nm_per_deg, k_plantar_nm_per_deg, damping_nms_per_deg, hysteresis_nm,
+    # yield_angle_deg, bouc_wen_beta, k_inversion_nm_per_deg, k_axial_nm_per_deg,
+    # damping_other_nms_per_deg, foot_mass_kg, foot_com_m, foot_size_m); absent keys take
+    # the values of scenarios.md.
+    actual: dict = field(default_factory=dict)
+    # The LPM of Eq. (58): a Table V case (1-4), or explicit parameters
+    # {f0_nm, k_dorsi_nm_per_deg, k_plantar_nm_per_deg}; one of the two (neither: case 1).
+    lpm_case: int | None = None
+    lpm: dict | None = None
+    observer_gain: float = 50.0  # K of Eq. (60) (K I), 1/s: the estimate's time constant 1/K
+
+    @classmethod
+    def from_dict(cls, data, where: str):
+        config = super().from_dict(data, where)
+        if config.lpm_case is not None and config.lpm is not None:
+            _fail(f"{where}.lpm", "give lpm_case or lpm, not both")
+        return config
+
+    @classmethod
+    def _parse(cls, key, value, where):
+        if key == "actual":
+            if value is None:
+                return {}
+            if not isinstance(value, dict):
+                _fail(where, f"expected a mapping of ankle parameters, got {type(value).__name__}")
+            names = [f.name for f in dataclasses.fields(AnkleParams)]
+            unknown = sorted(set(value) - set(names))
+            if unknown:
+                _fail(where, f"unknown key(s) {unknown}; expected only {names}")
+            parsed = {k: _ankle_field(k, v, f"{where}.{k}") for k, v in value.items()}
+            AnkleParams(**parsed)  # each field is valid alone; so are they together
+            return parsed
+        if key == "lpm_case":
+            if value is None:
+                return None
+            case = _number(value, where, integer=True)
+            if case not in TABLE_V_CASES:
+                _fail(
+                    where, f"{value!r} is not a Table V case; expected one of {list(TABLE_V_CASES)}"
+                )
+            return case
+        if key == "lpm":
+            if value is None:
+                return None
+            if not isinstance(value, dict):
+                _fail(where, f"expected a mapping of LPM parameters, got {type(value).__name__}")
+            names = [f.name for f in dataclasses.fields(LinearPredictiveModel)]
+            unknown = sorted(set(value) - set(names))
+            if unknown:
+                _fail(where, f"unknown key(s) {unknown}; expected only {names}")
+            missing = [n for n in names if n not in value]
+            if missing:
+                _fail(f"{where}.{missing[0]}", "missing required key")
+            parsed = {}
+            for name in names:
+                here = f"{where}.{name}"
+                parsed[name] = _number(value[name], here)
+                try:
+                    LinearPredictiveModel(**({n: 0.0 for n in names} | {name: parsed[name]}))
+                except ParameterError as e:
+                    _fail(here, str(e))
+            return parsed
+        return _number(value, where, minimum=0.0)
+
+    def ankle_params(self) -> AnkleParams:
+        """The actual ankle (and foot) of the plant."""
+        return AnkleParams(**self.actual)
+
+    def linear_predictive_model(self) -> LinearPredictiveModel:
+        """The LPM of Eq. (58) the compensation uses."""
+        if self.lpm is not None:
+            return LinearPredictiveModel(**self.lpm)
+        return TABLE_V_CASES[1 if self.lpm_case is None else self.lpm_case]
+
+    def to_dict(self) -> dict:
+        return {
+            "actual": {k: list(v) if isinstance(v, tuple) else v for k, v in self.actual.items()},
+            "lpm_case": self.lpm_case,
+            "lpm": None if self.lpm is None else dict(self.lpm),
+            "observer_gain": self.observer_gain,
+        }
+
+
 @dataclass(frozen=True)
 class ControllerConfig(_Section):
     """One controller of a scenario: a law, its gains and its sampling period."""
@@ -234,6 +365,9 @@ class ControllerConfig(_Section):
     # False: listed and runnable (``rspm run FILE --controller NAME``) but not part of the
     # default set (e.g. SMC + TDE in the disturbance row, absent from the paper's table).
     run_by_default: bool = True
+    # Against the ankle resistance (needs an ``ankle`` section): "none", "lpm" (Eq. (59))
+    # or "rlpm" (LPM + the observer of Eq. (60), Eq. (69)); added to the law's torque.
+    compensation: str = "none"
 
     @classmethod
     def _parse(cls, key, value, where):
@@ -253,6 +387,13 @@ class ControllerConfig(_Section):
         if key == "run_by_default":
             if not isinstance(value, bool):
                 _fail(where, f"{value!r} is not true/false")
+            return value
+        if key == "compensation":
+            if value not in COMPENSATION_MODES:
+                _fail(
+                    where,
+                    f"{value!r} is not a compensation; expected one of {list(COMPENSATION_MODES)}",
+                )
             return value
         if not isinstance(value, dict):
             _fail(where, f"expected a mapping of gains, got {type(value).__name__}")
@@ -314,6 +455,7 @@ class Scenario:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    ankle: AnkleConfig | None = None  # the patient's ankle (Section 7); None: no ankle
 
     @property
     def run_name(self) -> str:
@@ -360,6 +502,7 @@ class Scenario:
             "noise": self.noise.to_dict(),
             "disturbance": self.disturbance.to_dict(),
             "limits": self.limits.to_dict(),
+            "ankle": None if self.ankle is None else self.ankle.to_dict(),
             "controllers": [self.controller.to_dict()],
         }
 
@@ -389,6 +532,7 @@ _TOP_LEVEL = {
     "noise": NoiseConfig,
     "disturbance": DisturbanceConfig,
     "limits": LimitsConfig,
+    "ankle": None,  # optional section: absent or null means no ankle
     "controllers": None,
 }
 _REQUIRED = ("name", "seed", "duration_s", "trajectory", "controllers")
@@ -426,6 +570,9 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
         for key, cls in _TOP_LEVEL.items()
         if cls is not None
     }
+    ankle = None
+    if data.get("ankle") is not None:
+        ankle = AnkleConfig.from_dict(data["ankle"], f"{source}: ankle")
     controllers = data["controllers"]
     if not isinstance(controllers, list) or not controllers:
         _fail(f"{source}: controllers", "expected a non-empty list of controllers")
@@ -438,6 +585,11 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
             _fail(f"{where}.name", f"{config.name!r} is used twice; names must be unique")
         seen.add(config.name)
         config.build_gains(where)  # validate now, before any run starts
+        if config.compensation != "none" and ankle is None:
+            _fail(
+                f"{where}.compensation",
+                f"{config.compensation!r} needs an ankle section (the resistance it compensates)",
+            )
         runs.append(
             Scenario(
                 name=name,
@@ -452,6 +604,7 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
                 noise=sections["noise"],
                 disturbance=sections["disturbance"],
                 limits=sections["limits"],
+                ankle=ankle,
             )
         )
     return runs
@@ -485,20 +638,31 @@ def load_scenario(path: str | os.PathLike, controller: str | None = None) -> Sce
 
 
 def paper_scenario_path(name: str) -> Path:
-    """The shipped scenario file of a paper experiment (one of ``PAPER_SCENARIOS``)."""
-    if name not in PAPER_SCENARIOS:
-        raise ScenarioError(f"{name!r} is not a paper scenario; expected one of {PAPER_SCENARIOS}")
+    """The shipped scenario file of a paper experiment (``PAPER_SCENARIOS`` or
+    ``TABLE_V_SCENARIOS``)."""
+    known = PAPER_SCENARIOS + TABLE_V_SCENARIOS
+    if name not in known:
+        raise ScenarioError(f"{name!r} is not a paper scenario; expected one of {known}")
     return SCENARIO_DIR / f"{name}.yaml"
 
 
-def paper_runs(include_optional: bool = False) -> list[Scenario]:
-    """Every default run of the shipped paper scenarios, in report order."""
+def _runs_of(names, include_optional: bool) -> list[Scenario]:
     runs = []
-    for name in PAPER_SCENARIOS:
+    for name in names:
         for run in load_scenario_file(paper_scenario_path(name)):
             if include_optional or run.controller.run_by_default:
                 runs.append(run)
     return runs
+
+
+def paper_runs(include_optional: bool = False) -> list[Scenario]:
+    """Every default run of the shipped Table IV scenarios, in report order."""
+    return _runs_of(PAPER_SCENARIOS, include_optional)
+
+
+def table_v_runs(include_optional: bool = False) -> list[Scenario]:
+    """Every default run of the shipped Table V (ankle) scenarios, in report order."""
+    return _runs_of(TABLE_V_SCENARIOS, include_optional)
 
 
 def as_scenario(value: Any) -> Scenario:

@@ -1,0 +1,67 @@
+# Table V, case 2: the nominal model, no noise.
+# Case 2: F0 = 6 N·m instead of the actual 1.8 N·m: the LPM over-compensates by 4.2 N·m about x.
+# One file = one Table V case; the three PC runs differ only in what is added to the PC's
+# torque against the ankle: nothing, the LPM of Eq. (59), or the RLPM (LPM + the observer of
+# Eq. (60), compensation tau_rl - xi_e, Eq. (69) with the sign of rspm_drake/ankle.py).
+# Keys and units: rspm_drake/scenario.py.
+name: ankle_case2
+description: >-
+  Plantar/dorsiflexion against the ankle resistance, LPM case 2; the controllers' model
+  is the nominal robot without the foot, no noise, no disturbance.
+seed: 0
+duration_s: 12.0
+robot_file: null               # null: RobotParams.paper() for the plant
+plant:
+  kind: prototype              # prototype (Drake closed chains, SAP) | explicit
+  time_step_s: 0.0005          # s: prototype step; explicit plant: max integration step
+  integrator_accuracy: 1.0e-6  # explicit plant only
+model:                         # the controllers' model: perturbed(plant robot, ...), no foot
+  inertia_scale: 1.0
+  kinematic_scale: 1.0
+trajectory:                    # phi_d = A s(t) sin(2 pi f t), s: quintic smooth-step
+  axis: phi
+  amplitude_deg: 20.0
+  frequency_hz: 0.25
+  ramp_s: 1.0
+noise:
+  percent_of_peak: 0.0         # % of max |x_d| (on x) and of max |xdot_d| (on xdot)
+disturbance:
+  enabled: false
+limits:                        # a run crossing these stops and is reported unstable
+  operating_box_deg: 30.0
+  max_error_deg: 10.0
+  cond_limit: 20.0
+ankle:                         # the patient's ankle (scenarios.md); the foot rides on the MP
+  actual:                      # the "actual" resistance F the robot must supply
+    f0_nm: 1.8                 # F0*, N·m
+    k_dorsi_nm_per_deg: 0.04   # Kdf*, theta_a >= 0
+    k_plantar_nm_per_deg: 0.36 # Kpf*, theta_a < 0
+    damping_nms_per_deg: 0.005 # b
+    hysteresis_nm: 0.6         # k_h (Bouc-Wen state z in [-1, 1])
+    yield_angle_deg: 4.0       # theta_y
+    bouc_wen_beta: 0.5         # beta in [0, 1]
+    k_inversion_nm_per_deg: 0.08
+    k_axial_nm_per_deg: 0.02
+    damping_other_nms_per_deg: 0.005
+    foot_mass_kg: 1.05         # in the plant only
+    foot_com_m: [0.0, 0.05, -0.05]   # MP frame
+    foot_size_m: [0.25, 0.09, 0.07]  # box of the foot's inertia
+  lpm_case: 2                  # Table V: F0 = 6 N·m, Kdf = 0.04, Kpf = 0.36 N·m/deg
+  observer_gain: 50.0          # K (K I), 1/s
+controllers:                   # the PC with the Table III gains (proof variant of delta_a)
+  - name: pc_none              # the PC alone
+    run_by_default: false      # identical to ankle_case1/pc_none: no LPM is used
+    kind: pc
+    compensation: none
+    gains: {kp: 220.0, kd: 220.0, adaptation: 300.0, backstepping: 10.0, upsilon: 20.0,
+            epsilon: 0.005, variant: proof}
+  - name: pc_lpm               # PC + tau_rl (Eq. (59)), "without the observer"
+    kind: pc
+    compensation: lpm
+    gains: {kp: 220.0, kd: 220.0, adaptation: 300.0, backstepping: 10.0, upsilon: 20.0,
+            epsilon: 0.005, variant: proof}
+  - name: pc_rlpm              # PC + tau_rl - xi_e (RLPM)
+    kind: pc
+    compensation: rlpm
+    gains: {kp: 220.0, kd: 220.0, adaptation: 300.0, backstepping: 10.0, upsilon: 20.0,
+            epsilon: 0.005, variant: proof}
