@@ -14,6 +14,7 @@ from rspm_drake.ankle import (
     observer_update,
     resistance_moment,
 )
+from rspm_drake.controllers import declare_sampling
 from rspm_drake.dynamics import dynamics_terms
 from rspm_drake.errors import ParameterError
 from rspm_drake.params import RobotParams
@@ -87,7 +88,8 @@ class ResistanceCompensator(LeafSystem):
 
     ``state``: measured (x, xdot); ``tau_controller``: the controller's torque (held).
     ``tau``: the compensation torque, held between ticks (zero-order hold, period
-    ``period_s``). ``xi``: the observer's estimate xi_e of tau_e = tau_rl - tau_r.
+    ``period_s``, ticking like the controllers: ``controllers.declare_sampling``).
+    ``xi``: the observer's estimate xi_e of tau_e = tau_rl - tau_r.
     Discrete state: [tau (3), xi (3), integral (3), momentum0 (3), started (1)].
     The model terms use ``model`` (the controller's, possibly perturbed, description).
     """
@@ -115,7 +117,7 @@ class ResistanceCompensator(LeafSystem):
         self._state_in = self.DeclareVectorInputPort("state", 6)
         self._tau_in = self.DeclareVectorInputPort("tau_controller", 3)
         self._discrete = self.DeclareDiscreteState(BasicVector(np.zeros(13)))
-        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        declare_sampling(self, period_s, self._update)
         ticket = {self.xd_ticket()}
         self._tau_out = self.DeclareVectorOutputPort(
             "tau",

@@ -3,13 +3,16 @@
 Each controller samples its inputs every ``period_s`` (default 1 ms), evaluates its law once
 and holds the torque until the next tick (zero-order hold): the torque and the law's
 internal state (the PC's etâ, the TDE's previous torque, rate and orientation) are Drake
-discrete state, updated by one periodic discrete-update event at t = 0, T, 2T, ... A
-Simulator whose context is reset to the default state therefore re-runs identically.
+discrete state. A Simulator whose context is reset to the default state re-runs identically.
 
-Timing: on a continuous plant the torque computed at t_k acts from t_k on. A discrete plant
-whose step falls on the tick (the prototype, 0.5 ms) reads the hold value from before the
-tick for that step, as Drake updates all discrete states at one time simultaneously; there
-the new torque acts from the plant's next step, a delay of one plant step.
+Timing. A real digital controller samples x(t_k) and applies its torque from t_k on. Drake
+updates all discrete states due at one time simultaneously, from the values before the
+update, so a controller ticking exactly at t_k would leave the prototype's plant step at t_k
+(0.5 ms) with the previous torque: a one-step actuation delay, which destabilizes the TDE.
+The ticks therefore run ``SAMPLE_LEAD_S`` (1 us) before t_k = T, 2T, ...: there a discrete
+plant still holds its state at t_k (its step at t_k has not run yet), so the law sees
+x(t_k) and its torque acts on [t_k, t_k+1) exactly; the first torque is computed by an
+initialization event at t = 0. On a continuous plant the lead is a 1 us shift of the hold.
 """
 
 from __future__ import annotations
@@ -22,6 +25,14 @@ from rspm_drake.errors import ParameterError
 from rspm_drake.params import RobotParams
 
 DEFAULT_PERIOD_S = 1e-3
+# Ticks run this long before each multiple of the period (see the module docstring).
+SAMPLE_LEAD_S = 1e-6
+
+
+def declare_sampling(system: LeafSystem, period_s: float, update) -> None:
+    """Tick ``update`` at t = 0 (initialization) and at k T - SAMPLE_LEAD_S, k = 1, 2, ..."""
+    system.DeclareInitializationDiscreteUpdateEvent(update)
+    system.DeclarePeriodicDiscreteUpdateEvent(period_s, period_s - SAMPLE_LEAD_S, update)
 
 
 class DigitalController(LeafSystem):
@@ -79,7 +90,9 @@ class DigitalController(LeafSystem):
         if self._law.state_size > 0:
             self._internal_index = self.DeclareDiscreteState(BasicVector(self._law.initial_state()))
             self._internal = self.DeclareStateOutputPort("internal_state", self._internal_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period_s, 0.0, self._tick)
+        if not self.period_s > 10 * SAMPLE_LEAD_S:
+            raise ParameterError(f"control period = {period_s} s is too short; expected > 1e-5 s")
+        declare_sampling(self, self.period_s, self._tick)
 
     @property
     def kind(self) -> str:

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from rspm_drake.controllers import SAMPLE_LEAD_S
 from rspm_drake.errors import ParameterError
 from rspm_drake.trajectory import SmoothSinusoid
 
@@ -92,8 +93,8 @@ class MeasurementNoise(LeafSystem):
         return self._output
 
     def sample_index(self, time: float) -> int:
-        # The small offset puts a tick time that rounding left just below k T into sample k.
-        return int(np.floor(time / self.period_s + 1e-6))
+        # Controllers tick SAMPLE_LEAD_S before k T: the margin puts that tick into sample k.
+        return int(np.floor((time + 2.0 * SAMPLE_LEAD_S) / self.period_s))
 
     def _calc(self, context, output):
         noise = self.noise.sample(self.sample_index(context.get_time()))

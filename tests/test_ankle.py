@@ -122,7 +122,7 @@ def test_observer_converges_to_a_constant_torque_at_the_rate_k_predicts(paper):
     simulator.AdvanceTo(1.5)
     data = log.FindLog(simulator.get_context())
     t, xi = data.sample_times(), data.data()
-    expected = disturbance[:, None] * (1.0 - np.exp(-gain * (t - 1e-3).clip(0)))
+    expected = disturbance[:, None] * (1.0 - np.exp(-gain * t))
     assert np.abs(xi - expected).max() < 0.03 * np.abs(disturbance).max()
     assert_allclose(xi[:, np.searchsorted(t, 6.0 / gain)], disturbance, rtol=0.01)
     # ... and the compensation cancels it: the PD brings the robot back home.

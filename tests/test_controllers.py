@@ -8,7 +8,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from rspm_drake.control_laws import LAWS, Desired, PcGains
-from rspm_drake.controllers import DigitalController
+from rspm_drake.controllers import SAMPLE_LEAD_S, DigitalController
 from rspm_drake.errors import ParameterError
 from rspm_drake.explicit_plant import ExplicitRspmPlant
 from rspm_drake.params import RobotParams, perturbed
@@ -49,14 +49,16 @@ def test_digital_controller_holds_its_output_between_ticks(kind):
     law = LAWS[kind]
     internal = law.initial_state()
     for tick in range(4):
+        # Ticks at 0 and k T - SAMPLE_LEAD_S; the value held until the next tick is the law
+        # at the tick's inputs.
         t_tick = tick * period
-        # The value held over [t_tick, t_tick + T) is the law at the tick's inputs.
+        t_sample = max(0.0, t_tick - SAMPLE_LEAD_S)
         expected, internal = law(
             MODEL,
             controller.gains,
             MEASURED[:3],
             MEASURED[3:],
-            Desired.from_vector(TRAJECTORY.desired_vector(t_tick)),
+            Desired.from_vector(TRAJECTORY.desired_vector(t_sample)),
             internal,
             period,
         )

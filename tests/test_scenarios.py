@@ -14,6 +14,7 @@ import yaml
 from numpy.testing import assert_allclose, assert_array_equal
 
 from diagrams.run_scenario import load_run, main, save_run, simulate
+from rspm_drake.controllers import SAMPLE_LEAD_S
 from rspm_drake.errors import ScenarioError
 from rspm_drake.metrics import first_violation, tracking_metrics
 from rspm_drake.scenario import (
@@ -251,16 +252,19 @@ def test_ctc_with_the_exact_model_tracks_near_perfectly_limited_only_by_the_hold
 
 
 def test_noise_is_reproducible_by_seed_through_simulate():
-    base = run("upper_bound", "smc_tde")
+    base = run("lower_bound", "smc_tde")  # smooth torques: the lead's motion bound is sharp
     a = simulate(base, duration_s=0.2, plant="explicit")
     b = simulate(base, duration_s=0.2, plant="explicit")
     c = simulate(base.replace(seed=base.seed + 1), duration_s=0.2, plant="explicit")
     assert_array_equal(a.tau, b.tau)  # same seed: the same closed loop, bit for bit
     assert not np.allclose(a.tau, c.tau, rtol=0, atol=1e-9)  # another seed: other torques
     # The controller really saw state + noise: the TDE keeps the (x, xdot) of its last tick,
-    # logged one sample later.
+    # taken SAMPLE_LEAD_S before the log's sample time, so they differ by at most the motion
+    # over that lead (far below the noise amplitude checked further down).
     seen = a.signals["internal_state"][1:, [6, 7, 8, 3, 4, 5]]
-    assert_allclose(seen, a.signals["measured"][:-1], rtol=0, atol=1e-15)
+    xddot = np.gradient(a.xdot, a.t, axis=0)
+    motion = SAMPLE_LEAD_S * np.abs(np.hstack([a.xdot, xddot])).max(axis=0) * 2.0
+    assert np.all(np.abs(seen - a.signals["measured"][1:]) <= motion)
     noise_a = a.signals["measured"] - np.hstack([a.x, a.xdot])
     noise_c = c.signals["measured"] - np.hstack([c.x, c.xdot])
     assert not np.allclose(noise_a, noise_c)
