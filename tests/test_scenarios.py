@@ -148,7 +148,8 @@ def test_smooth_sinusoid_derivatives_match_finite_differences_and_start_at_rest(
     assert_array_equal(start, np.zeros(9))
     s, s_dot, s_ddot = smooth_step(np.array([0.0, 0.5, 1.0, 2.0]), 1.0)
     assert_allclose(s, [0.0, 0.5, 1.0, 1.0])
-    assert_allclose(s_dot[[0, 2, 3]], 0.0) and assert_allclose(s_ddot[[0, 2, 3]], 0.0)
+    assert_allclose(s_dot[[0, 2, 3]], 0.0)
+    assert_allclose(s_ddot[[0, 2, 3]], 0.0)
     peak_x, peak_xdot = trajectory.peak_norms(12.0)
     assert_allclose(peak_x, np.radians(15.0), rtol=1e-6)
     assert_allclose(trajectory.peak_norms(), (peak_x, peak_xdot), rtol=1e-9)  # ramp + 1 period
@@ -337,7 +338,17 @@ def test_reproduce_writes_the_report_from_its_runs(tmp_path):
     )
     text = report.read_text()
     assert "| external disturbance | PC (proof δa) |" in text
-    assert "37.5 %" in text  # the abstract's claim is checked
+    # The abstract's claim (PC 37.5 % below SMC under disturbance) is judged from these runs.
+    row = next(line for line in text.splitlines() if "37.5 % less than the SMC" in line)
+    maxima = {
+        name: json.loads((tmp_path / "runs" / "disturbance" / name / "metrics.json").read_text())[
+            "metrics"
+        ]["max_error_deg"]
+        for name in ("pc", "smc")
+    }
+    assert f"{maxima['pc']:.3f}° vs SMC {maxima['smc']:.3f}°" in row
+    holds = maxima["pc"] <= (1 - 0.375) * maxima["smc"]
+    assert ("**holds" in row) == holds and ("does not hold" in row) == (not holds)
     rows = (tmp_path / "table_iv.csv").read_text().strip().splitlines()
     assert len(rows) == 1 + 3
     assert "paper_max_error_deg" in rows[0] and ",2.166," in rows[1]
