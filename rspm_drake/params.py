@@ -158,25 +158,27 @@ class RobotParams:
         reader.finish(("geometry", "bodies", "gravity_m_s2"))
 
         def body(name: str, position_key: str):
-            sub = _Reader(bodies[name], f"{source}: bodies.{name}")
+            where = f"{source}: bodies.{name}"
+            sub = _Reader(bodies[name], where)
             sub.finish(("mass_kg", position_key, "inertia_g_mm2"))
-            inertia = _inertia_from_table(sub.require("inertia_g_mm2"), f"{source}: bodies.{name}")
-            return BodyParams(float(sub.require("mass_kg")), inertia), sub.require(position_key)
+            inertia = _inertia_from_table(sub.require("inertia_g_mm2"), where)
+            mass = _scalar(sub.require("mass_kg"), f"{where}.mass_kg")
+            return BodyParams(mass, inertia), sub.require(position_key)
 
         proximal, r_p = body("proximal", "com_radius_m")
         distal, r_d = body("distal", "com_radius_m")
         platform, com = body("platform", "com_m")
         try:
             return cls(
-                alpha1=math.radians(float(geometry["alpha1_deg"])),
-                alpha2=math.radians(float(geometry["alpha2_deg"])),
-                gamma=math.radians(float(geometry["gamma_deg"])),
+                alpha1=math.radians(_scalar(geometry["alpha1_deg"], "geometry.alpha1_deg")),
+                alpha2=math.radians(_scalar(geometry["alpha2_deg"], "geometry.alpha2_deg")),
+                gamma=math.radians(_scalar(geometry["gamma_deg"], "geometry.gamma_deg")),
                 eta=np.radians(_vector(geometry["eta_deg"], 3, "geometry.eta_deg")),
                 proximal=proximal,
                 distal=distal,
                 platform=platform,
-                proximal_com_radius=float(r_p),
-                distal_com_radius=float(r_d),
+                proximal_com_radius=_scalar(r_p, "bodies.proximal.com_radius_m"),
+                distal_com_radius=_scalar(r_d, "bodies.distal.com_radius_m"),
                 platform_com=_vector(com, 3, "bodies.platform.com_m"),
                 gravity=_vector(data.get("gravity_m_s2", [0.0, 0.0, -9.81]), 3, "gravity_m_s2"),
             )
@@ -323,7 +325,7 @@ def with_payload(
     """
     payload = BodyParams(mass, inertia)
     payload.validate("payload")
-    com = np.asarray(com, dtype=float)
+    com = _vector(com, 3, "payload com")
     m_total = params.platform.mass + mass
     com_total = (params.platform.mass * params.platform_com + mass * com) / m_total
 
@@ -385,6 +387,13 @@ class _Reader:
             )
 
 
+def _scalar(value, name: str) -> float:
+    """A YAML number as float, else ParameterError naming the field."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(f"{name} = {value!r} is not a number")
+    return float(value)
+
+
 def _vector(value, n: int, name: str) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=float)
@@ -400,5 +409,7 @@ def _inertia_from_table(table, where: str) -> np.ndarray:
     reader = _Reader(table, f"{where}.inertia_g_mm2")
     keys = ("Ix", "Iy", "Iz", "Ixy", "Ixz", "Iyz")
     reader.finish(keys)
-    ix, iy, iz, ixy, ixz, iyz = (float(reader.require(k)) for k in keys)
+    ix, iy, iz, ixy, ixz, iyz = (
+        _scalar(reader.require(k), f"{where}.inertia_g_mm2.{k}") for k in keys
+    )
     return G_MM2_TO_KG_M2 * np.array([[ix, ixy, ixz], [ixy, iy, iyz], [ixz, iyz, iz]])

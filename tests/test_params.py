@@ -93,6 +93,19 @@ BAD_DESCRIPTIONS = {
     "arc angle negative": (lambda d: d["geometry"].update(alpha2_deg=-3.0), "alpha2"),
     "nan": (lambda d: d["bodies"]["distal"].update(com_radius_m=float("nan")), "not finite"),
     "eta length": (lambda d: d["geometry"].update(eta_deg=[0, 120]), "eta_deg.*expected 3"),
+    "mass not a number": (
+        lambda d: d["bodies"]["proximal"].update(mass_kg="abc"),
+        "bodies.proximal.mass_kg = 'abc' is not a number",
+    ),
+    "mass a list": (lambda d: d["bodies"]["distal"].update(mass_kg=[1, 2]), "distal.mass_kg"),
+    "inertia entry": (
+        lambda d: d["bodies"]["platform"]["inertia_g_mm2"].update(Iz="x"),
+        r"platform.inertia_g_mm2.Iz = 'x' is not a number",
+    ),
+    "angle not a number": (
+        lambda d: d["geometry"].update(alpha1_deg="abc"),
+        "geometry.alpha1_deg = 'abc' is not a number",
+    ),
 }
 
 
@@ -112,6 +125,14 @@ def test_malformed_yaml_is_a_parameter_error(tmp_path):
 
 def test_parameter_error_is_a_value_error():
     assert issubclass(ParameterError, ValueError)
+
+
+def test_payload_com_is_validated(paper):
+    inertia = box_inertia(1.0, (0.1, 0.1, 0.1))
+    with pytest.raises(ParameterError, match="payload com"):
+        with_payload(paper, 1.0, [0.0, np.nan, 0.0], inertia)
+    with pytest.raises(ParameterError, match=r"payload com.*expected 3"):
+        with_payload(paper, 1.0, [0.0, 0.1], inertia)
 
 
 def test_perturbed_rejects_non_physical_scales(paper):
