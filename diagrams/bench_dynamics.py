@@ -85,7 +85,7 @@ def run_benchmark(repeats: int = 7, seed: int = 0) -> list[tuple[str, int, float
         for s in range(n_drake):
             model.projected_dynamics(kinematics.kinematic_state(params, xs[s], xds[s]))
 
-    rows.append(("Drake tree M, bias, gravity + NOC (S given)", 1,
+    rows.append(("Drake tree M, bias, gravity + NOC (S given) = baseline", 1,
                  _median_seconds(drake_calls_only, repeats) / n_drake))  # fmt: skip
     rows.append(("Drake tree M, bias, gravity + NOC (S computed)", 1,
                  _median_seconds(drake_with_noc, repeats) / n_drake))  # fmt: skip
@@ -93,11 +93,13 @@ def run_benchmark(repeats: int = 7, seed: int = 0) -> list[tuple[str, int, float
 
 
 def print_table(rows) -> None:
-    baseline = rows[-1][2]
-    print(f"{'case':<48} {'us/state':>10} {'states/s':>12} {'vs Drake':>9}")
+    # The fair Drake baseline is the tree's own work with S given: computing S through this
+    # project's Python kinematic_state (~75 us, copies and a dataclass) would flatter us.
+    baseline = rows[-2][2]
+    print(f"{'case':<56} {'us/state':>10} {'states/s':>12} {'vs Drake':>9}")
     for name, _, seconds in rows:
         print(
-            f"{name:<48} {seconds * 1e6:>10.2f} {1 / seconds:>12,.0f} {baseline / seconds:>8.1f}x"
+            f"{name:<56} {seconds * 1e6:>10.2f} {1 / seconds:>12,.0f} {baseline / seconds:>8.1f}x"
         )
     print("targets: one call <= 100 us; batch >= 1,000,000 states/s at N = 10 000 and >= 10x "
           "cheaper per state than the Drake baseline")  # fmt: skip

@@ -28,7 +28,7 @@ from numba import njit
 OK = 0
 UNREACHABLE = 1  # no real root of the loop-closure equation (Eq. (4))
 
-_jit = njit(cache=True, fastmath={"contract", "nsz", "arcp"}, nogil=True)
+_jit = njit(cache=True, fastmath={"contract", "nsz", "arcp"}, error_model="numpy", nogil=True)
 
 
 # -- 3-vectors as tuples ----------------------------------------------------------------------
