@@ -233,9 +233,10 @@ class SmcTdeGains(SmcGains):
     kd: GainLike = 175.0
 
 
-# Layout of the TDE's internal state: tau(t-L), xdot(t-L), x(t-L), and a flag set after the
-# first tick (before it there is no history).
-TDE_STATE_SIZE = 10
+# Layout of the TDE's internal state: tau(t-L), xdot(t-L), x(t-L), a flag set after the
+# first tick (before it there is no history), and Ĥ(x(t-L)) by rows (kept so that each tick
+# evaluates the model once).
+TDE_STATE_SIZE = 19
 
 
 def tde_initial_state() -> np.ndarray:
@@ -254,22 +255,22 @@ def smc_tde_law(model, gains: SmcTdeGains, x, xdot, desired: Desired, state, per
     acted. On the first tick there is no history and the delayed term is the model's own
     Ĉ xdot + Ĝ.
 
-    ``state`` = (tau(t-L), xdot(t-L), x(t-L), started) (``TDE_STATE_SIZE``).
+    ``state`` = (tau(t-L), xdot(t-L), x(t-L), started, Ĥ(x(t-L)) by rows)
+    (``TDE_STATE_SIZE``).
     """
     x = np.asarray(x, dtype=float)
     xdot = np.asarray(xdot, dtype=float)
     terms = model_terms(model, x, xdot)
     u = smc_acceleration(gains, x, xdot, desired)
     if state[9] > 0.5:
-        # Copies: a read-only view would make the compiled kernels specialise anew.
-        tau_prev, xdot_prev, x_prev = (np.array(state[i : i + 3]) for i in (0, 3, 6))
+        tau_prev, xdot_prev = state[0:3], state[3:6]
         xddot_prev = (xdot - xdot_prev) / period_s
-        h_prev = model_terms(model, x_prev, np.zeros(3)).H
+        h_prev = np.reshape(state[10:19], (3, 3))
         delayed = tau_prev - h_prev @ xddot_prev
     else:
         delayed = terms.C_xdot + terms.G
     tau = terms.H @ u + delayed
-    return tau, np.concatenate([tau, xdot, x, [1.0]])
+    return tau, np.concatenate([tau, xdot, x, [1.0], terms.H.ravel()])
 
 
 # -- PC (self-tuning backstepping) -----------------------------------------------------------
@@ -450,6 +451,7 @@ LAWS: dict[str, ControlLaw] = {
             *("tau_prev_1", "tau_prev_2", "tau_prev_3"),
             *("xdot_prev_phi", "xdot_prev_theta", "xdot_prev_psi"),
             *("x_prev_phi", "x_prev_theta", "x_prev_psi", "started"),
+            *(f"H_prev_{r}{c}" for r in range(1, 4) for c in range(1, 4)),
         ),
     ),
     "pc": ControlLaw(

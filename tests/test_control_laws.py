@@ -84,14 +84,14 @@ def test_smc_tde_uses_the_delayed_torque_and_the_backward_difference_of_the_rate
     x_prev = X - np.radians([0.02, -0.01, 0.03])
     xdot_prev = XDOT - np.array([1.2e-3, -0.4e-3, 0.9e-3])
     tau_prev = np.array([0.61, 1.27, 0.95])
-    state = np.concatenate([tau_prev, xdot_prev, x_prev, [1.0]])
     h, _, _ = hat_terms()
     h_prev, _, _ = task_space_dynamics(MODEL, x_prev, np.zeros(3))
+    state = np.concatenate([tau_prev, xdot_prev, x_prev, [1.0], h_prev.ravel()])
     xddot_prev = (XDOT - xdot_prev) / PERIOD
     expected = h @ smc_acceleration_by_hand(175.0) + tau_prev - h_prev @ xddot_prev
     tau, new_state = smc_tde_law(MODEL, SmcTdeGains(), X, XDOT, DESIRED, state, PERIOD)
     assert_allclose(tau, expected, rtol=1e-12, atol=1e-12)
-    assert_allclose(new_state, np.concatenate([expected, XDOT, X, [1.0]]), rtol=1e-12)
+    assert_allclose(new_state, np.concatenate([expected, XDOT, X, [1.0], h.ravel()]), rtol=1e-12)
 
 
 def test_smc_tde_first_tick_uses_the_model_for_the_delayed_term():
@@ -112,7 +112,8 @@ def test_smc_tde_recovers_a_constant_unmodelled_torque_from_history():
     tau_prev = np.array([0.5, 0.9, 0.7])
     xddot = forward_dynamics(ROBOT, x_prev, xdot_prev, tau_prev, joint_disturbance=load)
     xdot_now = xdot_prev + PERIOD * xddot  # one exact-acceleration step of the rate
-    state = np.concatenate([tau_prev, xdot_prev, x_prev, [1.0]])
+    h_prev = task_space_dynamics(ROBOT, x_prev, xdot_prev)[0]
+    state = np.concatenate([tau_prev, xdot_prev, x_prev, [1.0], h_prev.ravel()])
     tau, _ = smc_tde_law(ROBOT, SmcTdeGains(), X, xdot_now, DESIRED, state, PERIOD)
     _, c, g = task_space_dynamics(ROBOT, x_prev, xdot_prev)
     delayed = tau - task_space_dynamics(ROBOT, X, xdot_now)[0] @ smc_acceleration_by_hand(
