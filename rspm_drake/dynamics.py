@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rspm_drake import _kernels as kern
-from rspm_drake.errors import WorkspaceError
+from rspm_drake.errors import SingularityError, WorkspaceError
 from rspm_drake.kinematics import (
     as_states,
     as_vector3,
@@ -202,8 +202,7 @@ def kinetic_energy(params: RobotParams, x, xdot) -> float:
 
 def actuator_moment_map(params: RobotParams, x) -> np.ndarray:
     """J_a^-T: a world-frame moment m on the MP enters actuator space as J_a^-T m (§5)."""
-    state = kinematic_state(params, x)
-    return np.linalg.inv(state.J_a).T
+    return dynamics_terms(params, x, np.zeros(3)).moment_map
 
 
 def forward_dynamics(
@@ -239,7 +238,7 @@ def forward_dynamics(
     if not np.all(np.isfinite(xddot)):
         state = kinematic_state(params, x, check=False)
         check_singularity(state.J_theta_diag, state.J_x, x)
-        raise WorkspaceError(f"H is singular at {format_pose(x)}")
+        raise SingularityError(f"H is singular at {format_pose(x)}")
     return xddot
 
 

@@ -28,10 +28,10 @@ class ExplicitRspmPlant(LeafSystem):
         - state
         - actuated_state
 
-    ``tau``: motor torques (N·m). ``joint_disturbance``: joint-space torques added to tau.
-    ``platform_moment``: moment on the MP about O, world frame (N·m). Unconnected inputs are
-    zero. ``state`` = (x, xdot); ``actuated_state`` = (Theta, Thetadot) from the IK.
-    Continuous state: (x, xdot).
+    ``tau``: motor torques (N·m), required. ``joint_disturbance``: joint-space torques added
+    to tau. ``platform_moment``: moment on the MP about O, world frame (N·m). These two read
+    as zero when unconnected. ``state`` = (x, xdot); ``actuated_state`` = (Theta, Thetadot)
+    from the IK. Continuous state: (x, xdot).
     """
 
     def __init__(self, params: RobotParams, x0=None, xdot0=None):
