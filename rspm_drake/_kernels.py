@@ -550,11 +550,11 @@ def _store_body(out, jw, jw_dot, com, omega_b):
 
 
 @_jit
-def theta_batch(p, xs, theta_out, jtheta_out, status_out):
-    """Actuated angles (and J_theta,ii) of many orientations; status per state (0 = ok)."""
+def theta_batch(p, xs, theta_out, jtheta_out, js_out, status_out):
+    """Actuated angles, J_theta,ii and J_sigma of many orientations; status per state."""
     zero = (0.0, 0.0, 0.0)
     for s in range(xs.shape[0]):
-        q_cols, _, _, _ = euler_terms(xs[s], zero)
+        q_cols, e_cols, _, _ = euler_terms(xs[s], zero)
         status_out[s] = 0
         for i in range(3):
             u, a, b = actuated_axis(p, i)
@@ -564,6 +564,11 @@ def theta_batch(p, xs, theta_out, jtheta_out, status_out):
             if status != OK:
                 status_out[s] = 10 * status + i + 1
                 jtheta_out[s, i] = math.nan
+                js_out[s, i, :] = math.nan
                 continue
             w = axpy(p[44], u, scale(p[45], axpy(ct, a, scale(st, b))))
-            jtheta_out[s, i] = dot(cross(w, u), v)
+            j_theta = dot(cross(w, u), v)
+            n = cross(w, v)
+            jtheta_out[s, i] = j_theta
+            for k in range(3):
+                js_out[s, i, k] = dot(n, e_cols[k]) / j_theta

@@ -421,18 +421,14 @@ def workspace_map(params: RobotParams, phi_deg, theta_deg, psi_deg) -> Workspace
     grid = np.stack(np.meshgrid(phi_deg, theta_deg, psi_deg, indexing="ij"), axis=-1)
     xs = as_states(np.radians(grid.reshape(-1, 3)), "grid")
     n = xs.shape[0]
-    from rspm_drake import dynamics  # local: dynamics imports this module
-
-    jtheta = np.empty((n, 3))
-    theta = np.empty((n, 3))
+    jtheta, theta, js = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
     status = np.empty(n, dtype=np.int64)
-    kern.theta_batch(params.packed, xs, theta, jtheta, status)
+    kern.theta_batch(params.packed, xs, theta, jtheta, js, status)
     serial = np.where(status == 0, jtheta.min(axis=1), np.nan)
     reachable = (status == 0) & (serial > SERIAL_SINGULARITY_TOL)
     cond = np.full(n, np.inf)
     if reachable.any():
-        js = dynamics.jacobian_sigma_batch(params, xs[reachable])
-        cond[reachable] = np.linalg.cond(js)
+        cond[reachable] = np.linalg.cond(js[reachable])
     shape = grid.shape[:3]
     return WorkspaceMap(
         phi_deg, theta_deg, psi_deg, reachable.reshape(shape), serial.reshape(shape),
