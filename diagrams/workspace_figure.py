@@ -35,18 +35,28 @@ def cube_conditioning(params: RobotParams, half_widths_deg, points: int = 13):
     return rows
 
 
-def simulate(params: RobotParams, out: Path, resolution: int = 121) -> dict:
-    """Compute the maps, write the figure and table; return the summary numbers."""
+def simulate(params: RobotParams, resolution: int = 121) -> dict:
+    """Compute the maps: planar slices, single-axis conditioning and the cube table."""
     planar = np.linspace(-60.0, 60.0, resolution)
-    phi_theta = workspace_map(params, planar, planar, [0.0])
-    phi_psi = workspace_map(params, planar, [0.0], planar)
     axis_range = np.linspace(-89.0, 89.0, 357)
-    single = {
-        "phi": workspace_map(params, axis_range, [0.0], [0.0]).cond.ravel(),
-        "theta": workspace_map(params, [0.0], axis_range, [0.0]).cond.ravel(),
-        "psi": workspace_map(params, [0.0], [0.0], axis_range).cond.ravel(),
+    return {
+        "planar": planar,
+        "phi_theta": workspace_map(params, planar, planar, [0.0]),
+        "phi_psi": workspace_map(params, planar, [0.0], planar),
+        "axis_range": axis_range,
+        "single": {
+            "phi": workspace_map(params, axis_range, [0.0], [0.0]).cond.ravel(),
+            "theta": workspace_map(params, [0.0], axis_range, [0.0]).cond.ravel(),
+            "psi": workspace_map(params, [0.0], [0.0], axis_range).cond.ravel(),
+        },
+        "cubes": cube_conditioning(params, [10, 20, 25, 30, 35, 40, 45]),
     }
-    cubes = cube_conditioning(params, [10, 20, 25, 30, 35, 40, 45])
+
+
+def write_outputs(data: dict, out: Path) -> None:
+    """workspace.png and workspace.md into ``out`` (each written atomically)."""
+    planar, phi_theta, phi_psi = data["planar"], data["phi_theta"], data["phi_psi"]
+    axis_range, single, cubes = data["axis_range"], data["single"], data["cubes"]
 
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.8))
     for ax, (xlabel, ylabel), image in (
@@ -82,10 +92,6 @@ def simulate(params: RobotParams, out: Path, resolution: int = 121) -> dict:
         "Grid: 13 points per axis. The default operating box is ±30° on each angle.",
     ]
     write_text_atomic(out / "workspace.md", "\n".join(lines) + "\n")
-    return {
-        "cubes": cubes,
-        "single_axis_max_cond": {k: float(np.nanmax(v[np.isfinite(v)])) for k, v in single.items()},
-    }
 
 
 def main(argv=None) -> int:
@@ -96,7 +102,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     params = RobotParams.from_yaml(args.robot) if args.robot else RobotParams.paper()
     out = prepare_out_dir(args.out, args.overwrite)
-    summary = simulate(params, out)
+    summary = simulate(params)
+    write_outputs(summary, out)
     for a, frac, cond in summary["cubes"]:
         print(f"cube ±{a:g}°: reachable {frac:.3f}, worst cond(J_sigma) {cond:.2f}")
     print(f"wrote {out / 'workspace.png'} and {out / 'workspace.md'}")

@@ -7,7 +7,8 @@ from rspm_drake.io import prepare_out_dir
 
 
 def test_workspace_figure_writes_its_files_and_matches_the_documented_facts(tmp_path, paper):
-    summary = workspace_figure.simulate(paper, tmp_path, resolution=25)
+    summary = workspace_figure.simulate(paper, resolution=25)
+    workspace_figure.write_outputs(summary, tmp_path)
     assert (tmp_path / "workspace.png").stat().st_size > 10_000
     assert "| 30 |" in (tmp_path / "workspace.md").read_text()
     cubes = {a: (frac, cond) for a, frac, cond in summary["cubes"]}
