@@ -56,14 +56,22 @@ def time_call(fn, calls: int, repeats: int) -> float:
     return float(np.median(samples))
 
 
+def _started_tde_state(model, x, xdot, desired):
+    law = LAWS["smc_tde"]
+    _, state = law(
+        model, law.gains_type(), x - 3e-4, xdot * 0.99, desired, law.initial_state(), 1e-3
+    )
+    return state
+
+
 def law_costs(calls: int, repeats: int) -> dict[str, float]:
     model, x, xdot, desired = _law_inputs()
     costs = {}
     for kind, law in LAWS.items():
         gains = law.gains_type()
         state = law.initial_state()
-        if kind == "smc_tde":  # a started TDE: both model evaluations of the steady state
-            state = np.concatenate([[0.6, 1.2, 1.1], xdot * 0.99, x - 3e-4, [1.0]])
+        if kind == "smc_tde":  # a started TDE (its state after one tick), the steady case
+            state = _started_tde_state(model, x, xdot, desired)
         costs[kind] = time_call(
             lambda law=law, gains=gains, state=state: law(
                 model, gains, x, xdot, desired, state, 1e-3
@@ -83,8 +91,7 @@ def system_tick_costs(calls: int, repeats: int) -> dict[str, float]:
         controller.get_state_input_port().FixValue(context, np.concatenate([x, xdot]))
         controller.get_desired_input_port().FixValue(context, np.concatenate(desired))
         if kind == "smc_tde":
-            internal = np.concatenate([[0.6, 1.2, 1.1], xdot * 0.99, x - 3e-4, [1.0]])
-            context.SetDiscreteState(1, internal)
+            controller.set_internal_state(context, _started_tde_state(model, x, xdot, desired))
         port, value = controller.get_state_input_port(), np.concatenate([x, xdot])
 
         def tick(c=controller, ctx=context, port=port, value=value):

@@ -115,6 +115,12 @@ class DigitalController(LeafSystem):
         """The law's internal state, or None for stateless laws (CTC, SMC)."""
         return self._internal
 
+    def set_internal_state(self, context, value) -> None:
+        """Set the law's internal state (e.g. a started TDE) in this system's context."""
+        if self._internal_index is None:
+            raise ParameterError(f"controller {self.kind!r} has no internal state")
+        context.SetDiscreteState(self._internal_index, np.asarray(value, dtype=float))
+
     def internal_state_names(self) -> tuple[str, ...]:
         return self._law.state_names
 
