@@ -88,9 +88,6 @@ class ExtensionPorts:
     joint_disturbance: list[OutputPort] = field(default_factory=list)
     platform_moment: list[OutputPort] = field(default_factory=list)
     logs: dict[str, OutputPort] = field(default_factory=dict)  # name -> port (logged)
-    # Ports of zero-order-held outputs updated at the control ticks (like the controller's
-    # tau): logged, and aligned like tau (the sample at t_k is the value held from t_k on).
-    held_logs: dict[str, OutputPort] = field(default_factory=dict)
 
 
 Extension = Callable[[DiagramBuilder, "DiagramHandles"], ExtensionPorts | None]
@@ -110,7 +107,6 @@ class DiagramHandles:
     noise: MeasurementNoise | None = None
     disturbance: JointDisturbance | None = None
     loggers: dict = field(default_factory=dict)  # name -> VectorLogSink
-    held_logs: set = field(default_factory=set)  # names of loggers of held (ZOH) outputs
     ankle: AnkleResistance | None = None
     compensator: ResistanceCompensator | None = None
 
@@ -170,10 +166,10 @@ def ankle_extension(builder: DiagramBuilder, handles: DiagramHandles) -> Extensi
     )
     handles.compensator = compensator
     ports.torque.append(compensator.get_tau_output_port())
-    ports.held_logs["compensation_tau"] = compensator.get_tau_output_port()
-    ports.held_logs["controller_tau"] = handles.controller.get_tau_output_port()
+    ports.logs["compensation_tau"] = compensator.get_tau_output_port()
+    ports.logs["controller_tau"] = handles.controller.get_tau_output_port()
     if mode == "rlpm":
-        ports.held_logs["observer_xi"] = compensator.get_xi_output_port()
+        ports.logs["observer_xi"] = compensator.get_xi_output_port()
     return ports
 
 
@@ -236,7 +232,7 @@ def build_diagram(
         disturbance=disturbance,
     )
     torque_ports = [controller.get_tau_output_port()]
-    moment_ports, extra_logs, held_logs = [], {}, {}
+    moment_ports, extra_logs = [], {}
     if scenario.ankle is not None:
         extensions = (ankle_extension, *extensions)
     for extension in extensions:
@@ -245,7 +241,6 @@ def build_diagram(
         disturbance_ports += ports.joint_disturbance
         moment_ports += ports.platform_moment
         extra_logs.update(ports.logs)
-        held_logs.update(ports.held_logs)
 
     tau = _summed(builder, torque_ports, "motor_torque")
     builder.Connect(tau, plant.get_tau_input_port())
@@ -268,8 +263,6 @@ def build_diagram(
     if controller.get_internal_state_output_port() is not None:
         logs["internal_state"] = controller.get_internal_state_output_port()
     logs.update(extra_logs)
-    logs.update(held_logs)
-    handles.held_logs = set(held_logs)
     for name, port in logs.items():
         handles.loggers[name] = LogVectorOutput(port, builder, period)
     diagram = builder.Build()
@@ -284,8 +277,9 @@ class RunResult:
 
     ``t`` (N,), ``x``/``xdot``/``x_d``/``xdot_d`` (N, 3) rad and rad/s, ``tau`` (N, 3) N·m:
     the motor torque held over [t_k, t_k + T). ``signals`` holds the other logs by name
-    (``measured``, ``joint_disturbance``, ``internal_state`` etc., each (N, n); the internal
-    state at t_k is the one the law used at that tick).
+    (``measured``, ``joint_disturbance``, ``internal_state`` etc., each (N, n)); held outputs
+    of the digital systems (the internal state, the compensation, xi_e) at t_k are those of
+    their tick at t_k (``controllers.declare_sampling``: SAMPLE_LEAD_S before t_k).
     """
 
     scenario: Scenario
@@ -417,7 +411,7 @@ def simulate(
         integrator.set_requested_minimum_step_size(MIN_EXPLICIT_STEP_S)
         integrator.set_throw_on_minimum_step_size_violation(True)
 
-    # One extra period: the torque held over the last sample's interval is logged at its end.
+    # One period past the last sample (t = duration), so that it is surely logged.
     n_samples = round(scenario.duration_s / period) + 1
     t_end = n_samples * period
     if progress is None:
@@ -455,16 +449,13 @@ def _collect(scenario, handles, context, n_samples, failure, wall) -> RunResult:
     logs = {name: logger.FindLog(context) for name, logger in handles.loggers.items()}
     t = logs["state"].sample_times()
     data = {name: log.data().T for name, log in logs.items()}
-    # The logger samples at t_k before the controller's tick at t_k: the torque held over
-    # [t_k, t_k + T) is the sample logged at t_{k+1}. The same holds for every held log.
-    tau_log = data.pop("tau")
-    n = min(n_samples, t.size - 1)
-    tau = tau_log[1 : n + 1]
+    # The digital systems tick SAMPLE_LEAD_S before t_k (controllers.declare_sampling) and
+    # the loggers sample at t_k: the torque logged at t_k is the one held over [t_k, t_k + T),
+    # and so for every held output.
+    n = min(n_samples, t.size)
     t = t[:n]
-    data = {
-        name: values[1 : n + 1] if name in handles.held_logs else values[:n]
-        for name, values in data.items()
-    }
+    data = {name: values[:n] for name, values in data.items()}
+    tau = data.pop("tau")
     state, desired = data.pop("state"), data.pop("desired")
     x, xdot = state[:, :3], state[:, 3:]
     x_d, xdot_d = desired[:, :3], desired[:, 3:6]

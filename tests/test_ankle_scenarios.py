@@ -15,6 +15,7 @@ from numpy.testing import assert_allclose
 
 from diagrams.run_scenario import build_diagram, moment_map_batch, simulate
 from rspm_drake import ankle as ank
+from rspm_drake.controllers import SAMPLE_LEAD_S
 from rspm_drake.dynamics import actuator_moment_map
 from rspm_drake.errors import ScenarioError
 from rspm_drake.params import RobotParams
@@ -178,14 +179,14 @@ def test_ankle_terms_are_logged_and_aligned_with_the_held_torque():
     for k in (0, n // 2, n - 1):
         j_a_t = actuator_moment_map(scenario.robot(), result.x[k])
         assert_allclose(s["ankle_tau_r"][k], j_a_t @ s["ankle_resistance"][k], rtol=1e-10)
-    # The LPM torque held from t_k is Eq. (59) at the x sampled at t_k (the explicit plant is
-    # sampled exactly at the ticks): the held logs are aligned like tau.
+    # The LPM torque held from t_k is Eq. (59) at the x sampled at t_k (SAMPLE_LEAD_S before
+    # the logged x(t_k)): the logs of the held outputs are aligned with the state.
     lpm = ank.TABLE_V_CASES[3]
+    rate = np.abs(np.gradient(s["lpm_tau"], result.t, axis=0)).max(axis=0)
     for k in (1, n // 3, n - 1):
-        expected = ank.lpm_torque(
-            actuator_moment_map(scenario.robot(), result.x[k]), result.x[k], lpm
-        )
-        assert_allclose(s["lpm_tau"][k], expected, rtol=1e-9, atol=1e-12)
+        x_k = result.x[k]
+        expected = ank.lpm_torque(actuator_moment_map(scenario.robot(), x_k), x_k, lpm)
+        assert np.all(np.abs(s["lpm_tau"][k] - expected) <= 2.0 * SAMPLE_LEAD_S * rate)
     # The motor torque is the PC's plus the compensation, sample by sample.
     assert_allclose(result.tau, s["controller_tau"] + s["compensation_tau"], rtol=0, atol=1e-12)
     none = simulate(case_run(1, "none"), duration_s=0.3, plant="explicit")
@@ -257,3 +258,30 @@ def test_full_rlpm_run_of_cases_3_and_4_stays_below_the_papers_bound(case):
     error = np.degrees(np.linalg.norm(rlpm.x_d - rlpm.x, axis=1))[late].max()
     error_lpm = np.degrees(np.linalg.norm(lpm.x_d - lpm.x, axis=1))[late].max()
     assert error < 0.2 * error_lpm
+
+
+# -- the report ----------------------------------------------------------------------------
+def test_reproduce_writes_the_table_v_section_from_its_runs(tmp_path):
+    from diagrams.reproduce import reproduce
+
+    runs = [case_run(1, "none"), case_run(1, "lpm"), case_run(3, "lpm"), case_run(3, "rlpm")]
+    runs.append(case_run(3, "rlpm", uncertain=True))
+    report = reproduce(
+        tmp_path, runs=runs, duration_s=0.3, plant="explicit", workers=1, progress=False
+    )
+    text = report.read_text()
+    assert "## Table V: passive exercise against the ankle resistance" in text
+    assert "| 3 (-2, 0.04, 0.36) | PC + RLPM |" in text
+    assert "| any (no LPM used) | PC alone |" in text
+    assert "the robot becomes unstable without the observer" in text  # the claim is checked
+    assert "τ_rl − ξ_e" in text  # the sign convention is stated
+    assert not (tmp_path / "table_iv.md").exists()  # no tracking runs: no Table IV
+    rows = (tmp_path / "table_v.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + len(runs)
+    for name in (
+        "fig19_ankle_resistance_loops.png",
+        "fig22_error_norms_cases_3_4.png",
+        "fig23_observer_cases_3_4.png",
+        "fig24_control_efforts.png",
+    ):
+        assert (tmp_path / name).stat().st_size > 10_000
