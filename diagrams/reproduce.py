@@ -1,13 +1,16 @@
-"""Reproduce the paper's tracking experiments (Section 8.2, Table IV, Figs. 11-17) and report.
+"""Reproduce the paper's experiments (Section 8.2: Table IV, Figs. 11-17; Table V, Figs. 19-24).
 
-``reproduce(out)`` runs every default run of the shipped paper scenarios (plus a few
-companion runs that the discussion needs: the uncertainty rows without noise, SMC with a
-chattering boundary layer, SMC + TDE under the disturbance) in parallel processes, saves one
-run folder each under ``out/runs``, and writes the report into ``out``:
+``reproduce(out)`` runs every default run of the shipped paper scenarios, Table IV's and
+Table V's (plus a few companion runs that the discussion needs: the uncertainty rows without
+noise, SMC with a chattering boundary layer, SMC + TDE under the disturbance, the literal PC
+against the ankle) in parallel processes, saves one run folder each under ``out/runs``, and
+writes the report into ``out``:
 
 - ``table_iv.md`` / ``table_iv.csv``: Table IV with the paper's numbers side by side and the
   relative differences, and the other rows;
-- ``fig11_desired_trajectory.png`` ... ``fig17_disturbance.png`` and a few more figures;
+- ``table_v.md`` / ``table_v.csv``: Table V's runs, case by case (``reproduce_ankle.py``);
+- ``fig11_desired_trajectory.png`` ... ``fig17_disturbance.png``,
+  ``fig19_ankle_resistance_loops.png`` ... ``fig24_control_efforts.png`` and a few more;
 - ``report.md``: the tables, what the reproduction shows, each of the paper's claims
   checked against it, and why it differs.
 
@@ -36,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rspm_drake.controllers import SAMPLE_LEAD_S
 from rspm_drake.params import write_text_atomic
 from rspm_drake.scenario import (
     NoiseConfig,
@@ -43,6 +47,7 @@ from rspm_drake.scenario import (
     load_scenario,
     paper_runs,
     paper_scenario_path,
+    table_v_runs,
 )
 
 # The paper's Table IV (degrees): (max ‖e_x‖, mean ‖e_x‖).
@@ -110,7 +115,11 @@ def companion_runs() -> list[Scenario]:
 
 
 def all_runs() -> list[Scenario]:
-    return paper_runs() + companion_runs()
+    """Table IV's runs and companions, then Table V's (the ankle) and its companions (the
+    literal PC variant, which diverges within a second: last, to fill the pool's tail)."""
+    from diagrams.reproduce_ankle import ankle_companion_runs
+
+    return paper_runs() + companion_runs() + table_v_runs() + ankle_companion_runs()
 
 
 def _run_one(scenario: Scenario, directory: str, duration_s, plant, overwrite) -> dict:
@@ -233,14 +242,15 @@ def error_dynamics_poles(scenario: Scenario) -> dict[str, np.ndarray]:
 def sampling_offset_ticks(result) -> float | None:
     """Where, within a tick, the controller's sample of x lies relative to the logged state.
 
-    Uses the SMC + TDE's internal state, which stores the x it saw at its last tick: least
-    squares of (x_seen(k) - x(t_k)) on (x(t_k) - x(t_{k-1})). 0 means the controller saw the
-    logged x(t_k); 0.5 means the state half a tick later.
+    Uses the SMC + TDE's internal state, which stores the x it saw at its tick (the state
+    logged at t_k is the one of the tick at t_k): least squares of (x_seen(k) - x(t_k)) on
+    (x(t_k) - x(t_{k-1})). 0 means the controller saw the logged x(t_k); 0.5 means the
+    state half a tick later.
     """
     internal = result.signals.get("internal_state")
     if internal is None or internal.shape[0] < 10:
         return None
-    seen = internal[1:, 6:9]
+    seen = internal[:, 6:9]
     k = np.arange(2, seen.shape[0] - 1)
     offset = seen[k] - result.x[k]
     step = result.x[k] - result.x[k - 1]
@@ -1047,14 +1057,26 @@ def discussion(results) -> str:
             peak_rate = tde_ideal.scenario.desired_trajectory().peak_norms()[1]
             lag_deg = np.degrees(peak_rate * abs(fraction) * period)
             worst = max((_max(results, "ideal", n) or 0.0) for n in PAPER_CONTROLLERS)
-            paragraphs.append(
+            text = (
                 f"Sampling ({tde_ideal.scenario.plant.kind} plant). The x the controllers "
-                f"sample at tick t_k lies {fraction:+.2f} of a tick from the logged state "
-                "x(t_k) (measured from the states SMC + TDE stores at its ticks); they pair it "
-                f"with x_d(t_k), a mismatch of up to {lag_deg:.4f}° at the trajectory's peak "
-                f"rate. The ideal-row errors (at most {worst:.4f}°) are of this size: in ideal "
-                "conditions what is left is sampling, not the laws."
+                f"sample at tick t_k lies {fraction:+.3f} of a tick from the logged state "
+                "x(t_k) (measured from the states SMC + TDE stores at its ticks; the ticks run "
+                f"{1e6 * SAMPLE_LEAD_S:g} us before t_k, and x_d is sampled at the same instant)"
             )
+            if abs(fraction) < 0.05:
+                text += (
+                    f": the controllers see the state of their tick, not a stale one (at the "
+                    f"trajectory's peak rate the offset is {lag_deg:.5f}°). The ideal-row errors "
+                    f"(at most {worst:.4f}°) are therefore not a sampling mismatch: what is left "
+                    "in ideal conditions is the zero-order hold of the torque over each period "
+                    "(first order in T: tests/test_scenarios.py) and each law's own transient."
+                )
+            else:
+                text += (
+                    f", a mismatch of up to {lag_deg:.4f}° at the trajectory's peak rate; the "
+                    f"ideal-row errors are at most {worst:.4f}°."
+                )
+            paragraphs.append(text)
     return "\n\n".join(paragraphs)
 
 
@@ -1072,11 +1094,8 @@ def _git_revision() -> str:
         return "unknown"
 
 
-def write_report(out: Path, results, wall_time_s: float | None = None) -> Path:
-    """Tables, figures and report.md from the runs in ``results``."""
-    out.mkdir(parents=True, exist_ok=True)
-    if wall_time_s is None and (out / "summary.json").exists():  # a rebuilt report keeps it
-        wall_time_s = json.loads((out / "summary.json").read_text()).get("wall_time_s")
+def _table_iv_section(results, out: Path) -> tuple[list[str], list[str], list[dict], list]:
+    """Table IV's tables, figures, claims and discussion: (lines, figures, records, claims)."""
     records = table_records(results)
     write_csv(records, out / "table_iv.csv")
     table = markdown_table(records, TABLE_ROWS, with_paper=True)
@@ -1087,30 +1106,10 @@ def write_report(out: Path, results, wall_time_s: float | None = None) -> Path:
     )
     figures = make_figures(results, out)
     checked = claims(results)
-    plants = sorted({r.scenario.plant.kind for r in results.values()})
-    durations = sorted({round(float(r.scenario.duration_s), 3) for r in results.values()})
-    walls = [r.wall_time_s for r in results.values() if np.isfinite(r.wall_time_s)]
     claim_lines = "\n".join(
         f"| {c['claim']} | {c['source']} | **{c['verdict']}** | {c['evidence']} |" for c in checked
     )
     lines = [
-        "# Reproduction of the tracking experiments (Section 8.2, Table IV, Figs. 11-17)",
-        "",
-        f"Plant: {', '.join(plants)}; runs of {', '.join(f'{d:g}' for d in durations)} s; "
-        f"{len(results)} runs; simulation wall time per run: median "
-        f"{np.median(walls):.1f} s, max {np.max(walls):.1f} s"
-        + (f"; whole reproduction {wall_time_s:.0f} s" if wall_time_s else "")
-        + f". Code revision {_git_revision()}, Python {platform.python_version()}.",
-        "",
-        "Every value the paper leaves out (trajectory, boundary layer, B, Upsilon, eps, "
-        "noise, disturbance, how the model is perturbed) is fixed in "
-        "`shared/design/scenarios.md` and held in `rspm_drake/scenarios/*.yaml`; nothing is "
-        "tuned toward the paper's numbers. Controllers run at 1 kHz with a zero-order hold "
-        "and see x and xdot (with noise where stated); their model is "
-        "`perturbed(RobotParams.paper(), ...)`, the plant keeps the nominal robot. P of "
-        "Eq. (50) is solved from the corrected equation (-B)ᵀP + P(-B) = -Υ (the printed "
-        "form has no positive-definite solution): P = I for B = 10 I, Υ = 20 I.",
-        "",
         "## Table IV, side by side (max and mean ‖e_x‖ in degrees; diff = (sim - paper) / paper)",
         "",
         table,
@@ -1135,13 +1134,53 @@ def write_report(out: Path, results, wall_time_s: float | None = None) -> Path:
         "total variation per second, sum over motors.",
         "",
         others,
+    ]
+    return lines, figures, records, checked
+
+
+def write_report(out: Path, results, wall_time_s: float | None = None) -> Path:
+    """Tables, figures and report.md from the runs in ``results`` (Table IV and Table V)."""
+    from diagrams.reproduce_ankle import is_ankle_result, table_v_section
+
+    out.mkdir(parents=True, exist_ok=True)
+    if wall_time_s is None and (out / "summary.json").exists():  # a rebuilt report keeps it
+        wall_time_s = json.loads((out / "summary.json").read_text()).get("wall_time_s")
+    tracking = {k: r for k, r in results.items() if not is_ankle_result(r)}
+    table_iv_lines, figures, records, checked = [], [], [], []
+    if tracking:
+        table_iv_lines, figures, records, checked = _table_iv_section(tracking, out)
+    table_v_text, table_v_figures, table_v_records, table_v_checked = table_v_section(results, out)
+    plants = sorted({r.scenario.plant.kind for r in results.values()})
+    durations = sorted({round(float(r.scenario.duration_s), 3) for r in results.values()})
+    walls = [r.wall_time_s for r in results.values() if np.isfinite(r.wall_time_s)]
+    lines = [
+        "# Reproduction of the experiments of Section 8.2 (Tables IV and V, Figs. 11-24)",
+        "",
+        f"Plant: {', '.join(plants)}; runs of {', '.join(f'{d:g}' for d in durations)} s; "
+        f"{len(results)} runs ({len(tracking)} tracking, {len(results) - len(tracking)} "
+        "against the ankle); simulation wall time per run: median "
+        f"{np.median(walls):.1f} s, max {np.max(walls):.1f} s"
+        + (f"; whole reproduction {wall_time_s:.0f} s" if wall_time_s else "")
+        + f". Code revision {_git_revision()}, Python {platform.python_version()}.",
+        "",
+        "Every value the paper leaves out (trajectory, boundary layer, B, Upsilon, eps, "
+        "noise, disturbance, how the model is perturbed, the actual ankle) is fixed in "
+        "`shared/design/scenarios.md` and held in `rspm_drake/scenarios/*.yaml`; nothing is "
+        "tuned toward the paper's numbers. Controllers run at 1 kHz with a zero-order hold "
+        "and see x and xdot (with noise where stated); their model is "
+        "`perturbed(RobotParams.paper(), ...)`, the plant keeps the nominal robot. P of "
+        "Eq. (50) is solved from the corrected equation (-B)ᵀP + P(-B) = -Υ (the printed "
+        "form has no positive-definite solution): P = I for B = 10 I, Υ = 20 I.",
+        "",
+        *table_iv_lines,
+        table_v_text,
         "## Figures",
         "",
-        *[f"- [{name}]({name})" for name in figures],
+        *[f"- [{name}]({name})" for name in (*figures, *table_v_figures)],
         "",
-        "Fig. 11 and Fig. 17(a) of the paper are not published numerically; the trajectory "
-        "and the disturbance here are those of scenarios.md. Run folders (scenario, metrics, "
-        "logged t, x, x_d, tau) are under `runs/`.",
+        "Figs. 11, 17(a) and 19 of the paper are not published numerically; the trajectory, "
+        "the disturbance and the actual ankle here are those of scenarios.md. Run folders "
+        "(scenario, metrics, logged t, x, x_d, tau and the other signals) are under `runs/`.",
         "",
     ]
     report = out / "report.md"
@@ -1149,7 +1188,9 @@ def write_report(out: Path, results, wall_time_s: float | None = None) -> Path:
     summary = {
         "records": records,
         "claims": checked,
-        "figures": figures,
+        "table_v_records": table_v_records,
+        "table_v_claims": table_v_checked,
+        "figures": [*figures, *table_v_figures],
         "wall_time_s": wall_time_s,
     }
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
@@ -1185,7 +1226,7 @@ def reproduce(
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rspm reproduce",
-        description="Run the paper's tracking experiments and write the Table IV report.",
+        description="Run the paper's experiments and write the Table IV and Table V report.",
     )
     parser.add_argument("--out", required=True, help="output directory (report + runs/)")
     parser.add_argument(
@@ -1227,7 +1268,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileExistsError) as e:
         print(f"rspm reproduce: error: {e}", file=sys.stderr)
         return 2
-    print((out / "table_iv.md").read_text())
+    for table in ("table_iv.md", "table_v.md"):
+        if (out / table).exists():
+            print((out / table).read_text())
     print(f"report: {report}")
     return 0
 
