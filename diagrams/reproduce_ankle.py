@@ -757,9 +757,8 @@ def table_v_discussion(results) -> str:
             "The literal PC variant (Eq. (53) as printed, δa = −h − etâ ⊙ s(h)) against the "
             f"ankle, nominal model: {parts}. "
             + (
-                "It diverges in every case, with the observer as without it (as it does in every "
-                "Table IV row), so it does not explain the paper's pattern (stable with the "
-                "RLPM, unstable without) either."
+                "It diverges in every case, with the observer as without it, so it does not "
+                "explain the paper's pattern (stable with the RLPM, unstable without) either."
                 if every_unstable
                 else "See the table of companion runs."
             )
@@ -796,7 +795,7 @@ def table_v_discussion(results) -> str:
         )
 
     # Control efforts.
-    lines = []
+    lines, rlpm_pc_share = [], []
     for case in TABLE_V_CASES:
         parts = []
         for compensation in ("lpm", "rlpm"):
@@ -808,6 +807,8 @@ def table_v_discussion(results) -> str:
             compensation_share = np.linalg.norm(result.signals["compensation_tau"], axis=1)
             if not late.any():
                 continue
+            if compensation == "rlpm":
+                rlpm_pc_share.append(pc_share.max())
             parts.append(
                 f"{COMPENSATION_TITLES[compensation]}: peak motor torque "
                 f"{result.metrics.peak_torque_nm:.2f} N·m; after {TRANSIENT_S:g} s max ‖τ_PC‖ "
@@ -816,14 +817,19 @@ def table_v_discussion(results) -> str:
         if parts:
             lines.append(f"- case {case}: " + "; ".join(parts))
     if lines:
-        paragraphs.append(
+        text = (
             "Control efforts (Fig. 24, fig24b_effort_split.png; nominal model). The motor "
             "torque is what the motion and the ankle require, so it is nearly the same with "
             "either compensation; what differs is who supplies it. With the LPM alone a wrong "
-            "LPM and the PC work against each other; with the RLPM the compensation converges "
-            "to the torque the ankle and the foot need, whatever the case, and the PC's own "
-            "torque is the same small one in every case:\n\n" + "\n".join(lines)
+            "LPM and the PC work against each other"
         )
+        if rlpm_pc_share and max(rlpm_pc_share) < 1.2 * min(rlpm_pc_share):
+            text += (
+                "; with the RLPM the compensation converges to the torque the ankle and the "
+                "foot need, whatever the case, and the PC's own torque is about the same in "
+                "every case"
+            )
+        paragraphs.append(text + ":\n\n" + "\n".join(lines))
 
     # Uncertain + noise vs nominal.
     ratios = {}
@@ -888,19 +894,23 @@ def table_v_section(results, out: Path) -> tuple[str, list[str], list[dict], lis
     durations = sorted({round(float(r.scenario.duration_s), 3) for r in ankle_results.values()})
     any_run = next(iter(ankle_results.values()))
     gain = any_run.scenario.ankle.observer_gain
+    ankle = any_run.scenario.ankle.ankle_params()
     claim_lines = "\n".join(
         f"| {c['claim']} | {c['source']} | **{c['verdict']}** | {c['evidence']} |" for c in checked
     )
     lines = [
         "## Table V: passive exercise against the ankle resistance (Section 7, Figs. 19-24)",
         "",
-        f"Plant: {', '.join(plants)}, with the foot on the MP (1.05 kg; the controllers' "
-        f"model does not have it); {len(ankle_results)} runs of "
-        f"{', '.join(f'{d:g}' for d in durations)} s; the PC (proof variant, Table III gains) "
-        "on the plantar/dorsiflexion trajectory. The actual resistance is that of "
-        "scenarios.md: F = F0* + K theta_a + b thetadot_a + k_h z with a Bouc-Wen state z "
-        "(F0* = 1.8 N·m, Kdf* = 0.04, Kpf* = 0.36 N·m/deg, k_h = 0.6 N·m), plus stiffness and "
-        "damping on the other axes; the ankle's moment on the MP is −F. Compensations: none, "
+        f"Plant: {', '.join(plants)}, with the foot on the MP ({ankle.foot_mass_kg:g} kg; the "
+        f"controllers' model does not have it); {len(ankle_results)} runs of "
+        f"{', '.join(f'{d:g}' for d in durations)} s; the PC (Table III gains; proof variant "
+        "unless stated) on the plantar/dorsiflexion trajectory. The actual resistance (that "
+        "of scenarios.md): F = F0* + K theta_a + b thetadot_a + k_h z with a Bouc-Wen state z "
+        f"(F0* = {ankle.f0_nm:g} N·m, Kdf* = {ankle.k_dorsi_nm_per_deg:g}, Kpf* = "
+        f"{ankle.k_plantar_nm_per_deg:g} N·m/deg, b = {ankle.damping_nms_per_deg:g} N·m·s/deg, "
+        f"k_h = {ankle.hysteresis_nm:g} N·m, theta_y = {ankle.yield_angle_deg:g}°), plus "
+        "stiffness and damping on the other axes; the ankle's moment on the MP is −F. "
+        "Compensations: none, "
         "the LPM τ_rl = J_a⁻ᵀ (F_rl, 0, 0) (Eqs. (58)-(59)), and the RLPM τ_rl − ξ_e with the "
         f"observer of Eq. (60), K = {gain:g} I, run at the control period with the "
         "controller's model. Sign: the paper defines τ_e = τ_rl − τ_r, which ξ_e estimates; "
