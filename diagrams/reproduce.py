@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from rspm_drake.controllers import SAMPLE_LEAD_S
+from rspm_drake.io import check_writable
 from rspm_drake.params import write_text_atomic
 from rspm_drake.scenario import (
     NoiseConfig,
@@ -717,6 +718,17 @@ def claims(results) -> list[dict]:
         others = [results.get((row, n)) for n in ("ctc", "smc", "pc")]
         if tde is None or quiet is None or any(o is None for o in others):
             continue
+        unstable = [r for r in (tde, quiet, *others) if not r.stable]
+        if unstable:
+            row_verdicts.append(
+                f"{ROW_TITLES[row]}: cannot be checked: "
+                + "; ".join(
+                    f"{r.scenario.name}/{r.scenario.controller.name} unstable "
+                    f"(t = {r.verdict.end_time_s:.2f} s, {r.verdict.reason})"
+                    for r in unstable
+                )
+            )
+            continue
         tv = tde.metrics.torque_variation_nm_per_s
         tv_other = max(o.metrics.torque_variation_nm_per_s for o in others)
         tv_quiet = quiet.metrics.torque_variation_nm_per_s
@@ -941,7 +953,12 @@ def discussion(results) -> str:
     tde = results.get(("upper_bound", "smc_tde"))
     quiet = results.get(("upper_bound_no_noise", "smc_tde"))
     pc = results.get(("upper_bound", "pc"))
-    if tde is not None and pc is not None:
+    if tde is not None and not tde.stable:
+        paragraphs.append(
+            f"SMC + TDE under the upper bound is unstable here (t = {tde.verdict.end_time_s:.2f}"
+            f" s, {tde.verdict.reason}); its errors and torques are not measurements."
+        )
+    elif tde is not None and pc is not None:
         text = (
             "SMC + TDE. Its tracking error under uncertainty is "
             f"{tde.metrics.max_error_deg:.3f}° max (upper bound), with a torque of peak "
@@ -1138,6 +1155,25 @@ def _table_iv_section(results, out: Path) -> tuple[list[str], list[str], list[di
     return lines, figures, records, checked
 
 
+def _verification_section(out: Path) -> list[str]:
+    """A link to the stability-verification report (``rspm verify``), next to this one."""
+    lines = ["## Stability verification", ""]
+    if (out / "verification" / "report.md").exists():
+        lines.append(
+            "The paper's stability claims (Eq. (50), the Lyapunov function of Eq. (51), the "
+            "robustness to the uncertainty box, margins) are checked in "
+            "[verification/report.md](verification/report.md)."
+        )
+    else:
+        lines.append(
+            "The paper's stability claims (Eq. (50), the Lyapunov function of Eq. (51), the "
+            "robustness to the uncertainty box, margins) are checked by "
+            f"`rspm verify --out {out / 'verification'}`, whose report this section links "
+            "once it exists (rebuild with `rspm reproduce --out ... --report-only`)."
+        )
+    return [*lines, ""]
+
+
 def write_report(out: Path, results, wall_time_s: float | None = None) -> Path:
     """Tables, figures and report.md from the runs in ``results`` (Table IV and Table V)."""
     from diagrams.reproduce_ankle import is_ankle_result, table_v_section
@@ -1174,6 +1210,7 @@ def write_report(out: Path, results, wall_time_s: float | None = None) -> Path:
         "",
         *table_iv_lines,
         table_v_text,
+        *_verification_section(out),
         "## Figures",
         "",
         *[f"- [{name}]({name})" for name in (*figures, *table_v_figures)],
@@ -1241,7 +1278,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="do not simulate: rebuild the report from the run folders under --out",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="skip the stability-verification report (rspm verify) into OUT/verification",
+    )
     return parser
+
+
+def run_verification_into(out: Path, overwrite: bool, quiet: bool) -> Path:
+    """``rspm verify`` into ``out / "verification"``, which the report then links."""
+    from analysis import report as verify
+
+    target = out / "verification"
+    check_writable(target, overwrite)  # before minutes of work
+    results = verify.run_verification(verify.VerifyConfig(), quiet=quiet)
+    return verify.write_report(results, target, overwrite=overwrite)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -1265,6 +1317,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 overwrite=args.overwrite,
                 progress=not args.no_progress,
             )
+            if not args.no_verify:
+                run_verification_into(out, args.overwrite, quiet=args.no_progress)
+                report = write_report(out, load_results(out))  # now with the link
     except (ValueError, FileExistsError) as e:
         print(f"rspm reproduce: error: {e}", file=sys.stderr)
         return 2

@@ -357,3 +357,9 @@ def test_reproduce_writes_the_report_from_its_runs(tmp_path):
     with pytest.raises(FileExistsError):
         reproduce(tmp_path, runs=runs, duration_s=0.3, plant="explicit", workers=1, progress=False)
     assert reproduce_main(["--out", str(tmp_path), "--report-only"]) == 0
+    # The report links the stability verification once it exists next to it.
+    assert "rspm verify --out" in report.read_text()
+    (tmp_path / "verification").mkdir()
+    (tmp_path / "verification" / "report.md").write_text("# verification\n")
+    assert reproduce_main(["--out", str(tmp_path), "--report-only"]) == 0
+    assert "[verification/report.md](verification/report.md)" in report.read_text()
