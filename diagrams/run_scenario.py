@@ -251,13 +251,11 @@ def build_diagram(
         m = _summed(builder, moment_ports, "platform_moment_sum")
         builder.Connect(m, plant.get_platform_moment_input_port())
 
-    logs = {
-        "state": plant.get_state_output_port(),
-        "desired": source.get_desired_output_port(),
-        "tau": tau,
-    }
-    # The measured signal is not logged: it is the logged state plus the noise sample of each
-    # tick, rebuilt after the run (saves a noise + sensor evaluation per tick).
+    logs = {"state": plant.get_state_output_port(), "tau": tau}
+    # Neither the desired nor the measured signal is logged: the first is analytic and the
+    # second is the logged state plus each tick's noise sample, both rebuilt after the run
+    # (the controllers evaluate them SAMPLE_LEAD_S before the loggers, so logging them would
+    # cost a second evaluation per tick).
     if disturbance_ports:
         logs["joint_disturbance"] = d
     if controller.get_internal_state_output_port() is not None:
@@ -456,9 +454,9 @@ def _collect(scenario, handles, context, n_samples, failure, wall) -> RunResult:
     t = t[:n]
     data = {name: values[:n] for name, values in data.items()}
     tau = data.pop("tau")
-    state, desired = data.pop("state"), data.pop("desired")
+    state = data.pop("state")
     x, xdot = state[:, :3], state[:, 3:]
-    x_d, xdot_d = desired[:, :3], desired[:, 3:6]
+    x_d, xdot_d, _ = scenario.desired_trajectory().evaluate(t)
 
     limits = scenario.limits
     cut = n
