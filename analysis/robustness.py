@@ -5,7 +5,7 @@ form tau = Ĥ a + Ĉ xdot + Ĝ with a = xddot_d + (law-specific feedback). With 
 H xddot + C xdot + G = tau + d (rspm-model.md §5) and Δ = H⁻¹Ĥ (Eq. (35) of the plant and of
 the controller's model, both at the measured x):
 
-    xddot = Δ a + H⁻¹(Ĉ - C) xdot + H⁻¹(Ĝ - G) - H⁻¹ d
+    xddot = Δ a + H⁻¹(Ĉ - C) xdot + H⁻¹(Ĝ - G) + H⁻¹ d
     ë     = -Δ (a - xddot_d) + Δ ν,
     ν     = Ĥ⁻¹ [H xddot_d + C xdot + G - d - (Ĥ xddot_d + Ĉ xdot + Ĝ)]
 

@@ -43,15 +43,20 @@ def _analytic_ellipsoid_bound(kp: float, kd: float, nu_bar: float) -> float:
     return float(result.fun)
 
 
+RADIUS_TOLERANCE = 1e-3  # bisection stops when failed - certified <= this x certified
+
+
 def test_double_integrator_radius_is_just_below_one_and_matches_the_analytic_value():
     radius, failed, steps, records = robustness.certified_radius(
-        _double_integrators, r_max=1.0, tolerance=1e-3
+        _double_integrators, r_max=1.0, tolerance=RADIUS_TOLERANCE, max_steps=30
     )
     exact = _analytic_radius(K)
     assert 0.99 < exact < 1.0
     assert radius < 1.0  # at r = 1 the model has Δ = 0: a double integrator, no certificate
-    assert radius == pytest.approx(exact, rel=0.01)
-    assert radius <= exact * (1 + 1e-6) <= failed * (1 + 1e-6)  # never certifies beyond it
+    # the bisection brackets the exact value and stops within its own tolerance
+    assert radius <= exact <= failed
+    assert failed - radius <= RADIUS_TOLERANCE * radius
+    assert abs(radius - exact) <= RADIUS_TOLERANCE * radius
     assert all(r.solver == "CLARABEL" for r in records)
     certified_steps = [s for s in steps if s[1]]
     assert all(s[2] < 0 for s in certified_steps)
