@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from rspm_drake.controllers import SAMPLE_LEAD_S
-from rspm_drake.io import check_writable
+from rspm_drake.io import check_writable, save_figure
 from rspm_drake.params import write_text_atomic
 from rspm_drake.scenario import (
     NoiseConfig,
@@ -420,9 +420,7 @@ def _pyplot():
 
 def _save(fig, path: Path) -> str:
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    tmp.replace(path)
+    save_figure(fig, path, dpi=110)
     _pyplot().close(fig)
     return path.name
 

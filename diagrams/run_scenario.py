@@ -40,9 +40,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -59,13 +57,14 @@ from rspm_drake.controllers import DigitalController
 from rspm_drake.dynamics import jacobian_sigma_batch, task_space_dynamics_batch
 from rspm_drake.errors import ScenarioError, SimulationError
 from rspm_drake.explicit_plant import ExplicitRspmPlant
+from rspm_drake.io import staged_directory
 from rspm_drake.metrics import (
     StabilityVerdict,
     TrackingMetrics,
     first_violation,
     tracking_metrics,
 )
-from rspm_drake.params import RobotParams, with_payload, write_text_atomic
+from rspm_drake.params import RobotParams, with_payload
 from rspm_drake.scenario import Scenario, as_scenario, load_scenario_file
 from rspm_drake.signals import (
     DesiredTrajectorySource,
@@ -580,11 +579,7 @@ def save_run(result: RunResult, directory: str | os.PathLike, overwrite: bool = 
     other logged signals). Refuses to replace an existing folder unless ``overwrite``.
     """
     directory = Path(directory)
-    if directory.exists() and not overwrite:
-        raise FileExistsError(f"{directory} exists; choose another --out or pass overwrite")
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=directory.parent, prefix=f".{directory.name}.tmp-"))
-    try:
+    with staged_directory(directory, overwrite) as staging:
         (staging / "scenario.yaml").write_text(result.scenario.to_yaml_text())
         summary = result.summary()
         (staging / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -598,16 +593,6 @@ def save_run(result: RunResult, directory: str | os.PathLike, overwrite: bool = 
         }
         arrays.update({f"signal_{k}": v for k, v in result.signals.items()})
         np.savez_compressed(staging / "run.npz", **arrays)
-        if directory.exists():
-            old = Path(tempfile.mkdtemp(dir=directory.parent, prefix=f".{directory.name}.old-"))
-            os.replace(directory, old / "run")
-            os.replace(staging, directory)
-            shutil.rmtree(old)
-        else:
-            os.replace(staging, directory)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return directory
 
 
@@ -640,10 +625,6 @@ def load_run(directory: str | os.PathLike) -> RunResult:
         signals,
         summary.get("wall_time_s", float("nan")),
     )
-
-
-def write_json_atomic(path: Path, data) -> None:
-    write_text_atomic(path, json.dumps(data, indent=2) + "\n")
 
 
 # -- command line -----------------------------------------------------------------------------
