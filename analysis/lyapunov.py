@@ -23,21 +23,27 @@ drops -z1ᵀB z1 and z1ᵀz̄ and turns +z̄ᵀ(BᵀP + PB) z̄ into -z̄ᵀΥ z
 
 Eq. (50) as printed, BᵀP + PBᵀ = -Υ, has no positive-definite solution for a positive
 definite B (:func:`analyze_printed_equation`); the toolkit solves the corrected
-(-B)ᵀP + P(-B) = -Υ (:func:`solve_backstepping_lyapunov`).
+(-B)ᵀP + P(-B) = -Υ with ``rspm_drake.control_laws.solve_backstepping_lyapunov`` (the one
+solver, which also gives ``PcGains.P``); :func:`check_backstepping_lyapunov` records its
+residual and eigenvalues for the report.
+
+The gains are ``rspm_drake.control_laws.PcGains`` (their ``variant`` says which delta_a the
+law uses), and delta_a, h and a_r are evaluated by ``control_laws`` itself
+(:func:`reference_acceleration`), so the analysis checks the law the controllers run.
 
 Numpy/scipy only, no Drake types.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov, solve_sylvester
+from scipy.linalg import solve_sylvester
 
+from rspm_drake import control_laws
+from rspm_drake.control_laws import Desired, PcGains
 from rspm_drake.errors import ParameterError
-
-PC_VARIANTS = ("proof", "literal")
 
 
 # -- input checks ----------------------------------------------------------------------------
@@ -92,14 +98,14 @@ def _corrected_residual(b: np.ndarray, p: np.ndarray, upsilon: np.ndarray) -> np
     return (-b).T @ p + p @ (-b) + upsilon
 
 
-def solve_backstepping_lyapunov(backstepping, upsilon) -> LyapunovSolution:
-    """Solve the corrected Eq. (50), (-B)ᵀP + P(-B) = -Υ, for any B and Υ.
+def check_backstepping_lyapunov(backstepping, upsilon) -> LyapunovSolution:
+    """P of the corrected Eq. (50), (-B)ᵀP + P(-B) = -Υ, for any B and Υ, with its checks.
 
-    The printed Eq. (50) has no positive-definite solution (:func:`analyze_printed_equation`);
-    the design needs the Hurwitz matrix -B (scenarios.md). scipy's
-    ``solve_continuous_lyapunov(a, q)`` solves a X + X aᴴ = q, so a = (-B)ᵀ, q = -Υ; one step
-    of iterative refinement brings the residual to round-off. With B = 10 I, Υ = 20 I,
-    P = Υ / (2B) = I.
+    The solve is ``rspm_drake.control_laws.solve_backstepping_lyapunov`` (the solver behind
+    ``PcGains.P``); this wrapper checks the inputs, then records the residual and the
+    eigenvalues of P. The printed Eq. (50) has no positive-definite solution
+    (:func:`analyze_printed_equation`); the design needs the Hurwitz matrix -B
+    (scenarios.md). With B = 10 I, Υ = 20 I, P = Υ / (2B) = I.
 
     Parameters
     ----------
@@ -115,16 +121,7 @@ def solve_backstepping_lyapunov(backstepping, upsilon) -> LyapunovSolution:
     """
     b = _square("B", backstepping, None if np.ndim(backstepping) else 3)
     upsilon = _symmetric_positive_definite("Upsilon", upsilon, b.shape[0])
-    eig_b = np.linalg.eigvals(b)
-    if np.any(eig_b.real <= 0.0):
-        raise ParameterError(
-            f"B has eigenvalues {np.round(eig_b, 6).tolist()}; the corrected Eq. (50) needs "
-            "-B Hurwitz (every eigenvalue of B with real part > 0)"
-        )
-    a = (-b).T
-    p = solve_continuous_lyapunov(a, -upsilon)
-    p = p + solve_continuous_lyapunov(a, -_corrected_residual(b, p, upsilon))  # refinement
-    p = 0.5 * (p + p.T)
+    p = np.array(control_laws.solve_backstepping_lyapunov(b, upsilon))
     residual = float(np.abs(_corrected_residual(b, p, upsilon)).max())
     eigenvalues = np.linalg.eigvalsh(p)
     return LyapunovSolution(
@@ -247,55 +244,30 @@ def _printed_equation_by_sdp(b: np.ndarray, upsilon: np.ndarray) -> PrintedEquat
     return PrintedEquationAnalysis(False, xv, 0.0, eigs, has_pd, reason, record)
 
 
-# -- Eq. (51) and its derivative ----------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class BacksteppingGains:
-    """The PC's gains (Table III, scenarios.md), as (3, 3) matrices from scalars or arrays.
+# -- the PC's law, from rspm_drake.control_laws ---------------------------------------------------
+def _desired_rows(x_d, xdot_d, xddot_d, n: int):
+    return [Desired(x_d[k], xdot_d[k], xddot_d[k]) for k in range(n)]
 
-    kp, kd (1/s², 1/s); adaptation G_a; backstepping B (1/s); upsilon Υ; epsilon, the
-    threshold on ‖h‖ of s(h) (Eq. (53)); P is solved from the corrected Eq. (50).
+
+def reference_acceleration(gains: PcGains, x, xdot, desired: Desired, eta_hat) -> np.ndarray:
+    """a_r of Eq. (37), the PC's commanded acceleration at one measured state (rad/s²):
+
+    xddot_d + Kd edot + Kp e + delta_a, evaluated by ``control_laws`` (``ctc_acceleration``,
+    ``backstepping_errors``, ``pc_delta_a`` of ``gains.variant``), the bracket of ``pc_law``.
     """
-
-    kp: np.ndarray = field(default_factory=lambda: 220.0 * np.eye(3))
-    kd: np.ndarray = field(default_factory=lambda: 220.0 * np.eye(3))
-    adaptation: np.ndarray = field(default_factory=lambda: 300.0 * np.eye(3))
-    backstepping: np.ndarray = field(default_factory=lambda: 10.0 * np.eye(3))
-    upsilon: np.ndarray = field(default_factory=lambda: 20.0 * np.eye(3))
-    epsilon: float = 0.005
-    P: np.ndarray = field(init=False, repr=False)
-
-    def __post_init__(self):
-        for name in ("kp", "kd", "backstepping"):
-            object.__setattr__(self, name, _square(name, getattr(self, name), 3))
-        for name in ("adaptation", "upsilon"):
-            object.__setattr__(
-                self, name, _symmetric_positive_definite(name, getattr(self, name), 3)
-            )
-        if not (np.isfinite(self.epsilon) and self.epsilon > 0.0):
-            raise ParameterError(f"epsilon = {self.epsilon} is not valid; expected > 0")
-        solution = solve_backstepping_lyapunov(self.backstepping, self.upsilon)
-        if not solution.positive_definite:
-            raise ParameterError(f"P has eigenvalues {solution.eigenvalues}; expected > 0")
-        object.__setattr__(self, "P", solution.P)
+    errors = control_laws.backstepping_errors(gains, x, xdot, desired)
+    delta = control_laws.pc_delta_a(gains, errors.h, np.asarray(eta_hat, dtype=float))
+    return control_laws.ctc_acceleration(gains, x, xdot, desired) + delta
 
 
-def unit_direction(h, epsilon: float) -> np.ndarray:
-    """s(h) of Eq. (53): h/‖h‖ if ‖h‖ > eps else h/eps, row-wise for (N, 3)."""
+def unit_direction_rows(h, epsilon: float) -> np.ndarray:
+    """s(h) of Eq. (53) (``control_laws.unit_direction``) for each row of an (N, 3) log."""
     h = np.asarray(h, dtype=float)
-    norm = np.linalg.norm(h, axis=-1, keepdims=True)
-    return h / np.maximum(norm, epsilon)
+    return np.array([control_laws.unit_direction(row, epsilon) for row in h]).reshape(h.shape)
 
 
-def delta_a(gains: BacksteppingGains, h, eta_hat, variant: str = "proof") -> np.ndarray:
-    """delta_a of the PC: -h - etâ ("proof") or -h - etâ ⊙ s(h) ("literal", Eq. (53))."""
-    if variant == "proof":
-        return -np.asarray(h) - np.asarray(eta_hat)
-    if variant == "literal":
-        return -np.asarray(h) - np.asarray(eta_hat) * unit_direction(h, gains.epsilon)
-    raise ParameterError(f"PC variant = {variant!r} is not valid; expected one of {PC_VARIANTS}")
-
-
-def composite_lyapunov(gains: BacksteppingGains, z1, z2, eta_hat, eta) -> np.ndarray:
+# -- Eq. (51) and its derivative ----------------------------------------------------------------
+def composite_lyapunov(gains: PcGains, z1, z2, eta_hat, eta) -> np.ndarray:
     """V_C of Eq. (51) for one state ((3,) arrays) or a log ((N, 3) arrays)."""
     z1, z2 = np.asarray(z1, float), np.asarray(z2, float)
     z_bar = z2 + z1 @ gains.backstepping.T
@@ -308,7 +280,7 @@ def composite_lyapunov(gains: BacksteppingGains, z1, z2, eta_hat, eta) -> np.nda
     )
 
 
-def _coupling(gains: BacksteppingGains) -> np.ndarray:
+def _coupling(gains: PcGains) -> np.ndarray:
     b = gains.backstepping
     return gains.kd @ b - gains.kp - b @ b  # N of z̄dot = (B - Kd) z̄ + N z1 + ...
 
@@ -317,7 +289,7 @@ def _sym(matrix: np.ndarray) -> np.ndarray:
     return 0.5 * (matrix + matrix.T)
 
 
-def vdot_quadratic_form(gains: BacksteppingGains) -> np.ndarray:
+def vdot_quadratic_form(gains: PcGains) -> np.ndarray:
     """M (6, 6) with V̇_C = ζᵀ M ζ + Pi, ζ = (z1, z̄), for the proof variant and Eq. (54).
 
     M = [[-sym(B), ½ I + NᵀP], [·, sym(2P(B - Kd)) - 2P²]], N = Kd B - Kp - B². The paper's
@@ -329,7 +301,7 @@ def vdot_quadratic_form(gains: BacksteppingGains) -> np.ndarray:
     return np.block([[-_sym(b), m12], [m12.T, m22]])
 
 
-def printed_vdot_quadratic_form(gains: BacksteppingGains) -> np.ndarray:
+def printed_vdot_quadratic_form(gains: PcGains) -> np.ndarray:
     """The quadratic form of Eq. (55) as printed (without Pi), in ζ = (z1, z̄):
 
     -2 z̄ᵀP (Kd z2 + (Kp + B²) z1) - 2hᵀh - z̄ᵀΥ z̄ with z2 = z̄ - B z1.
@@ -355,7 +327,7 @@ class QuadraticFormVerdict:
     witness_value: float
 
 
-def classify_quadratic_form(gains: BacksteppingGains, matrix: np.ndarray) -> QuadraticFormVerdict:
+def classify_quadratic_form(gains: PcGains, matrix: np.ndarray) -> QuadraticFormVerdict:
     """Eigenvalues of M and the state that makes ζᵀMζ largest."""
     eigenvalues, vectors = np.linalg.eigh(_sym(matrix))
     zeta = vectors[:, -1]
@@ -370,7 +342,7 @@ def classify_quadratic_form(gains: BacksteppingGains, matrix: np.ndarray) -> Qua
     )
 
 
-def decoupling_kp(gains: BacksteppingGains) -> np.ndarray:
+def decoupling_kp(gains: PcGains) -> np.ndarray:
     """The Kp that cancels M's cross block: NᵀP = -½ I, i.e. Kp = Kd B - B² + ½ P⁻¹ (for
     symmetric commuting gains). With it M is block diagonal and negative definite whenever
     sym(2P(B - Kd)) - 2P² ≺ 0."""
@@ -436,8 +408,7 @@ def lyapunov_decrease(
     z2,
     eta_hat,
     eta,
-    gains: BacksteppingGains | None = None,
-    variant: str = "proof",
+    gains: PcGains | None = None,
     tolerance: float | None = None,
 ) -> DecreaseReport:
     """V_C (Eq. (51)) along a log and where it decreases, with its derivative decomposed.
@@ -445,11 +416,11 @@ def lyapunov_decrease(
     Parameters
     ----------
     t : (N,) strictly increasing times, s.
-    z1, z2 : (N, 3) x - x_d and xdot - xdot_d (rad, rad/s), as the controller saw them.
-    eta_hat : (N, 3) the adaptive estimate etâ (rad/s²).
+    z1, z2 : (N, 3) x - x_d and xdot - xdot_d (rad, rad/s) of the plant's state.
+    eta_hat : (N, 3) the adaptive estimate etâ the law used (rad/s²).
     eta : (N, 3) the uncertainty eta of Eq. (38), e.g. xddot - a_r (rad/s²).
-    gains : the PC's gains (paper defaults if None).
-    variant : "proof" or "literal" (which delta_a the run used).
+    gains : the PC's ``PcGains`` (Table III defaults if None); ``gains.variant`` says
+        which delta_a the run used.
     tolerance : V_dot above this counts as an increase (default 1e-6 · max |V_dot|, so
         round-off of a decreasing V_C does not count).
 
@@ -458,11 +429,7 @@ def lyapunov_decrease(
     ValueError
         Shapes differ, t not strictly increasing, fewer than 3 samples, or non-finite data.
     """
-    gains = gains or BacksteppingGains()
-    if variant not in PC_VARIANTS:
-        raise ParameterError(
-            f"PC variant = {variant!r} is not valid; expected one of {PC_VARIANTS}"
-        )
+    gains = gains or PcGains()
     t = np.asarray(t, dtype=float)
     arrays = [np.asarray(a, dtype=float) for a in (z1, z2, eta_hat, eta)]
     names = ("z1", "z2", "eta_hat", "eta")
@@ -478,11 +445,12 @@ def lyapunov_decrease(
     v = composite_lyapunov(gains, z1, z2, eta_hat, eta)
     v_dot = np.gradient(v, t)
     z_bar = z2 + z1 @ gains.backstepping.T
-    h = z_bar @ gains.P.T
+    h = z_bar @ gains.P  # h = Pᵀ z̄ (Eq. (52)), row-wise
     zeta = np.hstack([z1, z_bar])
     quadratic = np.einsum("ni,ij,nj->n", zeta, vdot_quadratic_form(gains), zeta)
-    if variant == "literal":
-        leftover = 2.0 * np.sum(eta_hat * h * (1.0 - unit_direction(h, gains.epsilon)), axis=1)
+    if gains.variant == "literal":
+        direction = unit_direction_rows(h, gains.epsilon)
+        leftover = 2.0 * np.sum(eta_hat * h * (1.0 - direction), axis=1)
     else:
         leftover = np.zeros_like(v)
     error = eta_hat - eta
@@ -516,27 +484,37 @@ def decrease_along_run(
     xdot_d,
     xddot_d,
     eta_hat,
-    gains: BacksteppingGains | None = None,
-    variant: str = "proof",
+    gains: PcGains | None = None,
+    measured=None,
     tolerance: float | None = None,
     difference: str = "forward",
 ) -> DecreaseReport:
     """:func:`lyapunov_decrease` from a PC run's log in task-space quantities.
 
-    z1 = x - x_d, z2 = xdot - xdot_d; a_r of Eq. (37) with the logged etâ and ``variant``'s
-    delta_a; eta = xddot - a_r (Eq. (38)). xddot from the logged xdot: "forward"
-    differences (the mean acceleration over [t_k, t_k+1), exact for a zero-order-hold law
-    logged at its ticks; the last sample repeats) or "central" (np.gradient, for logs of
-    a continuous law). All arrays (N, 3) at the times t (N,); rad, rad/s, rad/s².
+    z1 = x - x_d, z2 = xdot - xdot_d of the plant's state (x, xdot); a_r of Eq. (37)
+    (:func:`reference_acceleration`, i.e. ``control_laws``) at the state the law saw
+    (``measured`` (N, 6) = (x, xdot) with noise if given, else the plant's) with the etâ it
+    used; eta = xddot - a_r (Eq. (38)), so that measurement noise ends in the residual term.
+    xddot from the plant's xdot: "forward" differences (the mean acceleration over
+    [t_k, t_k+1), exact for a zero-order-hold law whose torque acts from its tick t_k on; the
+    last sample repeats) or "central" (np.gradient, for logs of a continuous law). All arrays
+    (N, 3) at the times t (N,); rad, rad/s, rad/s².
     """
-    gains = gains or BacksteppingGains()
+    gains = gains or PcGains()
     t = np.asarray(t, dtype=float)
     x, xdot, x_d, xdot_d, xddot_d, eta_hat = (
         np.asarray(a, dtype=float) for a in (x, xdot, x_d, xdot_d, xddot_d, eta_hat)
     )
-    z1, z2 = x - x_d, xdot - xdot_d
-    h = (z2 + z1 @ gains.backstepping.T) @ gains.P.T
-    a_r = xddot_d - z2 @ gains.kd.T - z1 @ gains.kp.T + delta_a(gains, h, eta_hat, variant)
+    seen = np.hstack([x, xdot]) if measured is None else np.asarray(measured, dtype=float)
+    if seen.shape != (t.size, 6):
+        raise ValueError(f"measured has shape {seen.shape}; expected ({t.size}, 6)")
+    desired = _desired_rows(x_d, xdot_d, xddot_d, t.size)
+    a_r = np.array(
+        [
+            reference_acceleration(gains, seen[k, :3], seen[k, 3:], desired[k], eta_hat[k])
+            for k in range(t.size)
+        ]
+    ).reshape(t.size, 3)
     if difference == "forward":
         xddot = np.diff(xdot, axis=0) / np.diff(t)[:, None]
         xddot = np.vstack([xddot, xddot[-1:]])
@@ -545,4 +523,4 @@ def decrease_along_run(
     else:
         raise ParameterError(f"difference = {difference!r}; expected 'forward' or 'central'")
     eta = xddot - a_r
-    return lyapunov_decrease(t, z1, z2, eta_hat, eta, gains, variant, tolerance)
+    return lyapunov_decrease(t, x - x_d, xdot - xdot_d, eta_hat, eta, gains, tolerance)

@@ -1,20 +1,36 @@
-"""Classical margins of the linearized closed loops (python-control).
+"""Classical margins of the linearized closed loops (python-control), continuous and sampled.
 
 Each loop (controller + plant) is linearized around a point of the desired trajectory,
-x = x_d(t), xdot = xdot_d(t), with the desired acceleration and (for the PC) the estimate
-etâ frozen there (a frozen-time linearization of a time-varying loop: valid when the
-trajectory varies slowly against the loop's dynamics, which the report discusses):
+x = x_d(t), xdot = xdot_d(t), with the desired acceleration and the controller's internal
+state (the PC's etâ, the TDE's history) frozen there (a frozen-time linearization of a
+time-varying loop: valid when the trajectory varies slowly against the loop's dynamics,
+which the report discusses):
 
 - plant: xddot = f(x, xdot, tau) = H⁻¹(tau - C xdot - G) of the explicit model (nominal
   parameters), Jacobians by central differences, ∂f/∂tau = H⁻¹ exactly;
-- controller: tau = k(x, xdot, etâ) of the law's equations (scenarios.md) with the
-  controller's (nominal or perturbed) model, Jacobians by central differences; the PC adds
-  etâdot = 2 Ga P (z2 + B z1).
+- controller: the digital law of ``rspm_drake.control_laws`` (``LAWS[kind]``, the gains of
+  the shipped scenario files) with the controller's (nominal or perturbed) model, its
+  Jacobians by central differences of the law itself: torque and next internal state with
+  respect to the measured state and the internal state.
 
-Margins are taken at the actuator inputs (the loop broken at tau): L(s) = -K(s) P(s),
-negative-feedback convention. Loop at a time: channel i open, the other two closed.
-Multiloop (MIMO) disk margins need slycot; without it they are reported as unavailable and
-only the loop-at-a-time (SISO) disk margins are given.
+Two loops per point:
+
+- **continuous**: the law as a continuous-time controller (the PC's forward-Euler update
+  read as etâdot = (etâ_{k+1} - etâ_k)/T), the classical analysis of the paper's kind. It
+  ignores the 1 kHz sampling: the zero-order hold alone delays the torque by about T/2,
+  which costs ω_c T/2 of phase at the crossover ω_c (≈ 6° for CTC at 225 rad/s, ≈ 15°
+  for SMC inside its boundary layer at ≈ 520 rad/s).
+- **sampled** (exact): the plant discretized with its zero-order hold
+  (``control.c2d(..., method="zoh")``, period T of the controller) and closed with the
+  discrete law: x_k sampled at t_k and the torque applied on [t_k, t_k+1) (the digital
+  controllers sample 1 us before each tick, so there is no further delay). SMC + TDE,
+  a discrete-time delay law with no continuous counterpart, has only this loop.
+
+Margins are taken at the actuator inputs (the loop broken at tau): L = -K P,
+negative-feedback convention, in s (continuous) or z = e^{jωT} (sampled, ω up to the
+Nyquist frequency π/T). Loop at a time: channel i open, the other two closed. Multiloop
+(MIMO) disk margins need slycot; without it they are reported as unavailable and only the
+loop-at-a-time (SISO) disk margins are given.
 """
 
 from __future__ import annotations
@@ -27,78 +43,49 @@ import control
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from analysis.lyapunov import delta_a
-from analysis.robustness import ControllerSpec, paper_controller
+from analysis.robustness import ControllerSetup, paper_controller
+from rspm_drake.control_laws import Desired
 from rspm_drake.dynamics import forward_dynamics, task_space_dynamics
-from rspm_drake.errors import ParameterError
 from rspm_drake.params import RobotParams
 
-LAWS = ("ctc", "smc", "smc_tde", "pc")
-
-
-# -- the laws' equations -------------------------------------------------------------------------
-def reference_acceleration(
-    spec: ControllerSpec, x, xdot, x_d, xdot_d, xddot_d, eta_hat=None, variant: str = "proof"
-) -> np.ndarray:
-    """The commanded task-space acceleration a of each law of Table III (scenarios.md).
-
-    CTC: xddot_d + Kd edot + Kp e; SMC (and the u of SMC + TDE): + gamma sat((A e + edot) /
-    phi_b); PC: + delta_a with h = P z̄, z̄ = z2 + B z1, z1 = -e, z2 = -edot (Eqs. (37),
-    (53)).
-    """
-    e, edot = np.asarray(x_d) - x, np.asarray(xdot_d) - xdot
-    a = np.asarray(xddot_d) + spec.kd @ edot + spec.kp @ e
-    if spec.kind in ("smc", "smc_tde"):
-        sigma = spec.surface @ e + edot
-        a = a + spec.switching @ np.clip(sigma / spec.boundary_layer, -1.0, 1.0)
-    if spec.kind == "pc":
-        g = spec.pc
-        h = g.P @ (-edot - g.backstepping @ e)
-        a = a + delta_a(g, h, np.zeros(3) if eta_hat is None else eta_hat, variant)
-    return a
-
-
-def reference_torque(
-    spec: ControllerSpec,
-    model: RobotParams,
-    x,
-    xdot,
-    x_d,
-    xdot_d,
-    xddot_d,
-    eta_hat=None,
-    variant: str = "proof",
-) -> np.ndarray:
-    """tau = Ĥ a + Ĉ xdot + Ĝ (Eq. (36)) with the controller's model ``model`` (N·m).
-
-    For SMC + TDE this is the torque without the delayed estimate (its first tick)."""
-    x, xdot = np.asarray(x, float), np.asarray(xdot, float)
-    h, c, g = task_space_dynamics(model, x, xdot)
-    a = reference_acceleration(spec, x, xdot, x_d, xdot_d, xddot_d, eta_hat, variant)
-    return h @ a + c @ xdot + g
+# The controllers of the margin study, by their names in the shipped scenario files.
+MARGIN_CONTROLLERS = ("ctc", "smc", "pc", "pc_literal", "smc_tde")
 
 
 # -- linearization --------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class LinearizedLoop:
-    """A closed loop linearized at one operating point.
+    """A closed loop linearized at one operating point, continuous and sampled.
 
-    plant : (A_p, B_p) of (δx, δxdot) with input δtau (output: the full state).
-    controller : (A_c, B_c, C_c, D_c): δetâdot = A_c δetâ + B_c y, δtau = C_c δetâ + D_c y.
-    A_cl : the closed-loop matrix; eigenvalues : its eigenvalues.
-    loop : L(s) = -K(s) P(s) at the actuator inputs (control.StateSpace, 3 x 3).
+    plant : (A_p, B_p) of (δx, δxdot) with input δtau (output: the full state), continuous.
+    sampled_plant : (Φ, Γ) = its zero-order-hold discretization at ``period_s``.
+    digital : (A_k, B_k, C_k, D_k) of the law itself: δc_{k+1} = A_k δc_k + B_k δy_k,
+        δtau_k = C_k δc_k + D_k δy_k (c the law's internal state, y = (x, xdot) measured).
+    controller : the continuous reading (A_c, B_c, C_c, D_c), δcdot = A_c δc + B_c δy,
+        A_c = (A_k - I)/T, B_c = B_k/T; None for SMC + TDE (a delay law).
+    A_cl, eigenvalues, loop : the continuous closed-loop matrix, its eigenvalues and
+        L(s) = -K(s) P(s) at the actuator inputs (None without a continuous controller).
+    A_cl_sampled, eigenvalues_sampled, loop_sampled : the same for the sampled loop
+        (eigenvalues in z; L(z) with dt = T).
     """
 
+    controller_name: str
     law: str
     variant: str
     model_name: str
     t: float
     x: np.ndarray
+    period_s: float
     plant: tuple
-    controller: tuple
-    A_cl: np.ndarray
-    eigenvalues: np.ndarray
-    loop: control.StateSpace
+    sampled_plant: tuple
+    digital: tuple
+    controller: tuple | None
+    A_cl: np.ndarray | None
+    eigenvalues: np.ndarray | None
+    loop: control.StateSpace | None
+    A_cl_sampled: np.ndarray
+    eigenvalues_sampled: np.ndarray
+    loop_sampled: control.StateSpace
 
 
 def _central_jacobian(function, point: np.ndarray, step: float) -> np.ndarray:
@@ -107,80 +94,136 @@ def _central_jacobian(function, point: np.ndarray, step: float) -> np.ndarray:
         dp = np.zeros_like(point)
         dp[i] = step
         columns.append((function(point + dp) - function(point - dp)) / (2.0 * step))
-    return np.column_stack(columns)
+    return np.column_stack(columns) if columns else np.zeros((0, 0))
+
+
+def sample_plant(a_p: np.ndarray, b_p: np.ndarray, period_s: float) -> tuple:
+    """(Φ, Γ): the zero-order-hold discretization of x' = A_p x + B_p u at ``period_s``
+    (``control.c2d(..., method="zoh")``)."""
+    n = a_p.shape[0]
+    sampled = control.c2d(control.ss(a_p, b_p, np.eye(n), 0.0), period_s, method="zoh")
+    return np.asarray(sampled.A), np.asarray(sampled.B)
+
+
+def actuator_loop(plant: tuple, controller: tuple, dt=None) -> control.StateSpace:
+    """L = -K P broken at the plant input: states (plant, controller), input the plant's
+    input u, output minus the controller's torque (D = 0: the plant is strictly proper).
+    ``plant`` = (A, B) with the full state measured; ``controller`` = (A_c, B_c, C_c, D_c);
+    ``dt`` None for continuous time, else the sampling period (then all matrices are the
+    discrete ones)."""
+    a_p, b_p = plant
+    a_c, b_c, c_c, d_c = controller
+    n_p, n_c, m = a_p.shape[0], a_c.shape[0], b_p.shape[1]
+    a = np.block([[a_p, np.zeros((n_p, n_c))], [b_c, a_c]])
+    b = np.vstack([b_p, np.zeros((n_c, m))])
+    c = -np.hstack([d_c, c_c])
+    if dt is None:
+        return control.ss(a, b, c, np.zeros((m, m)))
+    return control.ss(a, b, c, np.zeros((m, m)), dt)
+
+
+def closed_loop_matrix(plant: tuple, controller: tuple) -> np.ndarray:
+    """[[A_p + B_p D_c, B_p C_c], [B_c, A_c]] (continuous or discrete alike)."""
+    a_p, b_p = plant
+    a_c, b_c, c_c, d_c = controller
+    return np.block([[a_p + b_p @ d_c, b_p @ c_c], [b_c, a_c]])
+
+
+def _operating_state(setup: ControllerSetup, model, x0, v0, desired, eta_hat, period):
+    """(internal state at the point, indices of it that are differentiated).
+
+    PC: etâ (frozen at ``eta_hat``). SMC + TDE: the state the law itself leaves after a
+    tick at the previous sample on the desired trajectory through the point
+    (x0 - T v0, v0 - T xddot_d); its "started" flag is held, not differentiated.
+    """
+    law = setup.law
+    if setup.kind == "pc":
+        state = np.asarray(eta_hat if eta_hat is not None else law.initial_state(), float)
+        return state, np.arange(state.size)
+    if setup.kind == "smc_tde":
+        x_prev, v_prev = x0 - period * v0, v0 - period * desired.xddot
+        previous = Desired(desired.x - period * desired.xdot, v_prev, desired.xddot)
+        _, state = law(model, setup.gains, x_prev, v_prev, previous, law.initial_state(), period)
+        flags = [i for i, name in enumerate(law.state_names) if name == "started"]
+        return np.asarray(state, float), np.setdiff1d(np.arange(len(state)), flags)
+    return np.zeros(0), np.arange(0)
 
 
 def linearize_loop(
-    law: str,
+    setup: ControllerSetup,
     plant: RobotParams,
     model: RobotParams,
     x,
     xdot,
     xddot_d,
     eta_hat=None,
-    variant: str = "proof",
-    spec: ControllerSpec | None = None,
     model_name: str = "",
     t: float = np.nan,
     step: float = 1e-6,
 ) -> LinearizedLoop:
-    """Linearize controller + plant at x = x_d, xdot = xdot_d (with xddot_d, etâ frozen).
+    """Linearize controller + plant at x = x_d, xdot = xdot_d (with xddot_d and the law's
+    internal state frozen), continuous and sampled (see the module docstring).
 
-    Raises
-    ------
-    ParameterError
-        Unknown law (SMC + TDE is a discrete-time delay law: analysed by its contraction in
-        :mod:`analysis.robustness`, not here).
+    Parameters
+    ----------
+    setup : the controller (law, gains, period) of the shipped scenarios.
+    plant, model : the plant's robot and the controller's model.
+    eta_hat : the PC's etâ at the point (default zero).
     """
-    if law not in ("ctc", "smc", "pc"):
-        raise ParameterError(f"law = {law!r} is not valid here; expected ctc, smc or pc")
-    spec = spec or paper_controller(law)
+    law, gains, period = setup.law, setup.gains, setup.period_s
     x0, v0 = np.asarray(x, float), np.asarray(xdot, float)
-    eta0 = np.zeros(3) if eta_hat is None else np.asarray(eta_hat, float)
-    tau0 = reference_torque(spec, model, x0, v0, x0, v0, xddot_d, eta0, variant)
+    desired = Desired(x0, v0, np.asarray(xddot_d, float))
+    state0, active = _operating_state(setup, model, x0, v0, desired, eta_hat, period)
+    tau0 = law(model, gains, x0, v0, desired, state0, period)[0]
 
     def plant_rhs(state):
         return forward_dynamics(plant, state[:3], state[3:], tau0)
 
-    state0 = np.concatenate([x0, v0])
-    a21_a22 = _central_jacobian(plant_rhs, state0, step)
-    h_plant = task_space_dynamics(plant, x0, v0)[0]
-    a_p = np.block([[np.zeros((3, 3)), np.eye(3)], [a21_a22]])
-    b_p = np.vstack([np.zeros((3, 3)), np.linalg.inv(h_plant)])
+    y0 = np.concatenate([x0, v0])
+    a_p = np.block([[np.zeros((3, 3)), np.eye(3)], [_central_jacobian(plant_rhs, y0, step)]])
+    b_p = np.vstack([np.zeros((3, 3)), np.linalg.inv(task_space_dynamics(plant, x0, v0)[0])])
 
-    def torque_of_state(state):
-        return reference_torque(spec, model, state[:3], state[3:], x0, v0, xddot_d, eta0, variant)
+    def law_at(y, c):
+        full = state0.copy()
+        full[active] = c
+        tau, new = law(model, gains, y[:3], y[3:], desired, full, period)
+        return np.concatenate([tau, np.asarray(new, float)[active]])
 
-    d_c = _central_jacobian(torque_of_state, state0, step)
-    if law == "pc":
-        g = spec.pc
+    c0 = state0[active]
+    n_c = c0.size
+    by_y = _central_jacobian(lambda y: law_at(y, c0), y0, step)
+    by_c = _central_jacobian(lambda c: law_at(y0, c), c0, step) if n_c else np.zeros((3, 0))
+    d_k, b_k = by_y[:3], by_y[3:]
+    c_k, a_k = by_c[:3], by_c[3:].reshape(n_c, n_c)
+    digital = (a_k, b_k, c_k, d_k)
+    sampled_plant = sample_plant(a_p, b_p, period)
+    a_cl_sampled = closed_loop_matrix(sampled_plant, digital)
+    loop_sampled = actuator_loop(sampled_plant, digital, period)
 
-        def torque_of_eta(eta):
-            return reference_torque(spec, model, x0, v0, x0, v0, xddot_d, eta, variant)
-
-        c_c = _central_jacobian(torque_of_eta, eta0, step)
-        a_c = np.zeros((3, 3))
-        # etâdot = 2 Ga h, h = P (z2 + B z1) = P (δxdot + B δx) at x = x_d
-        b_c = 2.0 * g.adaptation @ g.P @ np.hstack([g.backstepping, np.eye(3)])
-    else:
-        a_c, b_c, c_c = np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((3, 0))
-    n_c = a_c.shape[0]
-    a_cl = np.block([[a_p + b_p @ d_c, b_p @ c_c], [b_c, a_c]])
-    a_loop = np.block([[a_p, np.zeros((6, n_c))], [b_c, a_c]])
-    b_loop = np.vstack([b_p, np.zeros((n_c, 3))])
-    c_loop = -np.hstack([d_c, c_c])
-    loop = control.ss(a_loop, b_loop, c_loop, np.zeros((3, 3)))
+    controller = a_cl = eigenvalues = loop = None
+    if setup.kind != "smc_tde":
+        controller = ((a_k - np.eye(n_c)) / period, b_k / period, c_k, d_k)
+        a_cl = closed_loop_matrix((a_p, b_p), controller)
+        eigenvalues = np.linalg.eigvals(a_cl)
+        loop = actuator_loop((a_p, b_p), controller)
     return LinearizedLoop(
-        law=law,
-        variant=variant if law == "pc" else "",
+        controller_name=setup.name,
+        law=setup.kind,
+        variant=setup.variant,
         model_name=model_name,
         t=float(t),
         x=x0,
+        period_s=period,
         plant=(a_p, b_p),
-        controller=(a_c, b_c, c_c, d_c),
+        sampled_plant=sampled_plant,
+        digital=digital,
+        controller=controller,
         A_cl=a_cl,
-        eigenvalues=np.linalg.eigvals(a_cl),
+        eigenvalues=eigenvalues,
         loop=loop,
+        A_cl_sampled=a_cl_sampled,
+        eigenvalues_sampled=np.linalg.eigvals(a_cl_sampled),
+        loop_sampled=loop_sampled,
     )
 
 
@@ -194,10 +237,11 @@ class LoopMargins:
     gain_margin_low (the largest crossing gain below 1: the loop gain may drop by this
     factor; 0 if none, which happens when the open loop is stable) and gain_margin_high
     (the smallest above 1; inf if none); phase_margin (deg, the smallest in magnitude; inf
-    if |L| never crosses 1) at gain_crossover (rad/s); stability_margin = min |1 + L(jω)|.
-    disk_margin, disk_gain_margin (ratio), disk_phase_margin (deg): the balanced SISO
-    disk margin (python-control ``disk_margins``). check_*: the same quantities from this
-    module's own frequency sweep (:func:`frequency_margins`), an independent computation.
+    if |L| never crosses 1) at gain_crossover (rad/s); stability_margin = min |1 + L|.
+    disk_margin, disk_gain_margin (dB, as python-control returns it), disk_phase_margin
+    (deg): the balanced SISO disk margin (python-control ``disk_margins``). check_*: the
+    same quantities from this module's own frequency sweep (:func:`frequency_margins`), an
+    independent computation. For a sampled loop L is evaluated at z = e^{jωT}, ω <= π/T.
     """
 
     channel: int
@@ -214,6 +258,12 @@ class LoopMargins:
     check_gain_margin_low: float
     check_gain_margin_high: float
     check_phase_margin: float
+    check_gain_crossover: float
+
+
+def _dt(system: control.StateSpace) -> float | None:
+    """The sampling period of a discrete-time system, None for continuous time."""
+    return None if system.isctime() else float(system.dt)
 
 
 def _siso_loop(loop: control.StateSpace, channel: int) -> control.StateSpace:
@@ -221,25 +271,38 @@ def _siso_loop(loop: control.StateSpace, channel: int) -> control.StateSpace:
     a, b, c = np.asarray(loop.A), np.asarray(loop.B), np.asarray(loop.C)
     others = [j for j in range(b.shape[1]) if j != channel]
     a_i = a - b[:, others] @ c[others, :]
-    return control.ss(a_i, b[:, [channel]], c[[channel], :], 0.0)
+    if _dt(loop) is None:
+        return control.ss(a_i, b[:, [channel]], c[[channel], :], 0.0)
+    return control.ss(a_i, b[:, [channel]], c[[channel], :], 0.0, loop.dt)
 
 
-def _frequency_response(a, b, c, d, omega: np.ndarray) -> np.ndarray:
-    """C (jωI - A)⁻¹ B + D for each ω: (N, p, m), one batched solve."""
+def _frequency_response(a, b, c, d, omega: np.ndarray, dt: float | None = None) -> np.ndarray:
+    """C (λI - A)⁻¹ B + D at λ = jω (continuous) or λ = e^{jωT} (``dt`` = T) for each ω:
+    (N, p, m), one batched solve."""
     omega = np.atleast_1d(omega)
     n = a.shape[0]
-    pencil = 1j * omega[:, None, None] * np.eye(n)[None] - a[None]
+    point = 1j * omega if dt is None else np.exp(1j * omega * dt)
+    pencil = point[:, None, None] * np.eye(n)[None] - a[None]
     rhs = np.broadcast_to(b.astype(complex), (omega.size, *b.shape))
     return c[None] @ np.linalg.solve(pencil, rhs) + d[None]
 
 
 def default_frequencies(loop: control.StateSpace, n: int = 800) -> np.ndarray:
-    """A log grid two decades either side of the open- and closed-loop pole magnitudes."""
+    """A log grid two decades either side of the open- and closed-loop pole magnitudes (for a
+    sampled loop: of their continuous equivalents log(z)/T, capped below the Nyquist
+    frequency π/T)."""
     a, b, c = np.asarray(loop.A), np.asarray(loop.B), np.asarray(loop.C)
-    poles = np.abs(np.concatenate([np.linalg.eigvals(a), np.linalg.eigvals(a - b @ c)]))
+    poles = np.concatenate([np.linalg.eigvals(a), np.linalg.eigvals(a - b @ c)])
+    dt = _dt(loop)
+    if dt is not None:
+        poles = np.log(poles[np.abs(poles) > 1e-12].astype(complex)) / dt
+    poles = np.abs(poles)
     poles = poles[poles > 1e-9]
     low = 1e-2 * (poles.min() if poles.size else 1.0)
     high = 1e2 * (poles.max() if poles.size else 1.0)
+    if dt is not None:
+        high = np.pi / dt * (1.0 - 1e-9)
+        low = min(low, 1e-3 * high)
     return np.geomspace(low, high, n)
 
 
@@ -268,27 +331,41 @@ class SweepMargins:
             return np.inf
         return float(self.phase_margins[np.argmin(np.abs(self.phase_margins))])
 
+    @property
+    def gain_crossover(self) -> float:
+        """The gain crossover of :attr:`phase_margin` (nan if none)."""
+        if not self.phase_margins.size:
+            return np.nan
+        return float(self.gain_crossovers[np.argmin(np.abs(self.phase_margins))])
+
 
 def frequency_margins(siso: control.StateSpace, omega=None) -> SweepMargins:
     """Every gain and phase margin of a SISO loop from its frequency response: crossings on a
-    log grid refined by Brent's method, plus the DC value when L(0) is real and negative.
-    Independent of python-control's polynomial method."""
+    log grid refined by Brent's method, plus the DC value when L(0) (L(z = 1)) is real and
+    negative and, for a sampled loop, the Nyquist value L(z = -1) (always real). Independent
+    of python-control's polynomial method."""
     a, b, c = (np.asarray(m) for m in (siso.A, siso.B, siso.C))
     d = np.asarray(siso.D)
+    dt = _dt(siso)
     omega = default_frequencies(siso) if omega is None else np.asarray(omega)
 
     def response(w):
-        return _frequency_response(a, b, c, d, np.atleast_1d(w))[:, 0, 0]
+        return _frequency_response(a, b, c, d, np.atleast_1d(w), dt)[:, 0, 0]
 
     values = response(omega)
     log_mag = np.log(np.abs(values))
     imag = values.imag
     gms, wpcs, pms, wgcs = [], [], [], []
-    if np.linalg.matrix_rank(a) == a.shape[0]:
-        dc = complex((-c @ np.linalg.solve(a, b) + d)[0, 0])
-        if dc.real < 0.0:
-            gms.append(1.0 / abs(dc))
-            wpcs.append(0.0)
+    ends = [(0.0, np.zeros_like(a) if dt is None else np.eye(a.shape[0]))]
+    if dt is not None:
+        ends.append((np.pi / dt, -np.eye(a.shape[0])))
+    for w_end, point in ends:  # L at s = 0 (z = 1) and z = -1, where it is real
+        shifted = point - a
+        if np.linalg.matrix_rank(shifted) == a.shape[0]:
+            value = complex((c @ np.linalg.solve(shifted, b) + d)[0, 0])
+            if value.real < 0.0:
+                gms.append(1.0 / abs(value))
+                wpcs.append(w_end)
     for k in np.flatnonzero(np.sign(imag[:-1]) * np.sign(imag[1:]) < 0):
         w = brentq(lambda w: response(w)[0].imag, omega[k], omega[k + 1], xtol=1e-14)
         value = response(w)[0]
@@ -302,22 +379,58 @@ def frequency_margins(siso: control.StateSpace, omega=None) -> SweepMargins:
     return SweepMargins(np.array(gms), np.array(wpcs), np.array(pms), np.array(wgcs))
 
 
-def _python_control_margins(siso: control.StateSpace):
+def _unit_circle_value(siso: control.StateSpace, z: float) -> complex | None:
+    """L(z) of a sampled SISO loop at z = 1 (DC) or z = -1 (Nyquist), where it is real; None
+    if z is a pole."""
+    a, b, c, d = (np.asarray(m) for m in (siso.A, siso.B, siso.C, siso.D))
+    shifted = z * np.eye(a.shape[0]) - a
+    if np.linalg.matrix_rank(shifted) < a.shape[0]:
+        return None
+    return complex((c @ np.linalg.solve(shifted, b) + d)[0, 0])
+
+
+def _python_control_margins(siso: control.StateSpace, omega: np.ndarray):
+    """((gm, pm, sm, wpc, wgc), every crossing gain) from ``control.stability_margins``.
+
+    Continuous loops: its default (polynomial) method. Sampled loops: its frequency-response
+    method on an FRD of ``omega`` (the polynomial method in z is numerically unreliable here:
+    the closed-loop poles cluster near z = 1, and for CTC it returned a 29° phase margin
+    where the frequency response has 83°), with the points z = 1 and z = -1, where L is
+    real and the FRD has no crossing to detect, added to the gains; sm = min |1 + L| on the
+    grid (python-control's FRD value is not a distance to -1 here)."""
+    dt = _dt(siso)
     with warnings.catch_warnings():  # python-control's NaN comparisons at ω = 0
         warnings.simplefilter("ignore", RuntimeWarning)
-        best = control.stability_margins(siso)
-        every = control.stability_margins(siso, returnall=True)
-    return best, every
+        warnings.simplefilter("ignore", UserWarning)
+        system = siso if dt is None else control.frd(siso, omega)
+        gm, pm, sm, wpc, wgc, _ = control.stability_margins(system)
+        every = control.stability_margins(system, returnall=True)
+    gains = np.asarray(every[0], dtype=float)
+    if dt is None:
+        return (gm, pm, sm, wpc, wgc), gains
+    gains, crossings = list(gains), list(np.asarray(every[3], dtype=float))
+    for z, w in ((1.0, 0.0), (-1.0, np.pi / dt)):
+        value = _unit_circle_value(siso, z)
+        if value is not None and value.real < 0.0:
+            gains.append(1.0 / abs(value))
+            crossings.append(w)
+    if gains:
+        k = int(np.argmin(np.abs(np.log(gains))))
+        gm, wpc = gains[k], crossings[k]
+    a, b, c, d = (np.asarray(m) for m in (siso.A, siso.B, siso.C, siso.D))
+    grid = np.append(omega, np.pi / dt)
+    sm = float(np.abs(1.0 + _frequency_response(a, b, c, d, grid, dt)[:, 0, 0]).min())
+    return (gm, pm, sm, wpc, wgc), np.asarray(gains, dtype=float)
 
 
 def loop_at_a_time(loop: control.StateSpace, omega=None) -> list[LoopMargins]:
-    """Gain, phase, stability and disk margins of each actuator channel, the others closed."""
+    """Gain, phase, stability and disk margins of each actuator channel, the others closed
+    (continuous or sampled loops alike)."""
     omega = default_frequencies(loop) if omega is None else omega
     out = []
     for channel in range(loop.ninputs):
         siso = _siso_loop(loop, channel)
-        (gm, pm, sm, wpc, wgc, _), every = _python_control_margins(siso)
-        gains = np.asarray(every[0], dtype=float)
+        (gm, pm, sm, wpc, wgc), gains = _python_control_margins(siso, omega)
         below, above = gains[gains < 1.0], gains[gains > 1.0]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -339,20 +452,22 @@ def loop_at_a_time(loop: control.StateSpace, omega=None) -> list[LoopMargins]:
                 check_gain_margin_low=sweep.gain_margin_low,
                 check_gain_margin_high=sweep.gain_margin_high,
                 check_phase_margin=sweep.phase_margin,
+                check_gain_crossover=sweep.gain_crossover,
             )
         )
     return out
 
 
 def sensitivity_peak(loop: control.StateSpace, omega=None) -> tuple[float, float]:
-    """(max_ω σ_max(S(jω)), the frequency), S = (I + L)⁻¹ at the actuator inputs: a grid
-    search refined by a bounded scalar search around the best grid point."""
+    """(max_ω σ_max(S), the frequency), S = (I + L)⁻¹ at the actuator inputs (at jω or
+    e^{jωT}): a grid search refined by a bounded scalar search around the best grid point."""
     omega = default_frequencies(loop) if omega is None else np.asarray(omega)
     a, b, c, d = (np.asarray(m) for m in (loop.A, loop.B, loop.C, loop.D))
+    dt = _dt(loop)
     eye = np.eye(loop.noutputs)
 
     def peak(w):
-        values = _frequency_response(a, b, c, d, np.atleast_1d(w))
+        values = _frequency_response(a, b, c, d, np.atleast_1d(w), dt)
         return np.array(
             [np.linalg.svd(np.linalg.inv(eye + v), compute_uv=False)[0] for v in values]
         )
@@ -377,39 +492,88 @@ def multiloop_disk_margin(loop: control.StateSpace, omega=None) -> tuple[float |
 
 # -- a study over trajectory points and models ---------------------------------------------------
 @dataclass(frozen=True)
-class MarginRow:
-    """Margins of one linearized loop (one law, model and trajectory point)."""
+class LoopSummary:
+    """Margins of one loop (continuous or sampled) of a :class:`MarginRow`.
 
-    law: str
-    variant: str
-    model_name: str
-    t: float
-    x_deg: tuple
-    spectral_abscissa: float
-    slowest_decay: float
+    stability : max Re λ (1/s) of the continuous loop, or the continuous equivalent
+    max log|z| / T of the sampled loop (< 0: asymptotically stable); spectral_radius: max |z|
+    (sampled only, nan otherwise).
+    """
+
+    kind: str  # "continuous" or "sampled"
     eigenvalues: np.ndarray
+    stability: float
+    spectral_radius: float
     loops: list
     sensitivity_peak: float
     sensitivity_frequency: float
     multiloop_disk_margin: float | None
     multiloop_note: str
 
+    @property
+    def stable(self) -> bool:
+        return self.stability < -1e-9
+
+    def min_phase_margin(self) -> float:
+        return min(x.phase_margin for x in self.loops)
+
+    def crossover_of_min_phase_margin(self) -> float:
+        return min(self.loops, key=lambda x: x.phase_margin).gain_crossover
+
+
+def summarize_loop(kind: str, loop: control.StateSpace, eigenvalues: np.ndarray) -> LoopSummary:
+    """Eigenvalues, loop-at-a-time margins, sensitivity peak and MIMO disk margin of a loop."""
+    if kind == "sampled":
+        radius = float(np.abs(eigenvalues).max())
+        stability = float(np.log(radius) / loop.dt)
+    else:
+        radius, stability = np.nan, float(eigenvalues.real.max())
+    omega = default_frequencies(loop)
+    peak, peak_w = sensitivity_peak(loop, omega)
+    dm, note = multiloop_disk_margin(loop, omega)
+    return LoopSummary(
+        kind=kind,
+        eigenvalues=eigenvalues,
+        stability=stability,
+        spectral_radius=radius,
+        loops=loop_at_a_time(loop, omega),
+        sensitivity_peak=peak,
+        sensitivity_frequency=peak_w,
+        multiloop_disk_margin=dm,
+        multiloop_note=note,
+    )
+
+
+@dataclass(frozen=True)
+class MarginRow:
+    """Margins of one linearized closed loop (one controller, model and trajectory point):
+    ``continuous`` (None for SMC + TDE) and ``sampled``."""
+
+    controller: str
+    law: str
+    variant: str
+    model_name: str
+    t: float
+    x_deg: tuple
+    continuous: LoopSummary | None
+    sampled: LoopSummary
+
 
 def margin_study(
     plant: RobotParams,
     models: dict,
+    trajectory,
     times=(3.0, 4.0, 5.0),
-    laws=(("ctc", "proof"), ("smc", "proof"), ("pc", "proof"), ("pc", "literal")),
-    trajectory: int = 0,
+    controllers=MARGIN_CONTROLLERS,
 ) -> list[MarginRow]:
-    """Margins of every law in ``laws`` for every model in ``models`` (name -> RobotParams)
-    at the desired trajectory's points ``times`` (s). For the PC, etâ is frozen at -ν, the
+    """Margins of every controller (names in the shipped scenario files, :func:`paper_controller`)
+    for every model in ``models`` (name -> RobotParams) at the points ``times`` (s) of the
+    desired ``trajectory`` (a SmoothSinusoid). For the PC, etâ is frozen at -ν, the
     estimate that cancels the model error there (the equilibrium of the proof variant)."""
-    from analysis.robustness import paper_trajectories
-
     rows = []
     t = np.asarray(times, dtype=float)
-    _, x_d, xdot_d, xddot_d = paper_trajectories(t)[trajectory]
+    x_d, xdot_d, xddot_d = trajectory.evaluate(t)
+    setups = [paper_controller(name) for name in controllers]
     h_plant_all = [task_space_dynamics(plant, x, v) for x, v in zip(x_d, xdot_d, strict=True)]
     for model_name, model in models.items():
         for k, time_s in enumerate(t):
@@ -417,38 +581,33 @@ def margin_study(
             h_hat, c_hat, g_hat = task_space_dynamics(model, x_d[k], xdot_d[k])
             torque = (h - h_hat) @ xddot_d[k] + (c - c_hat) @ xdot_d[k] + g - g_hat
             nu = np.linalg.solve(h_hat, torque)
-            for law, variant in laws:
+            for setup in setups:
                 lin = linearize_loop(
-                    law,
+                    setup,
                     plant,
                     model,
                     x_d[k],
                     xdot_d[k],
                     xddot_d[k],
-                    eta_hat=-nu,
-                    variant=variant,
+                    eta_hat=-nu if setup.kind == "pc" else None,
                     model_name=model_name,
                     t=time_s,
                 )
-                omega = default_frequencies(lin.loop)
-                peak, peak_w = sensitivity_peak(lin.loop, omega)
-                dm, note = multiloop_disk_margin(lin.loop, omega)
-                real = lin.eigenvalues.real
+                continuous = None
+                if lin.loop is not None:
+                    continuous = summarize_loop("continuous", lin.loop, lin.eigenvalues)
                 rows.append(
                     MarginRow(
-                        law=law,
-                        variant=lin.variant,
+                        controller=setup.name,
+                        law=setup.kind,
+                        variant=setup.variant,
                         model_name=model_name,
                         t=float(time_s),
                         x_deg=tuple(np.degrees(x_d[k]).round(3)),
-                        spectral_abscissa=float(real.max()),
-                        slowest_decay=float(-real.max()),
-                        eigenvalues=lin.eigenvalues,
-                        loops=loop_at_a_time(lin.loop, omega),
-                        sensitivity_peak=peak,
-                        sensitivity_frequency=peak_w,
-                        multiloop_disk_margin=dm,
-                        multiloop_note=note,
+                        continuous=continuous,
+                        sampled=summarize_loop(
+                            "sampled", lin.loop_sampled, lin.eigenvalues_sampled
+                        ),
                     )
                 )
     return rows

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import io
 import json
 import os
@@ -28,8 +29,7 @@ import numpy as np
 from analysis import lyapunov, margins, robustness
 from rspm_drake.io import check_writable, staged_directory
 from rspm_drake.kinematics import singularity_measures
-from rspm_drake.params import RobotParams, perturbed
-from rspm_drake.scenario import load_scenario_file, paper_scenario_path
+from rspm_drake.params import perturbed
 
 # Table IV of the paper (max / mean ‖e‖, degrees), scenarios.md.
 PAPER_TABLE_IV = {
@@ -47,20 +47,9 @@ PAPER_TABLE_IV = {
     },
     "disturbance": {"ctc": (2.166, 0.963), "smc": (1.92, 0.862), "pc": (1.261, 0.605)},
 }
-
-
-def _paper_scenarios() -> dict:
-    """name -> (inertia_scale, kinematic_scale, disturbance enabled) of the shipped Table IV
-    scenario files (upper_bound, lower_bound, disturbance)."""
-    out = {}
-    for name, file in (("upper", "upper_bound"), ("lower", "lower_bound"),
-                       ("disturbance", "disturbance")):  # fmt: skip
-        run = load_scenario_file(paper_scenario_path(file))[0]
-        out[name] = (run.model.inertia_scale, run.model.kinematic_scale, run.disturbance.enabled)
-    return out
-
-
-SCENARIOS = _paper_scenarios()
+# The report's scenarios -> the shipped Table IV scenario files they are read from.
+SCENARIO_FILES = {"upper": "upper_bound", "lower": "lower_bound", "disturbance": "disturbance"}
+MODEL_FILES = {"nominal": "ideal", "upper": "upper_bound", "lower": "lower_bound"}
 FAMILY_TITLES = {
     "ctc": "CTC",
     "smc_sector": "SMC (sat as sector [0, 1/phi_b])",
@@ -71,19 +60,30 @@ FAMILY_TITLES = {
     "smc_linear_sampled": "SMC linear region, 1 kHz sampled-data",
     "pc_sampled": "PC proof variant, 1 kHz sampled-data",
 }
+# The controller (name in the scenario files) whose explicit-plant run each family bounds.
+FAMILY_RUNS = {"ctc": "ctc", "smc_sector": "smc", "smc_linear": "smc", "pc": "pc"}
 TUBE_LIMIT = (10.0, 300.0)  # the largest tube (deg, deg/s) ν̄ is taken over
-RUN_LAWS = (
-    ("ctc", "proof"),
-    ("smc", "proof"),
-    ("smc_tde", "proof"),
-    ("pc", "proof"),
-    ("pc", "literal"),
-)
+# Every controller of the shipped Table IV files, by name (the PC twice: both delta_a).
+RUN_CONTROLLERS = ("ctc", "smc", "smc_tde", "pc", "pc_literal")
+PC_CONTROLLERS = ("pc", "pc_literal")
+
+
+def scenario_run(key: str, controller: str, noisy: bool = True):
+    """The shipped scenario ``key`` (of ``SCENARIO_FILES``, or "ideal") for ``controller``;
+    with ``noisy=False`` its measurement noise is removed (to isolate the noise's effect)."""
+    run = robustness.paper_scenario(SCENARIO_FILES.get(key, key), controller)
+    if not noisy:
+        run = run.replace(noise=dataclasses.replace(run.noise, percent_of_peak=0.0))
+    return run
+
+
+def has_noise(key: str) -> bool:
+    return scenario_run(key, "pc").noise.percent_of_peak > 0.0
 
 
 @dataclass(frozen=True)
 class VerifyConfig:
-    """What ``rspm verify`` runs (sizes of the sample sets, searches and sweeps)."""
+    """What ``rspm verify`` runs (sizes of the sample sets, searches, sweeps and runs)."""
 
     seed: int = 0
     n_box: int = 48
@@ -95,23 +95,43 @@ class VerifyConfig:
     radius_tolerance: float = 0.01
     search_radii: tuple = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0)
     ellipsoid_families: tuple = robustness.CONTINUOUS_FAMILIES
+    ellipsoid_grid: int = 6  # decay rates α on the log grid, then a bounded refinement
+    ellipsoid_refine: int = 6
+    bound_scenarios: tuple = tuple(SCENARIO_FILES)
     margin_times: tuple = (3.0, 4.0, 5.0)
-    duration_s: float = 12.0
+    margin_models: tuple = tuple(MODEL_FILES)
+    margin_controllers: tuple = margins.MARGIN_CONTROLLERS
+    # error-model runs and the operating set's trajectories, s (None: the scenarios' duration)
+    duration_s: float | None = None
+    # Runs of the full explicit model (diagrams.run_scenario.simulate, plant="explicit"), s
+    # (None: the scenarios' duration):
+    explicit_duration_s: float | None = None
+    validation_scenarios: tuple = tuple(SCENARIO_FILES)  # every controller, as shipped
+    # (scenario, noisy) pairs whose PC runs (both variants) get V_C along the real log
+    vc_runs: tuple = (("upper", True), ("upper", False), ("ideal", False))
 
     @classmethod
     def quick(cls) -> VerifyConfig:
         """A small configuration for tests (seconds, not minutes)."""
         return cls(
-            n_box=8,
-            n_trajectory=6,
+            n_box=4,
+            n_trajectory=4,
             n_tube=1,
             n_random=0,
             families=("ctc", "smc_tde"),
-            radius_tolerance=0.1,
+            radius_tolerance=0.2,
             search_radii=(1.0, 2.0),
             ellipsoid_families=("ctc",),
+            ellipsoid_grid=3,
+            ellipsoid_refine=0,
+            bound_scenarios=("upper",),
             margin_times=(4.0,),
-            duration_s=3.0,
+            margin_models=("upper",),
+            margin_controllers=("ctc", "pc", "smc_tde"),
+            duration_s=1.0,
+            explicit_duration_s=0.2,
+            validation_scenarios=("upper",),
+            vc_runs=(("upper", True),),
         )
 
 
@@ -120,6 +140,7 @@ class VerificationResults:
     """Everything the report shows (filled by :func:`run_verification`)."""
 
     config: VerifyConfig
+    pc_gains: lyapunov.PcGains
     lyapunov_solution: lyapunov.LyapunovSolution
     printed: lyapunov.PrintedEquationAnalysis
     true_form: lyapunov.QuadraticFormVerdict
@@ -133,10 +154,14 @@ class VerificationResults:
     destabilizing_conditioning: dict = field(default_factory=dict)
     bounds: dict = field(default_factory=dict)  # (scenario, family) -> BoundComparison
     nu_sensitivity: dict = field(default_factory=dict)  # scenario -> (nu on traj, nu in tube)
-    runs: dict = field(default_factory=dict)  # (scenario, law, variant, noise) -> ErrorModelRun
-    decrease: dict = field(default_factory=dict)  # (scenario, variant, noise) -> DecreaseReport
+    runs: dict = field(default_factory=dict)  # (scenario, controller, noisy) -> ErrorModelRun
+    decrease: dict = field(default_factory=dict)  # (scenario, controller, noisy) -> report
     tubes: dict = field(default_factory=dict)  # (scenario, family) -> (tube, fixed, in box)
+    # explicit-plant runs: (scenario, controller, noisy) -> RunResult
+    explicit_runs: dict = field(default_factory=dict)
     validations: list = field(default_factory=list)  # robustness.ModelValidation
+    real_decrease: dict = field(default_factory=dict)  # (scenario, controller, noisy) -> report
+    estimates: dict = field(default_factory=dict)  # (scenario, controller, noisy) -> EstimateLog
     tde_radius_along: dict = field(default_factory=dict)  # scenario -> max ρ(I - Δ(x_d(t)))
     margin_rows: list = field(default_factory=list)
     multiloop_note: str = ""
@@ -160,18 +185,41 @@ def _progress(message: str, quiet: bool) -> None:
         print(message, file=sys.stderr, flush=True)
 
 
+def _real_decrease(result, estimate) -> lyapunov.DecreaseReport | None:
+    """V_C along a PC run of the full explicit model (the plant's state, the law's measured
+    input and the etâ it used)."""
+    if len(result.t) < 3:
+        return None
+    scenario = result.scenario
+    _, _, xddot_d = scenario.desired_trajectory().evaluate(result.t)
+    return lyapunov.decrease_along_run(
+        result.t,
+        result.x,
+        result.xdot,
+        result.x_d,
+        result.xdot_d,
+        xddot_d,
+        estimate.eta_hat,
+        scenario.gains(),
+        measured=result.signals.get("measured"),
+    )
+
+
 def run_verification(
     config: VerifyConfig | None = None, quiet: bool = False
 ) -> VerificationResults:
-    """Run every analysis of the report on the paper's robot (nominal plant) and controllers."""
+    """Run every analysis of the report on the paper's robot (nominal plant) and the
+    controllers, trajectories, models, noise and disturbance of the shipped scenario files."""
     config = config or VerifyConfig()
-    params = RobotParams.paper()
+    baseline = robustness.paper_scenario(robustness.CONTROLLER_SCENARIO)
+    params = baseline.robot()
+    duration = baseline.duration_s if config.duration_s is None else config.duration_s
     timings = {}
 
     # -- Eq. (50), Eqs. (51)-(55) ------------------------------------------------------------
     start = time.perf_counter()
-    gains = lyapunov.BacksteppingGains()
-    solution = lyapunov.solve_backstepping_lyapunov(gains.backstepping, gains.upsilon)
+    gains = robustness.paper_controller("pc").gains
+    solution = lyapunov.check_backstepping_lyapunov(gains.backstepping, gains.upsilon)
     printed = lyapunov.analyze_printed_equation(gains.backstepping, gains.upsilon)
     true_form = lyapunov.classify_quadratic_form(gains, lyapunov.vdot_quadratic_form(gains))
     printed_form = lyapunov.classify_quadratic_form(
@@ -181,7 +229,7 @@ def run_verification(
     cross[3:, 3:] = -lyapunov._sym(2.0 * gains.P @ gains.kd)  # -2 z̄ᵀP(Kd z2 + (Kp+B²) z1)
     cross_term = lyapunov.classify_quadratic_form(gains, cross)
     kp_star = lyapunov.decoupling_kp(gains)
-    decoupled = lyapunov.BacksteppingGains(kp=kp_star)
+    decoupled = dataclasses.replace(gains, kp=kp_star)
     decoupled_form = lyapunov.classify_quadratic_form(
         decoupled, lyapunov.vdot_quadratic_form(decoupled)
     )
@@ -191,11 +239,12 @@ def run_verification(
         n_box=config.n_box,
         n_trajectory=config.n_trajectory,
         n_tube=config.n_tube,
-        duration_s=config.duration_s,
+        duration_s=duration,
         seed=config.seed,
     )
     results = VerificationResults(
         config=config,
+        pc_gains=gains,
         lyapunov_solution=solution,
         printed=printed,
         true_form=true_form,
@@ -239,73 +288,90 @@ def run_verification(
 
     # -- error-model runs, V_C along the PC runs -----------------------------------------------
     start = time.perf_counter()
-    _, x_d, xdot_d, _ = robustness.paper_trajectories(np.linspace(0.0, 12.0, 24001))[0]
-    noise = (
-        1e-4 * float(np.linalg.norm(x_d, axis=1).max()),
-        1e-4 * float(np.linalg.norm(xdot_d, axis=1).max()),
-    )
     inputs = {}
-    for scenario, (inertia, kinematic, disturbance) in SCENARIOS.items():
-        inputs[scenario] = robustness.trajectory_inputs(
-            params, inertia, kinematic, disturbance, duration_s=config.duration_s
-        )
-        for law, variant in RUN_LAWS:
-            for with_noise in (False, True) if scenario == "upper" else (False,):
+    for key in SCENARIO_FILES:
+        pc_run = scenario_run(key, "pc")
+        inputs[key] = robustness.trajectory_inputs(pc_run, duration, params)
+        noise_cases = (True, False) if key == "upper" and has_noise(key) else (has_noise(key),)
+        for noisy in noise_cases:
+            for name in RUN_CONTROLLERS:
+                scenario = scenario_run(key, name, noisy)
                 run = robustness.simulate_error_model(
-                    law,
-                    inputs[scenario],
-                    variant=variant,
-                    noise=noise if with_noise else None,
-                    seed=config.seed,
+                    robustness.ControllerSetup.from_scenario(scenario),
+                    inputs[key],
+                    robustness.scenario_noise(scenario),
                 )
-                results.runs[(scenario, law, variant, with_noise)] = run
-                if law == "pc":
-                    results.decrease[(scenario, variant, with_noise)] = _decrease(run, gains)
-    for scenario in ("upper", "lower"):
-        delta = inputs[scenario].delta
-        rho = np.abs(np.linalg.eigvals(np.eye(3)[None] - delta)).max()
-        results.tde_radius_along[scenario] = float(rho)
-        inertia, kinematic, _ = SCENARIOS[scenario]
-        for law in ("ctc", "smc"):
-            results.validations.append(robustness.validate_error_model(
-                params, inertia, kinematic, law, duration_s=min(config.duration_s, 3.0)
-            ))  # fmt: skip
-    timings["error-model runs, V_C, validation"] = time.perf_counter() - start
+                results.runs[(key, name, noisy)] = run
+                if name in PC_CONTROLLERS:
+                    results.decrease[(key, name, noisy)] = _decrease(run, scenario.gains())
+    for key in ("upper", "lower"):
+        rho = np.abs(np.linalg.eigvals(np.eye(3)[None] - inputs[key].delta)).max()
+        results.tde_radius_along[key] = float(rho)
+    timings["error-model runs and V_C"] = time.perf_counter() - start
+
+    # -- the full explicit model: validation of the error model, V_C on real logs --------------
+    start = time.perf_counter()
+    wanted = [(key, name, has_noise(key)) for key in config.validation_scenarios
+              for name in RUN_CONTROLLERS]  # fmt: skip
+    wanted += [(key, name, noisy) for key, noisy in config.vc_runs for name in PC_CONTROLLERS]
+    for key, name, noisy in dict.fromkeys(wanted):
+        _progress(f"verify: explicit-plant run {key}/{name}{'' if noisy else ' (no noise)'}", quiet)
+        scenario = scenario_run(key, name, noisy)
+        result = robustness.explicit_model_run(scenario, config.explicit_duration_s)
+        results.explicit_runs[(key, name, noisy)] = result
+        if scenario.controller.kind == "pc":
+            results.estimates[(key, name, noisy)] = robustness.run_estimate(result)
+    for key in config.validation_scenarios:
+        for name in RUN_CONTROLLERS:
+            scenario = scenario_run(key, name)
+            result = results.explicit_runs[(key, name, has_noise(key))]
+            results.validations.append(robustness.validate_error_model(scenario, result=result))
+    for key, noisy in config.vc_runs:
+        for name in PC_CONTROLLERS:
+            result = results.explicit_runs[(key, name, noisy)]
+            estimate = results.estimates[(key, name, noisy)]
+            results.real_decrease[(key, name, noisy)] = _real_decrease(result, estimate)
+    timings["explicit-plant runs: validation, V_C"] = time.perf_counter() - start
 
     # -- (c) ---------------------------------------------------------------------------------
     start = time.perf_counter()
     tubes: dict = {}
 
-    def nu_over_tube(tube, scenario):
-        inertia, kinematic, disturbance = SCENARIOS[scenario]
-        key = (round(tube[0], 6), round(tube[1], 6))
-        if key not in tubes:
+    def nu_over_tube(tube, key):
+        rounded = (round(tube[0], 6), round(tube[1], 6))
+        if rounded not in tubes:
             tube_set = robustness.operating_set(
                 n_box=1, n_trajectory=2, n_tube=max(config.n_tube, 1), tube_deg=tube[0],
-                tube_rate_deg=tube[1], duration_s=config.duration_s, seed=config.seed,
+                tube_rate_deg=tube[1], duration_s=duration, seed=config.seed,
             )  # fmt: skip
-            tubes[key] = robustness.MismatchModel(params, tube_set)
-        nu = tubes[key].nu(inertia, kinematic, disturbance, trajectory=0)
+            tubes[rounded] = robustness.MismatchModel(params, tube_set)
+        nu = tubes[rounded].nu(scenario_run(key, "pc"), trajectory=0)
         return float(np.linalg.norm(nu, axis=1).max())
 
     box_deg = 25.0
-    peak_x_deg = float(np.degrees(np.abs(x_d).max()))
-    for scenario, (inertia, kinematic, _) in SCENARIOS.items():
-        nu_on = nu_over_tube((0.0, 0.0), scenario)
-        results.nu_sensitivity[scenario] = (
-            nu_on,
-            nu_over_tube((ops.tube_deg, ops.tube_rate_deg), scenario),
+    peak_x_deg = float(np.degrees(np.abs(inputs["upper"].x_d).max()))
+    for key in config.bound_scenarios:
+        pc_run = scenario_run(key, "pc")
+        nu_on = nu_over_tube((0.0, 0.0), key)
+        results.nu_sensitivity[key] = (nu_on, nu_over_tube((ops.tube_deg, ops.tube_rate_deg), key))
+        samples = mismatch.delta(
+            np.array([[pc_run.model.inertia_scale, pc_run.model.kinematic_scale]])
         )
-        samples = mismatch.delta(np.array([[inertia, kinematic]]))
         for family in config.ellipsoid_families:
-            _progress(f"verify: ellipsoid bound, {scenario}, {family}", quiet)
+            _progress(f"verify: ellipsoid bound, {key}, {family}", quiet)
             fam = robustness.error_family(family, samples.delta)
-            unit = robustness.invariant_ellipsoid(fam, 1.0, seed=config.seed)
+            unit = robustness.invariant_ellipsoid(
+                fam,
+                1.0,
+                n_grid=config.ellipsoid_grid,
+                refine_evaluations=config.ellipsoid_refine,
+                seed=config.seed,
+            )
             # the tube must contain the error it bounds: grow it to the bounds (fixed point)
             # it stops when the tube contains the bounds, or when it would pass TUBE_LIMIT
             # (ν grows with the rate through C xdot: the fixed point need not exist)
             tube = (ops.tube_deg, ops.tube_rate_deg)
-            nu_bar = nu_over_tube(tube, scenario)
+            nu_bar = nu_over_tube(tube, key)
             consistent = False
             for _ in range(6):
                 e_deg = float(np.degrees(unit.bound * nu_bar))
@@ -319,30 +385,36 @@ def run_verification(
                 )
                 if grown == tube:  # at the limit: the bound outgrows every allowed tube
                     break
-                tube, nu_bar = grown, nu_over_tube(grown, scenario)
+                tube, nu_bar = grown, nu_over_tube(grown, key)
             ellipsoid = unit.scaled(nu_bar)
             blocks = None
             if family in ("ctc", "smc_linear", "pc"):
-                blocks = robustness.trajectory_blocks(family, inputs[scenario])
+                blocks = robustness.trajectory_blocks(family, inputs[key])
             simulated = robustness.simulate_bound_cases(fam, nu_bar, blocks, seed=config.seed)
             in_box = peak_x_deg + np.degrees(ellipsoid.bound) <= box_deg
-            results.bounds[(scenario, family)] = robustness.BoundComparison(
-                family, scenario, nu_bar, ellipsoid, simulated,
+            results.bounds[(key, family)] = robustness.BoundComparison(
+                family, key, nu_bar, ellipsoid, simulated,
                 ellipsoid.state_bound(slice(3, 6)), bool(consistent and in_box),
             )  # fmt: skip
-            results.tubes[(scenario, family)] = (tube, consistent, bool(in_box))
+            results.tubes[(key, family)] = (tube, consistent, bool(in_box))
     timings["(c) invariant ellipsoids and simulations"] = time.perf_counter() - start
 
     # -- margins -------------------------------------------------------------------------------
     start = time.perf_counter()
-    _progress("verify: margins", quiet)
+    _progress("verify: margins (continuous and sampled)", quiet)
     models = {
-        "nominal": params,
-        "upper": perturbed(params, 1.3, 1.15),
-        "lower": perturbed(params, 0.7, 0.85),
+        name: robustness.paper_scenario(MODEL_FILES[name]).controller_model(params)
+        for name in config.margin_models
     }
-    results.margin_rows = margins.margin_study(params, models, times=config.margin_times)
-    results.multiloop_note = results.margin_rows[0].multiloop_note if results.margin_rows else ""
+    results.margin_rows = margins.margin_study(
+        params,
+        models,
+        robustness.scenario_trajectories()[0],
+        times=config.margin_times,
+        controllers=config.margin_controllers,
+    )
+    if results.margin_rows:
+        results.multiloop_note = results.margin_rows[0].sampled.multiloop_note
     timings["margins"] = time.perf_counter() - start
     return results
 
@@ -359,7 +431,6 @@ def _decrease(run: robustness.ErrorModelRun, gains) -> lyapunov.DecreaseReport |
         run.eta_hat[:stop],
         run.eta[:stop],
         gains,
-        variant=run.variant,
     )
 
 
@@ -389,6 +460,36 @@ def _run_cell(run: robustness.ErrorModelRun) -> str:
     return f"{run.max_error_deg:.3f} / {run.mean_error_deg:.3f}"
 
 
+def _explicit_cell(result) -> str:
+    """max / mean ‖e‖ (degrees) of an explicit-plant run, or where it stopped."""
+    if result is None:
+        return "—"
+    if not result.stable:
+        return f"unstable: {result.verdict.reason}"
+    m = result.metrics
+    return f"{m.max_error_deg:.3f} / {m.mean_error_deg:.3f}"
+
+
+def torque_steps(result) -> tuple[float, float]:
+    """(largest |tau_i(k+1) - tau_i(k)| (N·m), share of ticks with a step above 1 N·m) of a
+    run: a torque that alternates from tick to tick is a sampled-data limit cycle."""
+    if result is None or len(result.tau) < 2:
+        return np.nan, np.nan
+    steps = np.abs(np.diff(result.tau, axis=0)).max(axis=1)
+    return float(steps.max()), float(np.mean(steps > 1.0))
+
+
+def box_text(short: bool = False) -> str:
+    """The paper's uncertainty box in words, from the scenario files (``paper_box``)."""
+    inertia, kinematic = robustness.paper_box()
+    if short:
+        return f"±{100 * inertia:g} % / ±{100 * kinematic:g} %"
+    return (
+        f"inertia × [{1 - inertia:.2f}, {1 + inertia:.2f}], "
+        f"kinematics × [{1 - kinematic:.2f}, {1 + kinematic:.2f}]"
+    )
+
+
 def _vector(v, digits: int = 4) -> str:
     return str(np.round(np.asarray(v, dtype=float), digits).tolist())
 
@@ -397,12 +498,23 @@ def _span(eigenvalues: np.ndarray) -> str:
     return f"[{eigenvalues.min():.1f}, {eigenvalues.max():.1f}]"
 
 
+def _sampled_radius(r: VerificationResults, controller: str, model: str) -> float:
+    """max |z| of the sampled loops of ``controller`` with ``model`` over the margin points."""
+    values = [
+        row.sampled.spectral_radius
+        for row in r.margin_rows
+        if row.controller == controller and row.model_name == model
+    ]
+    return max(values) if values else np.nan
+
+
 def verdicts(results: VerificationResults) -> list[tuple[str, str, str]]:
     """(claim, verdict, evidence) for each claim of the paper the analysis can speak to.
 
     Verdicts: "proved" (a certificate, re-checked), "proved (sampled set)" (over the sampled
     models and poses, under the stated assumptions), "supported by simulation only",
-    "not supported (simulation)", "refuted" (a counterexample), "not verified here"."""
+    "not supported (...)" (the evidence named goes against it), "refuted" (a
+    counterexample), "not verified here"."""
     r = results
     out = []
     out.append(
@@ -431,13 +543,20 @@ def verdicts(results: VerificationResults) -> list[tuple[str, str, str]]:
             f"{_vector(c.witness_e)}, edot = {_vector(c.witness_edot)} makes it positive",
         )
     )
-    lit = r.decrease.get(("upper", "literal", False))
-    literal_run = r.runs.get(("upper", "pc", "literal", False))
+    noisy_upper = has_noise("upper")
+    lit = r.decrease.get(("upper", "pc_literal", noisy_upper))
+    literal_run = r.runs.get(("upper", "pc_literal", noisy_upper))
     evidence = "the literal law leaves 2 Σ etâ_j h_j (1 - s_j(h)) in V̇_C, of either sign"
     if literal_run is not None:
         evidence += f"; with it the error model, upper-bound model: {_run_cell(literal_run)}"
     if lit is not None:
-        evidence += f"; V_C increases {100 * lit.fraction_increasing:.0f} % of the time before"
+        evidence += f" (V_C increases {100 * lit.fraction_increasing:.0f} % of the time before)"
+    full = r.explicit_runs.get(("upper", "pc_literal", noisy_upper))
+    if full is not None:
+        evidence += f"; the full explicit model: {_explicit_cell(full)}"
+    real = r.real_decrease.get(("upper", "pc_literal", noisy_upper))
+    if real is not None:
+        evidence += f"; V_C along that real log: {real.summary()}"
     out.append(
         (
             "Eq. (55) follows from Eqs. (52)-(54) with the law as printed, "
@@ -447,16 +566,22 @@ def verdicts(results: VerificationResults) -> list[tuple[str, str, str]]:
         )
     )
     t = r.true_form
+    evidence = (
+        f"even with the proof variant V̇_C = ζᵀMζ, ζ = (z1, z̄), M's eigenvalues in "
+        f"{_span(t.eigenvalues)}; V_C grows at e = {_vector(t.witness_e)}, edot = "
+        f"{_vector(t.witness_edot)}. It would hold with Kp = Kd B - B² + ½P⁻¹ = "
+        f"{r.decoupling_kp:.1f} I (M's largest eigenvalue then "
+        f"{r.decoupled_form.eigenvalues.max():.1f})"
+    )
+    real = r.real_decrease.get(("upper", "pc", False))
+    if real is not None:
+        evidence += f". On the explicit plant (upper-bound model, no noise): {real.summary()}"
     out.append(
         (
             "Assumption 1 (etȧ = 0): V̇_C < 0 with the paper's gains (Kp = Kd = 220 I, B = 10 I, "
             "Υ = 20 I)",
             "refuted",
-            f"even with the proof variant V̇_C = ζᵀMζ, ζ = (z1, z̄), M's eigenvalues in "
-            f"{_span(t.eigenvalues)}; V_C grows at e = {_vector(t.witness_e)}, edot = "
-            f"{_vector(t.witness_edot)}. It would hold with Kp = Kd B - B² + ½P⁻¹ = "
-            f"{r.decoupling_kp:.1f} I (M's largest eigenvalue then "
-            f"{r.decoupled_form.eigenvalues.max():.1f})",
+            evidence,
         )
     )
     for family, title in (("pc", "PC (proof variant)"), ("ctc", "CTC"), ("smc_sector", "SMC")):
@@ -466,8 +591,8 @@ def verdicts(results: VerificationResults) -> list[tuple[str, str, str]]:
         proved = cq.certified and radius.radius >= 1.0
         out.append(
             (
-                f"{title}: the closed loop is stable for every model in the paper's ±30 % / ±15 % "
-                "box (the mismatch a time-varying Δ(x))",
+                f"{title}: the closed loop is stable for every model in the paper's "
+                f"{box_text(short=True)} box (the mismatch a time-varying Δ(x))",
                 "proved (sampled set)" if proved else "not proved",
                 f"common quadratic Lyapunov function over {cq.n_matrices} samples at r = 1: "
                 f"{'certified' if cq.certified else 'none found'} (t* = {cq.t_opt:.3g}, re-check "
@@ -476,37 +601,7 @@ def verdicts(results: VerificationResults) -> list[tuple[str, str, str]]:
             )
         )
     if "smc_tde" in r.radii:
-        radius = r.radii["smc_tde"]
-        d = radius.destabilizing
-        evidence = (
-            "the delay estimate's error recursion ε_k = (I - Δ) ε_(k-1) is certified to r = "
-            f"{radius.radius:.3f}"
-        )
-        if d is not None:
-            evidence += (
-                f"; frozen spectral radius > 1 at r = {d['radius']:.3f} (inertia × "
-                f"{d['inertia_scale']:.3f}, kinematics × {d['kinematic_scale']:.3f}, x = "
-                f"{d['x_deg']}°)"
-            )
-        run = r.runs.get(("upper", "smc_tde", "proof", False))
-        if run is not None:
-            evidence += f"; error model along the trajectory, upper bound: {_run_cell(run)}°"
-        if r.tde_radius_along:
-            shown = ", ".join(f"{k} {v:.3f}" for k, v in r.tde_radius_along.items())
-            contracts = max(r.tde_radius_along.values()) < 1.0
-            evidence += f"; max over the phi trajectory of ρ(I - Δ(x_d(t))): {shown}" + (
-                " (< 1: the frozen recursion contracts along the trajectory itself; the "
-                "instability is at poses of the box away from it)"
-                if contracts
-                else " (>= 1 on the trajectory itself)"
-            )
-        out.append(
-            (
-                "SMC + TDE is robust to the model uncertainty of the box",
-                "supported by simulation only" if radius.radius < 1.0 else "proved (sampled set)",
-                evidence,
-            )
-        )
+        out.append(_tde_verdict(r))
     pc_bound = r.bounds.get(("disturbance", "pc"))
     if pc_bound is not None:
         verdict = (
@@ -514,28 +609,23 @@ def verdicts(results: VerificationResults) -> list[tuple[str, str, str]]:
             if pc_bound.tube_consistent
             else ("proved only if the error stays in the tube")
         )
+        evidence = (
+            f"invariant ellipsoid: ‖e‖ <= {_deg(pc_bound.ellipsoid.bound)}° in the disturbance "
+            f"scenario (ν̄ = {pc_bound.nu_bar:.2f} rad/s²); the paper's argument is not a proof "
+            "(Pi is never shown to be dominated)"
+        )
+        full = r.explicit_runs.get(("disturbance", "pc", has_noise("disturbance")))
+        if full is not None:
+            evidence += f"; the explicit-plant run (max / mean ‖e‖ °): {_explicit_cell(full)}"
         out.append(
             (
                 "PC: bounded tracking error under bounded disturbance and fast-varying "
                 "uncertainty (Assumption 2, 'gains large enough')",
                 verdict,
-                f"invariant ellipsoid: ‖e‖ <= {_deg(pc_bound.ellipsoid.bound)}° in the disturbance "
-                f"scenario (ν̄ = {pc_bound.nu_bar:.2f} rad/s²); the paper's argument is not a proof "
-                "(Pi is never shown to be dominated)",
+                evidence,
             )
         )
-    dist = [r.runs.get(("disturbance", law, "proof", False)) for law in ("smc", "pc")]
-    if all(run is not None for run in dist):
-        smc_max, pc_max = dist[0].max_error_deg, dist[1].max_error_deg
-        change = 100.0 * (1.0 - pc_max / smc_max)
-        out.append(
-            (
-                "under disturbance the PC's max error is 37.5 % below the SMC's",
-                "supported by simulation only" if change >= 30.0 else "not supported (simulation)",
-                f"error model: PC {pc_max:.3f}° vs SMC {smc_max:.3f}° ({change:+.1f} %); the "
-                "full-robot runs of `rspm reproduce` are the test of this claim",
-            )
-        )
+    out.append(_disturbance_verdict(r))
     out.append(
         (
             "observer + controller stability, Eqs. (66)-(68) (RLPM)",
@@ -543,7 +633,75 @@ def verdicts(results: VerificationResults) -> list[tuple[str, str, str]]:
             "needs the ankle model and observer (issue 5)",
         )
     )
-    return out
+    return [row for row in out if row is not None]
+
+
+def _tde_verdict(r: VerificationResults) -> tuple[str, str, str]:
+    radius = r.radii["smc_tde"]
+    d = radius.destabilizing
+    evidence = (
+        "the delay estimate's error recursion ε_k = (I - Δ) ε_(k-1) is certified to r = "
+        f"{radius.radius:.3f}"
+    )
+    if d is not None:
+        evidence += (
+            f"; frozen spectral radius > 1 at r = {d['radius']:.3f} (inertia × "
+            f"{d['inertia_scale']:.3f}, kinematics × {d['kinematic_scale']:.3f}, x = "
+            f"{d['x_deg']}°)"
+        )
+    if r.tde_radius_along:
+        shown = ", ".join(f"{k} {v:.3f}" for k, v in r.tde_radius_along.items())
+        evidence += f"; max over the phi trajectory of ρ(I - Δ(x_d(t))): {shown}"
+    radii = {model: _sampled_radius(r, "smc_tde", model) for model in r.config.margin_models}
+    radii = {model: rho for model, rho in radii.items() if np.isfinite(rho)}
+    unstable_models = [model for model, rho in radii.items() if rho >= 1.0]
+    if radii:
+        shown = ", ".join(f"{model} {rho:.4f}" for model, rho in radii.items())
+        evidence += (
+            "; spectral radius of the sampled loop (the full law, 1 kHz zero-order hold), "
+            f"largest over the margin points: {shown}"
+        )
+    noisy = has_noise("upper")
+    full = r.explicit_runs.get(("upper", "smc_tde", noisy))
+    chatter = False
+    if full is not None:
+        step, share = torque_steps(full)
+        chatter = share > 0.1
+        evidence += (
+            f"; explicit-plant run, upper bound: {_explicit_cell(full)}°, torque steps up to "
+            f"{step:.1f} N·m per tick on {100 * share:.0f} % of the ticks"
+        )
+    if unstable_models:
+        verdict = "not supported (sampled-data analysis" + (" and simulation)" if chatter else ")")
+    elif radius.radius < 1.0:
+        verdict = "supported by simulation only"
+    else:
+        verdict = "proved (sampled set)"
+    return ("SMC + TDE is robust to the model uncertainty of the box", verdict, evidence)
+
+
+def _disturbance_verdict(r: VerificationResults) -> tuple[str, str, str] | None:
+    claim = "under disturbance the PC's max error is 37.5 % below the SMC's"
+    noisy = has_noise("disturbance")
+    full = [r.explicit_runs.get(("disturbance", name, noisy)) for name in ("smc", "pc")]
+    model = [r.runs.get(("disturbance", name, noisy)) for name in ("smc", "pc")]
+    parts, change = [], None
+    if all(run is not None for run in model):
+        smc_max, pc_max = model[0].max_error_deg, model[1].max_error_deg
+        model_change = 100.0 * (1.0 - pc_max / smc_max)
+        parts.append(f"error model: PC {pc_max:.3f}° vs SMC {smc_max:.3f}° ({model_change:+.1f} %)")
+        change = model_change
+    if all(run is not None and run.stable for run in full):
+        smc_max, pc_max = (run.metrics.max_error_deg for run in full)
+        change = 100.0 * (1.0 - pc_max / smc_max)
+        parts.insert(
+            0, f"explicit-plant runs: PC {pc_max:.3f}° vs SMC {smc_max:.3f}° ({change:+.1f} %)"
+        )
+    if change is None:
+        return None
+    parts.append("the prototype runs of `rspm reproduce` are the test on the virtual robot")
+    verdict = "supported by simulation only" if change >= 30.0 else "not supported (simulation)"
+    return (claim, verdict, "; ".join(parts))
 
 
 MISPRINTS = [
@@ -602,36 +760,92 @@ def _bound_row(r: VerificationResults, scenario: str, family: str, comparison) -
     on, _ = r.nu_sensitivity[scenario]
     (tube_x, tube_v), fixed, in_box = r.tubes[(scenario, family)]
     tube = f"±{tube_x:.2g}°, ±{tube_v:.3g}°/s" + ("" if fixed else " (not reached)")
+    full = r.explicit_runs.get((scenario, FAMILY_RUNS.get(family, ""), has_noise(scenario)))
+    if full is None:
+        explicit = "—"
+    elif not full.stable:
+        explicit = "unstable"
+    else:
+        explicit = f"{full.metrics.max_error_deg:.3f}" + (
+            "" if np.radians(full.metrics.max_error_deg) <= e.bound else " (**above**)"
+        )
     return [
         scenario, FAMILY_TITLES.get(family, family), f"{comparison.nu_bar:.2f} ({on:.2f})",
         tube, _deg(e.bound), _deg(comparison.rate_bound), _num(e.alpha), f"{e.recheck:.1e}",
-        sims, "yes" if below else "**NO**", "yes" if in_box else "no",
+        sims, "yes" if below else "**NO**", explicit, "yes" if in_box else "no",
     ]  # fmt: skip
 
 
-def _margin_row(row: margins.MarginRow) -> list:
-    loops = row.loops
-    law = row.law + (f" ({row.variant})" if row.variant else "")
-    head = [law, row.model_name, f"{row.t:g}", f"{row.spectral_abscissa:.4g}"]
-    if row.spectral_abscissa > -1e-9:  # not asymptotically stable: margins meaningless
-        state = "unstable" if row.spectral_abscissa > 1e-9 else "marginal"
-        return [*head, state, "—", "—", "—", "—", f"{row.sensitivity_peak:.3f}"]
-    return [
-        *head,
-        _num(max(x.gain_margin_low for x in loops)),
-        _num(min(x.gain_margin_high for x in loops)),
-        f"{min(x.phase_margin for x in loops):.2f}",
-        f"{min(x.check_phase_margin for x in loops):.2f}",
+def _loop_cells(summary: margins.LoopSummary | None, sampled: bool) -> list:
+    """stability, PM at ω_c, [PM check], GM low / high, disk margin, max σ(S) of one loop."""
+    width = 6 if sampled else 5
+    if summary is None:
+        return ["—"] * width
+    stability = f"{summary.spectral_radius:.5f}" if sampled else f"{summary.stability:.4g}"
+    if not summary.stable:  # not asymptotically stable: margins meaningless
+        state = "unstable" if summary.stability > 1e-9 else "marginal"
+        return [f"{stability} ({state})", *["—"] * (width - 2), f"{summary.sensitivity_peak:.3f}"]
+    loops = summary.loops
+    worst = min(loops, key=lambda x: x.phase_margin)
+    cells = [stability, f"{worst.phase_margin:.2f} at {worst.gain_crossover:.0f}"]
+    if sampled:
+        cells.append(f"{min(x.check_phase_margin for x in loops):.2f}")
+    cells += [
+        f"{_num(max(x.gain_margin_low for x in loops))} / "
+        f"{_num(min(x.gain_margin_high for x in loops))}",
         _num(min(x.disk_margin for x in loops)),
-        f"{row.sensitivity_peak:.3f}",
+        f"{summary.sensitivity_peak:.3f}",
     ]
+    return cells
+
+
+def _margin_row(row: margins.MarginRow) -> list:
+    return [
+        row.controller,
+        row.model_name,
+        f"{row.t:g}",
+        *_loop_cells(row.continuous, sampled=False),
+        *_loop_cells(row.sampled, sampled=True),
+    ]
+
+
+def sampling_phase_loss(r: VerificationResults) -> list[list]:
+    """Per controller and model: the smallest loop-at-a-time phase margin over the margin
+    points, continuous and sampled, the loss, and the zero-order hold's ω_c T / 2 at the
+    continuous crossover (the first-order prediction of that loss)."""
+    rows = []
+    keys = dict.fromkeys((row.controller, row.model_name) for row in r.margin_rows)
+    for controller, model in keys:
+        group = [
+            row for row in r.margin_rows if (row.controller, row.model_name) == (controller, model)
+        ]
+        cont = [row.continuous for row in group if row.continuous is not None]
+        if (
+            not cont
+            or not all(s.stable for s in cont)
+            or not all(row.sampled.stable for row in group)
+        ):
+            continue
+        pm_c = min(s.min_phase_margin() for s in cont)
+        pm_s = min(row.sampled.min_phase_margin() for row in group)
+        crossover = min(cont, key=lambda s: s.min_phase_margin()).crossover_of_min_phase_margin()
+        period = robustness.paper_controller(controller).period_s
+        rows.append([
+            controller, model, f"{pm_c:.2f}", f"{pm_s:.2f}", f"{pm_c - pm_s:.2f}",
+            f"{crossover:.0f}", f"{np.degrees(crossover * period / 2.0):.2f}",
+        ])  # fmt: skip
+    return rows
 
 
 INTRO = (
     "Paper: Ahmadi et al., Robotica 2024, Eqs. (36)-(56). Robot: the paper's (nominal plant); "
-    "controllers: Table III with the values of scenarios.md. Every SDP was solved with "
-    "Clarabel (cvxpy) and accepted only after a numpy re-check of every LMI over the whole "
-    "sample set (`sdp_log.csv`)."
+    "controllers: the laws of `rspm_drake.control_laws` with the Table III gains, periods, "
+    "trajectories, model uncertainty, noise and disturbance of the shipped scenario files "
+    "(`rspm_drake/scenarios/*.yaml`). Every SDP was solved with Clarabel (cvxpy) and "
+    "accepted only after a numpy re-check of every LMI over the whole sample set "
+    "(`sdp_log.csv`). Runs of the full explicit model use "
+    '`diagrams.run_scenario.simulate(..., plant="explicit")`, the digital controllers of '
+    "the toolkit."
 )
 EQ50_PROOF = (
     "Proof for any positive-definite B: a symmetric solution X also solves the transposed "
@@ -647,26 +861,36 @@ VC_TEXT = (
     "The paper's claim V̇_C < 0 under Assumption 1 needs M ≺ 0."
 )
 VC_RUNS_TEXT = (
-    "V_C along PC runs of the error model (1 kHz digital law, Δ(t) and ν(t) along the phi "
-    "trajectory; noise: uniform, 0.01 % of the signal peaks). V̇_C (central differences) is "
+    "V_C along PC runs of the error model (the digital law, Δ(t) and ν(t) along the phi "
+    "trajectory, the scenario's own noise sequence). V̇_C (central differences) is "
     "split into the quadratic term ζᵀMζ, the literal law's leftover, Pi and the residual "
     "(noise, the Euler adaptation update, finite differences); each interval where V_C "
     "increases is attributed to the term with the largest positive integral over it."
 )
+VC_REAL_TEXT = (
+    "V_C along PC runs of the full explicit model (`lyapunov.decrease_along_run`): z1, z2 "
+    "from the plant's state, a_r of Eq. (37) from the state the law measured (noise "
+    "included) and the etâ it used (the logged internal state, aligned to the ticks by "
+    "replaying the law's update: lag and replay difference shown), eta = xddot - a_r with "
+    "xddot the forward difference of the plant's rate over each hold interval. 'no noise' "
+    "is the same scenario with its noise removed, to separate the noise's share."
+)
 ROBUSTNESS_TEXT = (
     "Error dynamics (e = x_d - x, Δ = H⁻¹Ĥ, ν = Ĥ⁻¹[(H - Ĥ)xddot_d + (C - Ĉ)xdot + G - Ĝ - d]):"
-    " ë = -Δ(a - xddot_d) + Δν for every law of the form tau = Ĥa + Ĉxdot + Ĝ. Assumptions: "
+    " ë = -Δ(a - xddot_d) + Δν for every law of the form tau = Ĥa + Ĉxdot + Ĝ; the feedback "
+    "matrices are the Jacobians of the laws of `control_laws`. Assumptions: "
     "(i) Δ(x(t)) stays in the convex hull of the sampled set; (ii) ‖ν(t)‖ <= its maximum "
     "over the trajectory tube (the error stays in the tube); (iii) SMC's sat is the "
     "time-varying gain diag(k), k_i in [0, 1/phi_b] (exact) or its linear region; (iv) the "
     "TDE analysis is the classical acceleration-error recursion with Ĥ and the plant's "
     "C xdot + G held over one period; (v) the sampled-data families hold Δ and ν over a "
-    "tick. Radius r scales the box about the nominal model (r = 1: inertia × [0.70, 1.30], "
-    "kinematics × [0.85, 1.15]); the margin ratio is the certified r, as MATLAB's robstab "
-    "reports it. The destabilizing search looks for a frozen (constant) Δ with an unstable "
-    "error system on the perimeters of the scaled boxes, at every sampled pose; where it "
-    "lands on a near-singular pose of the perturbed model (large cond(J_sigma)), the limit "
-    "is the model description breaking down (Ĥ unbounded), not the law. Samples: "
+    "tick. Radius r scales the box about the nominal model (r = 1: {box}, the models of the "
+    "upper- and lower-bound scenario files); the margin ratio is the certified r, as "
+    "MATLAB's robstab reports it. The destabilizing search looks for a frozen (constant) Δ "
+    "with an unstable error system on the perimeters of the scaled boxes, at every sampled "
+    "pose; where it lands on a near-singular pose of the perturbed model (large "
+    "cond(J_sigma)), the limit is the model description breaking down (Ĥ unbounded), not "
+    "the law. Samples: "
 )
 BOUNDS_TEXT = (
     "Invariant ellipsoid {ξᵀY⁻¹ξ <= 1} for ‖ν‖ <= ν̄ (S-procedure, decay rate α swept): since "
@@ -683,13 +907,57 @@ BOUNDS_TEXT = (
 )
 MARGINS_TEXT = (
     "Frozen-time linearization at points of the phi trajectory (x = x_d, xdot = xdot_d; the "
-    "PC's etâ frozen at -ν, the value that cancels the model error there); plant: the "
-    "explicit model (nominal); controller: its model (nominal, upper or lower bound). Loop at "
-    "a time at the actuator inputs, L = -KP. The open-loop plant is unstable (gravity), so "
-    "each loop has a *lower* gain margin (the loop gain may drop by that factor); the upper "
-    "one is infinite when the phase never crosses -180° again. Minimum over the three "
-    "channels; 'PM check' is this module's own frequency sweep. "
+    "PC's etâ frozen at -ν, the value that cancels the model error there; the TDE's history "
+    "at the previous sample of the trajectory); plant: the explicit model (nominal); "
+    "controller: the law of `control_laws` with its model (nominal, upper or lower bound), "
+    "differentiated as it runs. Two loops side by side: **continuous** (the law read as a "
+    "continuous-time controller, the usual analysis; it ignores the sampling) and "
+    "**sampled** (exact: the plant discretized with its zero-order hold at T = 1 ms, "
+    '`control.c2d(..., method="zoh")`, closed with the discrete law: x(t_k) sampled, the '
+    "torque held on [t_k, t_k+1); SMC + TDE exists only there). The hold costs about "
+    "ω_c T/2 of phase at the crossover ω_c (table below). Loop at a time at the actuator "
+    "inputs, L = -KP, in s or in z = e^{jωT} up to the Nyquist frequency π/T. The open-loop "
+    "plant is unstable (gravity), so each loop has a *lower* gain margin (the loop gain may "
+    "drop by that factor); the continuous upper one is infinite when the phase never crosses "
+    "-180° again, the sampled one is finite (at the latest at π/T, where L is real). Minimum "
+    "over the three channels. Sampled margins come from python-control's frequency-response "
+    "(FRD) method on a dense grid plus the points z = ±1 (its polynomial method in z is "
+    "numerically unreliable for these loops, whose poles cluster near z = 1); 'PM check' is "
+    "this module's own Brent-refined sweep. Stability: max Re λ of the continuous loop, max "
+    "|z| of the sampled one (< 1: stable). "
 )
+
+
+def _noise_label(noisy: bool) -> str:
+    return "yes" if noisy else "no"
+
+
+def _decrease_rows(reports: dict, runs: dict, cell) -> list:
+    rows = []
+    for (scenario, controller, noisy), rep in reports.items():
+        share = "—" if rep is None else f"{100 * rep.fraction_increasing:.1f} %"
+        run = runs.get((scenario, controller, noisy))
+        rows.append([scenario, controller, _noise_label(noisy), cell(run), share,
+                     "—" if rep is None else rep.summary()])  # fmt: skip
+    return rows
+
+
+def _validation_rows(r: VerificationResults) -> list:
+    rows = []
+    for v in r.validations:
+        eta = "—"
+        if v.estimate is not None:
+            eta = (
+                f"{v.eta_hat_difference:.3g} of {v.eta_hat_peak:.3g} (lag {v.estimate.lag}, "
+                f"replay {v.estimate.replay_difference:.1e})"
+            )
+        full = f"{v.full_max_deg:.3f}" + ("" if v.full_stable else f" ({v.full_reason})")
+        rows.append([
+            v.scenario, v.controller, str(v.scales), _noise_label(v.noise), f"{v.duration_s:g}",
+            full, f"{v.error_model_max_deg:.3f}", f"{v.max_difference_deg:.4f}",
+            f"{v.max_error_difference_deg:.4f}", eta,
+        ])  # fmt: skip
+    return rows
 
 
 def render_markdown(results: VerificationResults) -> str:
@@ -703,7 +971,8 @@ def render_markdown(results: VerificationResults) -> str:
     s = r.lyapunov_solution
     parts += [
         "\n## 1. Eq. (50)\n",
-        f"Corrected equation solved numerically (scipy, one refinement step): P = "
+        f"Corrected equation solved numerically (`control_laws.solve_backstepping_lyapunov`, "
+        f"the solver behind `PcGains.P`): P = "
         f"{_vector(s.P, 12)}, eigenvalues {_vector(s.eigenvalues, 12)}, residual "
         f"max|(-B)ᵀP + P(-B) + Υ| = {s.residual:.2e} (relative {s.relative_residual:.1e}): "
         "P is symmetric positive definite.\n",
@@ -720,19 +989,27 @@ def render_markdown(results: VerificationResults) -> str:
          _form_row("-2z̄ᵀP(Kd z2 + (Kp+B²)z1)", r.cross_term_form, False),
          _form_row(f"M with Kp = {r.decoupling_kp:.1f} I", r.decoupled_form, False)],
     ))  # fmt: skip
-    parts.append("\n" + VC_RUNS_TEXT + "\n")
+    header = ["scenario", "controller", "noise", "max / mean ‖e‖ (°)", "time V_C increases",
+              "where and why"]  # fmt: skip
+    parts.append("\n" + VC_REAL_TEXT + "\n")
+    parts.append(_table(header, _decrease_rows(r.real_decrease, r.explicit_runs, _explicit_cell)))
     rows = []
-    for (scenario, variant, noisy), rep in r.decrease.items():
-        run = r.runs[(scenario, "pc", variant, noisy)]
-        share = "—" if rep is None else f"{100 * rep.fraction_increasing:.1f} %"
-        rows.append([scenario, variant, noisy, _run_cell(run), share,
-                     "—" if rep is None else rep.summary()])  # fmt: skip
-    parts.append(_table(["scenario", "variant", "noise", "max / mean ‖e‖ (°)",
-                         "time V_C increases", "where and why"], rows))  # fmt: skip
+    for key, estimate in r.estimates.items():
+        if key in r.real_decrease:
+            rows.append([*key[:2], _noise_label(key[2]), estimate.lag,
+                         f"{estimate.replay_difference:.1e}"])  # fmt: skip
+    if rows:
+        parts.append("\nThe logged etâ of those runs against the law's update replayed on the "
+                     "logged measured state (relative difference):\n")  # fmt: skip
+        parts.append(_table(["scenario", "controller", "noise", "lag (ticks)",
+                             "replay difference"], rows))  # fmt: skip
+    parts.append("\n" + VC_RUNS_TEXT + "\n")
+    model_rows = _decrease_rows(r.decrease, r.runs, lambda run: _run_cell(run) if run else "—")
+    parts.append(_table(header, model_rows))
     parts.append("\n![V_C along the PC runs](fig_vc.png)\n")
 
     parts += ["## 3. Certified robustness (cvxpy + Clarabel)\n",
-              ROBUSTNESS_TEXT + r.operating_description + ".\n"]  # fmt: skip
+              ROBUSTNESS_TEXT.format(box=box_text()) + r.operating_description + ".\n"]  # fmt: skip
     parts.append(_table(
         ["family", "CQLF at r = 1", "certified radius (margin ratio)", "first failed r",
          "destabilizing frozen perturbation (upper bound)", "SDP time (s)"],
@@ -744,43 +1021,56 @@ def render_markdown(results: VerificationResults) -> str:
     parts.append(_table(
         ["scenario", "family", "ν̄ (rad/s²)", "tube", "bound ‖e‖ (°)", "bound ‖edot‖ (°/s)",
          "α (1/s)", "re-check", "simulated max ‖e‖ (°)", "bound >= simulation",
-         "x_d + bound in the ±25° box"],
+         "explicit-plant max ‖e‖ (°)", "x_d + bound in the ±25° box"],
         [_bound_row(r, s_, f, c) for (s_, f), c in r.bounds.items()],
     ))  # fmt: skip
     parts.append(
-        "\nError-model runs of every law (1 kHz digital, sat and s(h) nonlinear), max / mean "
-        "‖e‖ in degrees, next to the paper's Table IV (the full-robot runs are those of "
-        "`rspm reproduce`):\n"
+        "\nRuns of every controller of the shipped scenarios (as shipped: the upper and "
+        "lower rows with their noise), max / mean ‖e‖ in degrees: the error model (1 kHz "
+        "digital law, sat and s(h) nonlinear), the full explicit model, and the paper's "
+        "Table IV (the prototype runs are those of `rspm reproduce`):\n"
     )
     rows = []
-    for scenario in SCENARIOS:
-        for law, variant in RUN_LAWS:
-            run = r.runs.get((scenario, law, variant, False))
-            if run is None:
-                continue
-            paper = PAPER_TABLE_IV.get(scenario, {}).get(law)
-            shown = "—" if paper is None or variant == "literal" else f"{paper[0]} / {paper[1]}"
-            label = law + (f" ({variant})" if law == "pc" else "")
-            rows.append([scenario, label, _run_cell(run), shown])
-    parts.append(_table(["scenario", "law", "error model", "paper (Table IV)"], rows))
+    for (scenario, name, noisy), run in r.runs.items():
+        if noisy != has_noise(scenario):
+            continue
+        kind = robustness.paper_controller(name).kind
+        paper = PAPER_TABLE_IV.get(scenario, {}).get(kind)
+        shown = "—" if paper is None or name == "pc_literal" else f"{paper[0]} / {paper[1]}"
+        full = r.explicit_runs.get((scenario, name, noisy))
+        step = "—" if full is None else f"{torque_steps(full)[0]:.2f}"
+        rows.append([scenario, name, _run_cell(run), _explicit_cell(full), step, shown])
+    parts.append(_table(["scenario", "controller", "error model", "explicit model",
+                         "largest torque step per tick (N·m)", "paper (Table IV)"],
+                        rows))  # fmt: skip
     parts.append(
         "\nThe error model (Δ and ν evaluated on x_d, not on x) against runs of the full "
-        "explicit model (the same 1 kHz law and controller model, RK4):\n"
+        'explicit model (`simulate(..., plant="explicit")`: the same digital law, gains, '
+        "controller model, trajectory, disturbance and noise sequence), over the samples "
+        "both have; for the PC also the estimate etâ (rad/s², largest difference of the "
+        "largest value):\n"
     )
     parts.append(_table(
-        ["law", "model (inertia, kinematic scale)", "duration (s)", "full model max ‖e‖ (°)",
-         "error model max ‖e‖ (°)", "max abs difference (°)"],
-        [[v.law, str(v.scales), f"{v.duration_s:g}", f"{v.full_max_deg:.3f}",
-          f"{v.error_model_max_deg:.3f}", f"{v.max_difference_deg:.3f}"]
-         for v in r.validations],
+        ["scenario", "controller", "model (inertia, kinematic scale)", "noise", "duration (s)",
+         "explicit max ‖e‖ (°)", "error model max ‖e‖ (°)", "max abs(Δ‖e‖) (°)", "max ‖Δe‖ (°)",
+         "etâ: max ‖Δetâ‖ of max ‖etâ‖"],
+        _validation_rows(r),
     ))  # fmt: skip
-    parts.append("\n![bounds vs simulation](fig_bounds.png)\n\n![error-model runs](fig_runs.png)\n")
+    parts.append("\n![bounds vs simulation](fig_bounds.png)\n\n![runs](fig_runs.png)\n")
 
-    parts += ["## 5. Margins of the linearized loops\n",
+    parts += ["## 5. Margins of the linearized loops: continuous and sampled\n",
               MARGINS_TEXT + f"Multiloop disk margins: {r.multiloop_note}.\n"]  # fmt: skip
+    loss = sampling_phase_loss(r)
+    if loss:
+        parts.append("Phase margin lost to the 1 kHz zero-order hold (smallest loop-at-a-time "
+                     "PM over the points):\n")  # fmt: skip
+        parts.append(_table(["controller", "model", "PM continuous (°)", "PM sampled (°)",
+                             "loss (°)", "ω_c (rad/s)", "ω_c T/2 (°)"], loss))  # fmt: skip
+        parts.append("")
     parts.append(_table(
-        ["law", "model", "t (s)", "max Re λ (1/s)", "lower GM", "upper GM", "PM (°)",
-         "PM check (°)", "disk margin", "max σ(S)"],
+        ["controller", "model", "t (s)", "continuous: max Re λ (1/s)", "PM (°) at ω_c (rad/s)",
+         "GM low / high", "disk margin", "max σ(S)", "sampled: max abs z",
+         "PM (°) at ω_c (rad/s)", "PM check (°)", "GM low / high", "disk margin", "max σ(S)"],
         [_margin_row(row) for row in r.margin_rows],
     ))  # fmt: skip
     parts.append("\n![closed-loop eigenvalues](fig_eigenvalues.png)\n")
@@ -869,9 +1159,44 @@ def results_json(results: VerificationResults) -> str:
             for (s, f), b in results.bounds.items()
         },
         "error_model_runs": {
-            f"{s}/{law}/{v}/{'noise' if n else 'clean'}": _run_cell(run)
-            for (s, law, v, n), run in results.runs.items()
+            f"{s}/{name}/{'noise' if n else 'clean'}": _run_cell(run)
+            for (s, name, n), run in results.runs.items()
         },
+        "explicit_model_runs": {
+            f"{s}/{name}/{'noise' if n else 'clean'}": _explicit_cell(run)
+            for (s, name, n), run in results.explicit_runs.items()
+        },
+        "error_model_validation": [
+            {
+                "scenario": v.scenario,
+                "controller": v.controller,
+                "explicit_max_deg": number(v.full_max_deg),
+                "error_model_max_deg": number(v.error_model_max_deg),
+                "max_error_difference_deg": number(v.max_error_difference_deg),
+                "eta_hat_difference": number(v.eta_hat_difference),
+                "eta_hat_peak": number(v.eta_hat_peak),
+            }
+            for v in results.validations
+        ],
+        "vc_increasing_share_real_runs": {
+            f"{s}/{name}/{'noise' if n else 'clean'}": (
+                None if rep is None else number(rep.fraction_increasing)
+            )
+            for (s, name, n), rep in results.real_decrease.items()
+        },
+        "margins": [
+            {
+                "controller": row.controller,
+                "model": row.model_name,
+                "t_s": row.t,
+                "continuous_phase_margin_deg": (
+                    None if row.continuous is None else number(row.continuous.min_phase_margin())
+                ),
+                "sampled_phase_margin_deg": number(row.sampled.min_phase_margin()),
+                "sampled_spectral_radius": number(row.sampled.spectral_radius),
+            }
+            for row in results.margin_rows
+        ],
         "verdicts": [{"claim": c, "verdict": v, "evidence": e} for c, v, e in verdicts(results)],
         "timings_s": results.timings,
     }
@@ -885,25 +1210,32 @@ def make_figures(results: VerificationResults, directory: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    # V_C along the PC runs
+    # V_C along the PC runs of the explicit model (and of the error model)
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for (scenario, variant, noisy), rep in results.decrease.items():
-        if rep is None or scenario != "upper" or noisy:
+    # the upper-bound runs without noise if there, else the first real runs logged
+    logged = [key for key, rep in results.real_decrease.items() if rep is not None]
+    case = ("upper", False) if ("upper", "pc", False) in logged else (logged or [("", "")])[0]
+    case = (case[0], case[-1])
+    for key, rep in results.real_decrease.items():
+        if rep is None or (key[0], key[2]) != case:
             continue
-        axes[0].semilogy(rep.t, np.maximum(rep.V, 1e-16), label=f"V_C, {variant}")
-        if variant == "proof":
+        axes[0].semilogy(rep.t, np.maximum(rep.V, 1e-16), label=f"V_C, {key[1]}")
+        if key[1] == "pc":
             for name in lyapunov.VDOT_TERMS:
                 if np.any(rep.terms[name]):
                     axes[1].plot(rep.t, rep.terms[name], label=name, lw=0.8)
             for t0, t1, _ in rep.intervals:
                 axes[0].axvspan(t0, t1, color="tab:red", alpha=0.15, lw=0)
     axes[0].set_ylabel("V_C")
-    axes[0].legend()
-    axes[0].set_title("PC on the error model, upper-bound model (red: V_C increasing, proof)")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend()
+    noise = "noise" if case[1] else "no noise"
+    axes[0].set_title(f"PC on the explicit model, {case[0]}, {noise} (red: V_C increasing, proof)")
     axes[1].set_ylabel("terms of V̇_C (proof)")
     axes[1].set_xlabel("t (s)")
     axes[1].set_yscale("symlog", linthresh=1e-3)
-    axes[1].legend(fontsize=8)
+    if axes[1].get_legend_handles_labels()[0]:
+        axes[1].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(directory / "fig_vc.png", dpi=110)
     plt.close(fig)
@@ -920,7 +1252,7 @@ def make_figures(results: VerificationResults, directory: Path) -> None:
     ax.plot(upper, y, "kx", ms=9, label="destabilizing (frozen)")
     ax.axvline(1.0, color="tab:red", ls="--", label="paper's box")
     ax.set_yticks(y, [FAMILY_TITLES.get(n, n) for n in names], fontsize=8)
-    ax.set_xlabel("uncertainty radius r (1 = ±30 % inertia, ±15 % kinematics)")
+    ax.set_xlabel(f"uncertainty radius r (1 = the paper's box: {box_text()})")
     ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3)
     fig.tight_layout()
     fig.savefig(directory / "fig_radius.png", dpi=110)
@@ -947,45 +1279,57 @@ def make_figures(results: VerificationResults, directory: Path) -> None:
     fig.savefig(directory / "fig_bounds.png", dpi=110)
     plt.close(fig)
 
-    # runs
-    fig, axes = plt.subplots(len(SCENARIOS), 1, figsize=(9, 7), sharex=True)
-    for ax, scenario in zip(np.atleast_1d(axes), SCENARIOS, strict=True):
-        for law, variant in RUN_LAWS:
-            run = results.runs.get((scenario, law, variant, False))
-            if run is None:
-                continue
-            label = law + (f" ({variant})" if law == "pc" else "")
-            ax.semilogy(
-                run.t, np.degrees(np.linalg.norm(run.e, axis=1)) + 1e-9, lw=0.8, label=label
-            )
+    # runs: error model (solid) and explicit model (dotted)
+    keys = list(dict.fromkeys(key[0] for key in results.runs))
+    fig, axes = plt.subplots(max(len(keys), 1), 1, figsize=(9, 7), sharex=True, squeeze=False)
+    for ax, scenario in zip(axes[:, 0], keys, strict=False):
+        noisy = has_noise(scenario)
+        for index, name in enumerate(RUN_CONTROLLERS):
+            color = f"C{index}"
+            run = results.runs.get((scenario, name, noisy))
+            if run is not None:
+                error = np.degrees(np.linalg.norm(run.e, axis=1)) + 1e-9
+                ax.semilogy(run.t, error, lw=0.8, color=color, label=name)
+            full = results.explicit_runs.get((scenario, name, noisy))
+            if full is not None and len(full.t):
+                error = np.degrees(np.linalg.norm(full.x_d - full.x, axis=1)) + 1e-9
+                ax.semilogy(full.t, error, lw=0.8, ls=":", color=color)
         ax.set_ylabel(f"{scenario}\n‖e‖ (deg)")
         ax.set_ylim(1e-4, 1e2)
-    np.atleast_1d(axes)[0].legend(fontsize=7, ncol=3)
-    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    axes[0, 0].legend(
+        fontsize=7, ncol=3, loc="lower right", title="solid: error model, dotted: explicit model"
+    )
+    axes[-1, 0].set_xlabel("t (s)")
     fig.tight_layout()
     fig.savefig(directory / "fig_runs.png", dpi=110)
     plt.close(fig)
 
-    # eigenvalues
-    fig, ax = plt.subplots(figsize=(8, 5))
-    styles = {("ctc", ""): "o", ("smc", ""): "s", ("pc", "proof"): "^", ("pc", "literal"): "x"}
-    for (law, variant), marker in styles.items():
-        eigs = np.concatenate(
-            [
-                row.eigenvalues
-                for row in results.margin_rows
-                if row.law == law and row.variant == variant
-            ]
-            or [np.zeros(0)]
-        )
-        ax.plot(eigs.real, eigs.imag, marker, ms=4, ls="", label=f"{law} {variant}".strip())
-    ax.axvline(0.0, color="k", lw=0.8)
-    ax.set_xscale("symlog", linthresh=1.0)
-    ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_xlabel("Re λ (1/s)")
-    ax.set_ylabel("Im λ (1/s)")
-    ax.set_title("closed-loop eigenvalues, all trajectory points and models")
-    ax.legend(fontsize=8)
+    # eigenvalues: continuous (s) and sampled (z), all points and models
+    fig, (ax_s, ax_z) = plt.subplots(1, 2, figsize=(12, 5))
+    names = list(dict.fromkeys(row.controller for row in results.margin_rows))
+    for index, name in enumerate(names):
+        rows = [row for row in results.margin_rows if row.controller == name]
+        cont = [row.continuous.eigenvalues for row in rows if row.continuous is not None]
+        if cont:
+            eigs = np.concatenate(cont)
+            ax_s.plot(eigs.real, eigs.imag, "o", ms=3, ls="", color=f"C{index}", label=name)
+        eigs = np.concatenate([row.sampled.eigenvalues for row in rows])
+        ax_z.plot(eigs.real, eigs.imag, "o", ms=3, ls="", color=f"C{index}", label=name)
+    ax_s.axvline(0.0, color="k", lw=0.8)
+    ax_s.set_xscale("symlog", linthresh=1.0)
+    ax_s.set_yscale("symlog", linthresh=1.0)
+    ax_s.set_xlabel("Re λ (1/s)")
+    ax_s.set_ylabel("Im λ (1/s)")
+    ax_s.set_title("continuous loops")
+    circle = np.exp(1j * np.linspace(0.0, 2.0 * np.pi, 361))
+    ax_z.plot(circle.real, circle.imag, "k", lw=0.8)
+    ax_z.set_aspect("equal")
+    ax_z.set_xlim(-1.3, 1.3)
+    ax_z.set_ylim(-1.3, 1.3)
+    ax_z.set_xlabel("Re z")
+    ax_z.set_ylabel("Im z")
+    ax_z.set_title("sampled loops (1 kHz ZOH)")
+    ax_z.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(directory / "fig_eigenvalues.png", dpi=110)
     plt.close(fig)

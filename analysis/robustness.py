@@ -29,6 +29,12 @@ bounded input ν:
   zero-order hold (exact discretization of ë = -Δ a_k + Δ ν over a tick, Δ and ν held; PC's
   etâ updated by forward Euler as the digital law does).
 
+The laws are those of ``rspm_drake.control_laws`` with the gains and periods of the shipped
+scenario files (:func:`paper_controller`); the feedback matrices of the families are the
+Jacobians of the laws' commanded accelerations (:func:`law_feedback`), the error-model runs
+evaluate the laws themselves (:func:`simulate_error_model`), and the trajectories, the
+disturbance and the noise come from the scenario files too.
+
 Assumptions (stated in the report): Δ(x(t)) stays in the convex hull of the sampled set
 (the samples cover the ±25° box and a tube around the desired trajectories); ν(t) is
 bounded by its maximum over the trajectory tube (the error stays inside the tube, checked
@@ -47,10 +53,11 @@ over the *whole* sample set, not only the constraints handed to the solver):
 
 from __future__ import annotations
 
+import functools
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cvxpy as cp
 import numpy as np
@@ -58,15 +65,19 @@ from scipy.linalg import expm, matrix_balance, solve_continuous_lyapunov
 from scipy.optimize import minimize_scalar
 from scipy.signal import lfilter
 
-from analysis.lyapunov import BacksteppingGains
-from rspm_drake.dynamics import forward_dynamics, task_space_dynamics, task_space_dynamics_batch
+from analysis import lyapunov
+from rspm_drake import control_laws
+from rspm_drake.control_laws import Desired
+from rspm_drake.dynamics import task_space_dynamics, task_space_dynamics_batch
 from rspm_drake.errors import ParameterError, WorkspaceError
 from rspm_drake.params import RobotParams, perturbed
-from rspm_drake.signals import DisturbanceProfile
+from rspm_drake.scenario import Scenario, load_scenario, load_scenario_file, paper_scenario_path
+from rspm_drake.signals import DisturbanceProfile, UniformNoiseSequence, noise_amplitudes
 from rspm_drake.trajectory import SmoothSinusoid
 
 SOLVER = "CLARABEL"
-PAPER_BOX = (0.30, 0.15)  # half-widths of inertia_scale and kinematic_scale (scenarios.md)
+# The paper's uncertainty box is read from these shipped files (Table IV's upper and lower rows).
+BOX_SCENARIOS = ("upper_bound", "lower_bound")
 FAMILIES = (
     "ctc",
     "smc_sector",
@@ -136,70 +147,149 @@ def _normalised_max_eig(matrices: np.ndarray) -> np.ndarray:
     return eig[..., -1] / scale
 
 
-# -- controllers ---------------------------------------------------------------------------------
-def _matrix(value) -> np.ndarray:
-    value = np.asarray(value, dtype=float)
-    return float(value) * np.eye(3) if value.ndim == 0 else value
+# -- controllers: rspm_drake.control_laws with the gains of the shipped scenarios ---------------
+# The controllers the certificates are about: those of the Table IV baseline file (every
+# shipped Table IV file lists the same Table III gains; the tests check it).
+CONTROLLER_SCENARIO = "ideal"
+# analysis family (without "_sampled") -> the controller, by its name in the scenario files
+FAMILY_CONTROLLERS = {
+    "ctc": "ctc",
+    "smc_sector": "smc",
+    "smc_linear": "smc",
+    "smc_tde": "smc_tde",
+    "pc": "pc",
+}
 
 
-@dataclass(frozen=True, eq=False)
-class ControllerSpec:
-    """A task-space law of Table III by its equations (scenarios.md), for the analysis.
+@dataclass(frozen=True)
+class ControllerSetup:
+    """One controller of a scenario: its law, gains and control period.
 
     Attributes
     ----------
-    kind : "ctc", "smc", "smc_tde" or "pc".
-    kp, kd : (3, 3) PD gains, 1/s², 1/s.
-    surface : (3, 3) A of sigma = A e + edot (SMC), 1/s.
-    switching : (3, 3) gamma (SMC), rad/s².
-    boundary_layer : phi_b, rad/s (SMC).
-    pc : the PC's gains (B, Υ, G_a, P, eps), for kind "pc".
+    name : the controller's name in the scenario file (e.g. "pc_literal").
+    kind : its law, a key of ``control_laws.LAWS`` ("ctc", "smc", "smc_tde", "pc").
+    gains : the law's gains dataclass (``CtcGains``, ``SmcGains``, ``SmcTdeGains``,
+        ``PcGains``) as the scenario loader builds it.
     period_s : the digital controller's period T, s.
     """
 
+    name: str
     kind: str
-    kp: np.ndarray
-    kd: np.ndarray
-    surface: np.ndarray = field(default_factory=lambda: np.eye(3))
-    switching: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
-    boundary_layer: float = 0.2
-    pc: BacksteppingGains | None = None
-    period_s: float = 1e-3
+    gains: object
+    period_s: float
 
-    def __post_init__(self):
-        if self.kind not in ("ctc", "smc", "smc_tde", "pc"):
-            raise ParameterError(
-                f"controller kind = {self.kind!r} is not valid; expected ctc, smc, smc_tde, pc"
-            )
-        for name in ("kp", "kd", "surface", "switching"):
-            object.__setattr__(self, name, _matrix(getattr(self, name)))
-        if self.kind == "pc" and self.pc is None:
-            object.__setattr__(self, "pc", BacksteppingGains(kp=self.kp, kd=self.kd))
-        if not self.boundary_layer > 0.0:
-            raise ParameterError(f"boundary_layer = {self.boundary_layer} rad/s; expected > 0")
-        if not self.period_s > 0.0:
-            raise ParameterError(f"period_s = {self.period_s} s; expected > 0")
+    @classmethod
+    def from_scenario(cls, scenario: Scenario) -> ControllerSetup:
+        config = scenario.controller
+        return cls(config.name, config.kind, scenario.gains(), config.period_s)
+
+    @property
+    def variant(self) -> str:
+        """The PC's delta_a variant ("proof" or "literal"); "" for the other laws."""
+        return getattr(self.gains, "variant", "") if self.kind == "pc" else ""
+
+    @property
+    def law(self) -> control_laws.ControlLaw:
+        return control_laws.get_law(self.kind)
 
 
-def paper_controller(kind: str) -> ControllerSpec:
-    """The gains of Table III / scenarios.md for ``kind``."""
-    if kind == "ctc":
-        return ControllerSpec("ctc", kp=225.0, kd=225.0)
-    if kind == "smc":
-        return ControllerSpec("smc", kp=220.0, kd=220.0, switching=60.0, boundary_layer=0.2)
-    if kind == "smc_tde":
-        return ControllerSpec("smc_tde", kp=175.0, kd=175.0, switching=60.0, boundary_layer=0.2)
-    if kind == "pc":
-        return ControllerSpec("pc", kp=220.0, kd=220.0, pc=BacksteppingGains())
-    raise ParameterError(f"controller kind = {kind!r} is not valid; expected ctc, smc, smc_tde, pc")
+@functools.lru_cache(maxsize=64)
+def paper_scenario(file: str, controller: str | None = None) -> Scenario:
+    """The run ``controller`` of the shipped scenario file ``file`` (e.g. "upper_bound");
+    without ``controller`` the file's first run (for the fields every run shares)."""
+    path = paper_scenario_path(file)
+    if controller is None:
+        return load_scenario_file(path)[0]
+    return load_scenario(path, controller)
 
 
-def family_controller(family: str) -> ControllerSpec:
-    """The paper's controller behind an analysis family name of ``FAMILIES``."""
-    base = family.removesuffix("_sampled")
-    if base in ("smc_sector", "smc_linear"):
-        return paper_controller("smc")
-    return paper_controller(base)
+@functools.lru_cache(maxsize=1)
+def paper_box() -> tuple[float, float]:
+    """Half-widths of (inertia_scale, kinematic_scale) of the paper's uncertainty box, from
+    the models of ``BOX_SCENARIOS`` (±30 %, ±15 %: 1.30 / 0.70 and 1.15 / 0.85).
+
+    Raises
+    ------
+    ParameterError
+        The two files do not describe a box centred on the nominal model.
+    """
+    upper, lower = (paper_scenario(file).model for file in BOX_SCENARIOS)
+    half = (upper.inertia_scale - 1.0, upper.kinematic_scale - 1.0)
+    other = (1.0 - lower.inertia_scale, 1.0 - lower.kinematic_scale)
+    if not np.allclose(half, other, rtol=0.0, atol=1e-12) or min(half) <= 0.0:
+        raise ParameterError(
+            f"the models of {BOX_SCENARIOS} are not a box about the nominal model: "
+            f"upper - 1 = {half}, 1 - lower = {other}; expected equal and > 0"
+        )
+    return float(half[0]), float(half[1])
+
+
+def paper_controller(name: str, file: str = CONTROLLER_SCENARIO) -> ControllerSetup:
+    """The controller ``name`` of the shipped scenario file ``file`` (Table III gains)."""
+    return ControllerSetup.from_scenario(paper_scenario(file, name))
+
+
+def family_controller(family: str) -> ControllerSetup:
+    """The controller behind an analysis family name of ``FAMILIES``."""
+    if family not in FAMILIES:
+        raise ParameterError(f"family = {family!r} is not valid; expected one of {list(FAMILIES)}")
+    return paper_controller(FAMILY_CONTROLLERS[family.removesuffix("_sampled")])
+
+
+def commanded_acceleration(
+    setup: ControllerSetup, x, xdot, desired: Desired, eta_hat=None
+) -> np.ndarray:
+    """The law's commanded task-space acceleration a at one measured state (rad/s²): every
+    law of Table III is tau = Ĥ a + Ĉ xdot + Ĝ (Eq. (36); SMC + TDE adds its delayed
+    estimate). Evaluated by ``control_laws``: ``ctc_acceleration`` (CTC),
+    ``smc_acceleration`` (SMC, and the u of SMC + TDE), a_r of Eq. (37) (PC,
+    :func:`analysis.lyapunov.reference_acceleration`, with the estimate ``eta_hat``)."""
+    if setup.kind == "ctc":
+        return control_laws.ctc_acceleration(setup.gains, x, xdot, desired)
+    if setup.kind in ("smc", "smc_tde"):
+        return control_laws.smc_acceleration(setup.gains, x, xdot, desired)
+    eta_hat = np.zeros(3) if eta_hat is None else eta_hat
+    return lyapunov.reference_acceleration(setup.gains, x, xdot, desired, eta_hat)
+
+
+def _at_error(setup: ControllerSetup, xi: np.ndarray) -> np.ndarray:
+    """a - xddot_d at the error state ξ = (e, edot[, etâ]) about x_d = xdot_d = xddot_d = 0."""
+    zero = np.zeros(3)
+    eta_hat = xi[6:9] if xi.size > 6 else None
+    return commanded_acceleration(setup, -xi[0:3], -xi[3:6], Desired(zero, zero, zero), eta_hat)
+
+
+def law_feedback(setup: ControllerSetup) -> tuple[np.ndarray, np.ndarray | None]:
+    """(K, R): the law's commanded acceleration a - xddot_d = K ξ near ξ = 0, and for the PC
+    the adaptation rate etâdot = R ξ (Eq. (54)), ξ = (e, edot) or (e, edot, etâ) for the PC.
+
+    The Jacobians of ``control_laws`` at zero error, by differences over a step small enough
+    to stay inside SMC's boundary layer (the laws are linear there, so the differences are
+    exact to round-off): CTC [Kp, Kd]; SMC [Kp + γA/phi_b, Kd + γ/phi_b]; PC (proof)
+    [Kp + PB, Kd + P, -I] and R = -2 G_a P [B, I, 0]. Raises ParameterError for the
+    literal PC (nonlinear in (h, etâ) at zero error) and for SMC + TDE (a delay law).
+    """
+    if setup.kind == "smc_tde":
+        raise ParameterError("SMC + TDE is a delay law: no static feedback matrix")
+    if setup.variant == "literal":
+        raise ParameterError("the literal PC is not linear at zero error: no feedback matrix")
+    n = 9 if setup.kind == "pc" else 6
+    step = 1e-3 * getattr(setup.gains, "boundary_layer", 1.0)
+    base = _at_error(setup, np.zeros(n))
+    columns, rates = [], []
+    for i in range(n):
+        xi = np.zeros(n)
+        xi[i] = step
+        columns.append((_at_error(setup, xi) - base) / step)
+        if setup.kind == "pc":
+            zero = np.zeros(3)
+            h = control_laws.backstepping_errors(
+                setup.gains, -xi[0:3], -xi[3:6], Desired(zero, zero, zero)
+            ).h
+            rates.append(control_laws.pc_adaptation_rate(setup.gains, h) / step)
+    rate = np.column_stack(rates) if rates else None
+    return np.column_stack(columns), rate
 
 
 # -- error dynamics ------------------------------------------------------------------------------
@@ -219,44 +309,38 @@ class ErrorFamily:
     state_names: tuple[str, ...]
 
 
-def _pd_feedback(spec: ControllerSpec, gain_diag: np.ndarray | None) -> tuple:
-    """(Kp_eff, Kd_eff) of the CTC-type bracket, with the SMC term as the gain diag(k)."""
-    if gain_diag is None:
-        return spec.kp, spec.kd
-    k = spec.switching @ np.diag(gain_diag)
-    return spec.kp + k @ spec.surface, spec.kd + k
+def _sector_feedbacks(setup: ControllerSetup) -> list[np.ndarray]:
+    """SMC with its sat as the time-varying gain diag(k), k_i in [0, 1/phi_b] (exact):
+    a - xddot_d = ([Kp, Kd] + γ diag(k) [A, I]) ξ at the 8 vertices of the k box. At
+    k = 1/phi_b this is :func:`law_feedback` (the boundary layer's linear region)."""
+    g = setup.gains
+    top = 1.0 / g.boundary_layer
+    pd = np.hstack([g.kp, g.kd])
+    surface = np.hstack([g.surface, np.eye(3)])
+    return [
+        pd + g.switching @ np.diag(np.array([a, b, c]) * top) @ surface
+        for a in (0, 1)
+        for b in (0, 1)
+        for c in (0, 1)
+    ]
 
 
-def _sector_vertices(spec: ControllerSpec) -> list[np.ndarray]:
-    top = 1.0 / spec.boundary_layer
-    return [np.array([a, b, c]) * top for a in (0, 1) for b in (0, 1) for c in (0, 1)]
-
-
-def _feedback_rows(family: str, spec: ControllerSpec) -> list[np.ndarray]:
-    """The state feedback K with a - xddot_d = K ξ, one per gain vertex."""
-    base = family.removesuffix("_sampled")
-    if base == "pc":
-        g = spec.pc
-        return [np.hstack([spec.kp + g.P @ g.backstepping, spec.kd + g.P, -np.eye(3)])]
-    if base == "smc_sector":
-        return [np.hstack(_pd_feedback(spec, k)) for k in _sector_vertices(spec)]
-    if base == "smc_linear":
-        return [np.hstack(_pd_feedback(spec, np.full(3, 1.0 / spec.boundary_layer)))]
-    return [np.hstack([spec.kp, spec.kd])]
-
-
-def error_family(family: str, delta: np.ndarray, spec: ControllerSpec | None = None) -> ErrorFamily:
+def error_family(
+    family: str, delta: np.ndarray, setup: ControllerSetup | None = None
+) -> ErrorFamily:
     """The error dynamics of ``family`` (one of ``FAMILIES``) over the mismatch samples.
 
     Parameters
     ----------
-    family : analysis family; "*_sampled" gives the 1-kHz zero-order-hold discretization.
+    family : analysis family; "*_sampled" gives the zero-order-hold discretization at the
+        controller's period.
     delta : (K, 3, 3) samples of Δ = H⁻¹Ĥ.
-    spec : the controller's gains (the paper's for ``family`` if None).
+    setup : the controller (law, gains, period); default: the shipped scenario's controller
+        for ``family`` (:func:`family_controller`).
     """
     if family not in FAMILIES:
         raise ParameterError(f"family = {family!r} is not valid; expected one of {list(FAMILIES)}")
-    spec = spec or family_controller(family)
+    setup = setup or family_controller(family)
     delta = np.asarray(delta, dtype=float).reshape(-1, 3, 3)
     n_samples = delta.shape[0]
     eye, zero = np.eye(3), np.zeros((3, 3))
@@ -266,7 +350,11 @@ def error_family(family: str, delta: np.ndarray, spec: ControllerSpec | None = N
         return ErrorFamily(
             family, "discrete", a, np.zeros((n_samples, 3, 3)), eye, ("eps_1", "eps_2", "eps_3")
         )
-    feedbacks = _feedback_rows(family, spec)
+    if base == "smc_sector":
+        feedbacks, adaptation = _sector_feedbacks(setup), None
+    else:
+        feedback, adaptation = law_feedback(setup)
+        feedbacks = [feedback]
     n = 9 if base == "pc" else 6
     names = ("e_1", "e_2", "e_3", "edot_1", "edot_2", "edot_3")
     if base == "pc":
@@ -276,7 +364,7 @@ def error_family(family: str, delta: np.ndarray, spec: ControllerSpec | None = N
     for k in feedbacks:
         delta_k = -delta @ k  # (K, 3, n)
         if family.endswith("_sampled"):
-            t = spec.period_s
+            t = setup.period_s
             phi = np.eye(n)
             phi[0:3, 3:6] = t * eye
             gamma = np.zeros((n, 3))
@@ -284,20 +372,16 @@ def error_family(family: str, delta: np.ndarray, spec: ControllerSpec | None = N
             a = np.broadcast_to(phi, (n_samples, n, n)).copy()
             a += gamma[None] @ delta_k
             b = gamma[None] @ delta
-            if base == "pc":
-                g = spec.pc
-                a[:, 6:9, 0:3] += -2.0 * t * g.adaptation @ g.P @ g.backstepping
-                a[:, 6:9, 3:6] += -2.0 * t * g.adaptation @ g.P
+            if adaptation is not None:  # etâ by forward Euler, as the digital law does
+                a[:, 6:9, :] += t * adaptation
         else:
             a = np.zeros((n_samples, n, n))
             a[:, 0:3, 3:6] = eye
             a[:, 3:6, :] = delta_k
             b = np.zeros((n_samples, n, 3))
             b[:, 3:6, :] = delta
-            if base == "pc":
-                g = spec.pc
-                a[:, 6:9, 0:3] = -2.0 * g.adaptation @ g.P @ g.backstepping
-                a[:, 6:9, 3:6] = -2.0 * g.adaptation @ g.P
+            if adaptation is not None:
+                a[:, 6:9, :] = adaptation
         a_list.append(a)
         b_list.append(b)
     c = np.hstack([eye, zero] + ([zero] if base == "pc" else []))
@@ -323,7 +407,7 @@ class OperatingSet:
     the desired trajectories and of a tube around them. The tube (for ν): states along the
     desired trajectories, dense in time, each also perturbed inside the tube: X_tube,
     Xdot_tube, Xddot_tube (the desired acceleration), t_tube, and trajectory_tube (index
-    into ``TRAJECTORY_NAMES``).
+    into ``trajectory_names``, the labels of the trajectories).
     """
 
     X: np.ndarray
@@ -335,24 +419,38 @@ class OperatingSet:
     tube_deg: float
     tube_rate_deg: float
     description: str
+    trajectory_names: tuple = ()
 
 
-TRAJECTORY_NAMES = ("phi 20°", "theta 15°")
+# The desired trajectories of the analysis: those of these shipped scenario files (Table IV's
+# plantar/dorsiflexion on phi, the inversion/eversion run on theta).
+TRAJECTORY_SCENARIOS = ("ideal", "inversion_eversion")
+DISTURBANCE_SCENARIO = "disturbance"  # the file whose joint-space disturbance ν includes
 
 
-def paper_trajectories(t) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
-    """The two desired trajectories of scenarios.md, (name, x_d, xdot_d, xddot_d) each (N, 3):
-    phi 20° and theta 15°, 0.25 Hz, 1 s smooth start (``rspm_drake.trajectory``)."""
+def trajectory_label(trajectory: SmoothSinusoid) -> str:
+    """e.g. "phi 20°"."""
+    axis = ("phi", "theta", "psi")[trajectory.axis]
+    return f"{axis} {np.degrees(trajectory.amplitude):g}°"
+
+
+def scenario_trajectories() -> list[SmoothSinusoid]:
+    """The desired trajectories of ``TRAJECTORY_SCENARIOS``, from the shipped files."""
+    return [paper_scenario(file).desired_trajectory() for file in TRAJECTORY_SCENARIOS]
+
+
+def scenario_disturbance() -> DisturbanceProfile:
+    """The joint-space disturbance of the shipped ``DISTURBANCE_SCENARIO`` file (N·m)."""
+    config = paper_scenario(DISTURBANCE_SCENARIO).disturbance
+    if not config.enabled:
+        raise ParameterError(f"scenario {DISTURBANCE_SCENARIO!r} has no disturbance enabled")
+    return config.build()
+
+
+def sample_trajectories(trajectories, t) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+    """(label, x_d, xdot_d, xddot_d) at the times t, each (N, 3), for each trajectory."""
     t = np.atleast_1d(np.asarray(t, dtype=float))
-    return [
-        ("phi 20°", *SmoothSinusoid(0, np.radians(20.0), 0.25, 1.0).evaluate(t)),
-        ("theta 15°", *SmoothSinusoid(1, np.radians(15.0), 0.25, 1.0).evaluate(t)),
-    ]
-
-
-def joint_disturbance(t) -> np.ndarray:
-    """d(t) (N, 3) of scenarios.md, N·m (``rspm_drake.signals.DisturbanceProfile``)."""
-    return DisturbanceProfile().evaluate(np.atleast_1d(np.asarray(t, dtype=float)))
+    return [(trajectory_label(tr), *tr.evaluate(t)) for tr in trajectories]
 
 
 def operating_set(
@@ -363,8 +461,9 @@ def operating_set(
     tube_rate_deg: float = 30.0,
     n_tube: int = 2,
     tube_step_s: float = 5e-3,
-    duration_s: float = 12.0,
+    duration_s: float | None = None,
     seed: int = 0,
+    trajectories=None,
 ) -> OperatingSet:
     """The seeded operating set of the analysis.
 
@@ -374,18 +473,24 @@ def operating_set(
     ``tube_step_s`` (dense enough for the 0.2 s disturbance pulses), on the trajectory and
     ``n_tube`` times perturbed in the tube (±``tube_deg``, ±``tube_rate_deg`` per second).
     The tube must contain the tracking error for ν's bound to hold (checked by the report).
+    ``trajectories``: SmoothSinusoid objects (default :func:`scenario_trajectories`);
+    ``duration_s`` default: the shipped scenarios' duration.
     """
+    trajectories = scenario_trajectories() if trajectories is None else list(trajectories)
+    if duration_s is None:
+        duration_s = paper_scenario(CONTROLLER_SCENARIO).duration_s
+    labels_text = " / ".join(trajectory_label(tr) for tr in trajectories)
     rng = np.random.default_rng(seed)
     box = np.radians(rng.uniform(-box_deg, box_deg, (n_box, 3)))
     coarse = np.linspace(0.0, duration_s, n_trajectory)
     x_delta = [box]
-    for _, x, _, _ in paper_trajectories(coarse):
+    for _, x, _, _ in sample_trajectories(trajectories, coarse):
         x_delta.append(x)
         for _ in range(n_tube):
             x_delta.append(x + np.radians(rng.uniform(-tube_deg, tube_deg, x.shape)))
     dense = np.arange(0.0, duration_s + 0.5 * tube_step_s, tube_step_s)
     xs, xds, xdds, ts, labels = [], [], [], [], []
-    for index, (_, x, xd, xdd) in enumerate(paper_trajectories(dense)):
+    for index, (_, x, xd, xdd) in enumerate(sample_trajectories(trajectories, dense)):
         for copy in range(n_tube + 1):
             dx = 0.0 if copy == 0 else np.radians(rng.uniform(-tube_deg, tube_deg, x.shape))
             dxd = 0.0 if copy == 0 else np.radians(rng.uniform(-1, 1, x.shape) * tube_rate_deg)
@@ -400,9 +505,10 @@ def operating_set(
         trajectory_tube=np.concatenate(labels),
         tube_deg=tube_deg,
         tube_rate_deg=tube_rate_deg,
+        trajectory_names=tuple(trajectory_label(tr) for tr in trajectories),
         description=(
             f"Δ at {n_box} seeded orientations in the ±{box_deg:g}° box and "
-            f"{n_trajectory} points of each of the phi 20° / theta 15° trajectories with "
+            f"{n_trajectory} points of each of the {labels_text} trajectories with "
             f"{n_tube} tube samples each (±{tube_deg:g}°); ν every {1e3 * tube_step_s:g} ms "
             f"along each trajectory, on it and at {n_tube} tube samples (±{tube_deg:g}°, "
             f"±{tube_rate_deg:g}°/s); seed {seed}"
@@ -429,16 +535,14 @@ def _dynamics_rows(params: RobotParams, X, Xdot):
     return h, c, g, ok
 
 
-def uncertainty_points(
-    radius: float, n_random: int = 4, seed: int = 0, box=PAPER_BOX
-) -> np.ndarray:
+def uncertainty_points(radius: float, n_random: int = 4, seed: int = 0, box=None) -> np.ndarray:
     """(inertia_scale, kinematic_scale) samples of the box scaled by ``radius``: the 3 x 3 grid
     of {-1, 0, 1}² (vertices, edge midpoints, nominal) plus ``n_random`` seeded interior
     points."""
     grid = np.array([(a, b) for a in (-1.0, 0.0, 1.0) for b in (-1.0, 0.0, 1.0)])
     rng = np.random.default_rng(seed)
     sigma = np.vstack([grid, rng.uniform(-1.0, 1.0, (n_random, 2))])
-    return 1.0 + radius * sigma * np.asarray(box)
+    return 1.0 + radius * sigma * np.asarray(paper_box() if box is None else box)
 
 
 @dataclass(frozen=True)
@@ -487,18 +591,13 @@ class MismatchModel:
             np.concatenate(deltas), np.concatenate(origin), np.concatenate(xs), dropped
         )
 
-    def nu(
-        self,
-        inertia_scale: float,
-        kinematic_scale: float,
-        disturbance: bool = False,
-        trajectory: int | None = None,
-    ) -> np.ndarray:
-        """ν (N, 3) at the tube states (of one trajectory if ``trajectory`` is given):
+    def nu(self, scenario: Scenario, trajectory: int | None = None) -> np.ndarray:
+        """ν (N, 3) at the tube states (of one trajectory if ``trajectory`` is given) for the
+        controller model and the disturbance of ``scenario``:
         Ĥ⁻¹ [(H - Ĥ) xddot_d + (C - Ĉ) xdot + G - Ĝ - d]; rows the model cannot reach are
         left out."""
         ops = self.ops
-        model = perturbed(self.params, inertia_scale, kinematic_scale)
+        model = scenario.controller_model(self.params)
         h_hat, c_hat, g_hat, ok = _dynamics_rows(model, ops.X_tube, ops.Xdot_tube)
         torque = (
             np.einsum("nij,nj->ni", self.h_tube - h_hat, ops.Xddot_tube)
@@ -506,8 +605,8 @@ class MismatchModel:
             + self.g_tube
             - g_hat
         )
-        if disturbance:
-            torque = torque - joint_disturbance(ops.t_tube)
+        if scenario.disturbance.enabled:
+            torque = torque - scenario.disturbance.build().evaluate(ops.t_tube)
         ok &= self.tube_ok  # rows the plant itself cannot reach are left out too
         if trajectory is not None:
             ok &= ops.trajectory_tube == trajectory
@@ -753,13 +852,13 @@ def destabilizing_search(
     return None, radii[-1] if radii else 0.0
 
 
-def perimeter_points(radius: float, n: int = 16, box=PAPER_BOX) -> np.ndarray:
+def perimeter_points(radius: float, n: int = 16, box=None) -> np.ndarray:
     """``n`` (inertia_scale, kinematic_scale) points on the boundary of the box scaled by
     ``radius`` (where a frozen destabilizing perturbation is looked for first)."""
     angle = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
     square = np.stack([np.cos(angle), np.sin(angle)], axis=1)
     square /= np.abs(square).max(axis=1, keepdims=True)
-    return 1.0 + radius * square * np.asarray(box)
+    return 1.0 + radius * square * np.asarray(paper_box() if box is None else box)
 
 
 def robustness_margin(
@@ -770,7 +869,7 @@ def robustness_margin(
     search_radii=(0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0),
     n_random: int = 4,
     seed: int = 0,
-    spec: ControllerSpec | None = None,
+    setup: ControllerSetup | None = None,
 ) -> RadiusResult:
     """(b) for one family: the certified radius by bisection (CQLF over the 3 x 3 grid plus
     ``n_random`` interior points of the box scaled by r, at every operating-set orientation)
@@ -781,13 +880,13 @@ def robustness_margin(
         return mismatch.delta(scales)
 
     def build(r: float) -> ErrorFamily:
-        return error_family(family_name, samples(r).delta, spec)
+        return error_family(family_name, samples(r).delta, setup)
 
     radius, failed, steps, records = certified_radius(build, r_max=r_max, tolerance=tolerance)
 
     def frozen(r: float):
         found = mismatch.delta(perimeter_points(r))
-        return error_family(family_name, found.delta, spec), found
+        return error_family(family_name, found.delta, setup), found
 
     destabilizing, searched = destabilizing_search(frozen, search_radii)
     return RadiusResult(family_name, radius, failed, steps, records, destabilizing, searched)
@@ -1139,12 +1238,14 @@ def simulate_bound_cases(
 # -- inputs along a desired trajectory, and the digital error-model runs ------------------------
 @dataclass(frozen=True)
 class TrajectoryInputs:
-    """Δ(t) and ν(t) along one desired trajectory for one controller model (tick times t).
+    """Δ(t) and ν(t) along a scenario's desired trajectory for its controller model (at the
+    control ticks t).
 
-    x_d, xdot_d, xddot_d : (N, 3) the desired state at the ticks.
-    delta : (N, 3, 3) Δ = H⁻¹Ĥ at x_d; nu : (N, 3) ν at (x_d, xdot_d, xddot_d, d(t)).
+    scenario : the scenario's name; x_d, xdot_d, xddot_d : (N, 3) the desired state at the
+    ticks; delta : (N, 3, 3) Δ = H⁻¹Ĥ at x_d; nu : (N, 3) ν at (x_d, xdot_d, xddot_d, d(t)).
     """
 
+    scenario: str
     t: np.ndarray
     x_d: np.ndarray
     xdot_d: np.ndarray
@@ -1154,29 +1255,35 @@ class TrajectoryInputs:
 
 
 def trajectory_inputs(
-    params: RobotParams,
-    inertia_scale: float = 1.0,
-    kinematic_scale: float = 1.0,
-    disturbance: bool = False,
-    trajectory: int = 0,
-    duration_s: float = 12.0,
-    period_s: float = 1e-3,
+    scenario: Scenario, duration_s: float | None = None, params: RobotParams | None = None
 ) -> TrajectoryInputs:
-    """Δ and ν at every control tick along desired trajectory ``trajectory`` (0: phi 20°,
-    1: theta 15°) for the controller model ``perturbed(params, inertia_scale,
-    kinematic_scale)``, with the scenarios.md joint disturbance if ``disturbance``."""
-    t = np.arange(0.0, duration_s + 0.5 * period_s, period_s)
-    _, x, xd, xdd = paper_trajectories(t)[trajectory]
+    """Δ and ν at every control tick of ``scenario`` (its desired trajectory, its controller
+    model, its joint disturbance if enabled, its control period) over ``duration_s``
+    (default the scenario's), for the plant ``params`` (default the scenario's robot)."""
+    params = scenario.robot() if params is None else params
+    duration = scenario.duration_s if duration_s is None else float(duration_s)
+    period = scenario.controller.period_s
+    t = np.arange(0.0, duration + 0.5 * period, period)
+    x, xd, xdd = scenario.desired_trajectory().evaluate(t)
     h, c, g = task_space_dynamics_batch(params, x, xd)
-    model = perturbed(params, inertia_scale, kinematic_scale)
-    h_hat, c_hat, g_hat = task_space_dynamics_batch(model, x, xd)
+    h_hat, c_hat, g_hat = task_space_dynamics_batch(scenario.controller_model(params), x, xd)
     torque = (
         np.einsum("nij,nj->ni", h - h_hat, xdd) + np.einsum("nij,nj->ni", c - c_hat, xd) + g - g_hat
     )
-    if disturbance:
-        torque = torque - joint_disturbance(t)
+    if scenario.disturbance.enabled:
+        torque = torque - scenario.disturbance.build().evaluate(t)
     nu = np.linalg.solve(h_hat, torque[..., None])[..., 0]
-    return TrajectoryInputs(t, x, xd, xdd, np.linalg.solve(h, h_hat), nu)
+    return TrajectoryInputs(scenario.name, t, x, xd, xdd, np.linalg.solve(h, h_hat), nu)
+
+
+def scenario_noise(scenario: Scenario) -> UniformNoiseSequence | None:
+    """The scenario's measurement noise as the simulation draws it (``MeasurementNoise``:
+    sample k on the tick at t_k; amplitudes by ``signals.noise_amplitudes``), or None."""
+    percent = scenario.noise.percent_of_peak
+    if percent <= 0.0:
+        return None
+    amplitude = noise_amplitudes(scenario.desired_trajectory(), percent)
+    return UniformNoiseSequence(amplitude, scenario.seed)
 
 
 def trajectory_blocks(family_name: str, inputs: TrajectoryInputs, block_steps: int = 10):
@@ -1189,20 +1296,23 @@ def trajectory_blocks(family_name: str, inputs: TrajectoryInputs, block_steps: i
 
 @dataclass(frozen=True)
 class ErrorModelRun:
-    """A digital (1 kHz, zero-order hold) run of one law on the error model.
+    """A digital (zero-order hold) run of one law on the error model.
 
-    t (N+1,) s; e, edot (N+1, 3) the true errors; eta_hat (N+1, 3) the PC's estimate (zeros
-    for the other laws); eta (N+1, 3) the uncertainty of Eq. (38), eta = xddot - a_r, during
-    the tick that starts at t (its last row repeats the previous one).
+    t (N+1,) s; e, edot (N+1, 3) the true errors; eta_hat (N+1, 3) the PC's estimate used at
+    each tick (zeros for the other laws); eta (N+1, 3) the uncertainty of Eq. (38),
+    eta = xddot - a_r, during the tick that starts at t (its last row repeats the previous
+    one); measured (N+1, 6) the (x, xdot) the law saw (noise included).
     """
 
-    law: str
+    controller: str
+    kind: str
     variant: str
     t: np.ndarray
     e: np.ndarray
     edot: np.ndarray
     eta_hat: np.ndarray
     eta: np.ndarray
+    measured: np.ndarray
 
     @property
     def max_error_deg(self) -> float:
@@ -1214,60 +1324,46 @@ class ErrorModelRun:
 
 
 def simulate_error_model(
-    law: str,
+    setup: ControllerSetup,
     inputs: TrajectoryInputs,
-    spec: ControllerSpec | None = None,
-    variant: str = "proof",
-    noise: tuple[float, float] | None = None,
-    seed: int = 0,
+    noise: UniformNoiseSequence | None = None,
 ) -> ErrorModelRun:
-    """Run a law of Table III, as its equations read, on the error model along a trajectory.
+    """Run a law of ``control_laws`` on the error model along a trajectory.
 
-    Each tick k (period T): the controller sees e, edot (plus seeded uniform noise of
-    amplitudes ``noise`` = (rad, rad/s) if given) and commands a_k = xddot_d,k + f_k with
-    f_k its feedback (CTC: Kp e + Kd edot; SMC: + gamma sat((A e + edot)/phi_b); PC:
-    + delta_a(h, etâ) of ``variant``, etâ by forward Euler of 2 Ga h; SMC + TDE:
-    a_k = u_k + a_{k-1} - xddot_{k-1} with xddot_{k-1} the backward difference of the measured
-    rate, the TDE law in acceleration form with Ĥ and Ĉ xdot + Ĝ held over a tick). Over the
-    tick ë = xddot_d - xddot is constant: xddot = xddot_d + Δ_k (a_k - xddot_d,k) - Δ_k ν_k,
-    and e, edot are propagated exactly. This is the model the certificates are about,
-    with the sat and the literal PC's s(h) kept nonlinear.
+    Each tick k (period T of ``setup``): the law sees x = x_d - e, xdot = xdot_d - edot plus
+    the noise sample k of ``noise`` (the sequence the simulation draws, so a run and its
+    error model see the same noise) and commands a_k (:func:`commanded_acceleration`: the
+    law's own acceleration; PC: etâ by forward Euler of ``pc_adaptation_rate`` as ``pc_law``
+    does; SMC + TDE: a_k = u_k + a_{k-1} - xddot_{k-1}, xddot_{k-1} the backward difference of
+    the measured rate, the law in acceleration form with Ĥ and Ĉ xdot + Ĝ held over a tick,
+    a_0 = u_0 as the law's first tick). Over the tick ë = xddot_d - xddot is constant:
+    xddot = xddot_d + Δ_k (a_k - xddot_d,k) - Δ_k ν_k, and e, edot are propagated exactly.
+    This is the model the certificates are about, with the sat and the literal PC's s(h)
+    kept nonlinear.
     """
-    spec = spec or paper_controller(law)
-    if spec.kind != law:
-        raise ParameterError(f"spec is for {spec.kind!r}; expected {law!r}")
-    period = spec.period_s
+    law, gains, period = setup.kind, setup.gains, setup.period_s
     n = len(inputs.t) - 1
-    rng = np.random.default_rng(seed)
     e, edot = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
     eta_hat, eta = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
-    a_previous, edot_measured_previous = None, None
-    pc = spec.pc
-    for k in range(n):
-        e_m, edot_m = e[k], edot[k]
+    measured = np.full((n + 1, 6), np.nan)
+    a_previous, xdot_measured_previous = None, None
+    for k in range(n + 1):
+        x_m, xdot_m = inputs.x_d[k] - e[k], inputs.xdot_d[k] - edot[k]
         if noise is not None:
-            e_m = e_m + rng.uniform(-noise[0], noise[0], 3)
-            edot_m = edot_m + rng.uniform(-noise[1], noise[1], 3)
-        feedback = spec.kp @ e_m + spec.kd @ edot_m
-        if law in ("smc", "smc_tde"):
-            sigma = spec.surface @ e_m + edot_m
-            feedback = feedback + spec.switching @ np.clip(sigma / spec.boundary_layer, -1, 1)
+            sample = noise.sample(k)
+            x_m, xdot_m = x_m + sample[:3], xdot_m + sample[3:]
+        measured[k, :3], measured[k, 3:] = x_m, xdot_m
+        if k == n:
+            break
+        desired = Desired(inputs.x_d[k], inputs.xdot_d[k], inputs.xddot_d[k])
+        a = commanded_acceleration(setup, x_m, xdot_m, desired, eta_hat[k])
         if law == "pc":
-            h = pc.P @ (-edot_m - pc.backstepping @ e_m)
-            if variant == "proof":
-                feedback = feedback - h - eta_hat[k]
-            else:
-                norm = max(float(np.linalg.norm(h)), pc.epsilon)
-                feedback = feedback - h - eta_hat[k] * h / norm
-            eta_hat[k + 1] = eta_hat[k] + period * 2.0 * pc.adaptation @ h
-        a = inputs.xddot_d[k] + feedback
+            h = control_laws.backstepping_errors(gains, x_m, xdot_m, desired).h
+            eta_hat[k + 1] = eta_hat[k] + period * control_laws.pc_adaptation_rate(gains, h)
         if law == "smc_tde":
             if a_previous is not None:
-                rate_change = (inputs.xdot_d[k] - inputs.xdot_d[k - 1]) - (
-                    edot_m - edot_measured_previous
-                )
-                a = a + a_previous - rate_change / period
-            edot_measured_previous = edot_m
+                a = a + a_previous - (xdot_m - xdot_measured_previous) / period
+            xdot_measured_previous = xdot_m
         delta, nu = inputs.delta[k], inputs.nu[k]
         xddot = inputs.xddot_d[k] + delta @ (a - inputs.xddot_d[k]) - delta @ nu
         eta[k] = xddot - a
@@ -1279,86 +1375,137 @@ def simulate_error_model(
             e[k + 2 :], edot[k + 2 :] = np.nan, np.nan
             break
     eta[n] = eta[n - 1]
-    if law != "pc":
-        eta_hat[:] = 0.0
-    return ErrorModelRun(law, variant if law == "pc" else "", inputs.t, e, edot, eta_hat, eta)
+    return ErrorModelRun(setup.name, law, setup.variant, inputs.t, e, edot, eta_hat, eta, measured)
+
+
+# -- the error model against the full explicit model ---------------------------------------------
+def explicit_model_run(scenario: Scenario, duration_s: float | None = None):
+    """A run of ``scenario`` with the full explicit model as the plant:
+    ``diagrams.run_scenario.simulate(scenario, duration_s=..., plant="explicit")`` (the
+    digital controller of ``rspm_drake.controllers``, its noise and disturbance). Returns the
+    ``RunResult``."""
+    from diagrams.run_scenario import simulate  # Drake diagrams: imported only when used
+
+    return simulate(scenario, duration_s=duration_s, plant="explicit", progress=False)
+
+
+@dataclass(frozen=True)
+class EstimateLog:
+    """The PC's estimate along a run: the etâ the law used at each tick, and how it was read.
+
+    eta_hat : (N, 3) etâ used at tick k (rad/s²).
+    lag : 0 if ``signals["internal_state"][k]`` is the etâ used at tick k, 1 if it is the
+        one after tick k (the update's result); found by replaying the law's update.
+    replay_difference : max ‖logged - replayed‖ / max(‖logged‖) at that lag (the replay
+        uses the logged measured state; it differs from the controller's own sample by the
+        1 us sampling lead).
+    """
+
+    eta_hat: np.ndarray
+    lag: int
+    replay_difference: float
+
+
+def run_estimate(result) -> EstimateLog:
+    """etâ of a PC ``RunResult`` (its logged ``internal_state``), aligned to the ticks by
+    replaying etâ_{k+1} = etâ_k + T · ``pc_adaptation_rate(h_k)`` (``pc_law``'s update) on
+    the logged measured state.
+
+    Raises
+    ------
+    ParameterError
+        The run is not a PC run or has no logged internal state.
+    """
+    scenario = result.scenario
+    if scenario.controller.kind != "pc" or "internal_state" not in result.signals:
+        raise ParameterError(f"run {scenario.run_name} is not a PC run with an internal state")
+    gains, period = scenario.gains(), scenario.controller.period_s
+    logged = np.asarray(result.signals["internal_state"], dtype=float)
+    seen = result.signals.get("measured", np.hstack([result.x, result.xdot]))
+    _, _, xddot_d = scenario.desired_trajectory().evaluate(result.t)
+    replay = np.zeros((len(result.t) + 1, 3))
+    replay[0] = control_laws.pc_initial_state()
+    for k in range(len(result.t)):
+        desired = Desired(result.x_d[k], result.xdot_d[k], xddot_d[k])
+        h = control_laws.backstepping_errors(gains, seen[k, :3], seen[k, 3:], desired).h
+        replay[k + 1] = replay[k] + period * control_laws.pc_adaptation_rate(gains, h)
+    scale = max(float(np.linalg.norm(logged, axis=1).max()), 1e-300)
+    differences = [
+        float(np.linalg.norm(logged - replay[lag : lag + len(logged)], axis=1).max()) / scale
+        for lag in (0, 1)
+    ]
+    lag = int(np.argmin(differences))
+    used = logged if lag == 0 else np.vstack([replay[:1], logged[:-1]])
+    return EstimateLog(used, lag, differences[lag])
 
 
 @dataclass(frozen=True)
 class ModelValidation:
-    """The error model against a run of the full explicit model (same law, same model)."""
+    """The error model against a run of the full explicit model (same law, gains, model,
+    trajectory, disturbance and noise sequence: one shipped scenario).
 
-    law: str
+    full_stable / full_reason : the explicit run's verdict. *_deg : max ‖e‖ of each, the
+    largest |‖e_full‖ - ‖e_model‖| and the largest ‖e_full - e_model‖, degrees, over the
+    samples both have. PC only (else nan): eta_hat_peak, the largest ‖etâ‖ of the explicit
+    run, and eta_hat_difference, the largest ‖etâ_full - etâ_model‖ (rad/s²); estimate, how
+    the logged etâ was aligned (:func:`run_estimate`).
+    """
+
+    scenario: str
+    controller: str
     scales: tuple
+    noise: bool
     duration_s: float
+    full_stable: bool
+    full_reason: str
     full_max_deg: float
     error_model_max_deg: float
     max_difference_deg: float
-
-
-def explicit_model_run(
-    params: RobotParams,
-    inertia_scale: float,
-    kinematic_scale: float,
-    law: str = "ctc",
-    duration_s: float = 2.0,
-    substeps: int = 2,
-) -> tuple[np.ndarray, np.ndarray]:
-    """(t, ‖e(t)‖) of a digital (1 kHz, zero-order hold) CTC or SMC run of the full explicit
-    model (``forward_dynamics`` of the nominal plant, RK4 with ``substeps`` per tick), the
-    controller using ``perturbed(params, inertia_scale, kinematic_scale)``: the reference the
-    error model is checked against."""
-    if law not in ("ctc", "smc"):
-        raise ParameterError(f"law = {law!r}; expected ctc or smc")
-    spec = paper_controller(law)
-    model = perturbed(params, inertia_scale, kinematic_scale)
-    period = spec.period_s
-    t = np.arange(0.0, duration_s + 0.5 * period, period)
-    _, x_d, xdot_d, xddot_d = paper_trajectories(t)[0]
-    state = np.zeros(6)
-    errors = np.zeros(len(t))
-    dt = period / substeps
-
-    def rhs(s, tau):
-        return np.concatenate([s[3:], forward_dynamics(params, s[:3], s[3:], tau)])
-
-    for k in range(len(t) - 1):
-        x, v = state[:3], state[3:]
-        e, edot = x_d[k] - x, xdot_d[k] - v
-        a = xddot_d[k] + spec.kd @ edot + spec.kp @ e
-        if law == "smc":
-            sigma = spec.surface @ e + edot
-            a = a + spec.switching @ np.clip(sigma / spec.boundary_layer, -1.0, 1.0)
-        h, c, g = task_space_dynamics(model, x, v)
-        tau = h @ a + c @ v + g
-        for _ in range(substeps):
-            k1 = rhs(state, tau)
-            k2 = rhs(state + 0.5 * dt * k1, tau)
-            k3 = rhs(state + 0.5 * dt * k2, tau)
-            k4 = rhs(state + dt * k3, tau)
-            state = state + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        errors[k + 1] = np.linalg.norm(x_d[k + 1] - state[:3])
-    return t, errors
+    max_error_difference_deg: float
+    eta_hat_peak: float = np.nan
+    eta_hat_difference: float = np.nan
+    estimate: EstimateLog | None = None
 
 
 def validate_error_model(
-    params: RobotParams,
-    inertia_scale: float,
-    kinematic_scale: float,
-    law: str = "ctc",
-    duration_s: float = 2.0,
+    scenario: Scenario, duration_s: float | None = None, result=None
 ) -> ModelValidation:
-    """Max ‖e‖ of the error model (Δ and ν evaluated at x_d) and of the full explicit model
-    for the same digital law and model, and their largest difference (degrees)."""
-    _, full = explicit_model_run(params, inertia_scale, kinematic_scale, law, duration_s)
-    inputs = trajectory_inputs(params, inertia_scale, kinematic_scale, duration_s=duration_s)
-    run = simulate_error_model(law, inputs)
-    approx = np.linalg.norm(run.e, axis=1)
+    """The error model of ``scenario`` (Δ and ν evaluated at x_d) against its explicit-plant
+    run (:func:`explicit_model_run`, or ``result`` if given) over ``duration_s``."""
+    result = explicit_model_run(scenario, duration_s) if result is None else result
+    duration = float(result.scenario.duration_s)
+    setup = ControllerSetup.from_scenario(scenario)
+    inputs = trajectory_inputs(scenario, duration)
+    run = simulate_error_model(setup, inputs, scenario_noise(scenario))
+    n = min(len(result.t), len(run.t))
+    if not np.allclose(result.t[:n], run.t[:n], rtol=0.0, atol=1e-9):
+        raise ParameterError("the explicit run and the error model are not on the same ticks")
+    e_full = result.x_d[:n] - result.x[:n]
+    e_model = run.e[:n]
+    finite = np.all(np.isfinite(e_model), axis=1)
+    full_norm, model_norm = np.linalg.norm(e_full, axis=1), np.linalg.norm(e_model, axis=1)
+    eta_peak = eta_difference = np.nan
+    estimate = None
+    if scenario.controller.kind == "pc":
+        estimate = run_estimate(result)
+        eta_peak = float(np.linalg.norm(estimate.eta_hat[:n], axis=1).max())
+        gap = estimate.eta_hat[:n][finite] - run.eta_hat[:n][finite]
+        eta_difference = float(np.linalg.norm(gap, axis=1).max())
     return ModelValidation(
-        law,
-        (inertia_scale, kinematic_scale),
-        duration_s,
-        float(np.degrees(full.max())),
-        float(np.degrees(approx.max())),
-        float(np.degrees(np.abs(full - approx).max())),
+        scenario=scenario.name,
+        controller=scenario.controller.name,
+        scales=(scenario.model.inertia_scale, scenario.model.kinematic_scale),
+        noise=scenario.noise.percent_of_peak > 0.0,
+        duration_s=duration,
+        full_stable=result.stable,
+        full_reason=result.verdict.reason,
+        full_max_deg=float(np.degrees(full_norm.max())),
+        error_model_max_deg=float(np.degrees(np.nanmax(model_norm))),
+        max_difference_deg=float(np.degrees(np.abs(full_norm - model_norm)[finite].max())),
+        max_error_difference_deg=float(
+            np.degrees(np.linalg.norm(e_full - e_model, axis=1)[finite].max())
+        ),
+        eta_hat_peak=eta_peak,
+        eta_hat_difference=eta_difference,
+        estimate=estimate,
     )

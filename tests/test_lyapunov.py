@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from analysis import lyapunov
-from analysis.lyapunov import BacksteppingGains
+from rspm_drake import control_laws
+from rspm_drake.control_laws import PcGains
 from rspm_drake.errors import ParameterError
 
 
@@ -30,7 +31,7 @@ def test_corrected_eq50_solves_to_1e12_and_is_positive_definite(seed):
         b, upsilon = 10.0 * np.eye(3), 20.0 * np.eye(3)
     else:
         b, upsilon = _random_case(seed, n=3 + seed % 2)
-    solution = lyapunov.solve_backstepping_lyapunov(b, upsilon)
+    solution = lyapunov.check_backstepping_lyapunov(b, upsilon)
     p = solution.P
     residual = np.abs((-b).T @ p + p @ (-b) + upsilon).max()
     assert residual <= 1e-12 * np.abs(upsilon).max()
@@ -85,16 +86,16 @@ def test_singular_printed_map_goes_to_an_sdp_that_says_infeasible():
 )
 def test_bad_eq50_inputs_raise_parameter_error(b, upsilon):
     with pytest.raises(ParameterError):
-        lyapunov.solve_backstepping_lyapunov(b, upsilon)
+        lyapunov.check_backstepping_lyapunov(b, upsilon)
 
 
 # -- V_C ---------------------------------------------------------------------------------------
-def _vdot_by_chain_rule(gains, z1, z2, eta_hat, eta, variant):
+def _vdot_by_chain_rule(gains, z1, z2, eta_hat, eta):
     """V̇_C from ∂V/∂state · statedot with the dynamics of Eqs. (42)-(43), (54), etȧ = 0."""
     b, p, ga_inv = gains.backstepping, gains.P, np.linalg.inv(gains.adaptation)
     z_bar = z2 + b @ z1
     h = p @ z_bar
-    d = lyapunov.delta_a(gains, h, eta_hat, variant)
+    d = control_laws.pc_delta_a(gains, h, eta_hat)
     z1_dot = z2
     z2_dot = -gains.kd @ z2 - gains.kp @ z1 + d + eta
     z_bar_dot = z2_dot + b @ z1_dot
@@ -105,21 +106,22 @@ def _vdot_by_chain_rule(gains, z1, z2, eta_hat, eta, variant):
 @pytest.mark.parametrize("seed", range(5))
 def test_quadratic_form_equals_vdot_from_the_dynamics(seed):
     rng = np.random.default_rng(seed)
-    gains = BacksteppingGains()
+    gains = PcGains()
     m = lyapunov.vdot_quadratic_form(gains)
     z1, z2, eta_hat, eta = rng.normal(size=(4, 3))
-    direct = _vdot_by_chain_rule(gains, z1, z2, eta_hat, eta, "proof")
+    direct = _vdot_by_chain_rule(gains, z1, z2, eta_hat, eta)
     zeta = np.concatenate([z1, z2 + gains.backstepping @ z1])
     np.testing.assert_allclose(zeta @ m @ zeta, direct, rtol=1e-12, atol=1e-9)
 
 
-def _simulate_pc_error(gains, z0, eta, variant, duration=0.5, dt=2e-5):
-    """RK4 of the PC error dynamics (Eqs. (42)-(43), (54)) with a constant eta."""
+def _simulate_pc_error(gains, z0, eta, duration=0.5, dt=2e-5):
+    """RK4 of the PC error dynamics (Eqs. (42)-(43), (54)) with a constant eta, delta_a of
+    ``control_laws`` for ``gains.variant``."""
 
     def rhs(state):
         z1, z2, eta_hat = state[:3], state[3:6], state[6:]
         h = gains.P @ (z2 + gains.backstepping @ z1)
-        d = lyapunov.delta_a(gains, h, eta_hat, variant)
+        d = control_laws.pc_delta_a(gains, h, eta_hat)
         return np.concatenate(
             [z2, -gains.kd @ z2 - gains.kp @ z1 + d + eta, 2.0 * gains.adaptation @ h]
         )
@@ -139,13 +141,13 @@ def _simulate_pc_error(gains, z0, eta, variant, duration=0.5, dt=2e-5):
 
 @pytest.mark.parametrize("variant", ["proof", "literal"])
 def test_vdot_terms_add_up_along_a_run(variant):
-    gains = BacksteppingGains()
+    gains = PcGains(variant=variant)
     rng = np.random.default_rng(7)
     z0 = np.concatenate([rng.normal(scale=0.01, size=6), np.zeros(3)])
     eta = np.array([0.3, -0.2, 0.1])
-    t, s = _simulate_pc_error(gains, z0, eta, variant, duration=0.2)
+    t, s = _simulate_pc_error(gains, z0, eta, duration=0.2)
     report = lyapunov.lyapunov_decrease(
-        t, s[:, :3], s[:, 3:6], s[:, 6:], np.tile(eta, (t.size, 1)), gains, variant
+        t, s[:, :3], s[:, 3:6], s[:, 6:], np.tile(eta, (t.size, 1)), gains
     )
     v_dot_scale = np.abs(report.V_dot).max()
     # pi = 0 for a constant eta (up to round-off of np.gradient on a non-uniform grid); the
@@ -158,12 +160,12 @@ def test_vdot_terms_add_up_along_a_run(variant):
 
 
 def test_vc_increases_from_the_witness_state_with_the_paper_gains():
-    gains = BacksteppingGains()
+    gains = PcGains()
     verdict = lyapunov.classify_quadratic_form(gains, lyapunov.vdot_quadratic_form(gains))
     assert not verdict.negative_definite and verdict.witness_value > 0.0
     z1, z2 = -verdict.witness_e, -verdict.witness_edot
     z0 = np.concatenate([0.01 * z1, 0.01 * z2, np.zeros(3)])
-    t, s = _simulate_pc_error(gains, z0, np.zeros(3), "proof", duration=0.02)
+    t, s = _simulate_pc_error(gains, z0, np.zeros(3), duration=0.02)
     report = lyapunov.lyapunov_decrease(t, s[:, :3], s[:, 3:6], s[:, 6:], np.zeros_like(s[:, :3]))
     assert report.V[5] > report.V[0]  # V_C grows although eta is constant (Assumption 1)
     assert report.intervals and report.intervals[0][0] == 0.0
@@ -172,15 +174,15 @@ def test_vc_increases_from_the_witness_state_with_the_paper_gains():
 
 @pytest.mark.parametrize("seed", range(3))
 def test_vc_never_increases_with_the_decoupling_gain(seed):
-    base = BacksteppingGains()
-    gains = BacksteppingGains(kp=lyapunov.decoupling_kp(base))
+    base = PcGains()
+    gains = PcGains(kp=lyapunov.decoupling_kp(base))  # the other gains as Table III
     assert lyapunov.classify_quadratic_form(
         gains, lyapunov.vdot_quadratic_form(gains)
     ).negative_definite
     rng = np.random.default_rng(seed)
     z0 = np.concatenate([rng.normal(scale=0.01, size=6), rng.normal(scale=0.1, size=3)])
     eta = rng.normal(scale=0.5, size=3)
-    t, s = _simulate_pc_error(gains, z0, eta, "proof", duration=0.3)
+    t, s = _simulate_pc_error(gains, z0, eta, duration=0.3)
     report = lyapunov.lyapunov_decrease(
         t, s[:, :3], s[:, 3:6], s[:, 6:], np.tile(eta, (t.size, 1)), gains
     )
@@ -189,7 +191,7 @@ def test_vc_never_increases_with_the_decoupling_gain(seed):
 
 
 def test_printed_eq55_form_differs_from_the_true_form():
-    gains = BacksteppingGains()
+    gains = PcGains()
     true = lyapunov.vdot_quadratic_form(gains)
     printed = lyapunov.printed_vdot_quadratic_form(gains)
     # the difference is -z1ᵀBz1 + z1ᵀz̄ + 2 z̄ᵀΥz̄ (with 2 sym(PB) = Υ): never zero
@@ -210,27 +212,65 @@ def test_decrease_report_rejects_bad_logs():
         bad = z.copy()
         bad[3, 1] = np.nan
         lyapunov.lyapunov_decrease(t, z, bad, z, z)
-    with pytest.raises(ParameterError, match="variant"):
-        lyapunov.lyapunov_decrease(t, z, z, z, z, variant="other")
+    with pytest.raises(ValueError, match="measured has shape"):
+        lyapunov.decrease_along_run(t, z, z, z, z, z, z, measured=np.zeros((10, 3)))
+    with pytest.raises(ParameterError, match="difference"):
+        lyapunov.decrease_along_run(t, z, z, z, z, z, z, difference="backward")
 
 
 def test_decrease_along_run_rebuilds_eta_from_a_task_space_log():
     from analysis import robustness
-    from rspm_drake.params import RobotParams
 
-    inputs = robustness.trajectory_inputs(RobotParams.paper(), 1.3, 1.15, duration_s=2.0)
-    run = robustness.simulate_error_model("pc", inputs)
+    scenario = robustness.paper_scenario("upper_bound", "pc")
+    setup = robustness.ControllerSetup.from_scenario(scenario)
+    inputs = robustness.trajectory_inputs(scenario, duration_s=2.0)
+    run = robustness.simulate_error_model(setup, inputs)
     x, xdot = inputs.x_d - run.e, inputs.xdot_d - run.edot
-    from_log = lyapunov.decrease_along_run(
-        run.t, x, xdot, inputs.x_d, inputs.xdot_d, inputs.xddot_d, run.eta_hat
-    )
-    exact = lyapunov.lyapunov_decrease(run.t, -run.e, -run.edot, run.eta_hat, run.eta)
+    args = (run.t, x, xdot, inputs.x_d, inputs.xdot_d, inputs.xddot_d, run.eta_hat, setup.gains)
+    from_log = lyapunov.decrease_along_run(*args)
+    exact = lyapunov.lyapunov_decrease(run.t, -run.e, -run.edot, run.eta_hat, run.eta, setup.gains)
     np.testing.assert_allclose(from_log.terms["quadratic"], exact.terms["quadratic"], rtol=1e-12)
     # forward differences of xdot recover the held acceleration of each tick, up to the
     # O(T) difference between xddot_d(t_k) and the mean of xddot_d over the tick
     np.testing.assert_allclose(from_log.V, exact.V, rtol=0, atol=1e-4 * exact.V.max())
-    central = lyapunov.decrease_along_run(
-        run.t, x, xdot, inputs.x_d, inputs.xdot_d, inputs.xddot_d, run.eta_hat,
-        difference="central",
-    )  # fmt: skip
+    central = lyapunov.decrease_along_run(*args, difference="central")
     assert np.abs(central.V - exact.V).max() > 1e3 * np.abs(from_log.V - exact.V).max()
+
+
+def test_decrease_along_run_uses_the_measured_state_for_the_law():
+    """With noise, a_r is what the law computed from the measured state: eta = xddot - a_r is
+    the error model's own eta (which uses the same noise sequence), not the noise-free one."""
+    from analysis import robustness
+
+    scenario = robustness.paper_scenario("upper_bound", "pc")
+    assert scenario.noise.percent_of_peak > 0.0
+    setup = robustness.ControllerSetup.from_scenario(scenario)
+    inputs = robustness.trajectory_inputs(scenario, duration_s=1.0)
+    run = robustness.simulate_error_model(setup, inputs, robustness.scenario_noise(scenario))
+    x, xdot = inputs.x_d - run.e, inputs.xdot_d - run.edot
+    args = (run.t, x, xdot, inputs.x_d, inputs.xdot_d, inputs.xddot_d, run.eta_hat, setup.gains)
+    with_measured = lyapunov.decrease_along_run(*args, measured=run.measured)
+    exact = lyapunov.lyapunov_decrease(run.t, -run.e, -run.edot, run.eta_hat, run.eta, setup.gains)
+    without = lyapunov.decrease_along_run(*args)
+    scale = np.abs(exact.V_dot).max()
+    error_with = np.abs(with_measured.V_dot - exact.V_dot).max()
+    assert error_with <= 1e-2 * scale  # forward-difference error only
+    assert np.abs(without.V_dot - exact.V_dot).max() > 3.0 * error_with
+
+
+def test_reference_acceleration_is_the_bracket_of_the_pc_law():
+    """a_r of Eq. (37) times Ĥ plus Ĉ xdot + Ĝ is the torque of control_laws.pc_law."""
+    from rspm_drake.params import RobotParams, perturbed
+
+    model = perturbed(RobotParams.paper(), 1.3, 1.15)
+    rng = np.random.default_rng(5)
+    for variant in control_laws.PC_VARIANTS:
+        gains = PcGains(variant=variant)
+        x, x_d = np.radians(rng.uniform(-20, 20, (2, 3)))
+        xdot, xdot_d, xddot_d, eta_hat = rng.uniform(-1, 1, (4, 3))
+        desired = control_laws.Desired(x_d, xdot_d, xddot_d)
+        tau, _ = control_laws.pc_law(model, gains, x, xdot, desired, eta_hat, 1e-3)
+        terms = control_laws.model_terms(model, x, xdot)
+        a_r = lyapunov.reference_acceleration(gains, x, xdot, desired, eta_hat)
+        np.testing.assert_allclose(terms.H @ a_r + terms.C_xdot + terms.G, tau, rtol=1e-12,
+                                   atol=1e-12)  # fmt: skip

@@ -1,5 +1,7 @@
 """Certified robustness: known answers, infeasibility, re-checks, bound vs simulation."""
 
+import dataclasses
+
 import cvxpy as cp
 import numpy as np
 import pytest
@@ -7,10 +9,16 @@ from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
 from analysis import robustness
+from rspm_drake import control_laws
+from rspm_drake.control_laws import Desired
 from rspm_drake.errors import ParameterError
 from rspm_drake.params import RobotParams
+from rspm_drake.scenario import PAPER_SCENARIOS, load_scenario_file, paper_scenario_path
 
-K = 225.0  # CTC gains of Table III, Kp = Kd = K I
+CTC = robustness.paper_controller("ctc")  # the shipped CTC: Kp = Kd = K I (Table III)
+K = float(CTC.gains.kp[0, 0])
+assert np.array_equal(CTC.gains.kp, K * np.eye(3)) and np.array_equal(CTC.gains.kd, K * np.eye(3))
+RADIUS_TOLERANCE = 1e-3  # bisection stops when failed - certified <= this x certified
 
 
 def _double_integrators(r: float) -> robustness.ErrorFamily:
@@ -41,9 +49,6 @@ def _analytic_ellipsoid_bound(kp: float, kd: float, nu_bar: float) -> float:
     result = minimize_scalar(bound, bounds=(1e-9, 2 * slowest - 1e-9), method="bounded",
                              options={"xatol": 1e-12})  # fmt: skip
     return float(result.fun)
-
-
-RADIUS_TOLERANCE = 1e-3  # bisection stops when failed - certified <= this x certified
 
 
 def test_double_integrator_radius_is_just_below_one_and_matches_the_analytic_value():
@@ -119,9 +124,12 @@ def test_ellipsoid_bound_is_never_below_the_simulated_worst_error(family_name):
     params = RobotParams.paper()
     ops = robustness.operating_set(n_box=6, n_trajectory=6, n_tube=1, seed=2)
     mismatch = robustness.MismatchModel(params, ops)
-    samples = mismatch.delta(np.array([[1.3, 1.15]]))
+    scenario = robustness.paper_scenario("upper_bound")
+    samples = mismatch.delta(
+        np.array([[scenario.model.inertia_scale, scenario.model.kinematic_scale]])
+    )
     family = robustness.error_family(family_name, samples.delta)
-    inputs = robustness.trajectory_inputs(params, 1.3, 1.15, duration_s=3.0)
+    inputs = robustness.trajectory_inputs(scenario, duration_s=3.0, params=params)
     nu_bar = float(np.linalg.norm(inputs.nu, axis=1).max())
     blocks = robustness.trajectory_blocks(family_name, inputs)
     # the trajectory's own Δ must be in the family for the comparison to be fair
@@ -148,7 +156,7 @@ def test_double_integrator_worst_frozen_input_reaches_the_l1_norm():
 def test_sampled_family_is_the_exact_zero_order_hold_discretization():
     rng = np.random.default_rng(4)
     delta = np.eye(3) + 0.2 * rng.normal(size=(2, 3, 3))
-    period = robustness.paper_controller("ctc").period_s
+    period = CTC.period_s
     sampled = robustness.error_family("ctc_sampled", delta)
     augmented = np.zeros((9, 9))
     augmented[0:3, 3:6] = np.eye(3)
@@ -168,7 +176,9 @@ def test_mismatch_of_the_nominal_model_is_the_identity_and_inertia_scales_it():
     nominal = mismatch.delta(np.array([[1.0, 1.0]]))
     np.testing.assert_allclose(nominal.delta, np.broadcast_to(np.eye(3), nominal.delta.shape),
                                atol=1e-12)  # fmt: skip
-    np.testing.assert_allclose(mismatch.nu(1.0, 1.0), 0.0, atol=1e-10)
+    np.testing.assert_allclose(
+        mismatch.nu(robustness.paper_scenario("ideal")), 0.0, atol=1e-10
+    )  # the ideal scenario's model is the plant's
     heavier = mismatch.delta(np.array([[1.3, 1.0]]))  # H is linear in masses and inertias
     np.testing.assert_allclose(heavier.delta, 1.3 * nominal.delta, rtol=1e-12, atol=1e-12)
 
@@ -181,20 +191,126 @@ def test_operating_set_is_reproducible_by_seed():
     assert not np.array_equal(a.X, c.X)
 
 
-@pytest.mark.parametrize("law", ["ctc", "smc"])
-def test_error_model_agrees_with_the_explicit_model(law):
-    """The Δ/ν error model against a run of the full explicit model (1 kHz law, ZOH, RK4)."""
-    params = RobotParams.paper()
-    t, full = robustness.explicit_model_run(params, 1.3, 1.15, law, duration_s=1.5)
-    inputs = robustness.trajectory_inputs(params, 1.3, 1.15, duration_s=1.5)
-    np.testing.assert_array_equal(t, inputs.t)
-    approx = np.linalg.norm(robustness.simulate_error_model(law, inputs).e, axis=1)
-    peak = full.max()
-    assert peak > np.radians(0.5)  # a real test: the model error matters here
+@pytest.mark.parametrize("controller", ["ctc", "smc", "pc", "pc_literal"])
+def test_error_model_agrees_with_the_explicit_model(controller):
+    """The Δ/ν error model against a run of the full explicit model (simulate(...,
+    plant="explicit"): the digital law, ZOH, the shipped scenario with its noise sequence).
+
+    Not SMC + TDE: its acceleration-form error model holds Ĥ and Ĉ xdot + Ĝ over a tick and
+    follows the law's period-2 torque oscillation under this model only roughly (the report
+    shows that agreement, about 7 % of the peak error here)."""
+    scenario = robustness.paper_scenario("upper_bound", controller)
+    assert scenario.noise.percent_of_peak > 0.0  # both see the same noise samples
+    result = robustness.explicit_model_run(scenario, duration_s=0.5)
+    assert result.stable
+    validation = robustness.validate_error_model(scenario, result=result)
+    peak = np.radians(validation.full_max_deg)
+    assert peak > np.radians(0.02)  # a real test: the model error matters here
     # Δ and ν are evaluated at x_d instead of x: agreement to a few per cent of the peak
-    assert np.abs(full - approx).max() <= 0.06 * peak
-    # and the error model is not trivially equal to the plant's own tracking of x_d
-    assert np.abs(full - approx).max() > 0.0
+    assert np.radians(validation.max_error_difference_deg) <= 0.03 * peak
+    assert validation.max_error_difference_deg > 0.0  # not the plant's own run
+    if scenario.controller.kind == "pc":  # the estimate etâ agrees too
+        assert validation.eta_hat_difference <= 0.03 * validation.eta_hat_peak
+
+
+def test_logged_estimate_is_the_laws_update_replayed():
+    scenario = robustness.paper_scenario("upper_bound", "pc")
+    result = robustness.explicit_model_run(scenario, duration_s=0.3)
+    estimate = robustness.run_estimate(result)
+    # the replay uses the logged measured state, 1 us after the controller's own sample
+    assert estimate.replay_difference < 1e-4
+    assert estimate.eta_hat.shape == result.x.shape
+    np.testing.assert_array_equal(estimate.eta_hat[0], control_laws.pc_initial_state())
+    with pytest.raises(ParameterError, match="not a PC run"):
+        robustness.run_estimate(robustness.explicit_model_run(
+            robustness.paper_scenario("upper_bound", "ctc"), duration_s=0.01))  # fmt: skip
+
+
+# -- the analysis reads the laws and the scenario files ----------------------------------------
+def test_feedback_matrices_are_the_jacobians_of_the_laws():
+    smc = robustness.paper_controller("smc").gains
+    pc = robustness.paper_controller("pc").gains
+    k, rate = robustness.law_feedback(CTC)
+    np.testing.assert_allclose(k, np.hstack([CTC.gains.kp, CTC.gains.kd]), rtol=1e-9)
+    assert rate is None
+    k, _ = robustness.law_feedback(robustness.paper_controller("smc"))
+    gain = smc.switching / smc.boundary_layer
+    expected = np.hstack([smc.kp + gain @ smc.surface, smc.kd + gain])
+    np.testing.assert_allclose(k, expected, rtol=1e-9)
+    vertices = robustness._sector_feedbacks(robustness.paper_controller("smc"))
+    np.testing.assert_allclose(vertices[-1], expected, rtol=1e-12)  # k = 1/phi_b
+    np.testing.assert_allclose(vertices[0], np.hstack([smc.kp, smc.kd]), rtol=1e-12)
+    k, rate = robustness.law_feedback(robustness.paper_controller("pc"))
+    b, p = pc.backstepping, pc.P
+    np.testing.assert_allclose(k, np.hstack([pc.kp + p @ b, pc.kd + p, -np.eye(3)]), atol=1e-6)
+    expected_rate = np.hstack(
+        [-2 * pc.adaptation @ p @ b, -2 * pc.adaptation @ p, np.zeros((3, 3))]
+    )
+    np.testing.assert_allclose(rate, expected_rate, rtol=1e-9, atol=1e-9)
+    for name in ("smc_tde", "pc_literal"):
+        with pytest.raises(ParameterError):
+            robustness.law_feedback(robustness.paper_controller(name))
+
+
+@pytest.mark.parametrize("name", ["ctc", "smc", "smc_tde", "pc", "pc_literal"])
+def test_commanded_acceleration_reproduces_the_laws_torque(name):
+    """Ĥ a + Ĉ xdot + Ĝ with the analysis's a is the torque of control_laws (SMC + TDE: its
+    first tick, before the delayed estimate exists)."""
+    from rspm_drake.params import perturbed
+
+    setup = robustness.paper_controller(name)
+    model = perturbed(RobotParams.paper(), 1.3, 1.15)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        x, x_d = np.radians(rng.uniform(-20, 20, (2, 3)))
+        xdot, xdot_d, xddot_d, eta_hat = rng.uniform(-1, 1, (4, 3))
+        state = eta_hat if setup.kind == "pc" else setup.law.initial_state()
+        desired = Desired(x_d, xdot_d, xddot_d)
+        tau, _ = setup.law(model, setup.gains, x, xdot, desired, state, setup.period_s)
+        terms = control_laws.model_terms(model, x, xdot)
+        a = robustness.commanded_acceleration(setup, x, xdot, desired, eta_hat)
+        np.testing.assert_allclose(terms.H @ a + terms.C_xdot + terms.G, tau, rtol=1e-11,
+                                   atol=1e-11)  # fmt: skip
+
+
+def test_every_table_iv_file_lists_the_controllers_the_analysis_certifies():
+    reference = {s.controller.name: s for s in load_scenario_file(paper_scenario_path("ideal"))}
+    for file in PAPER_SCENARIOS:
+        for run in load_scenario_file(paper_scenario_path(file)):
+            if run.controller.name not in reference:
+                continue
+            base = reference[run.controller.name]
+            assert run.controller.period_s == base.controller.period_s
+            gains, expected = run.gains(), base.gains()
+            for field in dataclasses.fields(gains):
+                np.testing.assert_array_equal(getattr(gains, field.name),
+                                              getattr(expected, field.name))  # fmt: skip
+
+
+def test_trajectories_disturbance_and_noise_come_from_the_scenario_files():
+    trajectories = robustness.scenario_trajectories()
+    for trajectory, file in zip(trajectories, robustness.TRAJECTORY_SCENARIOS, strict=True):
+        config = robustness.paper_scenario(file).trajectory
+        assert robustness.trajectory_label(trajectory) == f"{config.axis} {config.amplitude_deg:g}°"
+        assert trajectory.frequency_hz == config.frequency_hz
+    ops = robustness.operating_set(n_box=2, n_trajectory=3, n_tube=1, duration_s=1.0)
+    assert ops.trajectory_names == tuple(robustness.trajectory_label(t) for t in trajectories)
+    disturbed = robustness.paper_scenario("disturbance")
+    calm = disturbed.replace(disturbance=dataclasses.replace(disturbed.disturbance, enabled=False))
+    with_d = robustness.trajectory_inputs(disturbed, duration_s=4.0)
+    without = robustness.trajectory_inputs(calm, duration_s=4.0)
+    profile = robustness.scenario_disturbance().evaluate(with_d.t)
+    assert np.abs(profile).max() > 1.0  # the pulses are in
+    # ν = Ĥ⁻¹(... - d): with the exact model Ĥ = H, so Δ = I and ν changes by -H⁻¹ d
+    from rspm_drake.dynamics import task_space_dynamics_batch
+
+    h = task_space_dynamics_batch(disturbed.robot(), with_d.x_d, with_d.xdot_d)[0]
+    change = np.linalg.solve(h, -profile[..., None])[..., 0]
+    np.testing.assert_allclose(with_d.nu - without.nu, change, rtol=1e-9, atol=1e-12)
+    noise = robustness.scenario_noise(robustness.paper_scenario("upper_bound", "pc"))
+    peak_x, peak_xdot = trajectories[0].peak_norms()
+    np.testing.assert_allclose(noise.amplitude, [1e-4 * peak_x] * 3 + [1e-4 * peak_xdot] * 3)
+    assert robustness.scenario_noise(robustness.paper_scenario("disturbance")) is None
 
 
 def test_destabilizing_search_finds_the_double_integrator_limit():
@@ -217,5 +333,16 @@ def test_bad_inputs_are_named():
         robustness.invariant_ellipsoid(discrete, 1.0)
     with pytest.raises(ParameterError, match="nu_bar"):
         robustness.invariant_ellipsoid(robustness.error_family("ctc", np.eye(3)[None]), -1.0)
-    with pytest.raises(ParameterError, match="controller kind"):
+    with pytest.raises(ValueError, match="no controller named"):
         robustness.paper_controller("mpc")
+
+
+def test_the_uncertainty_box_is_that_of_the_upper_and_lower_bound_files():
+    corners = robustness.uncertainty_points(1.0, n_random=0)
+    for file in robustness.BOX_SCENARIOS:
+        model = robustness.paper_scenario(file).model
+        pair = np.array([model.inertia_scale, model.kinematic_scale])
+        assert np.any(np.all(np.isclose(corners, pair, rtol=0.0, atol=1e-12), axis=1)), file
+    assert np.all(
+        np.abs(robustness.perimeter_points(1.0) - 1.0) <= np.add(robustness.paper_box(), 1e-12)
+    )
