@@ -423,10 +423,12 @@ def simulate(
             t_next = min(t_next + CHUNK_S, t_end)
             try:
                 simulator.AdvanceTo(t_next)
-            except (ValueError, SimulationError, ArithmeticError) as e:
+            except RuntimeError as e:
+                if not isinstance(e, SimulationError) and not _numerical_failure(e):
+                    raise  # a wiring or programming error, not the robot's behaviour
                 failure = f"stopped at t = {context.get_time():.3f} s: {e}"
                 break
-            except RuntimeError as e:  # Drake's own failures (e.g. integrator step collapse)
+            except (ValueError, ArithmeticError) as e:  # left the workspace, singular, ...
                 failure = f"stopped at t = {context.get_time():.3f} s: {e}"
                 break
             if bar is not None:
@@ -571,6 +573,16 @@ RUN_FILES = ("scenario.yaml", "metrics.json", "run.npz")
 def run_directory(root: str | os.PathLike, scenario: Scenario) -> Path:
     """<root>/<scenario name>/<controller name>."""
     return Path(root) / scenario.name / scenario.controller.name
+
+
+# Drake's messages when a run fails numerically (integrator step collapse, SAP not converging,
+# non-finite state), as opposed to errors in how the diagram was built.
+_NUMERICAL_FAILURE_WORDS = ("step", "converge", "nan", "finite", "diverge", "unstable")
+
+
+def _numerical_failure(error: RuntimeError) -> bool:
+    message = str(error).lower()
+    return any(word in message for word in _NUMERICAL_FAILURE_WORDS)
 
 
 def save_run(result: RunResult, directory: str | os.PathLike, overwrite: bool = False) -> Path:
