@@ -1,6 +1,8 @@
 """``rspm verify``: never overwrites silently, writes atomically, and says what it found."""
 
+import csv
 import json
+import math
 
 import pytest
 
@@ -27,6 +29,52 @@ def test_refuses_an_out_that_is_a_file(tmp_path):
 @pytest.fixture(scope="module")
 def quick_results():
     return report.run_verification(report.VerifyConfig.quick(), quiet=True)
+
+
+SECTIONS = (
+    "## Verdicts",
+    "## Misprints found",
+    "## 1. Eq. (50)",
+    "## 2. V_C of Eq. (51)",
+    "## 3. Certified robustness",
+    "## 4. Ultimate error bound vs simulation",
+    "## 5. Margins of the linearized loops: continuous and sampled",
+    "## 6. SDP log and timing",
+)
+
+
+def test_quick_verify_report_has_its_sections_and_every_sdp_is_rechecked(tmp_path, quick_results):
+    """Smoke test of run_verification(VerifyConfig.quick()) + write_report (default suite)."""
+    out = report.write_report(quick_results, tmp_path / "verify")
+    text = (out / "report.md").read_text()
+    positions = [text.find(heading) for heading in SECTIONS]
+    assert all(p >= 0 for p in positions) and positions == sorted(positions)
+    # every Markdown table keeps its shape (no stray "|" inside a cell)
+    tables, current = [], []
+    for line in [*text.splitlines(), ""]:
+        if line.startswith("|"):
+            current.append(line.count("|"))
+        elif current:
+            tables.append(current)
+            current = []
+    assert len(tables) >= 8
+    assert all(len(set(table)) == 1 for table in tables)
+    # the sampled margins, the explicit-plant validation and V_C on real runs are in it
+    assert "sampled: max abs z" in text and "PM sampled (°)" in text
+    assert "explicit max ‖e‖ (°)" in text
+    assert "V_C along PC runs of the full explicit model" in text
+    with (out / "sdp_log.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(quick_results.sdp_records()) > 0
+    for row in rows:
+        assert row["solver"] == "CLARABEL"
+        recheck = float(row["recheck"])  # recorded for every solve
+        assert not math.isnan(recheck)
+        if row["status"] in ("optimal", "optimal_inaccurate"):
+            assert math.isfinite(recheck)  # an accepted status was re-checked in numpy
+    data = json.loads((out / "results.json").read_text())
+    assert data["printed_equation_has_pd_solution"] is False
+    assert data["error_model_validation"] and data["vc_increasing_share_real_runs"]
 
 
 @pytest.mark.slow
