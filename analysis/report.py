@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from analysis import lyapunov, margins, robustness
 from rspm_drake.io import check_writable, staged_directory
@@ -209,7 +210,15 @@ def run_verification(
     config: VerifyConfig | None = None, quiet: bool = False
 ) -> VerificationResults:
     """Run every analysis of the report on the paper's robot (nominal plant) and the
-    controllers, trajectories, models, noise and disturbance of the shipped scenario files."""
+    controllers, trajectories, models, noise and disturbance of the shipped scenario files.
+
+    BLAS runs single-threaded meanwhile: its threads only contend on these small matrices.
+    """
+    with threadpool_limits(limits=1):
+        return _run_verification(config, quiet)
+
+
+def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationResults:
     config = config or VerifyConfig()
     baseline = robustness.paper_scenario(robustness.CONTROLLER_SCENARIO)
     params = baseline.robot()

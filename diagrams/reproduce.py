@@ -125,9 +125,12 @@ def all_runs() -> list[Scenario]:
 
 def _run_one(scenario: Scenario, directory: str, duration_s, plant, overwrite) -> dict:
     # Imported in the worker: each process builds its own Drake systems.
+    from threadpoolctl import threadpool_limits
+
     from diagrams.run_scenario import save_run, simulate
 
-    result = simulate(scenario, duration_s=duration_s, plant=plant, progress=False)
+    with threadpool_limits(limits=1):  # two workers on two cores: no BLAS threads on top
+        result = simulate(scenario, duration_s=duration_s, plant=plant, progress=False)
     save_run(result, directory, overwrite=overwrite)
     return result.summary()
 
