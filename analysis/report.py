@@ -638,8 +638,13 @@ def verdicts(results: VerificationResults) -> list[tuple[str, str, str]]:
     out.append(
         (
             "observer + controller stability, Eqs. (66)-(68) (RLPM)",
-            "not verified here",
-            "needs the ankle model and observer (issue 5)",
+            "supported by simulation only",
+            "no certificate here: Eq. (68) bounds V̇_T only under τ̇_e ≈ 0 and an exact model, "
+            "and the paper's Eq. (69) carries the wrong sign for its own τ_e = τ_rl - τ_r (the "
+            "toolkit adds τ_rl - ξ_e). The evidence is the Table V runs of `rspm reproduce` "
+            "(reproduction report, '../report.md' when written by it): the RLPM on the "
+            "prototype with the hysteretic ankle, nominal and upper-bound model + noise; and "
+            "tests/test_ankle.py, where ξ_e converges at the rate K predicts (Eq. (65))",
         )
     )
     return [row for row in out if row is not None]
