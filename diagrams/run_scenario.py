@@ -276,7 +276,9 @@ class RunResult:
     the motor torque held over [t_k, t_k + T). ``signals`` holds the other logs by name
     (``measured``, ``joint_disturbance``, ``internal_state`` etc., each (N, n)); held outputs
     of the digital systems (the internal state, the compensation, xi_e) at t_k are those of
-    their tick at t_k (``controllers.declare_sampling``: SAMPLE_LEAD_S before t_k).
+    their tick at t_k (``controllers.declare_sampling``: SAMPLE_LEAD_S before t_k), i.e. the
+    values *after* that tick's update: the PC's etâ logged at t_k is the one its tick at t_k
+    produced (and the next tick uses), not the one it used.
     """
 
     scenario: Scenario
