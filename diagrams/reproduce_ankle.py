@@ -319,26 +319,23 @@ def make_table_v_figures(results, out: Path) -> list[str]:
                 )
         names.append(_save(fig, out / f"fig{number}_error_norms_cases_{cases[0]}_{cases[1]}.png"))
 
-    # Figs. 21 and 23: tau_e against the observer's estimate xi_e (nominal model).
-    for number, cases in ((21, (1, 2)), (23, (3, 4))):
-        fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
+    def observer_figure(cases, model, title, name):
+        fig, axes = plt.subplots(3, len(cases), figsize=(4.25 * len(cases) + 3.5, 8), sharex=True)
         for col, case in enumerate(cases):
-            result = table.get((case, "nominal", "rlpm", "proof"))
-            if result is None:
-                continue
-            _plot_observer(axes[:, col], result, f"case {case}, RLPM, nominal model")
+            result = table.get((case, model, "rlpm", "proof"))
+            if result is not None:
+                _plot_observer(axes[:, col], result, f"case {case}, RLPM, {title}")
         _legend(axes[0, 0], fontsize=7)
-        names.append(_save(fig, out / f"fig{number}_observer_cases_{cases[0]}_{cases[1]}.png"))
+        names.append(_save(fig, out / name))
 
-    # The same with the upper-bound model and noise (the paper's "despite ...").
-    fig, axes = plt.subplots(3, 4, figsize=(17, 8), sharex=True)
-    for col, case in enumerate(TABLE_V_CASES):
-        result = table.get((case, "uncertain", "rlpm", "proof"))
-        if result is None:
-            continue
-        _plot_observer(axes[:, col], result, f"case {case}, RLPM, upper bound + noise")
-    _legend(axes[0, 0], fontsize=7)
-    names.append(_save(fig, out / "fig_observer_uncertain_noise.png"))
+    # Figs. 21 and 23: tau_e against the observer's estimate xi_e (nominal model); then the
+    # same with the upper-bound model and noise (the paper's "despite ...").
+    for number, cases in ((21, (1, 2)), (23, (3, 4))):
+        name = f"fig{number}_observer_cases_{cases[0]}_{cases[1]}.png"
+        observer_figure(cases, "nominal", "nominal model", name)
+    observer_figure(
+        tuple(TABLE_V_CASES), "uncertain", "upper bound + noise", "fig_observer_uncertain_noise.png"
+    )
 
     # Fig. 24: control efforts (motor torques) in the four cases, LPM vs RLPM.
     fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import yaml
 
 from rspm_drake.params import RobotParams, perturbed
 
@@ -25,3 +26,15 @@ def robot(request):
 def random_states(seed: int, n: int, box_deg: float = 25.0, rate: float = 1.0):
     rng = np.random.default_rng(seed)
     return np.radians(rng.uniform(-box_deg, box_deg, (n, 3))), rng.uniform(-rate, rate, (n, 3))
+
+
+def assert_scenario_error(data: dict, field: str, tmp_path) -> None:
+    """Loading ``data`` as a scenario file raises ScenarioError naming ``field`` and the file."""
+    from rspm_drake.errors import ScenarioError
+    from rspm_drake.scenario import load_scenario_file
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ScenarioError, match=field) as info:
+        load_scenario_file(path)
+    assert str(path) in str(info.value)

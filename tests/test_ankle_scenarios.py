@@ -11,18 +11,17 @@ import dataclasses
 import numpy as np
 import pytest
 import yaml
+from conftest import assert_scenario_error
 from numpy.testing import assert_allclose
 
 from diagrams.run_scenario import build_diagram, moment_map_batch, simulate
 from rspm_drake import ankle as ank
 from rspm_drake.controllers import SAMPLE_LEAD_S
 from rspm_drake.dynamics import actuator_moment_map
-from rspm_drake.errors import ScenarioError
 from rspm_drake.params import RobotParams
 from rspm_drake.scenario import (
     TABLE_V_SCENARIOS,
     load_scenario,
-    load_scenario_file,
     paper_scenario_path,
     scenarios_from_dict,
     table_v_runs,
@@ -128,11 +127,7 @@ def test_minimal_ankle_section_takes_the_defaults_and_explicit_lpm_parameters():
 def test_bad_ankle_values_raise_scenario_error_naming_the_field(edit, field, tmp_path):
     data = yaml.safe_load(paper_scenario_path("ankle_case3").read_text())
     edit(data)
-    path = tmp_path / "bad.yaml"
-    path.write_text(yaml.safe_dump(data))
-    with pytest.raises(ScenarioError, match=field) as info:
-        load_scenario_file(path)
-    assert str(path) in str(info.value)
+    assert_scenario_error(data, field, tmp_path)
 
 
 # -- the ankle in the diagram --------------------------------------------------------------

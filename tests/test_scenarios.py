@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 import yaml
+from conftest import assert_scenario_error
 from numpy.testing import assert_allclose, assert_array_equal
 
 from diagrams.run_scenario import load_run, main, save_run, simulate
@@ -88,11 +89,7 @@ def test_scenario_round_trips_through_its_one_controller_yaml(tmp_path):
 def test_bad_scenario_values_raise_scenario_error_naming_the_field(edit, field, tmp_path):
     data = scenario_dict()
     edit(data)
-    path = tmp_path / "bad.yaml"
-    path.write_text(yaml.safe_dump(data))
-    with pytest.raises(ScenarioError, match=field) as info:
-        load_scenario_file(path)
-    assert str(path) in str(info.value)
+    assert_scenario_error(data, field, tmp_path)
 
 
 def test_malformed_or_missing_files_raise_scenario_error(tmp_path):
