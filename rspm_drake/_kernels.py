@@ -572,3 +572,53 @@ def theta_batch(p, xs, theta_out, jtheta_out, js_out, status_out):
             jtheta_out[s, i] = j_theta
             for k in range(3):
                 js_out[s, i, k] = dot(n, e_cols[k]) / j_theta
+
+
+# -- the prototype's sensor: the MP along one serial chain of joints --------------------------
+@_jit
+def rotate(axis, angle, a):
+    """Rodrigues: ``a`` turned by ``angle`` about the unit ``axis``."""
+    c, s = math.cos(angle), math.sin(angle)
+    return axpy(1.0 - c, scale(dot(axis, a), axis), axpy(s, cross(axis, a), scale(c, a)))
+
+
+@_jit
+def chain_pose(axes, q, qd):
+    """Columns of R_WM = Rot(a_1, q_1) Rot(a_2, q_2) Rot(a_3, q_3) and omega of the MP.
+
+    ``axes`` (3, 3): the joint axes a_k in the world at q = 0 (one row a joint), each fixed in
+    the parent of its joint; omega = a_1 qd_1 + R_1 a_2 qd_2 + R_1 R_2 a_3 qd_3.
+    """
+    a1 = (axes[0, 0], axes[0, 1], axes[0, 2])
+    a2 = (axes[1, 0], axes[1, 1], axes[1, 2])
+    a3 = (axes[2, 0], axes[2, 1], axes[2, 2])
+    b2 = rotate(a1, q[0], a2)  # R_1 a_2
+    b3 = rotate(a1, q[0], rotate(a2, q[1], a3))  # R_1 R_2 a_3
+    omega = axpy(qd[0], a1, axpy(qd[1], b2, scale(qd[2], b3)))
+    c0 = rotate(a1, q[0], rotate(a2, q[1], rotate(a3, q[2], (1.0, 0.0, 0.0))))
+    c1 = rotate(a1, q[0], rotate(a2, q[1], rotate(a3, q[2], (0.0, 1.0, 0.0))))
+    c2 = rotate(a1, q[0], rotate(a2, q[1], rotate(a3, q[2], (0.0, 0.0, 1.0))))
+    return (c0, c1, c2), omega
+
+
+@_jit
+def chain_state_into(axes, state, q_index, v_index, out):
+    """(x, xdot) of the MP into ``out`` (6,) from a plant state vector along one chain.
+
+    x = XYZ Euler angles of R_WM (theta = atan2(Q02, hypot(Q00, Q01)), phi = atan2(-Q12,
+    Q22), psi = atan2(-Q01, Q00)); xdot = E(x)^-1 omega in closed form.
+    """
+    q = (state[q_index[0]], state[q_index[1]], state[q_index[2]])
+    qd = (state[v_index[0]], state[v_index[1]], state[v_index[2]])
+    (c0, c1, c2), omega = chain_pose(axes, q, qd)
+    phi = math.atan2(-c2[1], c2[2])
+    theta = math.atan2(c2[0], math.hypot(c0[0], c1[0]))
+    psi = math.atan2(-c1[0], c0[0])
+    s1, k1 = math.sin(phi), math.cos(phi)
+    psi_dot = (k1 * omega[2] - s1 * omega[1]) / math.cos(theta)
+    out[0] = phi
+    out[1] = theta
+    out[2] = psi
+    out[3] = omega[0] - math.sin(theta) * psi_dot
+    out[4] = k1 * omega[1] + s1 * omega[2]
+    out[5] = psi_dot

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
+from rspm_drake import _kernels as kern
 from rspm_drake.errors import SimulationError
 from rspm_drake.kinematics import format_pose
 
@@ -57,38 +58,6 @@ def loop_closure_error(points_a_W, points_b_W) -> float:
     return float(np.sqrt(np.max(np.sum(np.atleast_2d(gaps) ** 2, axis=1))))
 
 
-def _rotation(axis, angle: float) -> tuple:
-    """Rodrigues: the rotation by ``angle`` about the unit ``axis``, 9 floats row-major."""
-    x, y, z = axis
-    c, s = math.cos(angle), math.sin(angle)
-    k = 1.0 - c
-    return (
-        c + x * x * k, x * y * k - z * s, x * z * k + y * s,
-        y * x * k + z * s, c + y * y * k, y * z * k - x * s,
-        z * x * k - y * s, z * y * k + x * s, c + z * z * k,
-    )  # fmt: skip
-
-
-def _product(a: tuple, b: tuple) -> tuple:
-    """a @ b for 3 x 3 matrices stored as 9 floats row-major (unrolled: this is hot)."""
-    a0, a1, a2, a3, a4, a5, a6, a7, a8 = a
-    b0, b1, b2, b3, b4, b5, b6, b7, b8 = b
-    return (
-        a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8,
-        a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7, a3 * b2 + a4 * b5 + a5 * b8,
-        a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8,
-    )  # fmt: skip
-
-
-def _apply(a: tuple, v) -> tuple:
-    """a @ v for a 3 x 3 matrix stored as 9 floats row-major."""
-    return (
-        a[0] * v[0] + a[1] * v[1] + a[2] * v[2],
-        a[3] * v[0] + a[4] * v[1] + a[5] * v[2],
-        a[6] * v[0] + a[7] * v[1] + a[8] * v[2],
-    )
-
-
 class PlatformChain:
     """The MP's orientation and angular velocity from the joints of one serial chain to it.
 
@@ -100,49 +69,40 @@ class PlatformChain:
         R_WM = Rot(a_1, q_1) Rot(a_2, q_2) Rot(a_3, q_3),
         omega = a_1 qdot_1 + R_1 a_2 qdot_2 + R_1 R_2 a_3 qdot_3.
 
-    Plain floats: a controller reads this at every tick, where numpy's per-call overhead on
-    3 x 3 matrices would cost more than the arithmetic.
+    One compiled kernel (``_kernels.chain_state_into``): a controller reads this at every
+    tick.
     """
 
     def __init__(self, axes_W):
         axes = np.asarray(axes_W, dtype=float)
         if axes.shape != (3, 3):
             raise ValueError(f"axes_W has shape {axes.shape}; expected (3, 3) (one row a joint)")
-        self._axes = tuple(tuple(float(c) for c in a / np.linalg.norm(a)) for a in axes)
+        self._axes = np.ascontiguousarray(axes / np.linalg.norm(axes, axis=1, keepdims=True))
+        self._index = np.arange(3)
 
     def rotation_and_rate(self, q, qdot) -> tuple[np.ndarray, np.ndarray]:
         """R_WM (3, 3) and omega = w_WM_W (3,) at joint angles q and rates qdot (rad, rad/s)."""
-        r, omega = self._evaluate(q, qdot)
-        return np.array(r).reshape(3, 3), np.array(omega)
+        columns, omega = kern.chain_pose(self._axes, _floats3(q), _floats3(qdot))
+        return np.array(columns).T, np.array(omega)
 
     def platform_state(self, q, qdot) -> np.ndarray:
         """(x, xdot) of the MP (6,): XYZ Euler angles and their rates.
 
-        The same as ``euler_angles`` and ``euler_rates`` on ``rotation_and_rate``, in floats.
+        The same as ``euler_angles`` and ``euler_rates`` on ``rotation_and_rate``.
         """
-        r, (wx, wy, wz) = self._evaluate(q, qdot)
-        phi = math.atan2(-r[5], r[8])
-        theta = math.atan2(r[2], math.hypot(r[0], r[1]))
-        psi = math.atan2(-r[1], r[0])
-        s1, c1 = math.sin(phi), math.cos(phi)
-        psi_dot = (c1 * wz - s1 * wy) / math.cos(theta)
-        return np.array(
-            [phi, theta, psi, wx - math.sin(theta) * psi_dot, c1 * wy + s1 * wz, psi_dot]
-        )
+        out = np.empty(6)
+        state = np.concatenate([np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)])
+        kern.chain_state_into(self._axes, state, self._index, self._index + 3, out)
+        return out
 
-    def _evaluate(self, q, qdot) -> tuple[tuple, tuple]:
-        a1, a2, a3 = self._axes
-        r1 = _rotation(a1, q[0])
-        r12 = _product(r1, _rotation(a2, q[1]))
-        r = _product(r12, _rotation(a3, q[2]))
-        b2, b3 = _apply(r1, a2), _apply(r12, a3)
-        v1, v2, v3 = qdot
-        omega = (
-            a1[0] * v1 + b2[0] * v2 + b3[0] * v3,
-            a1[1] * v1 + b2[1] * v2 + b3[1] * v3,
-            a1[2] * v1 + b2[2] * v2 + b3[2] * v3,
-        )
-        return r, omega
+    def platform_state_into(self, state, q_index, v_index, out) -> None:
+        """``platform_state`` of the joints at ``q_index``/``v_index`` of ``state``, into out."""
+        kern.chain_state_into(self._axes, state, q_index, v_index, out)
+
+
+def _floats3(v) -> tuple[float, float, float]:
+    a, b, c = (float(e) for e in v)
+    return a, b, c
 
 
 # -- layer 2 ------------------------------------------------------------------------------
@@ -206,12 +166,13 @@ class RspmSensor(LeafSystem):
         super().__init__()
         num_q = plant.num_positions()
         self._chain = chain
-        self._chain_q = [int(i) for i in chain_positions]
-        self._chain_v = [num_q + int(i) for i in chain_velocities]
+        self._chain_q = np.asarray(chain_positions, dtype=np.int64)
+        self._chain_v = num_q + np.asarray(chain_velocities, dtype=np.int64)
         self._q_index = np.asarray(actuated_positions, dtype=int)
         self._v_index = num_q + np.asarray(actuated_velocities, dtype=int)
         self._home_theta = np.asarray(home_theta, dtype=float).copy()
         self._loop_points = tuple(loop_points)
+        self._scratch = np.empty(6)
         self._plant_state = self.DeclareVectorInputPort(
             "plant_state", plant.num_positions() + plant.num_velocities()
         )
@@ -249,10 +210,10 @@ class RspmSensor(LeafSystem):
         return self._loop_error
 
     def _calc_state(self, context, output):
-        s = self._plant_state.Eval(context).tolist()
-        q = [s[i] for i in self._chain_q]
-        v = [s[i] for i in self._chain_v]
-        output.SetFromVector(self._chain.platform_state(q, v))
+        self._chain.platform_state_into(
+            self._plant_state.Eval(context), self._chain_q, self._chain_v, self._scratch
+        )
+        output.SetFromVector(self._scratch)
 
     def _calc_actuated(self, context, output):
         s = self._plant_state.Eval(context)
