@@ -28,6 +28,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from diagrams.validate_prototype import FOOT
+from rspm_drake import allocator
 from rspm_drake.control_laws import CONTROLLER_KINDS
 from rspm_drake.controllers import DigitalController
 from rspm_drake.io import check_writable, staged_directory, write_text_atomic
@@ -203,4 +204,5 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    allocator.use_requested_allocator()
     sys.exit(main())

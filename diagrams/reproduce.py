@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rspm_drake import allocator
 from rspm_drake.controllers import SAMPLE_LEAD_S
 from rspm_drake.io import check_writable, save_figure
 from rspm_drake.params import write_text_atomic
@@ -1332,4 +1333,5 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    allocator.use_requested_allocator()
     sys.exit(main())

@@ -51,7 +51,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Adder, LogVectorOutput
 
-from rspm_drake import kinematics
+from rspm_drake import allocator, kinematics
 from rspm_drake.ankle_systems import AnkleResistance, ResistanceCompensator
 from rspm_drake.controllers import DigitalController
 from rspm_drake.dynamics import jacobian_sigma_batch, task_space_dynamics_batch
@@ -749,4 +749,5 @@ __all__ = [
 ]
 
 if __name__ == "__main__":
+    allocator.use_requested_allocator()
     sys.exit(main())

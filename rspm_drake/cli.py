@@ -6,6 +6,8 @@ import argparse
 import importlib
 import sys
 
+from rspm_drake import allocator
+
 
 def _selfcheck(args) -> int:
     from rspm_drake.selfcheck import run_selfcheck
@@ -53,6 +55,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``rspm`` command. Called without ``argv`` (as the installed command), it first
+    moves the process onto the allocator ``RSPM_ALLOCATOR`` asks for (``allocator.py``)."""
+    if argv is None:
+        try:
+            allocator.use_requested_allocator()
+        except ValueError as e:
+            print(f"rspm: error: {e}", file=sys.stderr)
+            return 2
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] in SCRIPTS:
         name = argv[0]
