@@ -9,22 +9,25 @@ Prints a table (median of repeats):
    the input, which forces a fresh evaluation, is measured and subtracted);
 3. the wall time of a 12 s scenario (upper bound + noise, PC) on the Drake prototype and on
    the explicit plant, and of the prototype alone under a constant torque for the same time
-   (how much of the prototype run is the plant itself).
+   (how much of the prototype run is the plant itself), each in a fresh process on glibc's
+   malloc and on mimalloc (``rspm_drake.allocator``), side by side.
 
 Targets of issue 4: controller tick <= 200 us; a 12 s prototype scenario <= 4 s wall.
 
-``python -m diagrams.bench_controllers [--repeats N] [--duration S]``
+``python -m diagrams.bench_controllers [--repeats N] [--duration S] [--scenario-repeats N]``
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections.abc import Sequence
 
 import numpy as np
 
+from rspm_drake import allocator
 from rspm_drake.control_laws import LAWS, Desired
 from rspm_drake.controllers import DigitalController
 from rspm_drake.params import RobotParams, perturbed
@@ -122,6 +125,19 @@ def scenario_wall_times(duration_s: float, repeats: int) -> dict[str, float]:
     return times
 
 
+def scenario_wall_times_by_allocator(duration_s: float, repeats: int) -> dict[str, dict]:
+    """``scenario_wall_times`` in a fresh process on each allocator (system, mimalloc).
+
+    Each entry also names the allocator the child really ran on (``allocator.active``).
+    """
+    results = {}
+    for name in ("system", "mimalloc"):
+        args = ["-m", "diagrams.bench_controllers", "--walls-only"]
+        args += ["--duration", duration_s, "--scenario-repeats", repeats]
+        results[name] = allocator.run_json(args, name)
+    return results
+
+
 def prototype_alone_wall(duration_s: float) -> float:
     """Wall time of the prototype under a constant (gravity-compensating) torque."""
     from pydrake.systems.analysis import Simulator
@@ -149,7 +165,8 @@ def prototype_alone_wall(duration_s: float) -> float:
     return time.perf_counter() - start
 
 
-def format_table(laws, ticks, walls, duration_s) -> str:
+def format_table(laws, ticks, walls, duration_s, repeats) -> str:
+    """The printed table; ``walls`` = ``scenario_wall_times_by_allocator``."""
     lines = [
         "per-tick controller cost (median; target <= 200 us per tick)",
         f"{'controller':12s} {'law (numpy) us':>15s} {'LeafSystem tick us':>19s} {'target':>7s}",
@@ -159,17 +176,24 @@ def format_table(laws, ticks, walls, duration_s) -> str:
         lines.append(f"{kind:12s} {laws[kind] * 1e6:15.1f} {ticks[kind] * 1e6:19.1f} {ok:>7s}")
     lines.append("")
     lines.append(
-        f"wall time of a {duration_s:g} s scenario (upper bound + noise, PC; "
-        f"target <= {SCENARIO_TARGET_S:g} s for 12 s on the prototype)"
+        f"wall time of a {duration_s:g} s scenario (upper bound + noise, PC; median of "
+        f"{repeats}; target <= {SCENARIO_TARGET_S * duration_s / 12.0:g} s on the prototype)"
     )
-    lines.append(f"{'plant':18s} {'wall s':>8s} {'x real time':>12s}")
-    for name, wall in walls.items():
-        lines.append(f"{name:18s} {wall:8.2f} {duration_s / wall:12.2f}")
-    if "prototype" in walls and "prototype alone" in walls:
-        share = walls["prototype"] - walls["prototype alone"]
+    names = list(walls)
+    header = f"{'plant':18s}" + "".join(
+        f" {name + ' s':>14s} {'x real time':>12s}" for name in names
+    )
+    lines.append(header)
+    rows = [key for key in walls[names[0]] if key != "allocator"]
+    for row in rows:
+        cells = "".join(f" {walls[n][row]:14.2f} {duration_s / walls[n][row]:12.2f}" for n in names)
+        lines.append(f"{row:18s}{cells}")
+    for name in names:
+        w = walls[name]
         lines.append(
-            f"closed-loop extras on the prototype (controller, trajectory, noise, loggers, "
-            f"checks): {share:.2f} s of {walls['prototype']:.2f} s"
+            f"{name} (ran on {w['allocator']}): closed-loop extras on the prototype "
+            f"(controller, trajectory, noise, loggers, checks) "
+            f"{w['prototype'] - w['prototype alone']:.2f} s of {w['prototype']:.2f} s"
         )
     return "\n".join(lines)
 
@@ -177,16 +201,26 @@ def format_table(laws, ticks, walls, duration_s) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bench_controllers", description=__doc__.split("\n")[0])
     parser.add_argument("--repeats", type=int, default=5, help="repeats for the per-tick costs")
-    parser.add_argument("--scenario-repeats", type=int, default=1, help="repeats per scenario")
+    parser.add_argument("--scenario-repeats", type=int, default=3, help="repeats per scenario")
     parser.add_argument("--duration", type=float, default=12.0, help="scenario duration (s)")
     parser.add_argument("--calls", type=int, default=2000, help="calls per repeat")
+    parser.add_argument(
+        "--walls-only",
+        action="store_true",
+        help="only the scenario wall times in this process, printed as JSON",
+    )
     args = parser.parse_args(argv)
+    if args.walls_only:
+        walls = scenario_wall_times(args.duration, args.scenario_repeats)
+        print(json.dumps({**walls, "allocator": allocator.active()}))
+        return 0
     laws = law_costs(args.calls, args.repeats)
     ticks = system_tick_costs(args.calls, args.repeats)
-    walls = scenario_wall_times(args.duration, args.scenario_repeats)
-    print(format_table(laws, ticks, walls, args.duration))
+    walls = scenario_wall_times_by_allocator(args.duration, args.scenario_repeats)
+    print(format_table(laws, ticks, walls, args.duration, args.scenario_repeats))
     return 0
 
 
 if __name__ == "__main__":
+    allocator.use_requested_allocator()
     sys.exit(main())

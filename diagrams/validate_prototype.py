@@ -24,6 +24,7 @@ the tables; ``main`` parses the command line::
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -36,7 +37,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
-from rspm_drake import kinematics
+from rspm_drake import allocator, kinematics
 from rspm_drake.ankle import AnkleParams
 from rspm_drake.controllers import DigitalController
 from rspm_drake.dynamics import kinetic_energy, potential_energy, task_space_dynamics
@@ -502,6 +503,7 @@ def realtime_run(
     bare = (time.process_time() - cpu) / round(bare_duration / time_step)
     median, median_cpu = float(np.median(walls)), float(np.median(cpus))
     return {
+        "allocator": allocator.active(),
         "controller": controller,
         "duration_s": duration_s,
         "time_step_ms": time_step * 1e3,
@@ -515,6 +517,13 @@ def realtime_run(
         "plant_alone_us_per_step": bare * 1e6,  # CPU time
         "plant_alone_share": bare * round(duration_s / time_step) / median_cpu,
     }
+
+
+def realtime_run_on(name: str, *, duration_s, time_step, repeats, controller) -> dict:
+    """``realtime_run`` on the paper's robot in a fresh process on allocator ``name``."""
+    args = ["-m", "diagrams.validate_prototype", "--speed-only", "--controller", controller]
+    args += ["--time-step", time_step, "--duration", duration_s, "--repeats", repeats]
+    return allocator.run_json(args, name)
 
 
 # -- report ----------------------------------------------------------------------------------------
@@ -592,14 +601,16 @@ def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -
         "",
         "## 3. Speed: 12 s closed loop, 1 kHz Python controller in the loop",
         "",
-        "| controller | plant step (ms) | repeats | median wall (s) | median CPU (s) | "
+        "| allocator | controller | plant step (ms) | repeats | median wall (s) | "
+        "median CPU (s) | "
         "real-time factor (wall) | (CPU) | target ≥ 4x | plant alone (CPU µs/step) | "
         "plant share of CPU | max tracking error (deg) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for run in realtime:
         lines.append(
-            f"| {run['controller']} | {run['time_step_ms']:g} | {run['repeats']} | "
+            f"| {run['allocator']} | {run['controller']} | {run['time_step_ms']:g} | "
+            f"{run['repeats']} | "
             f"{run['median_wall_s']:.2f} | "
             f"{run['median_cpu_s']:.2f} | {run['realtime_factor']:.2f}x | "
             f"{run['realtime_factor_cpu']:.2f}x | "
@@ -614,11 +625,14 @@ def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -
         "by the desired-trajectory source (two Python systems per tick); `pd_gravity` = a "
         "lean one-system PD + gravity law written in this script. 'Plant alone' is the "
         "prototype stepped at a constant torque with no Python system re-evaluated per "
-        "step: the cost of Drake's SAP solve with the two "
-        "ball constraints (about 17 µs per step without constraints), a floor no controller "
-        "code can lower; the rest is the Python controller, sensor and trajectory (each "
-        "Python system evaluation costs tens of µs through pybind). The target is judged on "
-        "wall time; the machine has 2 cores shared with other jobs, so the CPU-time factor "
+        "step: the cost of Drake's SAP solve with the two ball constraints (about 17 µs "
+        "per step without constraints), a floor no controller code can lower; the rest is "
+        "the Python controller, sensor and trajectory. SAP builds and frees its solver "
+        "problem at every step, so the C allocator matters: `system` is glibc's malloc, "
+        "`mimalloc` the allocator `rspm` runs on by default (`rspm_drake/allocator.py`, "
+        "`RSPM_ALLOCATOR=system` to opt out); each row ran in a fresh process on the "
+        "allocator named. The target is judged on wall time; the machine has 2 cores "
+        "shared with other jobs, so the CPU-time factor "
         "is also given (what an unloaded core would reach).",
         "",
     ]
@@ -689,9 +703,13 @@ def validate(
     realtime_repeats: int = 3,
     realtime_time_steps: Sequence[float] = (5e-4, 1e-3),
     realtime_controllers: Sequence[str] = ("ctc", "pd_gravity"),
+    realtime_allocators: Sequence[str] | None = None,
     overwrite: bool = False,
 ) -> dict:
     """Run checks 1-3 and write validation.md, convergence.csv, static.csv, validation.png.
+
+    The speed runs (3) run in this process, or with ``realtime_allocators`` (e.g. ("system",
+    "mimalloc")) once in a fresh process on each allocator, for the paper's robot.
 
     Refuses a non-empty ``out_dir`` unless ``overwrite`` (checked before the runs); the
     folder is written in a staging directory and renamed into place. Returns the numbers.
@@ -704,17 +722,19 @@ def validate(
     ]
     dynamic = dynamic_validation(params, time_steps=time_steps, duration_s=duration_s)
     foot = dynamic_validation(params, time_steps=(5e-4,), duration_s=duration_s, payload=FOOT)
-    realtime = [
-        realtime_run(
-            params,
-            duration_s=realtime_duration_s,
-            time_step=dt,
-            repeats=realtime_repeats,
-            controller=controller,
-        )
-        for controller in realtime_controllers
-        for dt in realtime_time_steps
-    ]
+    realtime = []
+    for controller in realtime_controllers:
+        for dt in realtime_time_steps:
+            options = dict(
+                duration_s=realtime_duration_s,
+                time_step=dt,
+                repeats=realtime_repeats,
+                controller=controller,
+            )
+            if realtime_allocators is None:
+                realtime.append(realtime_run(params, **options))
+            else:
+                realtime += [realtime_run_on(name, **options) for name in realtime_allocators]
     report = format_report(static_rows, dynamic, foot.rows[0], realtime)
     figure = make_figure(dynamic)
     with staged_directory(out_dir, overwrite) as stage:
@@ -736,21 +756,42 @@ def build_parser() -> argparse.ArgumentParser:
         prog="validate_prototype",
         description="Validate the Drake virtual prototype against the explicit model.",
     )
-    parser.add_argument("--out", required=True, help="output folder (must be new or empty)")
+    parser.add_argument("--out", help="output folder (must be new or empty)")
     parser.add_argument("--robot", default=None, help="robot YAML file (default: the paper's)")
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     parser.add_argument(
         "--quick",
         action="store_true",
-        help="short version: 0.5 s, 3 time steps, 50 poses, one 2 s speed run",
+        help="short version: 0.5 s, 3 time steps, 50 poses, one 2 s speed run (this process)",
     )
+    speed = parser.add_argument_group("one speed run in this process, printed as JSON")
+    speed.add_argument("--speed-only", action="store_true", help="only run (3) here")
+    speed.add_argument("--controller", default="ctc", choices=("ctc", "pd_gravity"))
+    speed.add_argument("--time-step", type=float, default=5e-4, help="plant step (s)")
+    speed.add_argument("--duration", type=float, default=12.0, help="simulated time (s)")
+    speed.add_argument("--repeats", type=int, default=3)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.out is None and not args.speed_only:
+        parser.error("the following arguments are required: --out")
     params = RobotParams.paper() if args.robot is None else RobotParams.from_yaml(args.robot)
+    if args.speed_only:
+        run = realtime_run(
+            params,
+            duration_s=args.duration,
+            time_step=args.time_step,
+            repeats=args.repeats,
+            controller=args.controller,
+        )
+        print(json.dumps(run))
+        return 0
     options = {}
+    if args.robot is None:  # the child processes run the paper's robot
+        options["realtime_allocators"] = ("system", "mimalloc")
     if args.quick:
         options = dict(
             time_steps=(1e-3, 5e-4, 2.5e-4),
@@ -759,6 +800,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             realtime_duration_s=2.0,
             realtime_repeats=1,
             realtime_time_steps=(5e-4,),
+            realtime_allocators=None,
         )
     try:
         result = validate(args.out, params=params, overwrite=args.overwrite, **options)
@@ -771,4 +813,5 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    allocator.use_requested_allocator()
     sys.exit(main())
