@@ -4,6 +4,7 @@ joint-space disturbance of scenarios.md (numpy helpers, then thin LeafSystems).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -94,7 +95,7 @@ class MeasurementNoise(LeafSystem):
 
     def sample_index(self, time: float) -> int:
         # Controllers tick SAMPLE_LEAD_S before k T: the margin puts that tick into sample k.
-        return int(np.floor((time + 2.0 * SAMPLE_LEAD_S) / self.period_s))
+        return math.floor((time + 2.0 * SAMPLE_LEAD_S) / self.period_s)
 
     def _calc(self, context, output):
         noise = self.noise.sample(self.sample_index(context.get_time()))

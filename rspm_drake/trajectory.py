@@ -96,7 +96,8 @@ class SmoothSinusoid:
         (rad, rad/s, rad/s²).
         """
         if np.ndim(t) == 0:
-            return self._evaluate_scalar(float(t))
+            out = self._evaluate_scalar(float(t))
+            return out[0], out[1], out[2]
         t_array = np.asarray(t, dtype=float)
         s, s_dot, s_ddot = smooth_step(t_array, self.ramp_s)
         omega = 2.0 * np.pi * self.frequency_hz
@@ -111,9 +112,10 @@ class SmoothSinusoid:
         out[2, ..., self.axis] = accel
         return out[0], out[1], out[2]
 
-    def _evaluate_scalar(self, t: float):
-        # The same formulas with math on floats: called once per control tick, where numpy's
-        # per-call overhead on scalars would cost more than the arithmetic.
+    def _evaluate_scalar(self, t: float) -> np.ndarray:
+        # Rows x_d, xdot_d, xddot_d. The same formulas with math on floats: called once per
+        # control tick, where numpy's per-call overhead on scalars would cost more than the
+        # arithmetic.
         ramp = self.ramp_s
         tau = min(max(t / ramp, 0.0), 1.0)
         s = tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
@@ -129,11 +131,11 @@ class SmoothSinusoid:
         out[0, self.axis] = a * s * sin
         out[1, self.axis] = a * (s_dot * sin + s * omega * cos)
         out[2, self.axis] = a * (s_ddot * sin + 2.0 * s_dot * omega * cos - s * omega**2 * sin)
-        return out[0], out[1], out[2]
+        return out
 
     def desired_vector(self, t: float) -> np.ndarray:
         """(x_d, xdot_d, xddot_d) stacked into one (9,) vector: the controllers' input."""
-        return np.concatenate(self._evaluate_scalar(float(t)))
+        return self._evaluate_scalar(float(t)).reshape(9)
 
     def peak_norms(
         self, duration_s: float | None = None, samples_per_s: int = 2000
