@@ -41,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rspm",
         description="rspm-drake: model, simulate, control and verify the 3-RRR ankle RSPM.",
+        epilog="RSPM_ALLOCATOR=mimalloc (default) or system: the C allocator the command runs "
+        "on (mimalloc steps the Drake prototype ~25 % faster; rspm_drake/allocator.py).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     check = sub.add_parser(
