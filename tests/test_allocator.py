@@ -52,3 +52,17 @@ def test_a_bad_choice_is_named(monkeypatch):
         allocator.requested()
     with pytest.raises(ValueError, match="allocator = 'jemalloc'"):
         allocator.environment_for("jemalloc")
+
+
+def test_the_allocator_does_not_change_a_prototype_run_by_one_bit():
+    code = (
+        "import hashlib, json; import numpy as np; "
+        "from diagrams.run_scenario import simulate; "
+        "from rspm_drake.scenario import load_scenario, paper_scenario_path; "
+        "r = simulate(load_scenario(paper_scenario_path('upper_bound'), 'pc'), "
+        "duration_s=0.3, progress=False); "
+        "print(json.dumps(hashlib.sha256(np.ascontiguousarray(np.c_[r.x, r.tau]).tobytes())"
+        ".hexdigest()))"
+    )
+    digests = {name: allocator.run_json(["-c", code], name) for name in allocator.CHOICES}
+    assert digests["mimalloc"] == digests["system"]
