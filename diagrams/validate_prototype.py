@@ -789,9 +789,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         print(json.dumps(run))
         return 0
-    options = {}
-    if args.robot is None:  # the child processes run the paper's robot
-        options["realtime_allocators"] = ("system", "mimalloc")
     if args.quick:
         options = dict(
             time_steps=(1e-3, 5e-4, 2.5e-4),
@@ -800,8 +797,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             realtime_duration_s=2.0,
             realtime_repeats=1,
             realtime_time_steps=(5e-4,),
-            realtime_allocators=None,
         )
+    elif args.robot is None:  # the speed rows' child processes run the paper's robot
+        options = dict(realtime_allocators=("system", "mimalloc"))
+    else:
+        options = {}
     try:
         result = validate(args.out, params=params, overwrite=args.overwrite, **options)
     except (ValueError, FileExistsError) as e:

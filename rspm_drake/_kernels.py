@@ -576,9 +576,8 @@ def theta_batch(p, xs, theta_out, jtheta_out, js_out, status_out):
 
 # -- the prototype's sensor: the MP along one serial chain of joints --------------------------
 @_jit
-def rotate(axis, angle, a):
-    """Rodrigues: ``a`` turned by ``angle`` about the unit ``axis``."""
-    c, s = math.cos(angle), math.sin(angle)
+def rotate(axis, c, s, a):
+    """Rodrigues: ``a`` turned about the unit ``axis`` by the angle of cosine c and sine s."""
     return axpy(1.0 - c, scale(dot(axis, a), axis), axpy(s, cross(axis, a), scale(c, a)))
 
 
@@ -592,13 +591,16 @@ def chain_pose(axes, q, qd):
     a1 = (axes[0, 0], axes[0, 1], axes[0, 2])
     a2 = (axes[1, 0], axes[1, 1], axes[1, 2])
     a3 = (axes[2, 0], axes[2, 1], axes[2, 2])
-    b2 = rotate(a1, q[0], a2)  # R_1 a_2
-    b3 = rotate(a1, q[0], rotate(a2, q[1], a3))  # R_1 R_2 a_3
+    c1, s1 = math.cos(q[0]), math.sin(q[0])
+    c2, s2 = math.cos(q[1]), math.sin(q[1])
+    c3, s3 = math.cos(q[2]), math.sin(q[2])
+    b2 = rotate(a1, c1, s1, a2)  # R_1 a_2
+    b3 = rotate(a1, c1, s1, rotate(a2, c2, s2, a3))  # R_1 R_2 a_3
     omega = axpy(qd[0], a1, axpy(qd[1], b2, scale(qd[2], b3)))
-    c0 = rotate(a1, q[0], rotate(a2, q[1], rotate(a3, q[2], (1.0, 0.0, 0.0))))
-    c1 = rotate(a1, q[0], rotate(a2, q[1], rotate(a3, q[2], (0.0, 1.0, 0.0))))
-    c2 = rotate(a1, q[0], rotate(a2, q[1], rotate(a3, q[2], (0.0, 0.0, 1.0))))
-    return (c0, c1, c2), omega
+    e0 = rotate(a1, c1, s1, rotate(a2, c2, s2, rotate(a3, c3, s3, (1.0, 0.0, 0.0))))
+    e1 = rotate(a1, c1, s1, rotate(a2, c2, s2, rotate(a3, c3, s3, (0.0, 1.0, 0.0))))
+    e2 = rotate(a1, c1, s1, rotate(a2, c2, s2, rotate(a3, c3, s3, (0.0, 0.0, 1.0))))
+    return (e0, e1, e2), omega
 
 
 @_jit
