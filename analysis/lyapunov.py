@@ -23,11 +23,11 @@ drops -z1ᵀB z1 and z1ᵀz̄ and turns +z̄ᵀ(BᵀP + PB) z̄ into -z̄ᵀΥ z
 
 Eq. (50) as printed, BᵀP + PBᵀ = -Υ, has no positive-definite solution for a positive
 definite B (:func:`analyze_printed_equation`); the toolkit solves the corrected
-(-B)ᵀP + P(-B) = -Υ with ``rspm_drake.control_laws.solve_backstepping_lyapunov`` (the one
+(-B)ᵀP + P(-B) = -Υ with ``rspm_drake.control.laws.solve_backstepping_lyapunov`` (the one
 solver, which also gives ``PcGains.P``); :func:`check_backstepping_lyapunov` records its
 residual and eigenvalues for the report.
 
-The gains are ``rspm_drake.control_laws.PcGains`` (their ``variant`` says which delta_a the
+The gains are ``rspm_drake.control.laws.PcGains`` (their ``variant`` says which delta_a the
 law uses), and delta_a, h and a_r are evaluated by ``control_laws`` itself
 (:func:`reference_acceleration`), so the analysis checks the law the controllers run.
 
@@ -41,8 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_sylvester
 
-from rspm_drake import control_laws
-from rspm_drake.control_laws import Desired, PcGains
+from rspm_drake.control import laws as control_laws
+from rspm_drake.control.laws import Desired, PcGains
 from rspm_drake.errors import ParameterError
 
 
@@ -101,7 +101,7 @@ def _corrected_residual(b: np.ndarray, p: np.ndarray, upsilon: np.ndarray) -> np
 def check_backstepping_lyapunov(backstepping, upsilon) -> LyapunovSolution:
     """P of the corrected Eq. (50), (-B)ᵀP + P(-B) = -Υ, for any B and Υ, with its checks.
 
-    The solve is ``rspm_drake.control_laws.solve_backstepping_lyapunov`` (the solver behind
+    The solve is ``rspm_drake.control.laws.solve_backstepping_lyapunov`` (the solver behind
     ``PcGains.P``); this wrapper checks the inputs, then records the residual and the
     eigenvalues of P. The printed Eq. (50) has no positive-definite solution
     (:func:`analyze_printed_equation`); the design needs the Hurwitz matrix -B
@@ -214,7 +214,7 @@ def _printed_equation_by_sdp(b: np.ndarray, upsilon: np.ndarray) -> PrintedEquat
     """Singular map: maximise t subject to BᵀX + XBᵀ = -Υ, X = Xᵀ ⪰ tI, t <= 1."""
     import cvxpy as cp
 
-    from analysis.robustness import solve_recorded
+    from rspm_drake.analysis.robustness import solve_recorded
 
     n = b.shape[0]
     x = cp.Variable((n, n), symmetric=True)
@@ -244,7 +244,7 @@ def _printed_equation_by_sdp(b: np.ndarray, upsilon: np.ndarray) -> PrintedEquat
     return PrintedEquationAnalysis(False, xv, 0.0, eigs, has_pd, reason, record)
 
 
-# -- the PC's law, from rspm_drake.control_laws ---------------------------------------------------
+# -- the PC's law, from rspm_drake.control.laws ---------------------------------------------------
 def _desired_rows(x_d, xdot_d, xddot_d, n: int):
     return [Desired(x_d[k], xdot_d[k], xddot_d[k]) for k in range(n)]
 

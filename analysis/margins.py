@@ -8,7 +8,7 @@ which the report discusses):
 
 - plant: xddot = f(x, xdot, tau) = H⁻¹(tau - C xdot - G) of the explicit model (nominal
   parameters), Jacobians by central differences, ∂f/∂tau = H⁻¹ exactly;
-- controller: the digital law of ``rspm_drake.control_laws`` (``LAWS[kind]``, the gains of
+- controller: the digital law of ``rspm_drake.control.laws`` (``LAWS[kind]``, the gains of
   the shipped scenario files) with the controller's (nominal or perturbed) model, its
   Jacobians by central differences of the law itself: torque and next internal state with
   respect to the measured state and the internal state.
@@ -43,10 +43,10 @@ import control
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from analysis.robustness import ControllerSetup, paper_controller
-from rspm_drake.control_laws import Desired
-from rspm_drake.dynamics import forward_dynamics, task_space_dynamics
-from rspm_drake.params import RobotParams
+from rspm_drake.analysis.robustness import ControllerSetup, paper_controller
+from rspm_drake.control.laws import Desired
+from rspm_drake.model.dynamics import forward_dynamics, task_space_dynamics
+from rspm_drake.model.params import RobotParams
 
 # The controllers of the margin study, by their names in the shipped scenario files.
 MARGIN_CONTROLLERS = ("ctc", "smc", "pc", "pc_literal", "smc_tde")

@@ -29,7 +29,7 @@ bounded input ν:
   zero-order hold (exact discretization of ë = -Δ a_k + Δ ν over a tick, Δ and ν held; PC's
   etâ updated by forward Euler as the digital law does).
 
-The laws are those of ``rspm_drake.control_laws`` with the gains and periods of the shipped
+The laws are those of ``rspm_drake.control.laws`` with the gains and periods of the shipped
 scenario files (:func:`paper_controller`); the feedback matrices of the families are the
 Jacobians of the laws' commanded accelerations (:func:`law_feedback`), the error-model runs
 evaluate the laws themselves (:func:`simulate_error_model`), and the trajectories, the
@@ -65,15 +65,20 @@ from scipy.linalg import expm, matrix_balance, solve_continuous_lyapunov
 from scipy.optimize import minimize_scalar
 from scipy.signal import lfilter
 
-from analysis import lyapunov
-from rspm_drake import control_laws
-from rspm_drake.control_laws import Desired
-from rspm_drake.dynamics import task_space_dynamics, task_space_dynamics_batch
+from rspm_drake.analysis import lyapunov
+from rspm_drake.control import laws as control_laws
+from rspm_drake.control.laws import Desired
 from rspm_drake.errors import ParameterError, WorkspaceError
-from rspm_drake.params import RobotParams, perturbed
-from rspm_drake.scenario import Scenario, load_scenario, load_scenario_file, paper_scenario_path
-from rspm_drake.signals import DisturbanceProfile, UniformNoiseSequence, noise_amplitudes
-from rspm_drake.trajectory import SmoothSinusoid
+from rspm_drake.model.dynamics import task_space_dynamics, task_space_dynamics_batch
+from rspm_drake.model.params import RobotParams, perturbed
+from rspm_drake.model.signals import DisturbanceProfile, UniformNoiseSequence, noise_amplitudes
+from rspm_drake.model.trajectory import SmoothSinusoid
+from rspm_drake.simulation.scenario import (
+    Scenario,
+    load_scenario,
+    load_scenario_file,
+    paper_scenario_path,
+)
 
 SOLVER = "CLARABEL"
 # The paper's uncertainty box is read from these shipped files (Table IV's upper and lower rows).
@@ -147,7 +152,7 @@ def _normalised_max_eig(matrices: np.ndarray) -> np.ndarray:
     return eig[..., -1] / scale
 
 
-# -- controllers: rspm_drake.control_laws with the gains of the shipped scenarios ---------------
+# -- controllers: rspm_drake.control.laws with the gains of the shipped scenarios ---------------
 # The controllers the certificates are about: those of the Table IV baseline file (every
 # shipped Table IV file lists the same Table III gains; the tests check it).
 CONTROLLER_SCENARIO = "ideal"
@@ -244,7 +249,7 @@ def commanded_acceleration(
     law of Table III is tau = Ĥ a + Ĉ xdot + Ĝ (Eq. (36); SMC + TDE adds its delayed
     estimate). Evaluated by ``control_laws``: ``ctc_acceleration`` (CTC),
     ``smc_acceleration`` (SMC, and the u of SMC + TDE), a_r of Eq. (37) (PC,
-    :func:`analysis.lyapunov.reference_acceleration`, with the estimate ``eta_hat``)."""
+    :func:`rspm_drake.analysis.lyapunov.reference_acceleration`, with the estimate ``eta_hat``)."""
     if setup.kind == "ctc":
         return control_laws.ctc_acceleration(setup.gains, x, xdot, desired)
     if setup.kind in ("smc", "smc_tde"):
@@ -1381,10 +1386,10 @@ def simulate_error_model(
 # -- the error model against the full explicit model ---------------------------------------------
 def explicit_model_run(scenario: Scenario, duration_s: float | None = None):
     """A run of ``scenario`` with the full explicit model as the plant:
-    ``diagrams.run_scenario.simulate(scenario, duration_s=..., plant="explicit")`` (the
-    digital controller of ``rspm_drake.controllers``, its noise and disturbance). Returns the
-    ``RunResult``."""
-    from diagrams.run_scenario import simulate  # Drake diagrams: imported only when used
+    ``rspm_drake.simulation.run.simulate(scenario, duration_s=..., plant="explicit")`` (the
+    digital controller of ``rspm_drake.systems.controllers``, its noise and disturbance).
+    Returns the ``RunResult``."""
+    from rspm_drake.simulation.run import simulate  # Drake diagrams: imported only when used
 
     return simulate(scenario, duration_s=duration_s, plant="explicit", progress=False)
 

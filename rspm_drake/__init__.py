@@ -5,7 +5,6 @@ The foundation (no Drake import needed)::
     from rspm_drake import RobotParams, perturbed, inverse_kinematics, task_space_dynamics
 """
 
-from rspm_drake.dynamics import dynamics_terms, task_space_dynamics, task_space_dynamics_batch
 from rspm_drake.errors import (
     ConvergenceError,
     ParameterError,
@@ -14,14 +13,15 @@ from rspm_drake.errors import (
     SingularityError,
     WorkspaceError,
 )
-from rspm_drake.kinematics import (
+from rspm_drake.model.dynamics import dynamics_terms, task_space_dynamics, task_space_dynamics_batch
+from rspm_drake.model.kinematics import (
     forward_kinematics,
     inverse_kinematics,
     jacobian_passive,
     jacobian_sigma,
     kinematic_state,
 )
-from rspm_drake.params import RobotParams, perturbed
+from rspm_drake.model.params import RobotParams, perturbed
 
 __version__ = "0.1.0"
 

@@ -10,30 +10,31 @@ from rspm_drake import allocator
 
 
 def _selfcheck(args) -> int:
-    from rspm_drake.selfcheck import run_selfcheck
+    from rspm_drake.model.selfcheck import run_selfcheck
 
     return run_selfcheck(robot=args.robot)
 
 
 # Subcommands whose options live in their scripts (``rspm NAME --help`` shows them).
 SCRIPTS = {
-    "run": ("diagrams.run_scenario", "run one scenario file: rspm run SCENARIO.yaml --out DIR"),
+    "run": (
+        "rspm_drake.simulation.run",
+        "run one scenario file: rspm run SCENARIO.yaml --out DIR",
+    ),
     "reproduce": (
-        "diagrams.reproduce",
+        "rspm_drake.reports.table_iv",
         "run every paper scenario and write the reproduction report: rspm reproduce --out DIR",
     ),
-    "verify": ("analysis.report", "stability-verification report (Markdown + figures) into --out"),
+    "verify": (
+        "rspm_drake.analysis.verification",
+        "stability-verification report (Markdown + figures) into --out",
+    ),
     "validate-prototype": (
-        "diagrams.validate_prototype",
+        "rspm_drake.reports.prototype_validation",
         "validate the Drake prototype against the explicit model (table + figure)",
     ),
-    "animate": ("diagrams.animate", "Meshcat HTML animations of the Fig. 18 motions"),
-    "workspace": ("diagrams.workspace_figure", "workspace map figure and table"),
-    "bench-dynamics": ("diagrams.bench_dynamics", "benchmark the explicit dynamics vs Drake"),
-    "bench-controllers": (
-        "diagrams.bench_controllers",
-        "benchmark controller ticks and 12 s scenario wall times",
-    ),
+    "animate": ("rspm_drake.reports.animation", "Meshcat HTML animations of the Fig. 18 motions"),
+    "workspace": ("rspm_drake.reports.workspace", "workspace map figure and table"),
 }
 
 

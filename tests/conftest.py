@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import yaml
 
-from rspm_drake.params import RobotParams, perturbed
+from rspm_drake.model.params import RobotParams, perturbed
 
 
 @pytest.fixture(scope="session")
@@ -31,7 +31,7 @@ def random_states(seed: int, n: int, box_deg: float = 25.0, rate: float = 1.0):
 def assert_scenario_error(data: dict, field: str, tmp_path) -> None:
     """Loading ``data`` as a scenario file raises ScenarioError naming ``field`` and the file."""
     from rspm_drake.errors import ScenarioError
-    from rspm_drake.scenario import load_scenario_file
+    from rspm_drake.simulation.scenario import load_scenario_file
 
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(data))

@@ -57,8 +57,8 @@ def test_a_bad_choice_is_named(monkeypatch):
 def test_the_allocator_does_not_change_a_prototype_run_by_one_bit():
     code = (
         "import hashlib, json; import numpy as np; "
-        "from diagrams.run_scenario import simulate; "
-        "from rspm_drake.scenario import load_scenario, paper_scenario_path; "
+        "from rspm_drake.simulation.run import simulate; "
+        "from rspm_drake.simulation.scenario import load_scenario, paper_scenario_path; "
         "r = simulate(load_scenario(paper_scenario_path('upper_bound'), 'pc'), "
         "duration_s=0.3, progress=False); "
         "print(json.dumps(hashlib.sha256(np.ascontiguousarray(np.c_[r.x, r.tau]).tobytes())"

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from diagrams.animate import MOTIONS, main, record_animation, simulate
+from rspm_drake.reports.animation import MOTIONS, main, record_animation, simulate
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_FLAGS = (

@@ -7,11 +7,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource, VectorLogSink
 
-from rspm_drake import ankle as ank
-from rspm_drake.ankle_systems import AnkleResistance, ResistanceCompensator
-from rspm_drake.dynamics import dynamics_terms
 from rspm_drake.errors import ParameterError
-from rspm_drake.explicit_plant import ExplicitRspmPlant
+from rspm_drake.model import ankle as ank
+from rspm_drake.model.dynamics import dynamics_terms
+from rspm_drake.systems.ankle import AnkleResistance, ResistanceCompensator
+from rspm_drake.systems.explicit_plant import ExplicitRspmPlant
 
 
 def hysteresis_cycle(ankle, amplitude_deg=20.0, frequency_hz=0.25, cycles=3, steps=40_000):

@@ -14,18 +14,18 @@ import yaml
 from conftest import assert_scenario_error
 from numpy.testing import assert_allclose
 
-from diagrams.run_scenario import build_diagram, moment_map_batch, simulate
-from rspm_drake import ankle as ank
-from rspm_drake.controllers import SAMPLE_LEAD_S
-from rspm_drake.dynamics import actuator_moment_map
-from rspm_drake.params import RobotParams
-from rspm_drake.scenario import (
+from rspm_drake.model import ankle as ank
+from rspm_drake.model.dynamics import actuator_moment_map
+from rspm_drake.model.params import RobotParams
+from rspm_drake.simulation.run import build_diagram, moment_map_batch, simulate
+from rspm_drake.simulation.scenario import (
     TABLE_V_SCENARIOS,
     load_scenario,
     paper_scenario_path,
     scenarios_from_dict,
     table_v_runs,
 )
+from rspm_drake.systems.controllers import SAMPLE_LEAD_S
 
 GAIN = 50.0  # the observer gain K of the shipped files (scenarios.md)
 
@@ -257,7 +257,7 @@ def test_full_rlpm_run_of_cases_3_and_4_stays_below_the_papers_bound(case):
 
 # -- the report ----------------------------------------------------------------------------
 def test_reproduce_writes_the_table_v_section_from_its_runs(tmp_path):
-    from diagrams.reproduce import reproduce
+    from rspm_drake.reports.table_iv import reproduce
 
     runs = [case_run(1, "none"), case_run(1, "lpm"), case_run(3, "lpm"), case_run(3, "rlpm")]
     runs.append(case_run(3, "rlpm", uncertain=True))

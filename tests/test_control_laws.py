@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from rspm_drake.control_laws import (
+from rspm_drake.control.laws import (
     LAWS,
     CtcGains,
     Desired,
@@ -25,9 +25,9 @@ from rspm_drake.control_laws import (
     smc_tde_law,
     solve_backstepping_lyapunov,
 )
-from rspm_drake.dynamics import forward_dynamics, task_space_dynamics
 from rspm_drake.errors import ParameterError
-from rspm_drake.params import RobotParams, perturbed
+from rspm_drake.model.dynamics import forward_dynamics, task_space_dynamics
+from rspm_drake.model.params import RobotParams, perturbed
 
 ROBOT = RobotParams.paper()
 MODEL = perturbed(ROBOT, inertia_scale=1.3, kinematic_scale=1.15)

@@ -7,19 +7,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from rspm_drake.control_laws import LAWS, Desired, PcGains
-from rspm_drake.controllers import SAMPLE_LEAD_S, DigitalController
+from rspm_drake.control.laws import LAWS, Desired, PcGains
 from rspm_drake.errors import ParameterError
-from rspm_drake.explicit_plant import ExplicitRspmPlant
-from rspm_drake.params import RobotParams, perturbed
-from rspm_drake.signals import (
-    DesiredTrajectorySource,
-    DisturbanceProfile,
-    JointDisturbance,
-    MeasurementNoise,
-    UniformNoiseSequence,
-)
-from rspm_drake.trajectory import SmoothSinusoid
+from rspm_drake.model.params import RobotParams, perturbed
+from rspm_drake.model.signals import DisturbanceProfile, UniformNoiseSequence
+from rspm_drake.model.trajectory import SmoothSinusoid
+from rspm_drake.systems.controllers import SAMPLE_LEAD_S, DigitalController
+from rspm_drake.systems.explicit_plant import ExplicitRspmPlant
+from rspm_drake.systems.signals import DesiredTrajectorySource, JointDisturbance, MeasurementNoise
 
 ROBOT = RobotParams.paper()
 MODEL = perturbed(ROBOT, 1.3, 1.15)

@@ -6,10 +6,10 @@ from conftest import random_states
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
-from rspm_drake import dynamics as dyn
-from rspm_drake import kinematics as kin
 from rspm_drake.errors import WorkspaceError
-from rspm_drake.multibody import make_tree_model
+from rspm_drake.model import dynamics as dyn
+from rspm_drake.model import kinematics as kin
+from rspm_drake.model.multibody import make_tree_model
 
 STEP = 1e-6
 

@@ -2,8 +2,8 @@
 
 import pytest
 
-from diagrams import workspace_figure
 from rspm_drake.io import prepare_out_dir
+from rspm_drake.reports import workspace as workspace_figure
 
 
 def test_workspace_figure_writes_its_files_and_matches_the_documented_facts(tmp_path, paper):

@@ -7,8 +7,8 @@ import pytest
 from conftest import random_states
 from numpy.testing import assert_allclose
 
-from rspm_drake import kinematics as kin
 from rspm_drake.errors import ConvergenceError, SingularityError, WorkspaceError
+from rspm_drake.model import kinematics as kin
 
 STEP = 1e-6  # central differences: truncation ~1e-12, rounding ~1e-10
 

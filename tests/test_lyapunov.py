@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from analysis import lyapunov
-from rspm_drake import control_laws
-from rspm_drake.control_laws import PcGains
+from rspm_drake.analysis import lyapunov
+from rspm_drake.control import laws as control_laws
+from rspm_drake.control.laws import PcGains
 from rspm_drake.errors import ParameterError
 
 
@@ -219,7 +219,7 @@ def test_decrease_report_rejects_bad_logs():
 
 
 def test_decrease_along_run_rebuilds_eta_from_a_task_space_log():
-    from analysis import robustness
+    from rspm_drake.analysis import robustness
 
     scenario = robustness.paper_scenario("upper_bound", "pc")
     setup = robustness.ControllerSetup.from_scenario(scenario)
@@ -240,7 +240,7 @@ def test_decrease_along_run_rebuilds_eta_from_a_task_space_log():
 def test_decrease_along_run_uses_the_measured_state_for_the_law():
     """With noise, a_r is what the law computed from the measured state: eta = xddot - a_r is
     the error model's own eta (which uses the same noise sequence), not the noise-free one."""
-    from analysis import robustness
+    from rspm_drake.analysis import robustness
 
     scenario = robustness.paper_scenario("upper_bound", "pc")
     assert scenario.noise.percent_of_peak > 0.0
@@ -260,7 +260,7 @@ def test_decrease_along_run_uses_the_measured_state_for_the_law():
 
 def test_reference_acceleration_is_the_bracket_of_the_pc_law():
     """a_r of Eq. (37) times Ĥ plus Ĉ xdot + Ĝ is the torque of control_laws.pc_law."""
-    from rspm_drake.params import RobotParams, perturbed
+    from rspm_drake.model.params import RobotParams, perturbed
 
     model = perturbed(RobotParams.paper(), 1.3, 1.15)
     rng = np.random.default_rng(5)

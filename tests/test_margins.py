@@ -1,5 +1,6 @@
 """Margins and linearizations: known SISO answers (continuous and sampled), decoupled MIMO,
-exact CTC cancellation, agreement with the error-dynamics families of analysis.robustness."""
+exact CTC cancellation, agreement with the error-dynamics families of
+rspm_drake.analysis.robustness."""
 
 import control
 import numpy as np
@@ -7,9 +8,9 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from analysis import margins, robustness
-from rspm_drake.dynamics import task_space_dynamics
-from rspm_drake.params import RobotParams, perturbed
+from rspm_drake.analysis import margins, robustness
+from rspm_drake.model.dynamics import task_space_dynamics
+from rspm_drake.model.params import RobotParams, perturbed
 
 T = robustness.paper_controller("ctc").period_s  # the controllers' period (1 ms)
 
@@ -144,7 +145,8 @@ def _delta(params, model, x, xd):
 @pytest.mark.parametrize("model_name", ["nominal", "upper"])
 def test_sampled_linearization_agrees_with_the_sampled_error_family(name, family, model_name):
     """c2d of the linearized plant closed with the law's own Jacobians against the Δ-form
-    sampled family of analysis.robustness (a hand-written ZOH of the error dynamics): the same
+    sampled family of rspm_drake.analysis.robustness (a hand-written ZOH of the error
+    dynamics): the same
     modes up to the terms the Δ form drops (gradients of the model along the trajectory)."""
     params = RobotParams.paper()
     model = params if model_name == "nominal" else perturbed(params, 1.3, 1.15)
@@ -201,7 +203,7 @@ def test_ctc_with_the_exact_model_linearizes_to_the_pd_error_dynamics():
 @pytest.mark.parametrize("model_name", ["nominal", "upper"])
 def test_pc_linearization_agrees_with_the_error_family(model_name):
     """The full linearization at a trajectory point against the Δ-form family of
-    analysis.robustness at the same Δ: the same closed loop up to the terms Δ-form drops
+    rspm_drake.analysis.robustness at the same Δ: the same closed loop up to the terms Δ-form drops
     (gradients of Ĥ, Ĉ, Ĝ along the trajectory, small against the PD gains)."""
     params = RobotParams.paper()
     model = params if model_name == "nominal" else perturbed(params, 1.3, 1.15)

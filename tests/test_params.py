@@ -8,7 +8,7 @@ import yaml
 from numpy.testing import assert_allclose
 
 from rspm_drake.errors import ParameterError
-from rspm_drake.params import PAPER_YAML, RobotParams, box_inertia, perturbed, with_payload
+from rspm_drake.model.params import PAPER_YAML, RobotParams, box_inertia, perturbed, with_payload
 
 
 def test_paper_values_follow_tables_one_and_two(paper):

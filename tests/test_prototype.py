@@ -8,25 +8,25 @@ from numpy.testing import assert_allclose
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 
-from diagrams.validate_prototype import (
+from rspm_drake.errors import ParameterError, SimulationError, WorkspaceError
+from rspm_drake.model import kinematics
+from rspm_drake.model.dynamics import BODY_NAMES, forward_dynamics, task_space_dynamics
+from rspm_drake.model.params import box_inertia, with_payload
+from rspm_drake.reports.prototype_validation import (
     FOOT,
     dynamic_validation,
     orientation_difference,
     simulate_open_loop,
     static_validation,
 )
-from rspm_drake import kinematics
-from rspm_drake.dynamics import BODY_NAMES, forward_dynamics, task_space_dynamics
-from rspm_drake.errors import ParameterError, SimulationError, WorkspaceError
-from rspm_drake.params import box_inertia, with_payload
-from rspm_drake.prototype import (
+from rspm_drake.systems.prototype import (
     BALL_CONSTRAINT_RADIUS,
     RspmPrototype,
     equivalent_box_size,
     great_circle_points,
     make_prototype,
 )
-from rspm_drake.sensors import euler_angles, euler_rates, loop_closure_error
+from rspm_drake.systems.sensors import euler_angles, euler_rates, loop_closure_error
 from tests.conftest import random_states
 
 
@@ -382,7 +382,7 @@ def test_loop_closure_error_is_the_largest_gap():
 
 
 def test_running_integral_is_third_order():
-    from diagrams.validate_prototype import cumulative_integral
+    from rspm_drake.reports.prototype_validation import cumulative_integral
 
     errors = []
     for n in (21, 41, 81):
@@ -402,7 +402,7 @@ def test_geometry_helpers():
 
 # -- the validation script ---------------------------------------------------------------------
 def test_validation_script_writes_its_report_and_refuses_to_overwrite(paper, tmp_path):
-    from diagrams.validate_prototype import OUTPUT_FILES, main, validate
+    from rspm_drake.reports.prototype_validation import OUTPUT_FILES, main, validate
 
     out = tmp_path / "validation"
     options = dict(

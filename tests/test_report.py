@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from analysis import report
+from rspm_drake.analysis import verification as report
 
 
 def test_refuses_a_non_empty_out_before_running(tmp_path, capsys):

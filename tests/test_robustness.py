@@ -8,12 +8,12 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
-from analysis import robustness
-from rspm_drake import control_laws
-from rspm_drake.control_laws import Desired
+from rspm_drake.analysis import robustness
+from rspm_drake.control import laws as control_laws
+from rspm_drake.control.laws import Desired
 from rspm_drake.errors import ParameterError
-from rspm_drake.params import RobotParams
-from rspm_drake.scenario import PAPER_SCENARIOS, load_scenario_file, paper_scenario_path
+from rspm_drake.model.params import RobotParams
+from rspm_drake.simulation.scenario import PAPER_SCENARIOS, load_scenario_file, paper_scenario_path
 
 CTC = robustness.paper_controller("ctc")  # the shipped CTC: Kp = Kd = K I (Table III)
 K = float(CTC.gains.kp[0, 0])
@@ -256,7 +256,7 @@ def test_feedback_matrices_are_the_jacobians_of_the_laws():
 def test_commanded_acceleration_reproduces_the_laws_torque(name):
     """Ĥ a + Ĉ xdot + Ĝ with the analysis's a is the torque of control_laws (SMC + TDE: its
     first tick, before the delayed estimate exists)."""
-    from rspm_drake.params import perturbed
+    from rspm_drake.model.params import perturbed
 
     setup = robustness.paper_controller(name)
     model = perturbed(RobotParams.paper(), 1.3, 1.15)
@@ -302,7 +302,7 @@ def test_trajectories_disturbance_and_noise_come_from_the_scenario_files():
     profile = robustness.scenario_disturbance().evaluate(with_d.t)
     assert np.abs(profile).max() > 1.0  # the pulses are in
     # ν = Ĥ⁻¹(... - d): with the exact model Ĥ = H, so Δ = I and ν changes by -H⁻¹ d
-    from rspm_drake.dynamics import task_space_dynamics_batch
+    from rspm_drake.model.dynamics import task_space_dynamics_batch
 
     h = task_space_dynamics_batch(disturbed.robot(), with_d.x_d, with_d.xdot_d)[0]
     change = np.linalg.solve(h, -profile[..., None])[..., 0]

@@ -1,4 +1,4 @@
-"""Scenario files, the closed-loop ``simulate()`` of diagrams/run_scenario.py, and metrics.
+"""Scenario files, the closed-loop ``simulate()`` of rspm_drake.simulation.run, and metrics.
 
 Short versions of every shipped scenario run through the same ``simulate()`` the command
 line uses, mostly on the explicit plant (fast); one short run per scenario on the Drake
@@ -14,11 +14,11 @@ import yaml
 from conftest import assert_scenario_error
 from numpy.testing import assert_allclose, assert_array_equal
 
-from diagrams.run_scenario import load_run, main, save_run, simulate
-from rspm_drake.controllers import SAMPLE_LEAD_S
 from rspm_drake.errors import ScenarioError
-from rspm_drake.metrics import first_violation, tracking_metrics
-from rspm_drake.scenario import (
+from rspm_drake.model.trajectory import SmoothSinusoid, smooth_step
+from rspm_drake.simulation.metrics import first_violation, tracking_metrics
+from rspm_drake.simulation.run import load_run, main, save_run, simulate
+from rspm_drake.simulation.scenario import (
     PAPER_SCENARIOS,
     load_scenario,
     load_scenario_file,
@@ -26,7 +26,7 @@ from rspm_drake.scenario import (
     paper_scenario_path,
     scenarios_from_dict,
 )
-from rspm_drake.trajectory import SmoothSinusoid, smooth_step
+from rspm_drake.systems.controllers import SAMPLE_LEAD_S
 
 
 def scenario_dict(name="ideal"):
@@ -326,8 +326,8 @@ def test_command_line_runs_a_scenario_and_refuses_to_overwrite(tmp_path, capsys)
 
 
 def test_reproduce_writes_the_report_from_its_runs(tmp_path):
-    from diagrams.reproduce import main as reproduce_main
-    from diagrams.reproduce import reproduce
+    from rspm_drake.reports.table_iv import main as reproduce_main
+    from rspm_drake.reports.table_iv import reproduce
 
     runs = [load_scenario(paper_scenario_path("disturbance"), n) for n in ("ctc", "smc", "pc")]
     report = reproduce(

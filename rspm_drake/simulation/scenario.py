@@ -33,14 +33,15 @@ from typing import Any, ClassVar
 import numpy as np
 import yaml
 
-from rspm_drake.ankle import TABLE_V_CASES, AnkleParams, LinearPredictiveModel
-from rspm_drake.control_laws import CONTROLLER_KINDS, get_law
+from rspm_drake.control.laws import CONTROLLER_KINDS, get_law
 from rspm_drake.errors import ParameterError, ScenarioError
-from rspm_drake.params import RobotParams, perturbed, write_text_atomic
-from rspm_drake.signals import DisturbanceProfile
-from rspm_drake.trajectory import AXIS_NAMES, SmoothSinusoid
+from rspm_drake.io import write_text_atomic
+from rspm_drake.model.ankle import TABLE_V_CASES, AnkleParams, LinearPredictiveModel
+from rspm_drake.model.params import RobotParams, perturbed
+from rspm_drake.model.signals import DisturbanceProfile
+from rspm_drake.model.trajectory import AXIS_NAMES, SmoothSinusoid
 
-SCENARIO_DIR = Path(__file__).with_name("scenarios")
+SCENARIO_DIR = Path(__file__).parents[1] / "scenarios"
 # The paper's experiments, in report order (Table IV rows, then the inversion/eversion run).
 PAPER_SCENARIOS = ("ideal", "upper_bound", "lower_bound", "disturbance", "inversion_eversion")
 # Table V (Section 8.2, second half): each LPM case with the nominal model and no noise, then
@@ -268,7 +269,7 @@ class AnkleConfig(_Section):
     case-1 LPM; leaving the section out means no ankle.
     """
 
-    # The actual ankle: fields of rspm_drake.ankle.AnkleParams (unit in each name: f0_nm,
+    # The actual ankle: fields of rspm_drake.model.ankle.AnkleParams (unit in each name: f0_nm,
     # k_dorsi_nm_per_deg, k_plantar_nm_per_deg, damping_nms_per_deg, hysteresis_nm,
     # yield_angle_deg, bouc_wen_beta, k_inversion_nm_per_deg, k_axial_nm_per_deg,
     # damping_other_nms_per_deg, foot_mass_kg, foot_com_m, foot_size_m); absent keys take

@@ -28,9 +28,9 @@ from typing import Any, NamedTuple
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
-from rspm_drake.dynamics import task_space_dynamics
 from rspm_drake.errors import ParameterError
-from rspm_drake.params import RobotParams
+from rspm_drake.model.dynamics import task_space_dynamics
+from rspm_drake.model.params import RobotParams
 
 PC_VARIANTS = ("proof", "literal")
 # A gain as given (scalar, diagonal (3,) or (3, 3)); stored as a read-only (3, 3) matrix.

@@ -20,9 +20,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from rspm_drake.control_laws import ControlLaw, Desired, get_law
+from rspm_drake.control.laws import ControlLaw, Desired, get_law
 from rspm_drake.errors import ParameterError
-from rspm_drake.params import RobotParams
+from rspm_drake.model.params import RobotParams
 
 DEFAULT_PERIOD_S = 1e-3
 # Ticks run this long before each multiple of the period (see the module docstring).

@@ -1,8 +1,9 @@
 """Table V of the reproduce report: passive exercise against the ankle resistance (Section 7).
 
-``diagrams/reproduce.py`` runs the Table V scenarios (``rspm_drake/scenarios/ankle_*.yaml``)
-with the Table IV ones and calls :func:`table_v_section`, which writes ``table_v.md`` /
-``table_v.csv`` and the figures like Figs. 19-24 and returns the report's Table V section:
+``rspm reproduce`` (``rspm_drake.reports.table_iv``) runs the Table V scenarios
+(``rspm_drake/scenarios/ankle_*.yaml``) with the Table IV ones and calls
+:func:`table_v_section`, which writes ``table_v.md`` / ``table_v.csv`` and the figures like
+Figs. 19-24 and returns the report's Table V section:
 the results table (max / mean ‖e_x‖, stable or when it diverged, for each case and
 compensation, nominal and with the upper-bound model and noise), the paper's claims checked,
 and what the runs show. Everything in it is computed from the runs; nothing is tuned.
@@ -15,10 +16,19 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.reproduce import _fmt, _legend, _max_after, _norm_deg, _pyplot, _save, write_csv
-from rspm_drake.ankle import TABLE_V_CASES, AnkleParams, elastic_sagittal
-from rspm_drake.params import RobotParams, with_payload, write_text_atomic
-from rspm_drake.scenario import Scenario, load_scenario, paper_scenario_path
+from rspm_drake.io import write_text_atomic
+from rspm_drake.model.ankle import TABLE_V_CASES, AnkleParams, elastic_sagittal
+from rspm_drake.model.params import RobotParams, with_payload
+from rspm_drake.reports.table_iv import (
+    _fmt,
+    _legend,
+    _max_after,
+    _norm_deg,
+    _pyplot,
+    _save,
+    write_csv,
+)
+from rspm_drake.simulation.scenario import Scenario, load_scenario, paper_scenario_path
 
 COMPENSATIONS = ("none", "lpm", "rlpm")
 COMPENSATION_TITLES = {"none": "PC alone", "lpm": "PC + LPM", "rlpm": "PC + RLPM"}
@@ -404,7 +414,7 @@ def pc_stiffness_margin(scenario: Scenario) -> dict:
     pushes phi further; with M and M̂ the plant's and model's task-space inertia about phi,
     M s³ + M̂ a s² + (M̂ b - k) s + M̂ c is Hurwitz (Routh) while k < M̂ b - M c / a.
     """
-    from rspm_drake.dynamics import dynamics_terms
+    from rspm_drake.model.dynamics import dynamics_terms
 
     gains = scenario.gains()
     p, b_gain = gains.P[0, 0], gains.backstepping[0, 0]
@@ -624,8 +634,8 @@ def table_v_claims(results) -> list[dict]:
 
 def observer_noise_text(result) -> str:
     """How much of the measurement noise reaches xi_e: K Ĥ times the xdot noise, at most."""
-    from rspm_drake.dynamics import dynamics_terms
-    from rspm_drake.signals import noise_amplitudes
+    from rspm_drake.model.dynamics import dynamics_terms
+    from rspm_drake.model.signals import noise_amplitudes
 
     scenario = result.scenario
     amplitude = noise_amplitudes(scenario.desired_trajectory(), scenario.noise.percent_of_peak)

@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -18,9 +17,10 @@ import numpy as np
 import yaml
 
 from rspm_drake.errors import ParameterError
+from rspm_drake.io import write_text_atomic
 
 G_MM2_TO_KG_M2 = 1e-9
-PAPER_YAML = Path(__file__).with_name("models") / "rspm_paper.yaml"
+PAPER_YAML = Path(__file__).parents[1] / "robots" / "rspm_paper.yaml"
 
 
 def _read_only(array) -> np.ndarray:
@@ -136,7 +136,7 @@ class RobotParams:
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> RobotParams:
-        """Load a robot description file (see ``rspm_drake/models/rspm_paper.yaml``).
+        """Load a robot description file (see ``rspm_drake/robots/rspm_paper.yaml``).
 
         Raises
         ------
@@ -268,7 +268,7 @@ class RobotParams:
     @cached_property
     def packed(self) -> np.ndarray:
         """Flat float64 array read by the compiled kernels (layout in ``_kernels.py``)."""
-        from rspm_drake._kernels import geometry_block
+        from rspm_drake.model.kernels import geometry_block
 
         base = np.concatenate(
             [
@@ -342,20 +342,6 @@ def box_inertia(mass: float, size: tuple[float, float, float]) -> np.ndarray:
     """Rotational inertia (kg·m²) of a solid box of ``size`` (m) about its centre."""
     a, b, c = size
     return mass / 12.0 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b])
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename (no torn files)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 # -- YAML helpers --------------------------------------------------------------------------

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from rspm_drake.ankle import (
+from rspm_drake.errors import ParameterError
+from rspm_drake.model.ankle import (
     AnkleParams,
     LinearPredictiveModel,
     ObserverState,
@@ -14,10 +15,9 @@ from rspm_drake.ankle import (
     observer_update,
     resistance_moment,
 )
-from rspm_drake.controllers import declare_sampling
-from rspm_drake.dynamics import dynamics_terms
-from rspm_drake.errors import ParameterError
-from rspm_drake.params import RobotParams
+from rspm_drake.model.dynamics import dynamics_terms
+from rspm_drake.model.params import RobotParams
+from rspm_drake.systems.controllers import declare_sampling
 
 COMPENSATION_MODES = ("none", "lpm", "rlpm")
 

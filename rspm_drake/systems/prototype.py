@@ -39,12 +39,12 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 
-from rspm_drake import kinematics
-from rspm_drake.dynamics import BODY_NAMES, body_poses
 from rspm_drake.errors import ParameterError, SingularityError, WorkspaceError
-from rspm_drake.multibody import RspmTree, add_rspm_tree
-from rspm_drake.params import BodyParams, RobotParams, with_payload
-from rspm_drake.sensors import LoopClosureMonitor, LoopPoint, PlatformChain, RspmSensor
+from rspm_drake.model import kinematics
+from rspm_drake.model.dynamics import BODY_NAMES, body_poses
+from rspm_drake.model.multibody import RspmTree, add_rspm_tree
+from rspm_drake.model.params import BodyParams, RobotParams, with_payload
+from rspm_drake.systems.sensors import LoopClosureMonitor, LoopPoint, PlatformChain, RspmSensor
 
 BALL_CONSTRAINT_RADIUS = 0.2  # m, distance from O of the ball-constraint point on v_i
 DEFAULT_TIME_STEP = 5e-4  # s (scenarios.md)

@@ -6,7 +6,7 @@ N = 1, 100, 10 000; (c) the Drake baseline a Drake user would write: the tree's
 SetPositions/SetVelocities + CalcMassMatrix + CalcBiasTerm + CalcGravityGeneralizedForces
 and the natural-orthogonal-complement projection, per state (with and without computing S).
 
-Usage: python -m diagrams.bench_dynamics [--repeats 7]
+Usage: python benchmarks/bench_dynamics.py [--repeats 7]
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ import time
 
 import numpy as np
 
-from rspm_drake import dynamics, kinematics
-from rspm_drake.multibody import make_tree_model
-from rspm_drake.params import RobotParams
+from rspm_drake.model import dynamics, kinematics
+from rspm_drake.model.multibody import make_tree_model
+from rspm_drake.model.params import RobotParams
 
 
 def _median_seconds(function, repeats: int) -> float:

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rspm_drake.errors import ParameterError
-from rspm_drake.params import box_inertia
+from rspm_drake.model.params import box_inertia
 
 
 def _positive(name: str, value: float, allow_zero: bool = False) -> None:

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rspm_drake import _kernels as kern
 from rspm_drake.errors import ConvergenceError, SingularityError, WorkspaceError
-from rspm_drake.params import RobotParams
+from rspm_drake.model import kernels as kern
+from rspm_drake.model.params import RobotParams
 
 # Below these the pose is treated as singular (rspm-model.md §2). J_theta,ii is at most
 # sin(alpha1) sin(alpha2) ~ 0.98; det J_x is ~0.5 at home.

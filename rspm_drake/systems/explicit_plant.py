@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from rspm_drake import kinematics
-from rspm_drake.dynamics import accelerations_unchecked
-from rspm_drake.params import RobotParams
+from rspm_drake.model import kinematics
+from rspm_drake.model.dynamics import accelerations_unchecked
+from rspm_drake.model.params import RobotParams
 
 
 def _input_or_zero(port, context) -> np.ndarray:

@@ -1,18 +1,16 @@
-"""Signal sources of the tracking experiments: desired trajectory, measurement noise and the
-joint-space disturbance of scenarios.md (numpy helpers, then thin LeafSystems).
+"""Signals of the tracking experiments as plain numpy: seeded measurement noise and the
+joint-space disturbance profile of scenarios.md. Their LeafSystems are in
+``rspm_drake.systems.signals``.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
 
-from rspm_drake.controllers import SAMPLE_LEAD_S
 from rspm_drake.errors import ParameterError
-from rspm_drake.trajectory import SmoothSinusoid
+from rspm_drake.model.trajectory import SmoothSinusoid
 
 # -- measurement noise ------------------------------------------------------------------
 # Noise samples are a pure function of (seed, sample index): block b of NOISE_BLOCK samples is
@@ -55,51 +53,6 @@ def noise_amplitudes(trajectory: SmoothSinusoid, percent_of_peak: float) -> np.n
     peak_x, peak_xdot = trajectory.peak_norms()
     fraction = percent_of_peak / 100.0
     return np.concatenate([np.full(3, fraction * peak_x), np.full(3, fraction * peak_xdot)])
-
-
-class MeasurementNoise(LeafSystem):
-    """Adds seeded uniform noise to the measured state, sampled and held every ``period_s``.
-
-    .. pydrake_system::
-
-        name: MeasurementNoise
-        input_ports:
-        - state
-        output_ports:
-        - measured_state
-
-    ``state`` and ``measured_state``: (x, xdot) (6). The noise added on [k T, (k+1) T) is
-    sample k of a :class:`UniformNoiseSequence`; it is a function of time only, so the system
-    has no state and re-runs reproduce it.
-    """
-
-    def __init__(self, amplitude, seed: int, period_s: float):
-        super().__init__()
-        if not period_s > 0.0:
-            raise ParameterError(f"noise period = {period_s} s is not valid; expected > 0")
-        self.noise = UniformNoiseSequence(amplitude, seed)
-        if self.noise.amplitude.shape != (6,):
-            raise ParameterError(
-                f"noise amplitude has {self.noise.amplitude.size} entries; expected 6"
-            )
-        self.period_s = float(period_s)
-        self.set_name("measurement_noise")
-        self._input = self.DeclareVectorInputPort("state", 6)
-        self._output = self.DeclareVectorOutputPort("measured_state", 6, self._calc)
-
-    def get_state_input_port(self):
-        return self._input
-
-    def get_measured_state_output_port(self):
-        return self._output
-
-    def sample_index(self, time: float) -> int:
-        # Controllers tick SAMPLE_LEAD_S before k T: the margin puts that tick into sample k.
-        return math.floor((time + 2.0 * SAMPLE_LEAD_S) / self.period_s)
-
-    def _calc(self, context, output):
-        noise = self.noise.sample(self.sample_index(context.get_time()))
-        output.SetFromVector(self._input.Eval(context) + noise)
 
 
 # -- joint-space disturbance ------------------------------------------------------------------
@@ -146,62 +99,3 @@ class DisturbanceProfile:
                 pulse = np.where(np.abs(tau) <= half, 0.5 * (1.0 + np.cos(np.pi * tau / half)), 0.0)
                 d[..., i] += self.pulse_amplitude_nm * pulse
         return d
-
-
-class JointDisturbance(LeafSystem):
-    """Source of the joint-space disturbance torques of a :class:`DisturbanceProfile`.
-
-    .. pydrake_system::
-
-        name: JointDisturbance
-        output_ports:
-        - joint_disturbance
-
-    ``joint_disturbance``: (3,) N·m, to the plant's ``joint_disturbance`` port.
-    """
-
-    def __init__(self, profile: DisturbanceProfile):
-        super().__init__()
-        self.profile = profile
-        self.set_name("joint_disturbance")
-        self._output = self.DeclareVectorOutputPort(
-            "joint_disturbance",
-            3,
-            self._calc,
-            prerequisites_of_calc={self.time_ticket()},
-        )
-
-    def get_joint_disturbance_output_port(self):
-        return self._output
-
-    def _calc(self, context, output):
-        output.SetFromVector(self.profile.evaluate(context.get_time()))
-
-
-# -- desired trajectory -----------------------------------------------------------------------
-class DesiredTrajectorySource(LeafSystem):
-    """(x_d, xdot_d, xddot_d) of a trajectory at the context time, analytic.
-
-    .. pydrake_system::
-
-        name: DesiredTrajectorySource
-        output_ports:
-        - desired
-
-    ``desired``: (9,) = (x_d rad, xdot_d rad/s, xddot_d rad/s²). ``trajectory`` is any object
-    with ``desired_vector(t) -> (9,)`` (e.g. :class:`~rspm_drake.trajectory.SmoothSinusoid`).
-    """
-
-    def __init__(self, trajectory):
-        super().__init__()
-        self.trajectory = trajectory
-        self.set_name("desired_trajectory")
-        self._output = self.DeclareVectorOutputPort(
-            "desired", 9, self._calc, prerequisites_of_calc={self.time_ticket()}
-        )
-
-    def get_desired_output_port(self):
-        return self._output
-
-    def _calc(self, context, output):
-        output.SetFromVector(self.trajectory.desired_vector(context.get_time()))

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from rspm_drake import _kernels as kern
 from rspm_drake.errors import SimulationError
-from rspm_drake.kinematics import format_pose
+from rspm_drake.model import kernels as kern
+from rspm_drake.model.kinematics import format_pose
 
 
 # -- layer 1 ------------------------------------------------------------------------------

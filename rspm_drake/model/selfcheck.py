@@ -6,9 +6,9 @@ import time
 
 import numpy as np
 
-from rspm_drake import dynamics, kinematics
-from rspm_drake.multibody import make_tree_model
-from rspm_drake.params import RobotParams
+from rspm_drake.model import dynamics, kinematics
+from rspm_drake.model.multibody import make_tree_model
+from rspm_drake.model.params import RobotParams
 
 
 # rspm-model.md §4 reference values at x = 0.
@@ -87,7 +87,7 @@ def run_selfcheck(robot: str | None = None, n_poses: int = 200, seed: int = 0) -
     print(f"{'check':<52} {'measured':>12} {'limit':>10}  result")
     for name, measured, limit, passed in rows:
         print(f"{name:<52} {measured:>12.3e} {limit:>10.1e}  {'PASS' if passed else 'FAIL'}")
-    print(f"task_space_dynamics: {per_call_us:.1f} us per call (see diagrams/bench_dynamics.py)")
+    print(f"task_space_dynamics: {per_call_us:.1f} us per call (see benchmarks/bench_dynamics.py)")
     failed = [r[0] for r in rows if not r[3]]
     print("all checks passed" if not failed else f"FAILED: {failed}")
     return 1 if failed else 0

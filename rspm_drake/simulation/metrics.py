@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from rspm_drake.trajectory import AXIS_NAMES
+from rspm_drake.model.trajectory import AXIS_NAMES
 
 
 @dataclass(frozen=True)

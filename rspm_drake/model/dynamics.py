@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rspm_drake import _kernels as kern
 from rspm_drake.errors import SingularityError, WorkspaceError
-from rspm_drake.kinematics import (
+from rspm_drake.model import kernels as kern
+from rspm_drake.model.kinematics import (
     as_states,
     as_vector3,
     check_singularity,
@@ -27,7 +27,7 @@ from rspm_drake.kinematics import (
     kinematic_state,
     raise_for_status,
 )
-from rspm_drake.params import RobotParams
+from rspm_drake.model.params import RobotParams
 
 BODY_NAMES = ("proximal_1", "distal_1", "proximal_2", "distal_2", "proximal_3", "distal_3", "mp")
 

@@ -12,9 +12,9 @@ Prints a table (median of repeats):
    (how much of the prototype run is the plant itself), each in a fresh process on glibc's
    malloc and on mimalloc (``rspm_drake.allocator``), side by side.
 
-Targets of issue 4: controller tick <= 200 us; a 12 s prototype scenario <= 4 s wall.
+Targets: controller tick <= 200 us; a 12 s prototype scenario <= 4 s wall.
 
-``python -m diagrams.bench_controllers [--repeats N] [--duration S] [--scenario-repeats N]``
+``python benchmarks/bench_controllers.py [--repeats N] [--duration S] [--scenario-repeats N]``
 """
 
 from __future__ import annotations
@@ -24,14 +24,15 @@ import json
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
 from rspm_drake import allocator
-from rspm_drake.control_laws import LAWS, Desired
-from rspm_drake.controllers import DigitalController
-from rspm_drake.params import RobotParams, perturbed
-from rspm_drake.scenario import load_scenario, paper_scenario_path
+from rspm_drake.control.laws import LAWS, Desired
+from rspm_drake.model.params import RobotParams, perturbed
+from rspm_drake.simulation.scenario import load_scenario, paper_scenario_path
+from rspm_drake.systems.controllers import DigitalController
 
 TICK_TARGET_US = 200.0
 SCENARIO_TARGET_S = 4.0
@@ -109,7 +110,7 @@ def system_tick_costs(calls: int, repeats: int) -> dict[str, float]:
 
 
 def scenario_wall_times(duration_s: float, repeats: int) -> dict[str, float]:
-    from diagrams.run_scenario import simulate
+    from rspm_drake.simulation.run import simulate
 
     scenario = load_scenario(paper_scenario_path("upper_bound"), "pc")
     times = {}
@@ -132,7 +133,7 @@ def scenario_wall_times_by_allocator(duration_s: float, repeats: int) -> dict[st
     """
     results = {}
     for name in ("system", "mimalloc"):
-        args = ["-m", "diagrams.bench_controllers", "--walls-only"]
+        args = [str(Path(__file__).resolve()), "--walls-only"]
         args += ["--duration", duration_s, "--scenario-repeats", repeats]
         results[name] = allocator.run_json(args, name)
     return results
@@ -144,8 +145,8 @@ def prototype_alone_wall(duration_s: float) -> float:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from rspm_drake.dynamics import task_space_dynamics
-    from rspm_drake.prototype import make_prototype
+    from rspm_drake.model.dynamics import task_space_dynamics
+    from rspm_drake.systems.prototype import make_prototype
 
     robot = RobotParams.paper()
     builder = DiagramBuilder()
@@ -222,5 +223,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    allocator.use_requested_allocator()
     sys.exit(main())

@@ -24,9 +24,9 @@ from pydrake.multibody.tree import (
     SpatialInertia,
 )
 
-from rspm_drake.dynamics import BODY_NAMES, body_poses
-from rspm_drake.kinematics import KinematicState, kinematic_state
-from rspm_drake.params import RobotParams
+from rspm_drake.model.dynamics import BODY_NAMES, body_poses
+from rspm_drake.model.kinematics import KinematicState, kinematic_state
+from rspm_drake.model.params import RobotParams
 
 JOINT_NAMES = (
     "actuated_1",

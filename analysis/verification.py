@@ -1,8 +1,9 @@
 """The stability-verification report: ``rspm verify --out DIR``.
 
-Runs the analyses of :mod:`analysis.lyapunov`, :mod:`analysis.robustness` and
-:mod:`analysis.margins` on the paper's robot and controllers and writes ``DIR/report.md``,
-its PNG figures, ``DIR/sdp_log.csv`` (every SDP: solver, status, solve time, re-check) and
+Runs the analyses of :mod:`rspm_drake.analysis.lyapunov`,
+:mod:`rspm_drake.analysis.robustness` and :mod:`rspm_drake.analysis.margins` on the paper's
+robot and controllers and writes ``DIR/report.md``, its PNG figures, ``DIR/sdp_log.csv``
+(every SDP: solver, status, solve time, re-check) and
 ``DIR/results.json``. The directory is written atomically (built next to DIR, then renamed
 into place) and an existing non-empty DIR is never overwritten unless ``--overwrite`` is
 given.
@@ -27,10 +28,10 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from analysis import lyapunov, margins, robustness
+from rspm_drake.analysis import lyapunov, margins, robustness
 from rspm_drake.io import check_writable, staged_directory
-from rspm_drake.kinematics import singularity_measures
-from rspm_drake.params import perturbed
+from rspm_drake.model.kinematics import singularity_measures
+from rspm_drake.model.params import perturbed
 
 # Table IV of the paper (max / mean ‖e‖, degrees), scenarios.md.
 PAPER_TABLE_IV = {
@@ -104,7 +105,7 @@ class VerifyConfig:
     margin_controllers: tuple = margins.MARGIN_CONTROLLERS
     # error-model runs and the operating set's trajectories, s (None: the scenarios' duration)
     duration_s: float | None = None
-    # Runs of the full explicit model (diagrams.run_scenario.simulate, plant="explicit"), s
+    # Runs of the full explicit model (rspm_drake.simulation.run.simulate, plant="explicit"), s
     # (None: the scenarios' duration):
     explicit_duration_s: float | None = None
     validation_scenarios: tuple = tuple(SCENARIO_FILES)  # every controller, as shipped
@@ -728,7 +729,7 @@ MISPRINTS = [
     ["Eqs. (53), (56)", "delta_a = -h - etâ ⊙ s(h)",
      "both: 'proof' (-h - etâ, for which the h-E terms cancel) and 'literal'"],
     ["Eq. (55)", "quadratic part -2z̄ᵀP(Kd z2 + (Kp+B²)z1) - 2hᵀh - z̄ᵀΥz̄",
-     "ζᵀMζ of `analysis.lyapunov.vdot_quadratic_form`, derived from Eqs. (42)-(49)"],
+     "ζᵀMζ of `rspm_drake.analysis.lyapunov.vdot_quadratic_form`, derived from Eqs. (42)-(49)"],
     ["after Eq. (55)", "-2z̄ᵀP(Kd z2 + (Kp+B²)z1) is negative definite",
      "it is indefinite (see the verdicts)"],
     ["Eq. (39)", "eta treated as an external signal",
@@ -853,12 +854,12 @@ def sampling_phase_loss(r: VerificationResults) -> list[list]:
 
 INTRO = (
     "Paper: Ahmadi et al., Robotica 2024, Eqs. (36)-(56). Robot: the paper's (nominal plant); "
-    "controllers: the laws of `rspm_drake.control_laws` with the Table III gains, periods, "
+    "controllers: the laws of `rspm_drake.control.laws` with the Table III gains, periods, "
     "trajectories, model uncertainty, noise and disturbance of the shipped scenario files "
     "(`rspm_drake/scenarios/*.yaml`). Every SDP was solved with Clarabel (cvxpy) and "
     "accepted only after a numpy re-check of every LMI over the whole sample set "
     "(`sdp_log.csv`). Runs of the full explicit model use "
-    '`diagrams.run_scenario.simulate(..., plant="explicit")`, the digital controllers of '
+    '`rspm_drake.simulation.run.simulate(..., plant="explicit")`, the digital controllers of '
     "the toolkit."
 )
 EQ50_PROOF = (
@@ -1397,7 +1398,7 @@ def run_from_args(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m analysis.report --out DIR`` (the same as ``rspm verify --out DIR``)."""
+    """``rspm verify --out DIR``: the verification report."""
     parser = argparse.ArgumentParser(prog="rspm verify", description=__doc__.splitlines()[0])
     add_arguments(parser)
     args = parser.parse_args(argv)
@@ -1406,7 +1407,3 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileExistsError) as e:
         print(f"rspm verify: error: {e}", file=sys.stderr)
         return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,0 +1,202 @@
+"""Fig. 18: animations of the virtual prototype in the two passive exercise modes.
+
+The paper shows its Simscape prototype moving the foot in plantar/dorsiflexion and in
+inversion/eversion, driven by its PC. Here the Drake prototype (with the foot of
+scenarios.md welded to the MP) tracks the smooth-started sinusoids of scenarios.md with one
+of the project's digital controllers (default: the PC, 1 kHz, nominal model: the foot is
+the controller's uncertainty, as in the paper), and the run is recorded in Meshcat and saved
+as a self-contained HTML page (``Meshcat.StaticHtml``) that plays offline in a browser.
+
+``simulate(motion, ...)`` runs one motion and returns its log; ``record_animation`` writes
+one HTML file; ``main`` is the command line::
+
+    rspm animate --out results/animation [--overwrite]   # both motions, 5 s
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from rspm_drake.control.laws import CONTROLLER_KINDS
+from rspm_drake.io import check_writable, staged_directory, write_text_atomic
+from rspm_drake.model.params import RobotParams
+from rspm_drake.model.trajectory import SmoothSinusoid
+from rspm_drake.reports.prototype_validation import FOOT
+from rspm_drake.systems.controllers import DigitalController
+from rspm_drake.systems.prototype import make_prototype
+from rspm_drake.systems.signals import DesiredTrajectorySource
+
+# scenarios.md: phi (plantar/dorsiflexion) 20°, theta (inversion/eversion) 15°, 0.25 Hz,
+# 1 s smooth start. One ramp plus one period shows the whole motion.
+MOTIONS = {
+    "dorsiflexion": SmoothSinusoid(axis=0, amplitude=np.radians(20.0), frequency_hz=0.25),
+    "inversion": SmoothSinusoid(axis=1, amplitude=np.radians(15.0), frequency_hz=0.25),
+}
+TITLES = {
+    "dorsiflexion": "Fig. 18(b): dorsiflexion / plantarflexion",
+    "inversion": "Fig. 18(a): inversion / eversion",
+}
+DEFAULT_DURATION_S = 5.0
+CAMERA_IN_WORLD = np.array([0.5, -0.6, 0.38])  # m, looking at the mechanism from the front
+CAMERA_TARGET = np.array([0.0, 0.0, 0.05])
+
+
+@dataclass
+class AnimationRun:
+    motion: str
+    t: np.ndarray  # (N,) s
+    x: np.ndarray  # (N, 3) rad, measured orientation
+    x_d: np.ndarray  # (N, 3) rad, desired
+    tau: np.ndarray  # (N, 3) N·m
+    max_loop_error_m: float
+
+    @property
+    def max_error_deg(self) -> float:
+        return float(np.degrees(np.linalg.norm(self.x - self.x_d, axis=1).max()))
+
+
+def _motion(name: str) -> SmoothSinusoid:
+    if name not in MOTIONS:
+        raise ValueError(f"motion = {name!r} is not valid; expected one of {list(MOTIONS)}")
+    return MOTIONS[name]
+
+
+def simulate(
+    motion: str,
+    *,
+    duration_s: float = DEFAULT_DURATION_S,
+    controller: str = "pc",
+    params: RobotParams | None = None,
+    time_step: float = 5e-4,
+    foot: bool = True,
+    meshcat: Meshcat | None = None,
+) -> AnimationRun:
+    """Run one Fig. 18 motion on the prototype; with ``meshcat`` it is drawn there too.
+
+    Raises
+    ------
+    ValueError
+        Unknown motion or controller, or a non-positive duration.
+    SimulationError
+        The prototype's loops came apart.
+    """
+    trajectory = _motion(motion)
+    if controller not in CONTROLLER_KINDS:
+        raise ValueError(
+            f"controller = {controller!r} is not valid; expected one of {list(CONTROLLER_KINDS)}"
+        )
+    if not duration_s > 0.0:
+        raise ValueError(f"duration_s = {duration_s} s is not valid; expected > 0")
+    params = RobotParams.paper() if params is None else params
+    builder = DiagramBuilder()
+    prototype = builder.AddSystem(
+        make_prototype(params, time_step=time_step, payload=FOOT if foot else None, meshcat=meshcat)
+    )
+    law = builder.AddSystem(DigitalController(controller, params))
+    source = builder.AddSystem(DesiredTrajectorySource(trajectory))
+    builder.Connect(prototype.get_state_output_port(), law.get_state_input_port())
+    builder.Connect(source.get_desired_output_port(), law.get_desired_input_port())
+    builder.Connect(law.get_tau_output_port(), prototype.get_tau_input_port())
+    period = law.period_s
+    state_log = LogVectorOutput(prototype.get_state_output_port(), builder, period)
+    tau_log = LogVectorOutput(law.get_tau_output_port(), builder, period)
+    loop_log = LogVectorOutput(prototype.get_loop_error_output_port(), builder, period)
+    simulator = Simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    x0, xdot0, _ = trajectory.evaluate(0.0)
+    prototype.set_initial_state(prototype.GetMyMutableContextFromRoot(context), x0, xdot0)
+    simulator.Initialize()
+    simulator.AdvanceTo(duration_s)
+    states = state_log.FindLog(context)
+    t = states.sample_times()
+    return AnimationRun(
+        motion=motion,
+        t=t,
+        x=states.data()[:3].T,
+        x_d=trajectory.evaluate(t)[0],
+        tau=tau_log.FindLog(context).data().T,
+        max_loop_error_m=float(loop_log.FindLog(context).data().max()),
+    )
+
+
+def record_animation(
+    motion: str,
+    path,
+    *,
+    duration_s: float = DEFAULT_DURATION_S,
+    controller: str = "pc",
+    params: RobotParams | None = None,
+    overwrite: bool = False,
+) -> tuple[Path, AnimationRun]:
+    """Simulate ``motion`` while recording it in Meshcat; write the self-contained HTML.
+
+    Refuses to replace an existing file unless ``overwrite``; writes atomically.
+    """
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+    meshcat = Meshcat()
+    meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetProperty("/Axes", "visible", False)
+    meshcat.SetCameraPose(CAMERA_IN_WORLD, CAMERA_TARGET)
+    meshcat.StartRecording(set_visualizations_while_recording=False)
+    run = simulate(
+        motion, duration_s=duration_s, controller=controller, params=params, meshcat=meshcat
+    )
+    meshcat.StopRecording()
+    meshcat.PublishRecording()
+    write_text_atomic(path, meshcat.StaticHtml())
+    return path, run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="animate", description="Fig. 18: Meshcat HTML animations of the virtual prototype."
+    )
+    parser.add_argument("--out", required=True, help="output folder (must be new or empty)")
+    parser.add_argument(
+        "--motion", choices=[*MOTIONS, "both"], default="both", help="which motion (both)"
+    )
+    parser.add_argument("--duration", type=float, default=DEFAULT_DURATION_S, help="s (5)")
+    parser.add_argument("--controller", choices=CONTROLLER_KINDS, default="pc")
+    parser.add_argument("--robot", default=None, help="robot YAML file (default: the paper's)")
+    parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    motions = list(MOTIONS) if args.motion == "both" else [args.motion]
+    try:
+        params = RobotParams.paper() if args.robot is None else RobotParams.from_yaml(args.robot)
+        check_writable(args.out, args.overwrite)
+        lines = []
+        with staged_directory(args.out, args.overwrite) as stage:
+            for motion in motions:
+                path, run = record_animation(
+                    motion,
+                    stage / f"fig18_{motion}.html",
+                    duration_s=args.duration,
+                    controller=args.controller,
+                    params=params,
+                )
+                lines.append(
+                    f"{TITLES[motion]}: {Path(args.out) / path.name} "
+                    f"({path.stat().st_size / 1e6:.1f} MB); {args.controller} max ||e|| = "
+                    f"{run.max_error_deg:.3f}°, max loop error {run.max_loop_error_m * 1e6:.2f} µm"
+                )
+        print("\n".join(lines))
+    except (ValueError, FileExistsError) as e:
+        print(f"animate: error: {e}", file=sys.stderr)
+        return 2
+    return 0

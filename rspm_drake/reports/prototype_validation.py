@@ -1,0 +1,819 @@
+"""Validate the Drake virtual prototype against the explicit model (issue 3).
+
+Three checks, as the paper validates its explicit dynamics against Simscape:
+
+1. **Static** — at seeded random poses in the ±25° cube with random rates, the prototype
+   plant's own tree (constraints ignored) projected with the natural orthogonal complement
+   S = dq/dx gives J_sigma^T H, J_sigma^T C xdot and J_sigma^T G of Eq. (35)
+   (rspm-model.md §4), to 1e-8 relative.
+2. **Dynamic** — the same input law, gravity compensation from the explicit model plus
+   smooth sinusoidal torques of a few tenths of N·m, drives the prototype (SAP, several time
+   steps) and the explicit plant (RK5) for 2 s from rest at home. Reported: the largest
+   orientation difference, the loop-closure error, and the energy balance
+   E(t) - E(0) - W(t) of both plants (W the motor work).
+3. **Speed** — wall time of a 12 s closed-loop run of the prototype with the project's CTC
+   (a Python DigitalController at 1 kHz) in the loop, as a real-time factor.
+
+``simulate_open_loop`` runs one plant under the input law of (2); ``static_validation``,
+``dynamic_validation`` and ``realtime_run`` do (1)-(3); ``validate`` writes the figure and
+the tables; ``main`` parses the command line::
+
+    rspm validate-prototype --out results/prototype [--overwrite] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import LogVectorOutput
+
+from rspm_drake import allocator
+from rspm_drake.io import check_writable, save_figure, staged_directory, write_text_atomic
+from rspm_drake.model import kinematics
+from rspm_drake.model.ankle import AnkleParams
+from rspm_drake.model.dynamics import kinetic_energy, potential_energy, task_space_dynamics
+from rspm_drake.model.params import RobotParams, with_payload
+from rspm_drake.model.trajectory import SmoothSinusoid
+from rspm_drake.systems.controllers import DigitalController
+from rspm_drake.systems.explicit_plant import ExplicitRspmPlant
+from rspm_drake.systems.prototype import make_prototype
+from rspm_drake.systems.signals import DesiredTrajectorySource
+
+# The excitation of the dynamic check: tau_i = G_i(x) + a_i (cos w_i t - cos 2 w_i t).
+# It starts at zero with zero slope and has zero mean velocity, so the robot swings around
+# home (|phi| ~ 4°, |theta| ~ 16°, |psi| ~ 18° over 2 s) instead of drifting away.
+EXCITATION_AMPLITUDES = np.array([0.25, 0.20, 0.15])  # N·m
+EXCITATION_FREQUENCIES_HZ = np.array([0.9, 1.3, 1.7])
+TIME_STEPS = (2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4)  # s
+DURATION_S = 2.0
+SAMPLE_PERIOD_S = 1e-3  # the explicit plant is logged (and compared) every 1 ms
+EXPLICIT_ACCURACY = 1e-10
+STATIC_POSES = 200
+STATIC_BOX_DEG = 25.0
+# scenarios.md's foot: 1.05 kg at (0, 0.05, -0.05) m in the MP frame, a 0.25 x 0.09 x 0.07 m box.
+FOOT = AnkleParams().foot_payload
+
+# Targets of issue 3.
+TARGET_STATIC_RELATIVE = 1e-8
+TARGET_ORIENTATION_DEG = 0.05  # at 0.5 ms
+TARGET_LOOP_ERROR_M = 10e-6
+TARGET_REALTIME_FACTOR = 4.0
+
+OUTPUT_FILES = ("validation.md", "convergence.csv", "static.csv", "validation.png")
+
+
+# -- the input law ------------------------------------------------------------------------------
+def excitation_torque(t: float) -> np.ndarray:
+    """The smooth sinusoidal part of the validation input (N·m), zero at t = 0."""
+    w = 2.0 * np.pi * EXCITATION_FREQUENCIES_HZ
+    return EXCITATION_AMPLITUDES * (np.cos(w * t) - np.cos(2.0 * w * t))
+
+
+class GravityCompensationExcitation(LeafSystem):
+    """tau = G(x) (explicit model, Eq. (35)) + ``excitation_torque(t)``.
+
+    .. pydrake_system::
+
+        name: GravityCompensationExcitation
+        input_ports:
+        - state
+        output_ports:
+        - tau
+
+    Direct feedthrough: each plant's own (x, xdot) is compensated (continuously for the
+    explicit plant, at every step for the discrete prototype).
+    """
+
+    def __init__(self, params: RobotParams):
+        super().__init__()
+        self.params = params
+        self._state = self.DeclareVectorInputPort("state", 6)
+        self._tau = self.DeclareVectorOutputPort(
+            "tau",
+            3,
+            self._calc,
+            prerequisites_of_calc={
+                self.time_ticket(),
+                self.input_port_ticket(self._state.get_index()),
+            },
+        )
+
+    def get_state_input_port(self):
+        return self._state
+
+    def get_tau_output_port(self):
+        return self._tau
+
+    def _calc(self, context, output):
+        s = self._state.Eval(context)
+        _, _, gravity = task_space_dynamics(self.params, s[:3], s[3:])
+        output.SetFromVector(gravity + excitation_torque(context.get_time()))
+
+
+def cumulative_integral(values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Running integral of samples on an even grid, 3rd-order accurate (0 at t[0]).
+
+    Each interval uses the quadratic through it and one neighbour:
+    h/12 (5 f_k + 8 f_k+1 - f_k+2), and h/12 (-f_k-1 + 8 f_k + 5 f_k+1) for the last.
+    """
+    f = np.asarray(values, dtype=float)
+    if len(f) < 3:
+        raise ValueError(f"{len(f)} samples; the rule needs at least 3")
+    h = float(t[1] - t[0])
+    if not np.allclose(np.diff(t), h, rtol=1e-9, atol=1e-12):
+        raise ValueError("the samples are not evenly spaced")
+    pieces = np.empty(len(f) - 1)
+    pieces[:-1] = h / 12.0 * (5.0 * f[:-2] + 8.0 * f[1:-1] - f[2:])
+    pieces[-1] = h / 12.0 * (-f[-3] + 8.0 * f[-2] + 5.0 * f[-1])
+    return np.concatenate([[0.0], np.cumsum(pieces)])
+
+
+# -- one open-loop run ----------------------------------------------------------------------------
+@dataclass
+class OpenLoopRun:
+    """Samples of one run. Arrays have one row per sample (times ``t``, s)."""
+
+    plant: str  # "prototype" or "explicit"
+    time_step: float  # s (the prototype's step; the explicit plant's sample period)
+    t: np.ndarray
+    x: np.ndarray  # (N, 3) rad
+    xdot: np.ndarray  # (N, 3) rad/s
+    tau: np.ndarray  # (N, 3) N·m, the torque applied from t on
+    energy: np.ndarray  # (N,) J, kinetic + potential
+    work: np.ndarray  # (N,) J, motor work since t = 0
+    loop_error: np.ndarray | None  # (N,) m (prototype only)
+    wall_s: float
+
+    @property
+    def energy_residual(self) -> np.ndarray:
+        """E(t) - E(0) - W(t) (J): zero for an exact, conservative integration."""
+        return self.energy - self.energy[0] - self.work
+
+
+def simulate_open_loop(
+    params: RobotParams,
+    *,
+    plant: str = "prototype",
+    time_step: float = 5e-4,
+    duration_s: float = DURATION_S,
+    payload=None,
+) -> OpenLoopRun:
+    """Run one plant from rest at home under gravity compensation + ``excitation_torque``.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot; with ``payload`` the explicit plant uses ``with_payload(params, ...)``.
+    plant : "prototype" or "explicit"
+    time_step : float
+        The prototype's SAP step (s). The explicit plant (RK5, accuracy 1e-10) is sampled
+        every ``SAMPLE_PERIOD_S`` and ignores it.
+    duration_s : float
+    payload : (mass, com, inertia), optional
+        A foot welded to the MP (scenarios.md).
+
+    Returns
+    -------
+    OpenLoopRun
+        The prototype is sampled at every step: its motor work is summed exactly as the
+        discrete scheme applies it, W += tau_n · (Theta_{n+1} - Theta_n). The explicit
+        plant's work is the running integral of tau · Thetadot (``cumulative_integral``).
+    """
+    if plant not in ("prototype", "explicit"):
+        raise ValueError(f"plant = {plant!r} is not valid; expected 'prototype' or 'explicit'")
+    model = params if payload is None else with_payload(params, *payload)
+    builder = DiagramBuilder()
+    law = builder.AddSystem(GravityCompensationExcitation(model))
+    if plant == "prototype":
+        system = builder.AddSystem(make_prototype(params, time_step=time_step, payload=payload))
+    else:
+        system = builder.AddSystem(ExplicitRspmPlant(model))
+    builder.Connect(system.get_state_output_port(), law.get_state_input_port())
+    builder.Connect(law.get_tau_output_port(), system.get_tau_input_port())
+    if plant == "explicit":
+        state_log = LogVectorOutput(system.get_state_output_port(), builder, SAMPLE_PERIOD_S)
+        actuated_log = LogVectorOutput(
+            system.get_actuated_state_output_port(), builder, SAMPLE_PERIOD_S
+        )
+        tau_log = LogVectorOutput(law.get_tau_output_port(), builder, SAMPLE_PERIOD_S)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    system.set_initial_state(system.GetMyMutableContextFromRoot(context), np.zeros(3), np.zeros(3))
+
+    if plant == "explicit":
+        integrator = ResetIntegratorFromFlags(simulator, "runge_kutta5", SAMPLE_PERIOD_S)
+        integrator.set_target_accuracy(EXPLICIT_ACCURACY)
+        wall = time.perf_counter()
+        simulator.Initialize()
+        simulator.AdvanceTo(duration_s)
+        wall = time.perf_counter() - wall
+        states = state_log.FindLog(context)
+        t = states.sample_times()
+        s = states.data().T
+        theta_dot = actuated_log.FindLog(context).data().T[:, 3:]
+        tau = tau_log.FindLog(context).data().T
+        energy = np.array(
+            [
+                kinetic_energy(model, s[k, :3], s[k, 3:]) + potential_energy(model, s[k, :3])
+                for k in range(len(t))
+            ]
+        )
+        power = np.einsum("ij,ij->i", tau, theta_dot)
+        work = cumulative_integral(power, t)
+        return OpenLoopRun(
+            "explicit", SAMPLE_PERIOD_S, t, s[:, :3], s[:, 3:], tau, energy, work, None, wall
+        )
+
+    steps = round(duration_s / time_step)
+    proto_context = system.GetMyContextFromRoot(context)
+    law_context = law.GetMyContextFromRoot(context)
+    records = np.zeros((steps + 1, 15))
+    wall = time.perf_counter()
+    simulator.Initialize()
+    for n in range(steps + 1):
+        if n > 0:
+            simulator.AdvanceTo(n * time_step)
+        # The context now holds state n at t_n; the update to state n + 1 uses this torque.
+        records[n, 0] = context.get_time()
+        records[n, 1:7] = system.get_state_output_port().Eval(proto_context)
+        records[n, 7:10] = system.get_actuated_state_output_port().Eval(proto_context)[:3]
+        records[n, 10:13] = law.get_tau_output_port().Eval(law_context)
+        records[n, 13] = system.get_loop_error_output_port().Eval(proto_context)[0]
+        records[n, 14] = system.mechanical_energy(proto_context)
+    wall = time.perf_counter() - wall
+    tau = records[:, 10:13]
+    work = np.concatenate(
+        [[0.0], np.cumsum(np.einsum("ij,ij->i", tau[:-1], np.diff(records[:, 7:10], axis=0)))]
+    )
+    return OpenLoopRun(
+        "prototype",
+        time_step,
+        records[:, 0],
+        records[:, 1:4],
+        records[:, 4:7],
+        tau,
+        records[:, 14],
+        work,
+        records[:, 13],
+        wall,
+    )
+
+
+def orientation_difference(
+    reference: OpenLoopRun, run: OpenLoopRun
+) -> tuple[np.ndarray, np.ndarray]:
+    """Times and max_axis |x_run - x_reference| (rad) at the samples the two runs share."""
+    ratio = run.time_step / reference.time_step
+    if ratio >= 1.0:  # every k-th reference sample
+        k = round(ratio)
+        ref_rows = np.arange(0, len(reference.t), k)
+        run_rows = np.arange(len(ref_rows))
+    else:
+        k = round(1.0 / ratio)
+        run_rows = np.arange(0, len(run.t), k)
+        ref_rows = np.arange(len(run_rows))
+    n = min(len(ref_rows), len(run_rows))
+    ref_rows, run_rows = ref_rows[:n], run_rows[:n]
+    if not np.allclose(reference.t[ref_rows], run.t[run_rows], atol=1e-9):
+        raise ValueError("the two runs have no common sample times")
+    diff = np.abs(run.x[run_rows] - reference.x[ref_rows]).max(axis=1)
+    return run.t[run_rows], diff
+
+
+# -- 1. static ------------------------------------------------------------------------------------
+def static_validation(
+    params: RobotParams,
+    *,
+    count: int = STATIC_POSES,
+    box_deg: float = STATIC_BOX_DEG,
+    seed: int = 3,
+    payload=None,
+) -> dict:
+    """NOC projection of the prototype plant's tree vs the explicit Eq. (35), at ``count`` poses.
+
+    The prototype's plant (with its ball constraints, which do not enter the tree's M, bias
+    and gravity) is evaluated at q(x), v = S xdot; the largest relative errors of
+    S^T M S vs J_sigma^T H, S^T (M Sdot xdot + bias) vs J_sigma^T C xdot and
+    -S^T tau_g vs J_sigma^T G are returned (norms over each matrix/vector, relative to the
+    explicit value's norm), with the poses' ranges.
+    """
+    rng = np.random.default_rng(seed)
+    prototype = make_prototype(params, payload=payload)
+    model = prototype.rigid_body_params
+    plant, tree = prototype.plant, prototype.tree
+    context = plant.CreateDefaultContext()
+    limit = np.radians(box_deg)
+    errors = np.zeros((count, 3))
+    for k in range(count):
+        x = rng.uniform(-limit, limit, 3)
+        xdot = rng.uniform(-2.0, 2.0, 3)
+        state = kinematics.kinematic_state(params, x, xdot)
+        s, s_dot_xdot = tree.velocity_map(plant, state)
+        plant.SetPositions(context, tree.positions(plant, state))
+        plant.SetVelocities(context, s @ xdot)
+        mass = s.T @ plant.CalcMassMatrix(context) @ s
+        bias = s.T @ (plant.CalcMassMatrix(context) @ s_dot_xdot + plant.CalcBiasTerm(context))
+        gravity = -s.T @ plant.CalcGravityGeneralizedForces(context)
+        h, c, g = task_space_dynamics(model, x, xdot)
+        js = state.J_sigma
+        for j, (drake, explicit) in enumerate(
+            ((mass, js.T @ h), (bias, js.T @ c @ xdot), (gravity, js.T @ g))
+        ):
+            errors[k, j] = np.linalg.norm(drake - explicit) / np.linalg.norm(explicit)
+    return {
+        "poses": count,
+        "box_deg": box_deg,
+        "seed": seed,
+        "payload": payload is not None,
+        "mass_matrix": float(errors[:, 0].max()),
+        "coriolis": float(errors[:, 1].max()),
+        "gravity": float(errors[:, 2].max()),
+    }
+
+
+# -- 2. dynamic -----------------------------------------------------------------------------------
+@dataclass
+class DynamicValidation:
+    reference: OpenLoopRun
+    runs: list[OpenLoopRun]
+    rows: list[dict]
+
+
+def dynamic_validation(
+    params: RobotParams,
+    *,
+    time_steps: Sequence[float] = TIME_STEPS,
+    duration_s: float = DURATION_S,
+    payload=None,
+) -> DynamicValidation:
+    """The explicit reference and one prototype run per time step, with a row of numbers each.
+
+    Each row: time step, max orientation difference (deg) over the run, its observed order
+    against the next coarser step, max loop-closure error (um), energy-balance residual
+    max |E - E0 - W| (mJ), the largest motor work |W| (mJ), wall time (s) and steps/s.
+    """
+    reference = simulate_open_loop(params, plant="explicit", duration_s=duration_s, payload=payload)
+    runs, rows = [], []
+    for dt in sorted(time_steps, reverse=True):
+        run = simulate_open_loop(
+            params, plant="prototype", time_step=dt, duration_s=duration_s, payload=payload
+        )
+        _, diff = orientation_difference(reference, run)
+        row = {
+            "time_step_ms": dt * 1e3,
+            "max_orientation_difference_deg": float(np.degrees(diff.max())),
+            "order": float("nan"),
+            "max_loop_error_um": float(run.loop_error.max() * 1e6),
+            "loop_error_order": float("nan"),
+            "energy_residual_mJ": float(np.abs(run.energy_residual).max() * 1e3),
+            "max_work_mJ": float(np.abs(run.work).max() * 1e3),
+            "wall_s": run.wall_s,
+            "steps_per_s": (len(run.t) - 1) / run.wall_s,
+        }
+        if rows:
+            previous = rows[-1]
+            halving = math.log(previous["time_step_ms"] / row["time_step_ms"])
+            row["order"] = (
+                math.log(
+                    previous["max_orientation_difference_deg"]
+                    / row["max_orientation_difference_deg"]
+                )
+                / halving
+            )
+            row["loop_error_order"] = (
+                math.log(previous["max_loop_error_um"] / row["max_loop_error_um"]) / halving
+            )
+        runs.append(run)
+        rows.append(row)
+    return DynamicValidation(reference, runs, rows)
+
+
+# -- 3. speed ------------------------------------------------------------------------------------
+class PdGravityController(LeafSystem):
+    """A lean digital PD + gravity law: tau = G(x) + H(0) (Kp e + Kd edot + xddot_d).
+
+    .. pydrake_system::
+
+        name: PdGravityController
+        input_ports:
+        - state
+        output_ports:
+        - tau
+
+    One system, one ``task_space_dynamics`` call per tick (for G), the desired motion
+    evaluated inside, the torque held between ticks (discrete state). It measures what the
+    prototype allows with the least Python per tick; the paper's controllers are in
+    ``rspm_drake.systems.controllers``.
+    """
+
+    def __init__(self, params: RobotParams, trajectory, period_s=1e-3, kp=225.0, kd=30.0):
+        super().__init__()
+        self.params, self.trajectory = params, trajectory
+        self._inertia = task_space_dynamics(params, np.zeros(3), np.zeros(3))[0]
+        self._kp, self._kd = float(kp), float(kd)
+        self._state = self.DeclareVectorInputPort("state", 6)
+        self._tau_index = self.DeclareDiscreteState(3)
+        self._tau = self.DeclareStateOutputPort("tau", self._tau_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._tick)
+
+    def get_state_input_port(self):
+        return self._state
+
+    def get_tau_output_port(self):
+        return self._tau
+
+    def _tick(self, context, discrete_state):
+        s = self._state.Eval(context)
+        x_d, xdot_d, xddot_d = self.trajectory.evaluate(context.get_time())
+        _, _, gravity = task_space_dynamics(self.params, s[:3], s[3:])
+        a = self._kp * (x_d - s[:3]) + self._kd * (xdot_d - s[3:]) + xddot_d
+        discrete_state.get_mutable_vector(self._tau_index).SetFromVector(
+            gravity + self._inertia @ a
+        )
+
+
+def _closed_loop(params, controller: str, trajectory, time_step):
+    builder = DiagramBuilder()
+    prototype = builder.AddSystem(make_prototype(params, time_step=time_step))
+    if controller == "ctc":
+        law = builder.AddSystem(DigitalController("ctc", params))
+        source = builder.AddSystem(DesiredTrajectorySource(trajectory))
+        builder.Connect(source.get_desired_output_port(), law.get_desired_input_port())
+    else:
+        law = builder.AddSystem(PdGravityController(params, trajectory))
+    builder.Connect(prototype.get_state_output_port(), law.get_state_input_port())
+    builder.Connect(law.get_tau_output_port(), prototype.get_tau_input_port())
+    log = LogVectorOutput(prototype.get_state_output_port(), builder, 1e-2)
+    return builder.Build(), log
+
+
+def realtime_run(
+    params: RobotParams,
+    *,
+    duration_s: float = 12.0,
+    time_step: float = 5e-4,
+    repeats: int = 3,
+    controller: str = "ctc",
+) -> dict:
+    """Wall and CPU time of a closed-loop run: prototype + a 1 kHz Python controller.
+
+    The desired motion is the plantar/dorsiflexion of scenarios.md (phi: 20°, 0.25 Hz,
+    1 s smooth start). ``controller``: "ctc" = the project's ``DigitalController("ctc")``
+    (Table III gains) fed by ``DesiredTrajectorySource``; "pd_gravity" = the lean
+    ``PdGravityController``. Also measured: the prototype alone at a constant torque (the
+    SAP solve and Drake's stepping, no Python per step), to show where the time goes.
+    """
+    if controller not in ("ctc", "pd_gravity"):
+        raise ValueError(f"controller = {controller!r}; expected 'ctc' or 'pd_gravity'")
+    trajectory = SmoothSinusoid(axis=0, amplitude=np.radians(20.0), frequency_hz=0.25)
+    walls, cpus, errors = [], [], []
+    for _ in range(repeats):
+        diagram, log = _closed_loop(params, controller, trajectory, time_step)
+        simulator = Simulator(diagram)
+        simulator.Initialize()
+        wall, cpu = time.perf_counter(), time.process_time()
+        simulator.AdvanceTo(duration_s)
+        walls.append(time.perf_counter() - wall)
+        cpus.append(time.process_time() - cpu)
+        data = log.FindLog(simulator.get_context())
+        x_d = trajectory.evaluate(data.sample_times())[0]
+        errors.append(float(np.degrees(np.linalg.norm(data.data()[:3].T - x_d, axis=1).max())))
+
+    # The plant alone: constant gravity-compensating torque at home, 2 s.
+    prototype = make_prototype(params, time_step=time_step)
+    context = prototype.CreateDefaultContext()
+    prototype.get_tau_input_port().FixValue(
+        context, task_space_dynamics(params, np.zeros(3), np.zeros(3))[2]
+    )
+    simulator = Simulator(prototype, context)
+    simulator.Initialize()
+    bare_duration = 2.0
+    cpu = time.process_time()
+    simulator.AdvanceTo(bare_duration)
+    bare = (time.process_time() - cpu) / round(bare_duration / time_step)
+    median, median_cpu = float(np.median(walls)), float(np.median(cpus))
+    return {
+        "allocator": allocator.active(),
+        "controller": controller,
+        "duration_s": duration_s,
+        "time_step_ms": time_step * 1e3,
+        "repeats": repeats,
+        "wall_s": walls,
+        "median_wall_s": median,
+        "median_cpu_s": median_cpu,
+        "realtime_factor": duration_s / median,
+        "realtime_factor_cpu": duration_s / median_cpu,
+        "max_tracking_error_deg": max(errors),
+        "plant_alone_us_per_step": bare * 1e6,  # CPU time
+        "plant_alone_share": bare * round(duration_s / time_step) / median_cpu,
+    }
+
+
+def realtime_run_on(name: str, *, duration_s, time_step, repeats, controller) -> dict:
+    """``realtime_run`` on the paper's robot in a fresh process on allocator ``name``."""
+    args = [
+        "-m",
+        "rspm_drake.reports.prototype_validation",
+        "--speed-only",
+        "--controller",
+        controller,
+    ]
+    args += ["--time-step", time_step, "--duration", duration_s, "--repeats", repeats]
+    return allocator.run_json(args, name)
+
+
+# -- report ----------------------------------------------------------------------------------------
+def _verdict(ok: bool) -> str:
+    return "met" if ok else "**missed**"
+
+
+def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -> str:
+    lines = ["# Virtual prototype vs explicit model (issue 3)", ""]
+    lines += [
+        "## 1. Static: NOC projection of the prototype's tree vs Eq. (35)",
+        "",
+        "| robot | poses | box | max rel. err. J_σᵀH | J_σᵀC ẋ | J_σᵀG | target 1e-8 |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in static_rows:
+        worst = max(row["mass_matrix"], row["coriolis"], row["gravity"])
+        lines.append(
+            f"| {'with foot' if row['payload'] else 'nominal'} | {row['poses']} | "
+            f"±{row['box_deg']:g}° | {row['mass_matrix']:.2e} | {row['coriolis']:.2e} | "
+            f"{row['gravity']:.2e} | {_verdict(worst < TARGET_STATIC_RELATIVE)} |"
+        )
+    ref = dynamic.reference
+    lines += [
+        "",
+        f"## 2. Dynamic: gravity compensation + sinusoids, {ref.t[-1]:g} s from rest at home",
+        "",
+        "Input law, applied by each plant to its own state: tau = G(x) + a (cos ωt - cos 2ωt), "
+        f"a = {EXCITATION_AMPLITUDES.tolist()} N·m, f = {EXCITATION_FREQUENCIES_HZ.tolist()} "
+        f"Hz. Explicit plant: RK5, accuracy {EXPLICIT_ACCURACY:g}, sampled every "
+        f"{SAMPLE_PERIOD_S * 1e3:g} ms (peak |x| = "
+        f"{np.degrees(np.abs(ref.x).max(axis=0)).round(1).tolist()}°). Order = observed "
+        "convergence order against the next coarser step.",
+        "",
+        "| time step (ms) | max Δx (deg) | order | max loop error (µm) | order | "
+        "max abs(E-E0-W) (mJ) | max abs(W) (mJ) | wall (s) | steps/s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in dynamic.rows:
+        lines.append(
+            f"| {row['time_step_ms']:g} | {row['max_orientation_difference_deg']:.3e} | "
+            f"{row['order']:.2f} | {row['max_loop_error_um']:.3f} | "
+            f"{row['loop_error_order']:.2f} | {row['energy_residual_mJ']:.3f} | "
+            f"{row['max_work_mJ']:.1f} | {row['wall_s']:.2f} | {row['steps_per_s']:.0f} |"
+        )
+    explicit_residual = float(np.abs(ref.energy_residual).max() * 1e3)
+    lines += [
+        f"| explicit (RK5) | — | — | — | — | {explicit_residual:.2e} | "
+        f"{np.abs(ref.work).max() * 1e3:.1f} | {ref.wall_s:.2f} | — |",
+    ]
+    half = next((r for r in dynamic.rows if abs(r["time_step_ms"] - 0.5) < 1e-9), None)
+    if half is not None:
+        lines += [
+            "",
+            f"At 0.5 ms: max Δx = {half['max_orientation_difference_deg']:.2e}° (target < "
+            f"{TARGET_ORIENTATION_DEG:g}°: "
+            f"{_verdict(half['max_orientation_difference_deg'] < TARGET_ORIENTATION_DEG)}), "
+            f"loop error {half['max_loop_error_um']:.2f} µm (target < "
+            f"{TARGET_LOOP_ERROR_M * 1e6:g} µm: "
+            f"{_verdict(half['max_loop_error_um'] < TARGET_LOOP_ERROR_M * 1e6)}).",
+        ]
+    if foot_row is not None:
+        lines += [
+            "",
+            "With the foot welded to the MP (scenarios.md; explicit model with the foot merged "
+            f"into the MP), 0.5 ms: max Δx = {foot_row['max_orientation_difference_deg']:.2e}°, "
+            f"loop error {foot_row['max_loop_error_um']:.2f} µm, energy residual "
+            f"{foot_row['energy_residual_mJ']:.3f} mJ.",
+        ]
+    lines += [
+        "",
+        "The prototype's energy residual is the numerical dissipation of SAP's implicit "
+        "step and of its regularized (slightly compliant) constraints: it shrinks with the "
+        "time step. The explicit plant conserves energy to the integrator's accuracy.",
+        "",
+        "## 3. Speed: 12 s closed loop, 1 kHz Python controller in the loop",
+        "",
+        "| allocator | controller | plant step (ms) | repeats | median wall (s) | "
+        "median CPU (s) | "
+        "real-time factor (wall) | (CPU) | target ≥ 4x | plant alone (CPU µs/step) | "
+        "plant share of CPU | max tracking error (deg) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for run in realtime:
+        lines.append(
+            f"| {run['allocator']} | {run['controller']} | {run['time_step_ms']:g} | "
+            f"{run['repeats']} | "
+            f"{run['median_wall_s']:.2f} | "
+            f"{run['median_cpu_s']:.2f} | {run['realtime_factor']:.2f}x | "
+            f"{run['realtime_factor_cpu']:.2f}x | "
+            f"{_verdict(run['realtime_factor'] >= TARGET_REALTIME_FACTOR)} | "
+            f"{run['plant_alone_us_per_step']:.0f} | {run['plant_alone_share']:.0%} | "
+            f"{run['max_tracking_error_deg']:.3f} |"
+        )
+    lines += [
+        "",
+        "The closed loop tracks the plantar/dorsiflexion of scenarios.md with a 1 kHz Python "
+        "controller: `ctc` = the project's `DigitalController('ctc')` (Table III gains) fed "
+        "by the desired-trajectory source (two Python systems per tick); `pd_gravity` = a "
+        "lean one-system PD + gravity law written in this script. 'Plant alone' is the "
+        "prototype stepped at a constant torque with no Python system re-evaluated per "
+        "step: the cost of Drake's SAP solve with the two ball constraints (about 17 µs "
+        "per step without constraints), a floor no controller code can lower; the rest is "
+        "the Python controller, sensor and trajectory. SAP builds and frees its solver "
+        "problem at every step, so the C allocator matters: `system` is glibc's malloc, "
+        "`mimalloc` the allocator `rspm` runs on by default (`rspm_drake/allocator.py`, "
+        "`RSPM_ALLOCATOR=system` to opt out); each row ran in a fresh process on the "
+        "allocator named. The target is judged on wall time; the machine has 2 cores "
+        "shared with other jobs, so the CPU-time factor "
+        "is also given (what an unloaded core would reach).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _csv(rows: Sequence[dict]) -> str:
+    keys = list(rows[0])
+    lines = [",".join(keys)]
+    lines += [
+        ",".join(f"{row[k]:.6g}" if isinstance(row[k], float) else str(row[k]) for k in keys)
+        for row in rows
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def make_figure(dynamic: DynamicValidation):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ref = dynamic.reference
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    ax = axes[0, 0]
+    half = min(dynamic.runs, key=lambda r: abs(r.time_step - 5e-4))
+    for j, name in enumerate(("phi", "theta", "psi")):
+        (line,) = ax.plot(ref.t, np.degrees(ref.x[:, j]), label=f"{name} explicit")
+        ax.plot(
+            half.t,
+            np.degrees(half.x[:, j]),
+            "--",
+            color=line.get_color(),
+            label=f"{name} prototype {half.time_step * 1e3:g} ms",
+        )
+    ax.set(xlabel="t (s)", ylabel="orientation (deg)", title="MP orientation")
+    ax.legend(fontsize=7)
+    for run in dynamic.runs:
+        t, diff = orientation_difference(ref, run)
+        axes[0, 1].semilogy(t[1:], np.degrees(diff[1:]), label=f"{run.time_step * 1e3:g} ms")
+        axes[1, 0].semilogy(
+            run.t[1:], run.loop_error[1:] * 1e6, label=f"{run.time_step * 1e3:g} ms"
+        )
+        axes[1, 1].plot(
+            run.t, run.energy_residual * 1e3, label=f"prototype {run.time_step * 1e3:g} ms"
+        )
+    axes[1, 1].plot(ref.t, ref.energy_residual * 1e3, "k", label="explicit (RK5)")
+    axes[0, 1].axhline(TARGET_ORIENTATION_DEG, color="r", lw=0.8, ls=":")
+    axes[0, 1].set(
+        xlabel="t (s)", ylabel="max |Δx| (deg)", title="prototype - explicit, by time step"
+    )
+    axes[1, 0].axhline(TARGET_LOOP_ERROR_M * 1e6, color="r", lw=0.8, ls=":")
+    axes[1, 0].set(xlabel="t (s)", ylabel="loop-closure error (µm)", title="ball-constraint gap")
+    axes[1, 1].set(xlabel="t (s)", ylabel="E - E0 - W (mJ)", title="energy balance")
+    for ax in axes.flat[1:]:
+        ax.legend(fontsize=7)
+    return fig
+
+
+def validate(
+    out_dir,
+    *,
+    params: RobotParams | None = None,
+    time_steps: Sequence[float] = TIME_STEPS,
+    duration_s: float = DURATION_S,
+    static_count: int = STATIC_POSES,
+    realtime_duration_s: float = 12.0,
+    realtime_repeats: int = 3,
+    realtime_time_steps: Sequence[float] = (5e-4, 1e-3),
+    realtime_controllers: Sequence[str] = ("ctc", "pd_gravity"),
+    realtime_allocators: Sequence[str] | None = None,
+    overwrite: bool = False,
+) -> dict:
+    """Run checks 1-3 and write validation.md, convergence.csv, static.csv, validation.png.
+
+    The speed runs (3) run in this process, or with ``realtime_allocators`` (e.g. ("system",
+    "mimalloc")) once in a fresh process on each allocator, for the paper's robot.
+
+    Refuses a non-empty ``out_dir`` unless ``overwrite`` (checked before the runs); the
+    folder is written in a staging directory and renamed into place. Returns the numbers.
+    """
+    params = RobotParams.paper() if params is None else params
+    check_writable(out_dir, overwrite)
+    static_rows = [
+        static_validation(params, count=static_count),
+        static_validation(params, count=static_count, payload=FOOT),
+    ]
+    dynamic = dynamic_validation(params, time_steps=time_steps, duration_s=duration_s)
+    foot = dynamic_validation(params, time_steps=(5e-4,), duration_s=duration_s, payload=FOOT)
+    realtime = []
+    for controller in realtime_controllers:
+        for dt in realtime_time_steps:
+            options = dict(
+                duration_s=realtime_duration_s,
+                time_step=dt,
+                repeats=realtime_repeats,
+                controller=controller,
+            )
+            if realtime_allocators is None:
+                realtime.append(realtime_run(params, **options))
+            else:
+                realtime += [realtime_run_on(name, **options) for name in realtime_allocators]
+    report = format_report(static_rows, dynamic, foot.rows[0], realtime)
+    figure = make_figure(dynamic)
+    with staged_directory(out_dir, overwrite) as stage:
+        write_text_atomic(stage / "validation.md", report)
+        write_text_atomic(stage / "convergence.csv", _csv(dynamic.rows))
+        write_text_atomic(stage / "static.csv", _csv(static_rows))
+        save_figure(figure, stage / "validation.png", dpi=120)
+    return {
+        "static": static_rows,
+        "dynamic": dynamic.rows,
+        "foot": foot.rows,
+        "realtime": realtime,
+        "report": report,
+    }
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="validate_prototype",
+        description="Validate the Drake virtual prototype against the explicit model.",
+    )
+    parser.add_argument("--out", help="output folder (must be new or empty)")
+    parser.add_argument("--robot", default=None, help="robot YAML file (default: the paper's)")
+    parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="short version: 0.5 s, 3 time steps, 50 poses, one 2 s speed run (this process)",
+    )
+    speed = parser.add_argument_group("one speed run in this process, printed as JSON")
+    speed.add_argument("--speed-only", action="store_true", help="only run (3) here")
+    speed.add_argument("--controller", default="ctc", choices=("ctc", "pd_gravity"))
+    speed.add_argument("--time-step", type=float, default=5e-4, help="plant step (s)")
+    speed.add_argument("--duration", type=float, default=12.0, help="simulated time (s)")
+    speed.add_argument("--repeats", type=int, default=3)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.out is None and not args.speed_only:
+        parser.error("the following arguments are required: --out")
+    params = RobotParams.paper() if args.robot is None else RobotParams.from_yaml(args.robot)
+    if args.speed_only:
+        run = realtime_run(
+            params,
+            duration_s=args.duration,
+            time_step=args.time_step,
+            repeats=args.repeats,
+            controller=args.controller,
+        )
+        print(json.dumps(run))
+        return 0
+    if args.quick:
+        options = dict(
+            time_steps=(1e-3, 5e-4, 2.5e-4),
+            duration_s=0.5,
+            static_count=50,
+            realtime_duration_s=2.0,
+            realtime_repeats=1,
+            realtime_time_steps=(5e-4,),
+        )
+    elif args.robot is None:  # the speed rows' child processes run the paper's robot
+        options = dict(realtime_allocators=("system", "mimalloc"))
+    else:
+        options = {}
+    try:
+        result = validate(args.out, params=params, overwrite=args.overwrite, **options)
+    except (ValueError, FileExistsError) as e:
+        print(f"validate_prototype: error: {e}", file=sys.stderr)
+        return 2
+    print(result["report"])
+    print(f"wrote {', '.join(OUTPUT_FILES)} to {Path(args.out)}")
+    return 0
