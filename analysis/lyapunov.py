@@ -214,7 +214,7 @@ def _printed_equation_by_sdp(b: np.ndarray, upsilon: np.ndarray) -> PrintedEquat
     """Singular map: maximise t subject to BᵀX + XBᵀ = -Υ, X = Xᵀ ⪰ tI, t <= 1."""
     import cvxpy as cp
 
-    from rspm_drake.analysis.robustness import solve_recorded
+    from rspm_drake.analysis.sdp import solve_recorded
 
     n = b.shape[0]
     x = cp.Variable((n, n), symmetric=True)

@@ -43,7 +43,7 @@ import control
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from rspm_drake.analysis.robustness import ControllerSetup, paper_controller
+from rspm_drake.analysis.setups import ControllerSetup, paper_controller
 from rspm_drake.control.laws import Desired
 from rspm_drake.model.dynamics import forward_dynamics, task_space_dynamics
 from rspm_drake.model.params import RobotParams

@@ -28,7 +28,16 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from rspm_drake.analysis import lyapunov, margins, robustness
+from rspm_drake.analysis import (
+    cqlf,
+    ellipsoid,
+    error_model,
+    error_simulation,
+    lyapunov,
+    margins,
+    model_validation,
+    setups,
+)
 from rspm_drake.io import check_writable, staged_directory
 from rspm_drake.model.kinematics import singularity_measures
 from rspm_drake.model.params import perturbed
@@ -73,7 +82,7 @@ PC_CONTROLLERS = ("pc", "pc_literal")
 def scenario_run(key: str, controller: str, noisy: bool = True):
     """The shipped scenario ``key`` (of ``SCENARIO_FILES``, or "ideal") for ``controller``;
     with ``noisy=False`` its measurement noise is removed (to isolate the noise's effect)."""
-    run = robustness.paper_scenario(SCENARIO_FILES.get(key, key), controller)
+    run = setups.paper_scenario(SCENARIO_FILES.get(key, key), controller)
     if not noisy:
         run = run.replace(noise=dataclasses.replace(run.noise, percent_of_peak=0.0))
     return run
@@ -92,11 +101,11 @@ class VerifyConfig:
     n_trajectory: int = 24
     n_tube: int = 2
     n_random: int = 4
-    families: tuple = robustness.FAMILIES
+    families: tuple = setups.FAMILIES
     radius_max: float = 2.0
     radius_tolerance: float = 0.01
     search_radii: tuple = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0)
-    ellipsoid_families: tuple = robustness.CONTINUOUS_FAMILIES
+    ellipsoid_families: tuple = setups.CONTINUOUS_FAMILIES
     ellipsoid_grid: int = 6  # decay rates α on the log grid, then a bounded refinement
     ellipsoid_refine: int = 6
     bound_scenarios: tuple = tuple(SCENARIO_FILES)
@@ -161,7 +170,7 @@ class VerificationResults:
     tubes: dict = field(default_factory=dict)  # (scenario, family) -> (tube, fixed, in box)
     # explicit-plant runs: (scenario, controller, noisy) -> RunResult
     explicit_runs: dict = field(default_factory=dict)
-    validations: list = field(default_factory=list)  # robustness.ModelValidation
+    validations: list = field(default_factory=list)  # model_validation.ModelValidation
     real_decrease: dict = field(default_factory=dict)  # (scenario, controller, noisy) -> report
     estimates: dict = field(default_factory=dict)  # (scenario, controller, noisy) -> EstimateLog
     tde_radius_along: dict = field(default_factory=dict)  # scenario -> max ρ(I - Δ(x_d(t)))
@@ -221,14 +230,14 @@ def run_verification(
 
 def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationResults:
     config = config or VerifyConfig()
-    baseline = robustness.paper_scenario(robustness.CONTROLLER_SCENARIO)
+    baseline = setups.paper_scenario(setups.CONTROLLER_SCENARIO)
     params = baseline.robot()
     duration = baseline.duration_s if config.duration_s is None else config.duration_s
     timings = {}
 
     # -- Eq. (50), Eqs. (51)-(55) ------------------------------------------------------------
     start = time.perf_counter()
-    gains = robustness.paper_controller("pc").gains
+    gains = setups.paper_controller("pc").gains
     solution = lyapunov.check_backstepping_lyapunov(gains.backstepping, gains.upsilon)
     printed = lyapunov.analyze_printed_equation(gains.backstepping, gains.upsilon)
     true_form = lyapunov.classify_quadratic_form(gains, lyapunov.vdot_quadratic_form(gains))
@@ -245,7 +254,7 @@ def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationR
     )
     timings["Eq. (50) and V_C forms"] = time.perf_counter() - start
 
-    ops = robustness.operating_set(
+    ops = error_model.operating_set(
         n_box=config.n_box,
         n_trajectory=config.n_trajectory,
         n_tube=config.n_tube,
@@ -265,17 +274,15 @@ def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationR
         operating_description=ops.description,
         timings=timings,
     )
-    mismatch = robustness.MismatchModel(params, ops)
+    mismatch = error_model.MismatchModel(params, ops)
 
     # -- (a), (b) ----------------------------------------------------------------------------
     start = time.perf_counter()
-    box = mismatch.delta(robustness.uncertainty_points(1.0, config.n_random, config.seed))
+    box = mismatch.delta(error_model.uncertainty_points(1.0, config.n_random, config.seed))
     for family in config.families:
         _progress(f"verify: CQLF and radius, {family}", quiet)
-        results.cqlf[family] = robustness.common_lyapunov(
-            robustness.error_family(family, box.delta)
-        )
-        radius = robustness.robustness_margin(
+        results.cqlf[family] = cqlf.common_lyapunov(error_model.error_family(family, box.delta))
+        radius = cqlf.robustness_margin(
             family,
             mismatch,
             r_max=config.radius_max,
@@ -301,15 +308,15 @@ def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationR
     inputs = {}
     for key in SCENARIO_FILES:
         pc_run = scenario_run(key, "pc")
-        inputs[key] = robustness.trajectory_inputs(pc_run, duration, params)
+        inputs[key] = error_simulation.trajectory_inputs(pc_run, duration, params)
         noise_cases = (True, False) if key == "upper" and has_noise(key) else (has_noise(key),)
         for noisy in noise_cases:
             for name in RUN_CONTROLLERS:
                 scenario = scenario_run(key, name, noisy)
-                run = robustness.simulate_error_model(
-                    robustness.ControllerSetup.from_scenario(scenario),
+                run = error_simulation.simulate_error_model(
+                    setups.ControllerSetup.from_scenario(scenario),
                     inputs[key],
-                    robustness.scenario_noise(scenario),
+                    error_simulation.scenario_noise(scenario),
                 )
                 results.runs[(key, name, noisy)] = run
                 if name in PC_CONTROLLERS:
@@ -327,15 +334,17 @@ def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationR
     for key, name, noisy in dict.fromkeys(wanted):
         _progress(f"verify: explicit-plant run {key}/{name}{'' if noisy else ' (no noise)'}", quiet)
         scenario = scenario_run(key, name, noisy)
-        result = robustness.explicit_model_run(scenario, config.explicit_duration_s)
+        result = model_validation.explicit_model_run(scenario, config.explicit_duration_s)
         results.explicit_runs[(key, name, noisy)] = result
         if scenario.controller.kind == "pc":
-            results.estimates[(key, name, noisy)] = robustness.run_estimate(result)
+            results.estimates[(key, name, noisy)] = model_validation.run_estimate(result)
     for key in config.validation_scenarios:
         for name in RUN_CONTROLLERS:
             scenario = scenario_run(key, name)
             result = results.explicit_runs[(key, name, has_noise(key))]
-            results.validations.append(robustness.validate_error_model(scenario, result=result))
+            results.validations.append(
+                model_validation.validate_error_model(scenario, result=result)
+            )
     for key, noisy in config.vc_runs:
         for name in PC_CONTROLLERS:
             result = results.explicit_runs[(key, name, noisy)]
@@ -350,11 +359,11 @@ def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationR
     def nu_over_tube(tube, key):
         rounded = (round(tube[0], 6), round(tube[1], 6))
         if rounded not in tubes:
-            tube_set = robustness.operating_set(
+            tube_set = error_model.operating_set(
                 n_box=1, n_trajectory=2, n_tube=max(config.n_tube, 1), tube_deg=tube[0],
                 tube_rate_deg=tube[1], duration_s=duration, seed=config.seed,
             )  # fmt: skip
-            tubes[rounded] = robustness.MismatchModel(params, tube_set)
+            tubes[rounded] = error_model.MismatchModel(params, tube_set)
         nu = tubes[rounded].nu(scenario_run(key, "pc"), trajectory=0)
         return float(np.linalg.norm(nu, axis=1).max())
 
@@ -369,8 +378,8 @@ def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationR
         )
         for family in config.ellipsoid_families:
             _progress(f"verify: ellipsoid bound, {key}, {family}", quiet)
-            fam = robustness.error_family(family, samples.delta)
-            unit = robustness.invariant_ellipsoid(
+            fam = error_model.error_family(family, samples.delta)
+            unit = ellipsoid.invariant_ellipsoid(
                 fam,
                 1.0,
                 n_grid=config.ellipsoid_grid,
@@ -396,15 +405,15 @@ def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationR
                 if grown == tube:  # at the limit: the bound outgrows every allowed tube
                     break
                 tube, nu_bar = grown, nu_over_tube(grown, key)
-            ellipsoid = unit.scaled(nu_bar)
+            scaled = unit.scaled(nu_bar)
             blocks = None
             if family in ("ctc", "smc_linear", "pc"):
-                blocks = robustness.trajectory_blocks(family, inputs[key])
-            simulated = robustness.simulate_bound_cases(fam, nu_bar, blocks, seed=config.seed)
-            in_box = peak_x_deg + np.degrees(ellipsoid.bound) <= box_deg
-            results.bounds[(key, family)] = robustness.BoundComparison(
-                family, key, nu_bar, ellipsoid, simulated,
-                ellipsoid.state_bound(slice(3, 6)), bool(consistent and in_box),
+                blocks = error_simulation.trajectory_blocks(family, inputs[key])
+            simulated = error_simulation.simulate_bound_cases(fam, nu_bar, blocks, seed=config.seed)
+            in_box = peak_x_deg + np.degrees(scaled.bound) <= box_deg
+            results.bounds[(key, family)] = error_simulation.BoundComparison(
+                family, key, nu_bar, scaled, simulated,
+                scaled.state_bound(slice(3, 6)), bool(consistent and in_box),
             )  # fmt: skip
             results.tubes[(key, family)] = (tube, consistent, bool(in_box))
     timings["(c) invariant ellipsoids and simulations"] = time.perf_counter() - start
@@ -413,13 +422,13 @@ def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationR
     start = time.perf_counter()
     _progress("verify: margins (continuous and sampled)", quiet)
     models = {
-        name: robustness.paper_scenario(MODEL_FILES[name]).controller_model(params)
+        name: setups.paper_scenario(MODEL_FILES[name]).controller_model(params)
         for name in config.margin_models
     }
     results.margin_rows = margins.margin_study(
         params,
         models,
-        robustness.scenario_trajectories()[0],
+        error_model.scenario_trajectories()[0],
         times=config.margin_times,
         controllers=config.margin_controllers,
     )
@@ -429,7 +438,7 @@ def _run_verification(config: VerifyConfig | None, quiet: bool) -> VerificationR
     return results
 
 
-def _decrease(run: robustness.ErrorModelRun, gains) -> lyapunov.DecreaseReport | None:
+def _decrease(run: error_simulation.ErrorModelRun, gains) -> lyapunov.DecreaseReport | None:
     finite = np.all(np.isfinite(run.e), axis=1)
     stop = int(np.argmin(finite)) if not finite.all() else len(run.t)
     if stop < 3:
@@ -463,7 +472,7 @@ def _table(header: list[str], rows: list[list]) -> str:
     return "\n".join(lines)
 
 
-def _run_cell(run: robustness.ErrorModelRun) -> str:
+def _run_cell(run: error_simulation.ErrorModelRun) -> str:
     if not np.all(np.isfinite(run.e)):
         bad = int(np.argmin(np.all(np.isfinite(run.e), axis=1)))
         return f"diverged at t = {run.t[max(bad - 1, 0)]:.3f} s"
@@ -491,7 +500,7 @@ def torque_steps(result) -> tuple[float, float]:
 
 def box_text(short: bool = False) -> str:
     """The paper's uncertainty box in words, from the scenario files (``paper_box``)."""
-    inertia, kinematic = robustness.paper_box()
+    inertia, kinematic = setups.paper_box()
     if short:
         return f"±{100 * inertia:g} % / ±{100 * kinematic:g} %"
     return (
@@ -744,7 +753,7 @@ def _form_row(name: str, verdict: lyapunov.QuadraticFormVerdict, witness: bool) 
     return [name, f"{e.min():.2f}, {e.max():.2f}", verdict.negative_definite, shown]
 
 
-def _radius_row(r: VerificationResults, family: str, radius: robustness.RadiusResult) -> list:
+def _radius_row(r: VerificationResults, family: str, radius: cqlf.RadiusResult) -> list:
     cq = r.cqlf[family]
     d = radius.destabilizing
     cond = r.destabilizing_conditioning.get(family)
@@ -844,7 +853,7 @@ def sampling_phase_loss(r: VerificationResults) -> list[list]:
         pm_c = min(s.min_phase_margin() for s in cont)
         pm_s = min(row.sampled.min_phase_margin() for row in group)
         crossover = min(cont, key=lambda s: s.min_phase_margin()).crossover_of_min_phase_margin()
-        period = robustness.paper_controller(controller).period_s
+        period = setups.paper_controller(controller).period_s
         rows.append([
             controller, model, f"{pm_c:.2f}", f"{pm_s:.2f}", f"{pm_c - pm_s:.2f}",
             f"{crossover:.0f}", f"{np.degrees(crossover * period / 2.0):.2f}",
@@ -1049,7 +1058,7 @@ def render_markdown(results: VerificationResults) -> str:
     for (scenario, name, noisy), run in r.runs.items():
         if noisy != has_noise(scenario):
             continue
-        kind = robustness.paper_controller(name).kind
+        kind = setups.paper_controller(name).kind
         paper = PAPER_TABLE_IV.get(scenario, {}).get(kind)
         shown = "—" if paper is None or name == "pc_literal" else f"{paper[0]} / {paper[1]}"
         full = r.explicit_runs.get((scenario, name, noisy))

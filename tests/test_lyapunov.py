@@ -219,12 +219,12 @@ def test_decrease_report_rejects_bad_logs():
 
 
 def test_decrease_along_run_rebuilds_eta_from_a_task_space_log():
-    from rspm_drake.analysis import robustness
+    from rspm_drake.analysis import error_simulation, setups
 
-    scenario = robustness.paper_scenario("upper_bound", "pc")
-    setup = robustness.ControllerSetup.from_scenario(scenario)
-    inputs = robustness.trajectory_inputs(scenario, duration_s=2.0)
-    run = robustness.simulate_error_model(setup, inputs)
+    scenario = setups.paper_scenario("upper_bound", "pc")
+    setup = setups.ControllerSetup.from_scenario(scenario)
+    inputs = error_simulation.trajectory_inputs(scenario, duration_s=2.0)
+    run = error_simulation.simulate_error_model(setup, inputs)
     x, xdot = inputs.x_d - run.e, inputs.xdot_d - run.edot
     args = (run.t, x, xdot, inputs.x_d, inputs.xdot_d, inputs.xddot_d, run.eta_hat, setup.gains)
     from_log = lyapunov.decrease_along_run(*args)
@@ -240,13 +240,15 @@ def test_decrease_along_run_rebuilds_eta_from_a_task_space_log():
 def test_decrease_along_run_uses_the_measured_state_for_the_law():
     """With noise, a_r is what the law computed from the measured state: eta = xddot - a_r is
     the error model's own eta (which uses the same noise sequence), not the noise-free one."""
-    from rspm_drake.analysis import robustness
+    from rspm_drake.analysis import error_simulation, setups
 
-    scenario = robustness.paper_scenario("upper_bound", "pc")
+    scenario = setups.paper_scenario("upper_bound", "pc")
     assert scenario.noise.percent_of_peak > 0.0
-    setup = robustness.ControllerSetup.from_scenario(scenario)
-    inputs = robustness.trajectory_inputs(scenario, duration_s=1.0)
-    run = robustness.simulate_error_model(setup, inputs, robustness.scenario_noise(scenario))
+    setup = setups.ControllerSetup.from_scenario(scenario)
+    inputs = error_simulation.trajectory_inputs(scenario, duration_s=1.0)
+    run = error_simulation.simulate_error_model(
+        setup, inputs, error_simulation.scenario_noise(scenario)
+    )
     x, xdot = inputs.x_d - run.e, inputs.xdot_d - run.edot
     args = (run.t, x, xdot, inputs.x_d, inputs.xdot_d, inputs.xddot_d, run.eta_hat, setup.gains)
     with_measured = lyapunov.decrease_along_run(*args, measured=run.measured)

@@ -8,11 +8,11 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from rspm_drake.analysis import margins, robustness
+from rspm_drake.analysis import error_model, margins, setups
 from rspm_drake.model.dynamics import task_space_dynamics
 from rspm_drake.model.params import RobotParams, perturbed
 
-T = robustness.paper_controller("ctc").period_s  # the controllers' period (1 ms)
+T = setups.paper_controller("ctc").period_s  # the controllers' period (1 ms)
 
 
 def _cubic_loop(k: float) -> control.StateSpace:
@@ -131,7 +131,7 @@ def test_sample_plant_is_the_exact_zero_order_hold():
 
 
 def _trajectory_point(t: float):
-    x, xd, xdd = robustness.scenario_trajectories()[0].evaluate(t)
+    x, xd, xdd = error_model.scenario_trajectories()[0].evaluate(t)
     return x, xd, xdd
 
 
@@ -151,9 +151,9 @@ def test_sampled_linearization_agrees_with_the_sampled_error_family(name, family
     params = RobotParams.paper()
     model = params if model_name == "nominal" else perturbed(params, 1.3, 1.15)
     x, xd, xdd = _trajectory_point(4.0)
-    lin = margins.linearize_loop(robustness.paper_controller(name), params, model, x, xd, xdd)
+    lin = margins.linearize_loop(setups.paper_controller(name), params, model, x, xd, xdd)
     assert lin.loop_sampled.dt == T
-    family = robustness.error_family(family, _delta(params, model, x, xd)[None])
+    family = error_model.error_family(family, _delta(params, model, x, xd)[None])
     ours = np.sort(np.log(np.abs(lin.eigenvalues_sampled)))
     theirs = np.sort(np.log(np.abs(np.linalg.eigvals(family.A[0]))))
     fast = slice(0, 3)
@@ -168,7 +168,7 @@ def test_sampled_margins_are_smaller_than_the_continuous_ones():
     params = RobotParams.paper()
     x, xd, xdd = _trajectory_point(4.0)
     for name in ("ctc", "smc", "pc"):
-        lin = margins.linearize_loop(robustness.paper_controller(name), params, params, x, xd, xdd)
+        lin = margins.linearize_loop(setups.paper_controller(name), params, params, x, xd, xdd)
         cont = margins.summarize_loop("continuous", lin.loop, lin.eigenvalues)
         sampled = margins.summarize_loop("sampled", lin.loop_sampled, lin.eigenvalues_sampled)
         assert cont.stable and sampled.stable and sampled.spectral_radius < 1.0
@@ -181,7 +181,7 @@ def test_sampled_margins_are_smaller_than_the_continuous_ones():
 def test_tde_has_only_a_sampled_loop_and_it_is_stable_with_the_exact_model():
     params = RobotParams.paper()
     x, xd, xdd = _trajectory_point(4.0)
-    lin = margins.linearize_loop(robustness.paper_controller("smc_tde"), params, params, x, xd, xdd)
+    lin = margins.linearize_loop(setups.paper_controller("smc_tde"), params, params, x, xd, xdd)
     assert lin.loop is None and lin.controller is None
     assert np.abs(lin.eigenvalues_sampled).max() < 1.0
     # its internal state minus the "started" flag is differentiated: 18 controller states
@@ -191,8 +191,8 @@ def test_tde_has_only_a_sampled_loop_and_it_is_stable_with_the_exact_model():
 def test_ctc_with_the_exact_model_linearizes_to_the_pd_error_dynamics():
     params = RobotParams.paper()
     x, xd, xdd = _trajectory_point(3.0)
-    lin = margins.linearize_loop(robustness.paper_controller("ctc"), params, params, x, xd, xdd)
-    gains = robustness.paper_controller("ctc").gains
+    lin = margins.linearize_loop(setups.paper_controller("ctc"), params, params, x, xd, xdd)
+    gains = setups.paper_controller("ctc").gains
     kp, kd = gains.kp[0, 0], gains.kd[0, 0]
     # exact cancellation: ë = -Kp e - Kd ė, eigenvalues the roots of s² + kd s + kp (× 3)
     expected = np.sort(np.repeat(np.roots([1.0, kd, kp]).real, 3))
@@ -208,8 +208,8 @@ def test_pc_linearization_agrees_with_the_error_family(model_name):
     params = RobotParams.paper()
     model = params if model_name == "nominal" else perturbed(params, 1.3, 1.15)
     x, xd, xdd = _trajectory_point(4.0)
-    lin = margins.linearize_loop(robustness.paper_controller("pc"), params, model, x, xd, xdd)
-    family = robustness.error_family("pc", _delta(params, model, x, xd)[None])
+    lin = margins.linearize_loop(setups.paper_controller("pc"), params, model, x, xd, xdd)
+    family = error_model.error_family("pc", _delta(params, model, x, xd)[None])
     fast = np.sort(np.abs(lin.eigenvalues))[-3:]
     np.testing.assert_allclose(fast, np.sort(np.abs(np.linalg.eigvals(family.A[0])))[-3:],
                                rtol=0.02)  # fmt: skip
@@ -222,7 +222,7 @@ def test_pc_linearization_agrees_with_the_error_family(model_name):
 def test_literal_pc_linearization_is_marginal_at_zero_estimate():
     params = RobotParams.paper()
     x, xd, xdd = _trajectory_point(4.0)
-    setup = robustness.paper_controller("pc_literal")
+    setup = setups.paper_controller("pc_literal")
     lin = margins.linearize_loop(setup, params, params, x, xd, xdd)
     # s(h) = h/eps at h = 0 makes etâ's effect vanish: three zero eigenvalues (integrators)
     assert np.sum(np.abs(lin.eigenvalues) < 1e-6) == 3

@@ -8,23 +8,31 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
-from rspm_drake.analysis import robustness
+from rspm_drake.analysis import (
+    cqlf,
+    ellipsoid,
+    error_model,
+    error_simulation,
+    model_validation,
+    sdp,
+    setups,
+)
 from rspm_drake.control import laws as control_laws
 from rspm_drake.control.laws import Desired
 from rspm_drake.errors import ParameterError
 from rspm_drake.model.params import RobotParams
 from rspm_drake.simulation.scenario import PAPER_SCENARIOS, load_scenario_file, paper_scenario_path
 
-CTC = robustness.paper_controller("ctc")  # the shipped CTC: Kp = Kd = K I (Table III)
+CTC = setups.paper_controller("ctc")  # the shipped CTC: Kp = Kd = K I (Table III)
 K = float(CTC.gains.kp[0, 0])
 assert np.array_equal(CTC.gains.kp, K * np.eye(3)) and np.array_equal(CTC.gains.kd, K * np.eye(3))
 RADIUS_TOLERANCE = 1e-3  # bisection stops when failed - certified <= this x certified
 
 
-def _double_integrators(r: float) -> robustness.ErrorFamily:
+def _double_integrators(r: float) -> error_model.ErrorFamily:
     """Decoupled double integrators under CTC with Δ = λ I, λ in [1 - r, 1 + r]."""
     lam = np.array([1.0 - r, 1.0 + r]) if r > 0 else np.array([1.0])
-    return robustness.error_family("ctc", lam[:, None, None] * np.eye(3))
+    return error_model.error_family("ctc", lam[:, None, None] * np.eye(3))
 
 
 def _analytic_radius(k: float) -> float:
@@ -52,7 +60,7 @@ def _analytic_ellipsoid_bound(kp: float, kd: float, nu_bar: float) -> float:
 
 
 def test_double_integrator_radius_is_just_below_one_and_matches_the_analytic_value():
-    radius, failed, steps, records = robustness.certified_radius(
+    radius, failed, steps, records = cqlf.certified_radius(
         _double_integrators, r_max=1.0, tolerance=RADIUS_TOLERANCE, max_steps=30
     )
     exact = _analytic_radius(K)
@@ -69,8 +77,8 @@ def test_double_integrator_radius_is_just_below_one_and_matches_the_analytic_val
 
 def test_double_integrator_ellipsoid_matches_the_analytic_bound():
     nu_bar = 2.5
-    family = robustness.error_family("ctc", np.eye(3)[None])
-    result = robustness.invariant_ellipsoid(family, nu_bar)
+    family = error_model.error_family("ctc", np.eye(3)[None])
+    result = ellipsoid.invariant_ellipsoid(family, nu_bar)
     exact = _analytic_ellipsoid_bound(K, K, nu_bar)
     assert result.bound == pytest.approx(exact, rel=0.01)
     assert result.bound >= exact * (1 - 1e-6)  # no ellipsoid beats the Lyapunov solution
@@ -84,26 +92,26 @@ def test_infeasible_lmi_is_reported_infeasible_not_optimal():
     p = cp.Variable((2, 2), symmetric=True)
     lmi = unstable.T @ p + p @ unstable
     problem = cp.Problem(cp.Minimize(0), [p >> np.eye(2), 0.5 * (lmi + lmi.T) << -np.eye(2)])
-    record = robustness.solve_recorded(problem, "deliberately infeasible", lambda: -1.0)
+    record = sdp.solve_recorded(problem, "deliberately infeasible", lambda: -1.0)
     assert record.status == "infeasible"
     assert record.recheck == np.inf  # an infeasible answer is never re-checked into a pass
     # the same through the CQLF machinery: a family with one unstable member
     stable = np.array([[0.0, 1.0], [-2.0, -3.0]])
-    family = robustness.ErrorFamily(
+    family = error_model.ErrorFamily(
         "test", "continuous", np.stack([stable, unstable]), np.zeros((2, 2, 1)),
         np.eye(2)[:1], ("x1", "x2"),
     )  # fmt: skip
-    result = robustness.common_lyapunov(family)
+    result = cqlf.common_lyapunov(family)
     assert not result.certified and result.P is None and result.t_opt >= 0.0
 
 
 def test_cqlf_certificate_rechecks_on_every_sample():
     params = RobotParams.paper()
-    ops = robustness.operating_set(n_box=12, n_trajectory=6, n_tube=1, seed=3)
-    mismatch = robustness.MismatchModel(params, ops)
-    samples = mismatch.delta(robustness.uncertainty_points(1.0, n_random=2, seed=3))
-    family = robustness.error_family("ctc", samples.delta)
-    result = robustness.common_lyapunov(family)
+    ops = error_model.operating_set(n_box=12, n_trajectory=6, n_tube=1, seed=3)
+    mismatch = error_model.MismatchModel(params, ops)
+    samples = mismatch.delta(error_model.uncertainty_points(1.0, n_random=2, seed=3))
+    family = error_model.error_family("ctc", samples.delta)
+    result = cqlf.common_lyapunov(family)
     assert result.certified
     p = result.P
     np.testing.assert_allclose(p, p.T, atol=0)
@@ -114,27 +122,27 @@ def test_cqlf_certificate_rechecks_on_every_sample():
 
 
 def _bound_and_simulations(family, nu_bar, blocks=None):
-    result = robustness.invariant_ellipsoid(family, nu_bar)
-    simulated = robustness.simulate_bound_cases(family, nu_bar, blocks, seed=1)
+    result = ellipsoid.invariant_ellipsoid(family, nu_bar)
+    simulated = error_simulation.simulate_bound_cases(family, nu_bar, blocks, seed=1)
     return result.bound, simulated
 
 
 @pytest.mark.parametrize("family_name", ["ctc", "smc_linear", "pc"])
 def test_ellipsoid_bound_is_never_below_the_simulated_worst_error(family_name):
     params = RobotParams.paper()
-    ops = robustness.operating_set(n_box=6, n_trajectory=6, n_tube=1, seed=2)
-    mismatch = robustness.MismatchModel(params, ops)
-    scenario = robustness.paper_scenario("upper_bound")
+    ops = error_model.operating_set(n_box=6, n_trajectory=6, n_tube=1, seed=2)
+    mismatch = error_model.MismatchModel(params, ops)
+    scenario = setups.paper_scenario("upper_bound")
     samples = mismatch.delta(
         np.array([[scenario.model.inertia_scale, scenario.model.kinematic_scale]])
     )
-    family = robustness.error_family(family_name, samples.delta)
-    inputs = robustness.trajectory_inputs(scenario, duration_s=3.0, params=params)
+    family = error_model.error_family(family_name, samples.delta)
+    inputs = error_simulation.trajectory_inputs(scenario, duration_s=3.0, params=params)
     nu_bar = float(np.linalg.norm(inputs.nu, axis=1).max())
-    blocks = robustness.trajectory_blocks(family_name, inputs)
+    blocks = error_simulation.trajectory_blocks(family_name, inputs)
     # the trajectory's own Δ must be in the family for the comparison to be fair
-    along = robustness.error_family(family_name, inputs.delta[::50])
-    family = robustness.ErrorFamily(
+    along = error_model.error_family(family_name, inputs.delta[::50])
+    family = error_model.ErrorFamily(
         family.name, family.time, np.concatenate([family.A, along.A]),
         np.concatenate([family.B, along.B]), family.C, family.state_names,
     )  # fmt: skip
@@ -146,7 +154,7 @@ def test_ellipsoid_bound_is_never_below_the_simulated_worst_error(family_name):
 
 
 def test_double_integrator_worst_frozen_input_reaches_the_l1_norm():
-    family = robustness.error_family("ctc", np.eye(3)[None])
+    family = error_model.error_family("ctc", np.eye(3)[None])
     bound, simulated = _bound_and_simulations(family, 1.0)
     # for the overdamped loop the peak-to-peak gain is exactly 1/kp
     assert simulated["worst frozen"] == pytest.approx(1.0 / K, rel=2e-3)
@@ -157,7 +165,7 @@ def test_sampled_family_is_the_exact_zero_order_hold_discretization():
     rng = np.random.default_rng(4)
     delta = np.eye(3) + 0.2 * rng.normal(size=(2, 3, 3))
     period = CTC.period_s
-    sampled = robustness.error_family("ctc_sampled", delta)
+    sampled = error_model.error_family("ctc_sampled", delta)
     augmented = np.zeros((9, 9))
     augmented[0:3, 3:6] = np.eye(3)
     augmented[3:6, 6:9] = np.eye(3)
@@ -171,21 +179,21 @@ def test_sampled_family_is_the_exact_zero_order_hold_discretization():
 
 def test_mismatch_of_the_nominal_model_is_the_identity_and_inertia_scales_it():
     params = RobotParams.paper()
-    ops = robustness.operating_set(n_box=5, n_trajectory=4, n_tube=1, seed=5)
-    mismatch = robustness.MismatchModel(params, ops)
+    ops = error_model.operating_set(n_box=5, n_trajectory=4, n_tube=1, seed=5)
+    mismatch = error_model.MismatchModel(params, ops)
     nominal = mismatch.delta(np.array([[1.0, 1.0]]))
     np.testing.assert_allclose(nominal.delta, np.broadcast_to(np.eye(3), nominal.delta.shape),
                                atol=1e-12)  # fmt: skip
     np.testing.assert_allclose(
-        mismatch.nu(robustness.paper_scenario("ideal")), 0.0, atol=1e-10
+        mismatch.nu(setups.paper_scenario("ideal")), 0.0, atol=1e-10
     )  # the ideal scenario's model is the plant's
     heavier = mismatch.delta(np.array([[1.3, 1.0]]))  # H is linear in masses and inertias
     np.testing.assert_allclose(heavier.delta, 1.3 * nominal.delta, rtol=1e-12, atol=1e-12)
 
 
 def test_operating_set_is_reproducible_by_seed():
-    a, b = robustness.operating_set(seed=11), robustness.operating_set(seed=11)
-    c = robustness.operating_set(seed=12)
+    a, b = error_model.operating_set(seed=11), error_model.operating_set(seed=11)
+    c = error_model.operating_set(seed=12)
     np.testing.assert_array_equal(a.X, b.X)
     np.testing.assert_array_equal(a.X_tube, b.X_tube)
     assert not np.array_equal(a.X, c.X)
@@ -199,11 +207,11 @@ def test_error_model_agrees_with_the_explicit_model(controller):
     Not SMC + TDE: its acceleration-form error model holds Ĥ and Ĉ xdot + Ĝ over a tick and
     follows the law's period-2 torque oscillation under this model only roughly (the report
     shows that agreement, about 7 % of the peak error here)."""
-    scenario = robustness.paper_scenario("upper_bound", controller)
+    scenario = setups.paper_scenario("upper_bound", controller)
     assert scenario.noise.percent_of_peak > 0.0  # both see the same noise samples
-    result = robustness.explicit_model_run(scenario, duration_s=0.5)
+    result = model_validation.explicit_model_run(scenario, duration_s=0.5)
     assert result.stable
-    validation = robustness.validate_error_model(scenario, result=result)
+    validation = model_validation.validate_error_model(scenario, result=result)
     peak = np.radians(validation.full_max_deg)
     assert peak > np.radians(0.02)  # a real test: the model error matters here
     # Δ and ν are evaluated at x_d instead of x: agreement to a few per cent of the peak
@@ -214,33 +222,33 @@ def test_error_model_agrees_with_the_explicit_model(controller):
 
 
 def test_logged_estimate_is_the_laws_update_replayed():
-    scenario = robustness.paper_scenario("upper_bound", "pc")
-    result = robustness.explicit_model_run(scenario, duration_s=0.3)
-    estimate = robustness.run_estimate(result)
+    scenario = setups.paper_scenario("upper_bound", "pc")
+    result = model_validation.explicit_model_run(scenario, duration_s=0.3)
+    estimate = model_validation.run_estimate(result)
     # the replay uses the logged measured state, 1 us after the controller's own sample
     assert estimate.replay_difference < 1e-4
     assert estimate.eta_hat.shape == result.x.shape
     np.testing.assert_array_equal(estimate.eta_hat[0], control_laws.pc_initial_state())
     with pytest.raises(ParameterError, match="not a PC run"):
-        robustness.run_estimate(robustness.explicit_model_run(
-            robustness.paper_scenario("upper_bound", "ctc"), duration_s=0.01))  # fmt: skip
+        model_validation.run_estimate(model_validation.explicit_model_run(
+            setups.paper_scenario("upper_bound", "ctc"), duration_s=0.01))  # fmt: skip
 
 
 # -- the analysis reads the laws and the scenario files ----------------------------------------
 def test_feedback_matrices_are_the_jacobians_of_the_laws():
-    smc = robustness.paper_controller("smc").gains
-    pc = robustness.paper_controller("pc").gains
-    k, rate = robustness.law_feedback(CTC)
+    smc = setups.paper_controller("smc").gains
+    pc = setups.paper_controller("pc").gains
+    k, rate = setups.law_feedback(CTC)
     np.testing.assert_allclose(k, np.hstack([CTC.gains.kp, CTC.gains.kd]), rtol=1e-9)
     assert rate is None
-    k, _ = robustness.law_feedback(robustness.paper_controller("smc"))
+    k, _ = setups.law_feedback(setups.paper_controller("smc"))
     gain = smc.switching / smc.boundary_layer
     expected = np.hstack([smc.kp + gain @ smc.surface, smc.kd + gain])
     np.testing.assert_allclose(k, expected, rtol=1e-9)
-    vertices = robustness._sector_feedbacks(robustness.paper_controller("smc"))
+    vertices = error_model.sector_feedbacks(setups.paper_controller("smc"))
     np.testing.assert_allclose(vertices[-1], expected, rtol=1e-12)  # k = 1/phi_b
     np.testing.assert_allclose(vertices[0], np.hstack([smc.kp, smc.kd]), rtol=1e-12)
-    k, rate = robustness.law_feedback(robustness.paper_controller("pc"))
+    k, rate = setups.law_feedback(setups.paper_controller("pc"))
     b, p = pc.backstepping, pc.P
     np.testing.assert_allclose(k, np.hstack([pc.kp + p @ b, pc.kd + p, -np.eye(3)]), atol=1e-6)
     expected_rate = np.hstack(
@@ -249,7 +257,7 @@ def test_feedback_matrices_are_the_jacobians_of_the_laws():
     np.testing.assert_allclose(rate, expected_rate, rtol=1e-9, atol=1e-9)
     for name in ("smc_tde", "pc_literal"):
         with pytest.raises(ParameterError):
-            robustness.law_feedback(robustness.paper_controller(name))
+            setups.law_feedback(setups.paper_controller(name))
 
 
 @pytest.mark.parametrize("name", ["ctc", "smc", "smc_tde", "pc", "pc_literal"])
@@ -258,7 +266,7 @@ def test_commanded_acceleration_reproduces_the_laws_torque(name):
     first tick, before the delayed estimate exists)."""
     from rspm_drake.model.params import perturbed
 
-    setup = robustness.paper_controller(name)
+    setup = setups.paper_controller(name)
     model = perturbed(RobotParams.paper(), 1.3, 1.15)
     rng = np.random.default_rng(3)
     for _ in range(5):
@@ -268,7 +276,7 @@ def test_commanded_acceleration_reproduces_the_laws_torque(name):
         desired = Desired(x_d, xdot_d, xddot_d)
         tau, _ = setup.law(model, setup.gains, x, xdot, desired, state, setup.period_s)
         terms = control_laws.model_terms(model, x, xdot)
-        a = robustness.commanded_acceleration(setup, x, xdot, desired, eta_hat)
+        a = setups.commanded_acceleration(setup, x, xdot, desired, eta_hat)
         np.testing.assert_allclose(terms.H @ a + terms.C_xdot + terms.G, tau, rtol=1e-11,
                                    atol=1e-11)  # fmt: skip
 
@@ -288,18 +296,20 @@ def test_every_table_iv_file_lists_the_controllers_the_analysis_certifies():
 
 
 def test_trajectories_disturbance_and_noise_come_from_the_scenario_files():
-    trajectories = robustness.scenario_trajectories()
-    for trajectory, file in zip(trajectories, robustness.TRAJECTORY_SCENARIOS, strict=True):
-        config = robustness.paper_scenario(file).trajectory
-        assert robustness.trajectory_label(trajectory) == f"{config.axis} {config.amplitude_deg:g}°"
+    trajectories = error_model.scenario_trajectories()
+    for trajectory, file in zip(trajectories, error_model.TRAJECTORY_SCENARIOS, strict=True):
+        config = setups.paper_scenario(file).trajectory
+        assert (
+            error_model.trajectory_label(trajectory) == f"{config.axis} {config.amplitude_deg:g}°"
+        )
         assert trajectory.frequency_hz == config.frequency_hz
-    ops = robustness.operating_set(n_box=2, n_trajectory=3, n_tube=1, duration_s=1.0)
-    assert ops.trajectory_names == tuple(robustness.trajectory_label(t) for t in trajectories)
-    disturbed = robustness.paper_scenario("disturbance")
+    ops = error_model.operating_set(n_box=2, n_trajectory=3, n_tube=1, duration_s=1.0)
+    assert ops.trajectory_names == tuple(error_model.trajectory_label(t) for t in trajectories)
+    disturbed = setups.paper_scenario("disturbance")
     calm = disturbed.replace(disturbance=dataclasses.replace(disturbed.disturbance, enabled=False))
-    with_d = robustness.trajectory_inputs(disturbed, duration_s=4.0)
-    without = robustness.trajectory_inputs(calm, duration_s=4.0)
-    profile = robustness.scenario_disturbance().evaluate(with_d.t)
+    with_d = error_simulation.trajectory_inputs(disturbed, duration_s=4.0)
+    without = error_simulation.trajectory_inputs(calm, duration_s=4.0)
+    profile = error_model.scenario_disturbance().evaluate(with_d.t)
     assert np.abs(profile).max() > 1.0  # the pulses are in
     # ν = Ĥ⁻¹(... - d): with the exact model Ĥ = H, so Δ = I and ν changes by -H⁻¹ d
     from rspm_drake.model.dynamics import task_space_dynamics_batch
@@ -307,42 +317,40 @@ def test_trajectories_disturbance_and_noise_come_from_the_scenario_files():
     h = task_space_dynamics_batch(disturbed.robot(), with_d.x_d, with_d.xdot_d)[0]
     change = np.linalg.solve(h, -profile[..., None])[..., 0]
     np.testing.assert_allclose(with_d.nu - without.nu, change, rtol=1e-9, atol=1e-12)
-    noise = robustness.scenario_noise(robustness.paper_scenario("upper_bound", "pc"))
+    noise = error_simulation.scenario_noise(setups.paper_scenario("upper_bound", "pc"))
     peak_x, peak_xdot = trajectories[0].peak_norms()
     np.testing.assert_allclose(noise.amplitude, [1e-4 * peak_x] * 3 + [1e-4 * peak_xdot] * 3)
-    assert robustness.scenario_noise(robustness.paper_scenario("disturbance")) is None
+    assert error_simulation.scenario_noise(setups.paper_scenario("disturbance")) is None
 
 
 def test_destabilizing_search_finds_the_double_integrator_limit():
     def frozen(r):
         lam = np.array([1.0 - r, 1.0 + r])
-        samples = robustness.MismatchSamples(lam[:, None, None] * np.eye(3),
+        samples = error_model.MismatchSamples(lam[:, None, None] * np.eye(3),
                                              np.ones((2, 2)), np.zeros((2, 3)), 0)  # fmt: skip
-        return robustness.error_family("ctc", samples.delta), samples
+        return error_model.error_family("ctc", samples.delta), samples
 
-    found, _ = robustness.destabilizing_search(frozen, [0.5, 1.5], refine_steps=12)
+    found, _ = cqlf.destabilizing_search(frozen, [0.5, 1.5], refine_steps=12)
     assert found is not None
     assert found["radius"] == pytest.approx(1.0, abs=1e-3)  # Δ = 0 at r = 1: marginal
 
 
 def test_bad_inputs_are_named():
     with pytest.raises(ParameterError, match="family"):
-        robustness.error_family("lqr", np.eye(3)[None])
-    discrete = robustness.error_family("ctc_sampled", np.eye(3)[None])
+        error_model.error_family("lqr", np.eye(3)[None])
+    discrete = error_model.error_family("ctc_sampled", np.eye(3)[None])
     with pytest.raises(ParameterError, match="continuous"):
-        robustness.invariant_ellipsoid(discrete, 1.0)
+        ellipsoid.invariant_ellipsoid(discrete, 1.0)
     with pytest.raises(ParameterError, match="nu_bar"):
-        robustness.invariant_ellipsoid(robustness.error_family("ctc", np.eye(3)[None]), -1.0)
+        ellipsoid.invariant_ellipsoid(error_model.error_family("ctc", np.eye(3)[None]), -1.0)
     with pytest.raises(ValueError, match="no controller named"):
-        robustness.paper_controller("mpc")
+        setups.paper_controller("mpc")
 
 
 def test_the_uncertainty_box_is_that_of_the_upper_and_lower_bound_files():
-    corners = robustness.uncertainty_points(1.0, n_random=0)
-    for file in robustness.BOX_SCENARIOS:
-        model = robustness.paper_scenario(file).model
+    corners = error_model.uncertainty_points(1.0, n_random=0)
+    for file in setups.BOX_SCENARIOS:
+        model = setups.paper_scenario(file).model
         pair = np.array([model.inertia_scale, model.kinematic_scale])
         assert np.any(np.all(np.isclose(corners, pair, rtol=0.0, atol=1e-12), axis=1)), file
-    assert np.all(
-        np.abs(robustness.perimeter_points(1.0) - 1.0) <= np.add(robustness.paper_box(), 1e-12)
-    )
+    assert np.all(np.abs(cqlf.perimeter_points(1.0) - 1.0) <= np.add(setups.paper_box(), 1e-12))

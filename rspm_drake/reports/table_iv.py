@@ -34,11 +34,15 @@ import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from rspm_drake.analysis.predictions import (
+    error_dynamics_poles,
+    model_mismatch,
+    tde_spectral_radius,
+)
 from rspm_drake.io import check_writable, save_figure, write_text_atomic
 from rspm_drake.simulation.scenario import (
     NoiseConfig,
@@ -197,49 +201,6 @@ def load_results(out: Path) -> dict[tuple[str, str], object]:
 
 
 # -- explanations computed from the gains and models -----------------------------------------
-@dataclass(frozen=True)
-class ModelMismatch:
-    gravity_error_nm: float  # max_i |Ĝ_i - G_i| at home, N·m
-    max_eig_ratio: float  # max |eig(H^-1 Ĥ)| along the desired trajectory
-    tde_eigs: np.ndarray  # eigenvalues of I - Ĥ H^-1 at home (the TDE's one-step map)
-
-
-def model_mismatch(scenario: Scenario) -> ModelMismatch:
-    from rspm_drake.model.dynamics import task_space_dynamics_batch
-
-    robot = scenario.robot()
-    model = scenario.controller_model(robot)
-    t = np.linspace(0.0, 5.0, 201)
-    x, xdot, _ = scenario.desired_trajectory().evaluate(t)
-    h, _, g = task_space_dynamics_batch(robot, x, xdot)
-    h_hat, _, g_hat = task_space_dynamics_batch(model, x, xdot)
-    ratio = np.linalg.solve(h, h_hat)
-    max_eig = float(np.abs(np.linalg.eigvals(ratio)).max())
-    tde = np.linalg.eigvals(np.eye(3) - h_hat[0] @ np.linalg.inv(h[0]))
-    return ModelMismatch(float(np.abs(g_hat[0] - g[0]).max()), max_eig, tde)
-
-
-def error_dynamics_poles(scenario: Scenario) -> dict[str, np.ndarray]:
-    """Continuous error-dynamics poles with the exact model (first diagonal gain entries).
-
-    CTC: s² + Kd s + Kp; SMC inside its boundary layer: s² + (Kd + γ/φ) s + (Kp + γA/φ);
-    PC ("proof"): s³ + (Kd + P) s² + (Kp + P B + 2 G_a P) s + 2 G_a P B (δa = -h - etâ with
-    etâ integrating 2 G_a h makes the PC a PID on e).
-    """
-    g = scenario.gains()
-    kind = scenario.controller.kind
-    if kind == "ctc":
-        return {"poles": np.roots([1.0, g.kd[0, 0], g.kp[0, 0]])}
-    if kind in ("smc", "smc_tde"):
-        k = g.switching[0, 0] / g.boundary_layer
-        return {
-            "poles": np.roots([1.0, g.kd[0, 0] + k, g.kp[0, 0] + k * g.surface[0, 0]]),
-            "poles_outside_layer": np.roots([1.0, g.kd[0, 0], g.kp[0, 0]]),
-        }
-    p, b, ga = g.P[0, 0], g.backstepping[0, 0], g.adaptation[0, 0]
-    return {
-        "poles": np.roots([1.0, g.kd[0, 0] + p, g.kp[0, 0] + p * b + 2 * ga * p, 2 * ga * p * b])
-    }
 
 
 def sampling_offset_ticks(result) -> float | None:
@@ -278,21 +239,6 @@ def dominant_frequency(result, after_s: float = 2.0) -> float:
     spectrum = np.abs(np.fft.rfft(tau))
     frequencies = np.fft.rfftfreq(tau.size, d=float(result.t[1] - result.t[0]))
     return float(frequencies[1 + np.argmax(spectrum[1:])])
-
-
-def tde_spectral_radius(lam: complex, kd: float, kp: float, period: float) -> float:
-    """Spectral radius of the sampled SMC + TDE loop for one mode of the model mismatch.
-
-    Scalar modal model on the explicit plant with a zero-order hold: per tick
-    x+ = x + T v + T²/2 w, v+ = v + T w, and the TDE makes the commanded-minus-load
-    acceleration w_k = lam w_{k-1} + (1 - lam)(-kd v_k - kp x_k), with lam an eigenvalue of
-    I - Ĥ H^-1 (lam = 0 for an exact inertia).
-    """
-    r = 1.0 - lam
-    a = np.array([[1.0, period, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]], dtype=complex)
-    b = np.array([period**2 / 2, period, 1.0], dtype=complex)
-    a += np.outer(b, np.array([-r * kp, -r * kd, 1.0 - r]))
-    return float(np.abs(np.linalg.eigvals(a)).max())
 
 
 # -- tables -----------------------------------------------------------------------------------

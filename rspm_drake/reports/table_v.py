@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rspm_drake.analysis.predictions import pc_stiffness_margin
 from rspm_drake.io import write_text_atomic
 from rspm_drake.model.ankle import TABLE_V_CASES, AnkleParams, elastic_sagittal
-from rspm_drake.model.params import RobotParams, with_payload
 from rspm_drake.reports.table_iv import (
     _fmt,
     _legend,
@@ -405,39 +405,6 @@ def make_table_v_figures(results, out: Path) -> list[str]:
 
 
 # -- what the gains predict -------------------------------------------------------------------
-def pc_stiffness_margin(scenario: Scenario) -> dict:
-    """The largest destabilizing stiffness about phi the PC tolerates, N·m/deg (at home).
-
-    The PC's "proof" law is a PID on the error (``reproduce.error_dynamics_poles``): per axis
-    Ĥ-scaled s³ + a s² + b s + c with a = Kd + P, b = Kp + P B + 2 G_a P, c = 2 G_a P B. An
-    LPM that over-predicts the ankle's stiffness by k (N·m/rad) adds a moment k phi that
-    pushes phi further; with M and M̂ the plant's and model's task-space inertia about phi,
-    M s³ + M̂ a s² + (M̂ b - k) s + M̂ c is Hurwitz (Routh) while k < M̂ b - M c / a.
-    """
-    from rspm_drake.model.dynamics import dynamics_terms
-
-    gains = scenario.gains()
-    p, b_gain = gains.P[0, 0], gains.backstepping[0, 0]
-    kp, kd, ga = gains.kp[0, 0], gains.kd[0, 0], gains.adaptation[0, 0]
-    a, b, c = kd + p, kp + p * b_gain + 2 * ga * p, 2 * ga * p * b_gain
-    robot = scenario.robot()
-    plant_robot = with_payload(robot, *scenario.ankle.ankle_params().foot_payload)
-    model = scenario.controller_model(robot)
-
-    def inertia(params: RobotParams) -> float:
-        terms = dynamics_terms(params, np.zeros(3), np.zeros(3))
-        return float((terms.J_sigma.T @ terms.H)[0, 0])
-
-    m_plant, m_model = inertia(plant_robot), inertia(model)
-    k_max = m_model * b - m_plant * c / a
-    return {
-        "k_max_nm_per_deg": float(np.radians(k_max)),
-        "m_plant": m_plant,
-        "m_model": m_model,
-        "a": a,
-        "b": b,
-        "c": c,
-    }
 
 
 def stiffness_mismatch(case: int, ankle: AnkleParams | None = None) -> tuple[float, float]:

@@ -1,0 +1,70 @@
+"""SDP bookkeeping: every cvxpy/Clarabel solve recorded with its numpy re-check (a status
+string is not a proof)."""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+SOLVER = "CLARABEL"
+
+
+# -- SDP bookkeeping -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SdpRecord:
+    """One SDP solve: what was solved, by whom, how it ended and whether it re-checked.
+
+    ``recheck`` is the worst normalised eigenvalue of the LMIs at the returned point
+    (λ_max(L) / max(‖L‖, 1) over every LMI of the full sample set; < 0 certifies);
+    ``solve_time_s`` is the solver's own time, ``wall_time_s`` includes cvxpy's
+    canonicalization.
+    """
+
+    name: str
+    solver: str
+    status: str
+    solve_time_s: float
+    wall_time_s: float
+    objective: float
+    recheck: float
+    n_constraints: int
+
+
+def solve_recorded(problem: cp.Problem, name: str, recheck: Callable[[], float]) -> SdpRecord:
+    """Solve with Clarabel and record solver, status, times and the numpy re-check."""
+    start = time.perf_counter()
+    try:
+        with warnings.catch_warnings():  # "may be inaccurate" is kept in the status instead
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver=SOLVER)
+        status = str(problem.status)
+    except cp.error.SolverError as e:  # a numerical failure is a result, not a crash
+        status = f"solver_error: {e}"
+    wall = time.perf_counter() - start
+    stats = problem.solver_stats
+    solve_time = float(stats.solve_time) if stats is not None and stats.solve_time else wall
+    objective = problem.value if problem.value is not None else np.nan
+    check = recheck() if status in ("optimal", "optimal_inaccurate") else np.inf
+    return SdpRecord(
+        name,
+        SOLVER,
+        status,
+        solve_time,
+        wall,
+        float(objective),
+        float(check),
+        len(problem.constraints),
+    )
+
+
+def normalised_max_eig(matrices: np.ndarray) -> np.ndarray:
+    """λ_max(L_k) / max(‖L_k‖₂, 1) for a stack of symmetric matrices."""
+    sym = 0.5 * (matrices + np.swapaxes(matrices, -1, -2))
+    eig = np.linalg.eigvalsh(sym)
+    scale = np.maximum(np.abs(eig).max(axis=-1), 1.0)
+    return eig[..., -1] / scale

@@ -1,0 +1,178 @@
+"""The controllers the analyses certify: the laws of ``rspm_drake.control`` with the gains,
+periods and uncertainty box of the shipped scenario files, and the analysis families."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+from rspm_drake.analysis import lyapunov
+from rspm_drake.control import laws as control_laws
+from rspm_drake.control.laws import Desired
+from rspm_drake.errors import ParameterError
+from rspm_drake.simulation.scenario import (
+    Scenario,
+    load_scenario,
+    load_scenario_file,
+    paper_scenario_path,
+)
+
+BOX_SCENARIOS = ("upper_bound", "lower_bound")
+FAMILIES = (
+    "ctc",
+    "smc_sector",
+    "smc_linear",
+    "smc_tde",
+    "pc",
+    "ctc_sampled",
+    "smc_linear_sampled",
+    "pc_sampled",
+)
+CONTINUOUS_FAMILIES = ("ctc", "smc_sector", "smc_linear", "pc")
+
+
+# -- controllers: rspm_drake.control.laws with the gains of the shipped scenarios ---------------
+# The controllers the certificates are about: those of the Table IV baseline file (every
+# shipped Table IV file lists the same Table III gains; the tests check it).
+CONTROLLER_SCENARIO = "ideal"
+# analysis family (without "_sampled") -> the controller, by its name in the scenario files
+FAMILY_CONTROLLERS = {
+    "ctc": "ctc",
+    "smc_sector": "smc",
+    "smc_linear": "smc",
+    "smc_tde": "smc_tde",
+    "pc": "pc",
+}
+
+
+@dataclass(frozen=True)
+class ControllerSetup:
+    """One controller of a scenario: its law, gains and control period.
+
+    Attributes
+    ----------
+    name : the controller's name in the scenario file (e.g. "pc_literal").
+    kind : its law, a key of ``control_laws.LAWS`` ("ctc", "smc", "smc_tde", "pc").
+    gains : the law's gains dataclass (``CtcGains``, ``SmcGains``, ``SmcTdeGains``,
+        ``PcGains``) as the scenario loader builds it.
+    period_s : the digital controller's period T, s.
+    """
+
+    name: str
+    kind: str
+    gains: object
+    period_s: float
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario) -> ControllerSetup:
+        config = scenario.controller
+        return cls(config.name, config.kind, scenario.gains(), config.period_s)
+
+    @property
+    def variant(self) -> str:
+        """The PC's delta_a variant ("proof" or "literal"); "" for the other laws."""
+        return getattr(self.gains, "variant", "") if self.kind == "pc" else ""
+
+    @property
+    def law(self) -> control_laws.ControlLaw:
+        return control_laws.get_law(self.kind)
+
+
+@functools.lru_cache(maxsize=64)
+def paper_scenario(file: str, controller: str | None = None) -> Scenario:
+    """The run ``controller`` of the shipped scenario file ``file`` (e.g. "upper_bound");
+    without ``controller`` the file's first run (for the fields every run shares)."""
+    path = paper_scenario_path(file)
+    if controller is None:
+        return load_scenario_file(path)[0]
+    return load_scenario(path, controller)
+
+
+@functools.lru_cache(maxsize=1)
+def paper_box() -> tuple[float, float]:
+    """Half-widths of (inertia_scale, kinematic_scale) of the paper's uncertainty box, from
+    the models of ``BOX_SCENARIOS`` (±30 %, ±15 %: 1.30 / 0.70 and 1.15 / 0.85).
+
+    Raises
+    ------
+    ParameterError
+        The two files do not describe a box centred on the nominal model.
+    """
+    upper, lower = (paper_scenario(file).model for file in BOX_SCENARIOS)
+    half = (upper.inertia_scale - 1.0, upper.kinematic_scale - 1.0)
+    other = (1.0 - lower.inertia_scale, 1.0 - lower.kinematic_scale)
+    if not np.allclose(half, other, rtol=0.0, atol=1e-12) or min(half) <= 0.0:
+        raise ParameterError(
+            f"the models of {BOX_SCENARIOS} are not a box about the nominal model: "
+            f"upper - 1 = {half}, 1 - lower = {other}; expected equal and > 0"
+        )
+    return float(half[0]), float(half[1])
+
+
+def paper_controller(name: str, file: str = CONTROLLER_SCENARIO) -> ControllerSetup:
+    """The controller ``name`` of the shipped scenario file ``file`` (Table III gains)."""
+    return ControllerSetup.from_scenario(paper_scenario(file, name))
+
+
+def family_controller(family: str) -> ControllerSetup:
+    """The controller behind an analysis family name of ``FAMILIES``."""
+    if family not in FAMILIES:
+        raise ParameterError(f"family = {family!r} is not valid; expected one of {list(FAMILIES)}")
+    return paper_controller(FAMILY_CONTROLLERS[family.removesuffix("_sampled")])
+
+
+def commanded_acceleration(
+    setup: ControllerSetup, x, xdot, desired: Desired, eta_hat=None
+) -> np.ndarray:
+    """The law's commanded task-space acceleration a at one measured state (rad/s²): every
+    law of Table III is tau = Ĥ a + Ĉ xdot + Ĝ (Eq. (36); SMC + TDE adds its delayed
+    estimate). Evaluated by ``control_laws``: ``ctc_acceleration`` (CTC),
+    ``smc_acceleration`` (SMC, and the u of SMC + TDE), a_r of Eq. (37) (PC,
+    :func:`rspm_drake.analysis.lyapunov.reference_acceleration`, with the estimate ``eta_hat``)."""
+    if setup.kind == "ctc":
+        return control_laws.ctc_acceleration(setup.gains, x, xdot, desired)
+    if setup.kind in ("smc", "smc_tde"):
+        return control_laws.smc_acceleration(setup.gains, x, xdot, desired)
+    eta_hat = np.zeros(3) if eta_hat is None else eta_hat
+    return lyapunov.reference_acceleration(setup.gains, x, xdot, desired, eta_hat)
+
+
+def _at_error(setup: ControllerSetup, xi: np.ndarray) -> np.ndarray:
+    """a - xddot_d at the error state ξ = (e, edot[, etâ]) about x_d = xdot_d = xddot_d = 0."""
+    zero = np.zeros(3)
+    eta_hat = xi[6:9] if xi.size > 6 else None
+    return commanded_acceleration(setup, -xi[0:3], -xi[3:6], Desired(zero, zero, zero), eta_hat)
+
+
+def law_feedback(setup: ControllerSetup) -> tuple[np.ndarray, np.ndarray | None]:
+    """(K, R): the law's commanded acceleration a - xddot_d = K ξ near ξ = 0, and for the PC
+    the adaptation rate etâdot = R ξ (Eq. (54)), ξ = (e, edot) or (e, edot, etâ) for the PC.
+
+    The Jacobians of ``control_laws`` at zero error, by differences over a step small enough
+    to stay inside SMC's boundary layer (the laws are linear there, so the differences are
+    exact to round-off): CTC [Kp, Kd]; SMC [Kp + γA/phi_b, Kd + γ/phi_b]; PC (proof)
+    [Kp + PB, Kd + P, -I] and R = -2 G_a P [B, I, 0]. Raises ParameterError for the
+    literal PC (nonlinear in (h, etâ) at zero error) and for SMC + TDE (a delay law).
+    """
+    if setup.kind == "smc_tde":
+        raise ParameterError("SMC + TDE is a delay law: no static feedback matrix")
+    if setup.variant == "literal":
+        raise ParameterError("the literal PC is not linear at zero error: no feedback matrix")
+    n = 9 if setup.kind == "pc" else 6
+    step = 1e-3 * getattr(setup.gains, "boundary_layer", 1.0)
+    base = _at_error(setup, np.zeros(n))
+    columns, rates = [], []
+    for i in range(n):
+        xi = np.zeros(n)
+        xi[i] = step
+        columns.append((_at_error(setup, xi) - base) / step)
+        if setup.kind == "pc":
+            zero = np.zeros(3)
+            h = control_laws.backstepping_errors(
+                setup.gains, -xi[0:3], -xi[3:6], Desired(zero, zero, zero)
+            ).h
+            rates.append(control_laws.pc_adaptation_rate(setup.gains, h) / step)
+    rate = np.column_stack(rates) if rates else None
+    return np.column_stack(columns), rate

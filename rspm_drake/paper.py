@@ -1,0 +1,91 @@
+"""The paper's published numbers and claims, written once (Ahmadi, Kamali Eigoli and
+Taghvaeipour, Robotica 2024). Reports compare the runs with these; nothing here is tuned.
+
+Plain data with no imports from the rest of the package, so every layer may read it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+# Controllers of Table III, in the paper's order.
+CONTROLLERS = ("ctc", "smc", "smc_tde", "pc")
+
+# Table IV: (max ‖e‖, mean ‖e‖) in degrees, keyed by (scenario file, controller). The
+# disturbance row has no SMC + TDE entry.
+TABLE_IV: dict[tuple[str, str], tuple[float, float]] = {
+    ("upper_bound", "ctc"): (0.845, 0.324),
+    ("upper_bound", "smc"): (0.736, 0.304),
+    ("upper_bound", "smc_tde"): (0.863, 0.406),
+    ("upper_bound", "pc"): (0.558, 0.209),
+    ("lower_bound", "ctc"): (0.445, 0.273),
+    ("lower_bound", "smc"): (0.3942, 0.228),
+    ("lower_bound", "smc_tde"): (0.446, 0.293),
+    ("lower_bound", "pc"): (0.371, 0.271),
+    ("disturbance", "ctc"): (2.166, 0.963),
+    ("disturbance", "smc"): (1.92, 0.862),
+    ("disturbance", "pc"): (1.261, 0.605),
+}
+
+# Table IV's rows, by scenario file.
+TABLE_IV_ROWS = ("upper_bound", "lower_bound", "disturbance")
+
+# Section 7 / Table V: with the RLPM the tracking error stays below this bound, degrees.
+RLPM_ERROR_BOUND_DEG = 0.6
+
+
+@dataclass(frozen=True)
+class ReductionClaim:
+    """ "In ``row``, ``better``'s max ‖e‖ is ``fraction`` below ``worse``'s" (``source``)."""
+
+    row: str  # scenario file of the Table IV row
+    better: str  # controller kind
+    worse: str  # controller kind
+    fraction: float  # the claimed relative reduction of the max error norm
+    text: str  # the claim in words
+    source: str  # where the paper makes it
+
+
+REDUCTION_CLAIMS = (
+    ReductionClaim(
+        "disturbance",
+        "pc",
+        "smc",
+        0.375,
+        "Under the external disturbance the PC's max tracking-error norm is 37.5 % less "
+        "than the SMC's",
+        "abstract",
+    ),
+    ReductionClaim(
+        "upper_bound",
+        "smc",
+        "ctc",
+        0.12,
+        "Upper-bound uncertainty: SMC reduces the max error norm by 12 % vs CTC",
+        "conclusion",
+    ),
+    ReductionClaim(
+        "upper_bound",
+        "pc",
+        "ctc",
+        0.34,
+        "Upper-bound uncertainty: the PC reduces the max error norm by 34 % vs CTC",
+        "conclusion",
+    ),
+    ReductionClaim(
+        "disturbance",
+        "smc",
+        "ctc",
+        0.12,
+        "Disturbance: SMC reduces the max error norm by 12 % vs CTC",
+        "conclusion",
+    ),
+    ReductionClaim(
+        "disturbance",
+        "pc",
+        "ctc",
+        0.42,
+        "Disturbance: the PC reduces the max error norm by 42 % vs CTC",
+        "conclusion",
+    ),
+)
