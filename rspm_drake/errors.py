@@ -4,6 +4,8 @@ Every error subclasses a builtin so callers can catch ``ValueError`` generically
 message names the culprit and the valid range.
 """
 
+import math
+
 
 class ParameterError(ValueError):
     """A robot description field is missing, unknown or outside its valid range."""
@@ -27,3 +29,25 @@ class ScenarioError(ValueError):
 
 class SimulationError(RuntimeError):
     """A simulation that had to stop (loop closure lost, non-finite state)."""
+
+
+def positive_number(name: str, value, unit: str = "", *, allow_zero: bool = False) -> float:
+    """``value`` as a float, checked finite and > 0 (>= 0 with ``allow_zero``).
+
+    Raises
+    ------
+    ParameterError
+        Not a number, not finite, or out of range; the message names ``name``, the value,
+        its ``unit`` and the valid range.
+    """
+    with_unit = f" {unit}" if unit else ""
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as e:
+        raise ParameterError(f"{name} = {value!r} is not a number{with_unit}") from e
+    if not (math.isfinite(number) and (number >= 0.0 if allow_zero else number > 0.0)):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ParameterError(
+            f"{name} = {value!r}{with_unit} is not valid; expected a finite value {bound}"
+        )
+    return number

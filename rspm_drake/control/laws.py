@@ -28,7 +28,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
-from rspm_drake.errors import ParameterError
+from rspm_drake.errors import ParameterError, positive_number
 from rspm_drake.model.dynamics import task_space_dynamics
 from rspm_drake.model.params import RobotParams
 
@@ -133,13 +133,6 @@ def _format_gain(matrix: np.ndarray) -> str:
     return str(matrix.tolist())
 
 
-def _positive(value: float, name: str, unit: str) -> float:
-    value = float(value)
-    if not (np.isfinite(value) and value > 0.0):
-        raise ParameterError(f"{name} = {value} {unit} is not valid; expected a finite value > 0")
-    return value
-
-
 # -- CTC -----------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class CtcGains:
@@ -199,7 +192,7 @@ class SmcGains:
             self, "switching", gain_matrix(self.switching, "switching", allow_zero=True)
         )
         object.__setattr__(
-            self, "boundary_layer", _positive(self.boundary_layer, "boundary_layer", "rad/s")
+            self, "boundary_layer", positive_number("boundary_layer", self.boundary_layer, "rad/s")
         )
 
 
@@ -350,7 +343,7 @@ class PcGains:
     def __post_init__(self):
         for name in ("kp", "kd", "adaptation", "backstepping", "upsilon"):
             object.__setattr__(self, name, gain_matrix(getattr(self, name), name))
-        object.__setattr__(self, "epsilon", _positive(self.epsilon, "epsilon", ""))
+        object.__setattr__(self, "epsilon", positive_number("epsilon", self.epsilon, ""))
         if self.variant not in PC_VARIANTS:
             raise ParameterError(
                 f"PC variant = {self.variant!r} is not valid; expected one of {list(PC_VARIANTS)}"

@@ -21,14 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rspm_drake.errors import ParameterError
+from rspm_drake.errors import ParameterError, positive_number
 from rspm_drake.model.params import box_inertia
-
-
-def _positive(name: str, value: float, allow_zero: bool = False) -> None:
-    if not np.isfinite(value) or value < 0.0 or (value == 0.0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ParameterError(f"{name} = {value} is not valid; expected a finite value {bound}")
 
 
 @dataclass(frozen=True)
@@ -59,9 +53,9 @@ class AnkleParams:
             "k_axial_nm_per_deg",
             "damping_other_nms_per_deg",
         ):
-            _positive(name, getattr(self, name), allow_zero=True)
-        _positive("yield_angle_deg", self.yield_angle_deg)
-        _positive("foot_mass_kg", self.foot_mass_kg, allow_zero=True)
+            positive_number(name, getattr(self, name), allow_zero=True)
+        positive_number("yield_angle_deg", self.yield_angle_deg)
+        positive_number("foot_mass_kg", self.foot_mass_kg, allow_zero=True)
         if not np.isfinite(self.f0_nm):
             raise ParameterError(f"f0_nm = {self.f0_nm} is not finite")
         if not (np.isfinite(self.bouc_wen_beta) and 0.0 <= self.bouc_wen_beta <= 1.0):
@@ -69,7 +63,7 @@ class AnkleParams:
                 f"bouc_wen_beta = {self.bouc_wen_beta} is outside the valid range [0, 1]"
             )
         for size in self.foot_size_m:
-            _positive("foot_size_m", size)
+            positive_number("foot_size_m", size)
 
     @property
     def foot_payload(self):
@@ -89,8 +83,8 @@ class LinearPredictiveModel:
     def __post_init__(self):
         if not np.isfinite(self.f0_nm):
             raise ParameterError(f"LPM f0_nm = {self.f0_nm} is not finite")
-        _positive("LPM k_dorsi_nm_per_deg", self.k_dorsi_nm_per_deg, allow_zero=True)
-        _positive("LPM k_plantar_nm_per_deg", self.k_plantar_nm_per_deg, allow_zero=True)
+        positive_number("LPM k_dorsi_nm_per_deg", self.k_dorsi_nm_per_deg, allow_zero=True)
+        positive_number("LPM k_plantar_nm_per_deg", self.k_plantar_nm_per_deg, allow_zero=True)
 
 
 # Table V: the four LPM cases (F0 N·m, Kdf, Kpf N·m/deg).

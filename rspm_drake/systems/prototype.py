@@ -39,7 +39,7 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 
-from rspm_drake.errors import ParameterError, SingularityError, WorkspaceError
+from rspm_drake.errors import ParameterError, SingularityError, WorkspaceError, positive_number
 from rspm_drake.model import kinematics
 from rspm_drake.model.dynamics import BODY_NAMES, body_poses
 from rspm_drake.model.multibody import RspmTree, add_rspm_tree
@@ -208,11 +208,11 @@ class RspmPrototype(Diagram):
     ):
         super().__init__()
         self.time_step = check_time_step(time_step)
-        self.loop_error_limit = _positive("loop_error_limit", loop_error_limit, "m")
+        self.loop_error_limit = positive_number("loop_error_limit", loop_error_limit, "m")
         check_period = (
             max(self.time_step, DEFAULT_LOOP_CHECK_PERIOD)
             if loop_check_period is None
-            else _positive("loop_check_period", loop_check_period, "s")
+            else positive_number("loop_check_period", loop_check_period, "s")
         )
         self.params = params
         self.payload = _check_payload(payload)
@@ -429,16 +429,6 @@ def make_prototype(
 
 
 # -- construction helpers --------------------------------------------------------------------
-def _positive(name: str, value, unit: str) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as e:
-        raise ParameterError(f"{name} = {value!r} is not a number ({unit})") from e
-    if not (math.isfinite(value) and value > 0.0):
-        raise ParameterError(f"{name} = {value!r} {unit} is not valid; expected a finite value > 0")
-    return value
-
-
 def _check_payload(payload):
     if payload is None:
         return None
