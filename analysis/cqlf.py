@@ -18,7 +18,7 @@ from rspm_drake.analysis.error_model import (
     frozen_instability,
     uncertainty_points,
 )
-from rspm_drake.analysis.sdp import SdpRecord, normalised_max_eig, solve_recorded
+from rspm_drake.analysis.sdp import SdpRecord, initial_active, normalised_max_eig, solve_recorded
 from rspm_drake.analysis.setups import ControllerSetup, paper_box
 
 
@@ -75,14 +75,6 @@ def _lyapunov_values(family: ErrorFamily, a: np.ndarray, p: np.ndarray) -> np.nd
     else:
         m = np.swapaxes(a, 1, 2) @ p + p @ a
     return normalised_max_eig(m)
-
-
-def initial_active(values: np.ndarray, size: int, rng: np.random.Generator) -> np.ndarray:
-    order = np.argsort(values)[::-1]
-    worst = order[: size // 2]
-    rest = np.setdiff1d(np.arange(values.size), worst)
-    spread = rng.choice(rest, size=min(size - worst.size, rest.size), replace=False)
-    return np.unique(np.concatenate([worst, spread]))
 
 
 def common_lyapunov(

@@ -10,9 +10,8 @@ import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 from scipy.optimize import minimize_scalar
 
-from rspm_drake.analysis.cqlf import initial_active
 from rspm_drake.analysis.error_model import ErrorFamily, frozen_instability
-from rspm_drake.analysis.sdp import normalised_max_eig, solve_recorded
+from rspm_drake.analysis.sdp import initial_active, normalised_max_eig, solve_recorded
 from rspm_drake.errors import ParameterError
 
 

@@ -68,3 +68,14 @@ def normalised_max_eig(matrices: np.ndarray) -> np.ndarray:
     eig = np.linalg.eigvalsh(sym)
     scale = np.maximum(np.abs(eig).max(axis=-1), 1.0)
     return eig[..., -1] / scale
+
+
+def initial_active(values: np.ndarray, size: int, rng: np.random.Generator) -> np.ndarray:
+    """The first active set of a cutting-plane SDP over many LMIs: the ``size // 2`` samples
+    with the largest ``values`` (the worst before the solve) and a random spread of the rest,
+    ``size`` indices at most, sorted."""
+    order = np.argsort(values)[::-1]
+    worst = order[: size // 2]
+    rest = np.setdiff1d(np.arange(values.size), worst)
+    spread = rng.choice(rest, size=min(size - worst.size, rest.size), replace=False)
+    return np.unique(np.concatenate([worst, spread]))

@@ -39,6 +39,7 @@ SCRIPTS = {
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``rspm`` argument parser (the script subcommands parse their own options)."""
     parser = argparse.ArgumentParser(
         prog="rspm",
         description="rspm-drake: model, simulate, control and verify the 3-RRR ankle RSPM.",

@@ -91,6 +91,7 @@ def save_figure(figure, path: str | os.PathLike, **savefig_kwargs) -> Path:
 
 
 def write_json(path: str | os.PathLike, data) -> Path:
+    """Write ``data`` as indented JSON to ``path`` atomically; returns the path."""
     path = Path(path)
     write_text_atomic(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
     return path

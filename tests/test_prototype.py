@@ -26,7 +26,7 @@ from rspm_drake.systems.prototype import (
     great_circle_points,
     make_prototype,
 )
-from rspm_drake.systems.sensors import euler_angles, euler_rates, loop_closure_error
+from rspm_drake.systems.sensors import loop_closure_error
 from tests.conftest import random_states
 
 
@@ -108,11 +108,11 @@ def test_sensor_reads_the_platform_pose_and_angular_velocity_of_the_plant(paper)
     mp = plant.GetBodyByName("mp")
     R_WM = plant.EvalBodyPoseInWorld(plant_context, mp).rotation().matrix()
     w_WM_W = plant.EvalBodySpatialVelocityInWorld(plant_context, mp).rotational()
-    x = euler_angles(R_WM)
+    x = kinematics.euler_from_rotation(R_WM)
     assert np.degrees(np.abs(x).max()) > 5.0  # it moved
     assert_allclose(
         prototype.get_state_output_port().Eval(context),
-        np.r_[x, euler_rates(x, w_WM_W)],
+        np.r_[x, kinematics.euler_rates(x, w_WM_W)],
         atol=1e-12,
     )
 
@@ -369,9 +369,9 @@ def test_bad_loop_error_limit_is_refused(paper):
 def test_euler_angles_and_rates_invert_q_and_e():
     x_all, xdot_all = random_states(7, 50, box_deg=80.0, rate=3.0)
     for x, xdot in zip(x_all, xdot_all, strict=True):
-        assert_allclose(euler_angles(kinematics.rotation(x)), x, atol=1e-12)
+        assert_allclose(kinematics.euler_from_rotation(kinematics.rotation(x)), x, atol=1e-12)
         omega = kinematics.euler_rate_matrix(x) @ xdot
-        assert_allclose(euler_rates(x, omega), xdot, atol=1e-11)
+        assert_allclose(kinematics.euler_rates(x, omega), xdot, atol=1e-11)
 
 
 def test_loop_closure_error_is_the_largest_gap():

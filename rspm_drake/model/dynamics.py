@@ -101,12 +101,11 @@ def task_space_dynamics_batch(params: RobotParams, X, Xdot, return_jacobian: boo
     n = xs.shape[0]
     h, c, g = np.empty((n, 3, 3)), np.empty((n, 3, 3)), np.empty((n, 3))
     js, jsd = np.empty((n, 3, 3)), np.empty((n, 3, 3))
-    status = np.empty(n, dtype=np.int64)
-    first_bad = kern.dynamics_batch(params.packed, xs, xds, h, c, g, js, jsd, status)
+    status, limb = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    first_bad = kern.dynamics_batch(params.packed, xs, xds, h, c, g, js, jsd, status, limb)
     if first_bad >= 0:
-        code = int(status[first_bad])
         try:
-            raise_for_status(code // 10, code % 10 - 1, xs[first_bad])
+            raise_for_status(status[first_bad], limb[first_bad], xs[first_bad])
         except WorkspaceError as e:
             raise WorkspaceError(f"X[{first_bad}]: {e}") from None
     return (h, c, g, js) if return_jacobian else (h, c, g)

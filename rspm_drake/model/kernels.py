@@ -20,13 +20,22 @@ Packed parameter layout (``RobotParams.packed``):
 """
 
 import math
+from enum import IntEnum
 
 import numpy as np
 from numba import njit
 
-# Status codes of the limb solve, reported per state by the batch kernels.
-OK = 0
-UNREACHABLE = 1  # no real root of the loop-closure equation (Eq. (4))
+
+class Status(IntEnum):
+    """Outcome of a limb solve, as the kernels report it (with the failing limb beside it)."""
+
+    OK = 0
+    UNREACHABLE = 1  # no real root of the loop-closure equation (Eq. (4))
+
+
+# The same values as plain ints: the compiled code compares against these.
+OK = int(Status.OK)
+UNREACHABLE = int(Status.UNREACHABLE)
 
 _jit = njit(cache=True, fastmath={"contract", "nsz", "arcp"}, error_model="numpy", nogil=True)
 
@@ -34,26 +43,31 @@ _jit = njit(cache=True, fastmath={"contract", "nsz", "arcp"}, error_model="numpy
 # -- 3-vectors as tuples ----------------------------------------------------------------------
 @_jit
 def dot(a, b):
+    """a · b of two 3-tuples."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 @_jit
 def cross(a, b):
+    """a × b of two 3-tuples."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 @_jit
 def add(a, b):
+    """a + b of two 3-tuples."""
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
 @_jit
 def sub(a, b):
+    """a - b of two 3-tuples."""
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
 @_jit
 def scale(s, a):
+    """s a for a scalar s and a 3-tuple a."""
     return (s * a[0], s * a[1], s * a[2])
 
 
@@ -65,6 +79,7 @@ def axpy(s, a, b):
 
 @_jit
 def unit(a):
+    """a / ‖a‖."""
     return scale(1.0 / math.sqrt(dot(a, a)), a)
 
 
@@ -271,6 +286,7 @@ def rotated_inertia(frame, inertia_body):
 
 @_jit
 def matvec(rows, a):
+    """M a for M given by its three rows."""
     return (dot(rows[0], a), dot(rows[1], a), dot(rows[2], a))
 
 
@@ -351,6 +367,7 @@ def rotor_terms(axial_inertia, mass, axis, com, sigma, sigma_dot, gravity):
 
 @_jit
 def add6(a, b):
+    """a + b of two 6-tuples."""
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5])
 
 
@@ -467,13 +484,17 @@ def accelerations(p, x, xd, tau, moment, xdd_out):
 
 
 @_jit
-def dynamics_batch(p, xs, xds, h_out, c_out, g_out, js_out, jsd_out, status_out):
+def dynamics_batch(p, xs, xds, h_out, c_out, g_out, js_out, jsd_out, status_out, limb_out):
+    """``dynamics_into`` for each state; ``status_out[s]`` (a ``Status`` value) and
+    ``limb_out[s]`` (the failing limb, -1 when OK) per state. Returns the first failing
+    state's index, or -1."""
     first_bad = -1
     for s in range(xs.shape[0]):
         status, limb_index = dynamics_into(
             p, xs[s], xds[s], h_out[s], c_out[s], g_out[s], js_out[s], jsd_out[s]
         )
-        status_out[s] = status * 10 + limb_index + 1 if status != OK else 0
+        status_out[s] = status
+        limb_out[s] = limb_index
         if status != OK and first_bad < 0:
             first_bad = s
     return first_bad
@@ -550,19 +571,22 @@ def _store_body(out, jw, jw_dot, com, omega_b):
 
 
 @_jit
-def theta_batch(p, xs, theta_out, jtheta_out, js_out, status_out):
-    """Actuated angles, J_theta,ii and J_sigma of many orientations; status per state."""
+def theta_batch(p, xs, theta_out, jtheta_out, js_out, status_out, limb_out):
+    """Actuated angles, J_theta,ii and J_sigma of many orientations; per state a ``Status``
+    value and the last failing limb (-1 when OK)."""
     zero = (0.0, 0.0, 0.0)
     for s in range(xs.shape[0]):
         q_cols, e_cols, _, _ = euler_terms(xs[s], zero)
-        status_out[s] = 0
+        status_out[s] = OK
+        limb_out[s] = -1
         for i in range(3):
             u, a, b = actuated_axis(p, i)
             v, _ = platform_axis(p, i, q_cols)
             ct, st, _, status = solve_theta(p, u, a, b, v)
             theta_out[s, i] = math.atan2(st, ct)
             if status != OK:
-                status_out[s] = 10 * status + i + 1
+                status_out[s] = status
+                limb_out[s] = i
                 jtheta_out[s, i] = math.nan
                 js_out[s, i, :] = math.nan
                 continue
@@ -607,20 +631,43 @@ def chain_pose(axes, q, qd):
 def chain_state_into(axes, state, q_index, v_index, out):
     """(x, xdot) of the MP into ``out`` (6,) from a plant state vector along one chain.
 
-    x = XYZ Euler angles of R_WM (theta = atan2(Q02, hypot(Q00, Q01)), phi = atan2(-Q12,
-    Q22), psi = atan2(-Q01, Q00)); xdot = E(x)^-1 omega in closed form.
+    x = XYZ Euler angles of R_WM (``euler_from_columns``), xdot = E(x)^-1 omega
+    (``euler_rates``).
     """
     q = (state[q_index[0]], state[q_index[1]], state[q_index[2]])
     qd = (state[v_index[0]], state[v_index[1]], state[v_index[2]])
-    (c0, c1, c2), omega = chain_pose(axes, q, qd)
-    phi = math.atan2(-c2[1], c2[2])
-    theta = math.atan2(c2[0], math.hypot(c0[0], c1[0]))
-    psi = math.atan2(-c1[0], c0[0])
-    s1, k1 = math.sin(phi), math.cos(phi)
-    psi_dot = (k1 * omega[2] - s1 * omega[1]) / math.cos(theta)
+    columns, omega = chain_pose(axes, q, qd)
+    phi, theta, psi = euler_from_columns(columns)
+    phi_dot, theta_dot, psi_dot = euler_rates(phi, theta, omega)
     out[0] = phi
     out[1] = theta
     out[2] = psi
-    out[3] = omega[0] - math.sin(theta) * psi_dot
-    out[4] = k1 * omega[1] + s1 * omega[2]
+    out[3] = phi_dot
+    out[4] = theta_dot
     out[5] = psi_dot
+
+
+@_jit
+def euler_from_columns(columns):
+    """XYZ Euler angles (phi, theta, psi) of the rotation with columns ``columns`` = (c0, c1,
+    c2), Q = Rx(phi) Ry(theta) Rz(psi) (rspm-model.md §1).
+
+    Q = [[c2 c3, -c2 s3, s2], [., ., -s1 c2], [., ., c1 c2]], so theta = atan2(Q02,
+    hypot(Q00, Q01)) in [-pi/2, pi/2], phi = atan2(-Q12, Q22), psi = atan2(-Q01, Q00).
+    """
+    c0, c1, c2 = columns
+    phi = math.atan2(-c2[1], c2[2])
+    theta = math.atan2(c2[0], math.hypot(c0[0], c1[0]))
+    psi = math.atan2(-c1[0], c0[0])
+    return phi, theta, psi
+
+
+@_jit
+def euler_rates(phi, theta, omega):
+    """xdot = E(x)^-1 omega (Eq. (10)) in closed form, omega the MP's angular velocity in
+    the world frame: with E = [e_x, Rx(phi) e_y, Rx(phi) Ry(theta) e_z], omega = (phidot +
+    s2 psidot, c1 thetadot - s1 c2 psidot, s1 thetadot + c1 c2 psidot). Singular only at
+    theta = ±90°, far outside the workspace."""
+    s1, k1 = math.sin(phi), math.cos(phi)
+    psi_dot = (k1 * omega[2] - s1 * omega[1]) / math.cos(theta)
+    return omega[0] - math.sin(theta) * psi_dot, k1 * omega[1] + s1 * omega[2], psi_dot

@@ -29,6 +29,7 @@ DEFAULT_COND_LIMIT = 20.0
 
 
 def format_pose(x) -> str:
+    """An orientation x (rad) as "(phi, theta, psi) = (…°, …°, …°)" for error messages."""
     d = np.degrees(np.asarray(x, dtype=float))
     return f"(phi, theta, psi) = ({d[0]:.3f}°, {d[1]:.3f}°, {d[2]:.3f}°)"
 
@@ -64,8 +65,8 @@ def as_states(value, name: str = "X") -> np.ndarray:
 
 
 def raise_for_status(status: int, limb: int, x, ratio: float | None = None) -> None:
-    """Raise the error for a kernel status code (limb 0-based)."""
-    if status == kern.UNREACHABLE:
+    """Raise the error for a kernel ``Status`` other than OK (``limb`` 0-based)."""
+    if kern.Status(status) == kern.Status.UNREACHABLE:
         detail = f" (|cos| = {abs(ratio):.4f} > 1)" if ratio is not None else ""
         raise WorkspaceError(
             f"orientation {format_pose(x)} is outside the workspace: "
@@ -235,21 +236,30 @@ def rotation(x) -> np.ndarray:
 def euler_from_rotation(rotation_matrix) -> np.ndarray:
     """XYZ Euler angles x with Q(x) = ``rotation_matrix`` (theta in (-90°, 90°)).
 
-    Raises SingularityError at theta = ±90°, where E(x) is singular.
+    The formula is the compiled one the prototype's sensor uses (``kernels.euler_from_columns``).
+
+    Raises
+    ------
+    ValueError
+        Not a finite 3x3 array.
+    SingularityError
+        theta = ±90°, where E(x) is singular.
     """
     r = np.asarray(rotation_matrix, dtype=float)
     if r.shape != (3, 3) or not np.all(np.isfinite(r)):
         raise ValueError(f"rotation_matrix must be a finite 3x3 array, got shape {r.shape}")
-    cos_theta = np.hypot(r[1, 2], r[2, 2])
-    if cos_theta < 1e-9:
+    if np.hypot(r[1, 2], r[2, 2]) < 1e-9:
         raise SingularityError("rotation has theta = ±90°: XYZ Euler angles are singular there")
-    return np.array(
-        [
-            np.arctan2(-r[1, 2], r[2, 2]),
-            np.arctan2(r[0, 2], cos_theta),
-            np.arctan2(-r[0, 1], r[0, 0]),
-        ]
-    )
+    columns = tuple(tuple(float(v) for v in r[:, k]) for k in range(3))
+    return np.array(kern.euler_from_columns(columns))
+
+
+def euler_rates(x, omega) -> np.ndarray:
+    """xdot = E(x)^-1 omega (Eq. (10)), omega the MP's angular velocity in the world frame,
+    rad/s (the compiled closed form of ``kernels.euler_rates``)."""
+    x = as_vector3(x, "x")
+    omega = tuple(float(w) for w in as_vector3(omega, "omega"))
+    return np.array(kern.euler_rates(float(x[0]), float(x[1]), omega))
 
 
 def euler_rate_matrix(x) -> np.ndarray:
@@ -274,14 +284,18 @@ def passive_rates(params: RobotParams, x, xdot) -> np.ndarray:
 
 
 def jacobian_theta(params: RobotParams, x) -> np.ndarray:
+    """J_theta = diag((w_i × u_i) · v_i) at orientation x: J_theta Thetadot = J_x omega."""
     return kinematic_state(params, x).J_theta
 
 
 def jacobian_x(params: RobotParams, x) -> np.ndarray:
+    """J_x at orientation x, rows (w_i × v_i)ᵀ: J_theta Thetadot = J_x omega."""
     return kinematic_state(params, x).J_x
 
 
 def jacobian_a(params: RobotParams, x) -> np.ndarray:
+    """J_a = +J_theta⁻¹ J_x at orientation x: Thetadot = J_a omega (Eq. (9), sign per
+    rspm-model.md)."""
     return kinematic_state(params, x).J_a
 
 
@@ -422,10 +436,11 @@ def workspace_map(params: RobotParams, phi_deg, theta_deg, psi_deg) -> Workspace
     xs = as_states(np.radians(grid.reshape(-1, 3)), "grid")
     n = xs.shape[0]
     jtheta, theta, js = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
-    status = np.empty(n, dtype=np.int64)
-    kern.theta_batch(params.packed, xs, theta, jtheta, js, status)
-    serial = np.where(status == 0, jtheta.min(axis=1), np.nan)
-    reachable = (status == 0) & (serial > SERIAL_SINGULARITY_TOL)
+    status, limb = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    kern.theta_batch(params.packed, xs, theta, jtheta, js, status, limb)
+    solved = status == kern.Status.OK
+    serial = np.where(solved, jtheta.min(axis=1), np.nan)
+    reachable = solved & (serial > SERIAL_SINGULARITY_TOL)
     cond = np.full(n, np.inf)
     if reachable.any():
         cond[reachable] = np.linalg.cond(js[reachable])

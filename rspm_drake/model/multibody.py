@@ -190,6 +190,8 @@ class TreeModel:
 
 
 def make_tree_model(params: RobotParams) -> TreeModel:
+    """The 7-body tree of ``params`` in a finalized continuous MultibodyPlant with gravity, and
+    its context (the open-chain model behind the natural orthogonal complement)."""
     plant = MultibodyPlant(0.0)
     tree = add_rspm_tree(plant, params)
     plant.mutable_gravity_field().set_gravity_vector(np.asarray(params.gravity))

@@ -33,6 +33,10 @@ def _random_states(rng, n, box_deg=25.0):
 
 
 def run_selfcheck(robot: str | None = None, n_poses: int = 200, seed: int = 0) -> int:
+    """``rspm selfcheck``: check the robot of ``robot`` (default: the paper's) against its
+    reference values, its identities and Drake at ``n_poses`` seeded poses; print a table.
+
+    Returns 0 when every check passes, 1 otherwise."""
     params = RobotParams.from_yaml(robot) if robot else RobotParams.paper()
     rng = np.random.default_rng(seed)
     rows = []  # (check, measured, limit, passed)

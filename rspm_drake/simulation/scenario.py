@@ -113,6 +113,8 @@ class _Section:
 
 @dataclass(frozen=True)
 class PlantConfig(_Section):
+    """The ``plant`` section: which plant the closed loop runs on, and its step."""
+
     kind: str = "prototype"  # "prototype" (Drake closed-chain MultibodyPlant) or "explicit"
     # Prototype: the SAP step (s). Explicit: the integrator's maximum step (s).
     time_step_s: float = 5e-4

@@ -1,7 +1,6 @@
 """What the controllers see of the virtual prototype, and the loop-closure watchdog.
 
-Layer 1 (numpy only): ``euler_angles`` (the inverse of Q(x) = Rx Ry Rz, rspm-model.md §1),
-``euler_rates`` (xdot = E(x)^-1 omega, Eq. (10)) and ``loop_closure_error``.
+``loop_closure_error`` (numpy) measures how far a closed chain has come apart.
 ``PlatformChain`` gives the MP's pose and angular velocity from the joints of one chain.
 Layer 2: ``RspmSensor`` turns the MultibodyPlant's state and body poses into (x, xdot),
 (Theta, Thetadot) and the loop-closure error; ``LoopClosureMonitor`` stops a
@@ -21,37 +20,6 @@ from rspm_drake.model import kernels as kern
 from rspm_drake.model.kinematics import format_pose
 
 
-# -- layer 1 ------------------------------------------------------------------------------
-def euler_angles(R_WM) -> np.ndarray:
-    """XYZ Euler angles x = (phi, theta, psi) with Rx(phi) Ry(theta) Rz(psi) = R_WM (§1).
-
-    Q = [[c2 c3, -c2 s3, s2], [., ., -s1 c2], [., ., c1 c2]], so theta = atan2(Q02,
-    hypot(Q00, Q01)) in [-pi/2, pi/2], phi = atan2(-Q12, Q22), psi = atan2(-Q01, Q00).
-    """
-    q = np.asarray(R_WM, dtype=float)
-    return np.array(
-        [
-            math.atan2(-q[1, 2], q[2, 2]),
-            math.atan2(q[0, 2], math.hypot(q[0, 0], q[0, 1])),
-            math.atan2(-q[0, 1], q[0, 0]),
-        ]
-    )
-
-
-def euler_rates(x, w_WM_W) -> np.ndarray:
-    """xdot = E(x)^-1 omega (Eq. (10)), omega the MP's angular velocity in the world frame.
-
-    With E = [e_x, Rx(phi) e_y, Rx(phi) Ry(theta) e_z], omega = (phidot + s2 psidot,
-    c1 thetadot - s1 c2 psidot, s1 thetadot + c1 c2 psidot), solved in closed form
-    (singular only at theta = ±90°, far outside the workspace).
-    """
-    s1, c1 = math.sin(x[0]), math.cos(x[0])
-    s2, c2 = math.sin(x[1]), math.cos(x[1])
-    wx, wy, wz = (float(w) for w in w_WM_W)
-    psi_dot = (c1 * wz - s1 * wy) / c2
-    return np.array([wx - s2 * psi_dot, c1 * wy + s1 * wz, psi_dot])
-
-
 def loop_closure_error(points_a_W, points_b_W) -> float:
     """Largest distance (m) between paired points that a closed loop keeps coincident."""
     gaps = np.asarray(points_a_W, dtype=float) - np.asarray(points_b_W, dtype=float)
@@ -69,7 +37,7 @@ class PlatformChain:
         R_WM = Rot(a_1, q_1) Rot(a_2, q_2) Rot(a_3, q_3),
         omega = a_1 qdot_1 + R_1 a_2 qdot_2 + R_1 R_2 a_3 qdot_3.
 
-    One compiled kernel (``_kernels.chain_state_into``): a controller reads this at every
+    One compiled kernel (``kernels.chain_state_into``): a controller reads this at every
     tick.
     """
 
@@ -88,7 +56,8 @@ class PlatformChain:
     def platform_state(self, q, qdot) -> np.ndarray:
         """(x, xdot) of the MP (6,): XYZ Euler angles and their rates.
 
-        The same as ``euler_angles`` and ``euler_rates`` on ``rotation_and_rate``.
+        The same as ``kinematics.euler_from_rotation`` and ``kinematics.euler_rates`` on
+        ``rotation_and_rate``.
         """
         out = np.empty(6)
         state = np.concatenate([np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)])
