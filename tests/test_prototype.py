@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import random_states
 from numpy.testing import assert_allclose
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
@@ -27,7 +28,6 @@ from rspm_drake.systems.prototype import (
     make_prototype,
 )
 from rspm_drake.systems.sensors import loop_closure_error
-from tests.conftest import random_states
 
 
 @pytest.fixture(scope="module")
@@ -153,7 +153,7 @@ def test_tree_projected_by_the_noc_equals_the_explicit_model_at_200_poses(paper,
 
 @pytest.mark.parametrize("robot_name", ["upper", "lower"])
 def test_perturbed_descriptions_build_and_match_their_own_explicit_model(robot_name):
-    from tests.conftest import ROBOTS
+    from conftest import ROBOTS
 
     robot = ROBOTS[robot_name]()
     result = static_validation(robot, count=20, seed=5)
