@@ -29,7 +29,7 @@ def _collected(command: list[str]) -> str:
         text=True,
     )
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    return result.stdout.strip().splitlines()[-1]
+    return result.stdout.strip().splitlines()[-1].split(" in ")[0]  # without the time taken
 
 
 def test_pytest_and_python_m_pytest_collect_the_same_suite():
