@@ -11,15 +11,12 @@ from scipy.signal import lfilter
 
 from rspm_drake.analysis.ellipsoid import EllipsoidResult
 from rspm_drake.analysis.error_model import ErrorFamily, error_family, frozen_instability
-from rspm_drake.analysis.setups import ControllerSetup, commanded_acceleration
-from rspm_drake.control import laws as control_laws
+from rspm_drake.analysis.setups import ControllerSetup
 from rspm_drake.control.laws import Desired
 from rspm_drake.model.dynamics import task_space_dynamics_batch
 from rspm_drake.model.params import RobotParams
 from rspm_drake.model.signals import UniformNoiseSequence, noise_amplitudes
-from rspm_drake.simulation.scenario import (
-    Scenario,
-)
+from rspm_drake.simulation.scenario import Scenario
 
 
 # -- simulations of the uncertain linear error dynamics ------------------------------------------
@@ -272,24 +269,26 @@ def simulate_error_model(
     inputs: TrajectoryInputs,
     noise: UniformNoiseSequence | None = None,
 ) -> ErrorModelRun:
-    """Run a law of ``control_laws`` on the error model along a trajectory.
+    """Run a law of ``rspm_drake.control.laws`` on the error model along a trajectory.
 
     Each tick k (period T of ``setup``): the law sees x = x_d - e, xdot = xdot_d - edot plus
     the noise sample k of ``noise`` (the sequence the simulation draws, so a run and its
-    error model see the same noise) and commands a_k (:func:`commanded_acceleration`: the
-    law's own acceleration; PC: etâ by forward Euler of ``pc_adaptation_rate`` as ``pc_law``
-    does; SMC + TDE: a_k = u_k + a_{k-1} - xddot_{k-1}, xddot_{k-1} the backward difference of
-    the measured rate, the law in acceleration form with Ĥ and Ĉ xdot + Ĝ held over a tick,
-    a_0 = u_0 as the law's first tick). Over the tick ë = xddot_d - xddot is constant:
-    xddot = xddot_d + Δ_k (a_k - xddot_d,k) - Δ_k ν_k, and e, edot are propagated exactly.
-    This is the model the certificates are about, with the sat and the literal PC's s(h)
-    kept nonlinear.
+    error model see the same noise) and commands a_k, from the pieces of its registry entry
+    (``setup.law``): its ``acceleration``; for an adapted law (the PC) etâ by forward Euler
+    of its ``adaptation`` rate, as its tick does; for a law with a delayed estimate (SMC +
+    TDE) its ``delayed_acceleration``, a_k = u_k + a_{k-1} - xddot_{k-1} with xddot_{k-1}
+    the backward difference of the measured rate (the law in acceleration form, Ĥ and
+    Ĉ xdot + Ĝ held over a tick), a_0 = u_0 as the law's first tick. Over the tick
+    ë = xddot_d - xddot is constant: xddot = xddot_d + Δ_k (a_k - xddot_d,k) - Δ_k ν_k, and
+    e, edot are propagated exactly. This is the model the certificates are about, with the
+    sat and the literal PC's s(h) kept nonlinear.
     """
-    law, gains, period = setup.kind, setup.gains, setup.period_s
+    law, gains, period = setup.law, setup.gains, setup.period_s
     n = len(inputs.t) - 1
     e, edot = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
     eta_hat, eta = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
     measured = np.full((n + 1, 6), np.nan)
+    no_state = np.zeros(0)
     a_previous, xdot_measured_previous = None, None
     for k in range(n + 1):
         x_m, xdot_m = inputs.x_d[k] - e[k], inputs.xdot_d[k] - edot[k]
@@ -300,13 +299,15 @@ def simulate_error_model(
         if k == n:
             break
         desired = Desired(inputs.x_d[k], inputs.xdot_d[k], inputs.xddot_d[k])
-        a = commanded_acceleration(setup, x_m, xdot_m, desired, eta_hat[k])
-        if law == "pc":
-            h = control_laws.backstepping_errors(gains, x_m, xdot_m, desired).h
-            eta_hat[k + 1] = eta_hat[k] + period * control_laws.pc_adaptation_rate(gains, h)
-        if law == "smc_tde":
+        state = eta_hat[k] if law.adaptation is not None else no_state
+        a = law.acceleration(gains, x_m, xdot_m, desired, state)
+        if law.adaptation is not None:
+            eta_hat[k + 1] = eta_hat[k] + period * law.adaptation(
+                gains, x_m, xdot_m, desired, state
+            )
+        if law.delayed_acceleration is not None:
             if a_previous is not None:
-                a = a + a_previous - (xdot_m - xdot_measured_previous) / period
+                a = law.delayed_acceleration(a, a_previous, xdot_m, xdot_measured_previous, period)
             xdot_measured_previous = xdot_m
         delta, nu = inputs.delta[k], inputs.nu[k]
         xddot = inputs.xddot_d[k] + delta @ (a - inputs.xddot_d[k]) - delta @ nu
@@ -319,4 +320,6 @@ def simulate_error_model(
             e[k + 2 :], edot[k + 2 :] = np.nan, np.nan
             break
     eta[n] = eta[n - 1]
-    return ErrorModelRun(setup.name, law, setup.variant, inputs.t, e, edot, eta_hat, eta, measured)
+    return ErrorModelRun(
+        setup.name, setup.kind, setup.variant, inputs.t, e, edot, eta_hat, eta, measured
+    )

@@ -28,8 +28,8 @@ solver, which also gives ``PcGains.P``); :func:`check_backstepping_lyapunov` rec
 residual and eigenvalues for the report.
 
 The gains are ``rspm_drake.control.laws.PcGains`` (their ``variant`` says which delta_a the
-law uses), and delta_a, h and a_r are evaluated by ``control_laws`` itself
-(:func:`reference_acceleration`), so the analysis checks the law the controllers run.
+law uses), and a_r is the registry's ``LAWS["pc"].acceleration`` (the acceleration the
+law's tick commands), so the analysis checks the law the controllers run.
 
 Numpy/scipy only, no Drake types.
 """
@@ -247,17 +247,6 @@ def _printed_equation_by_sdp(b: np.ndarray, upsilon: np.ndarray) -> PrintedEquat
 # -- the PC's law, from rspm_drake.control.laws ---------------------------------------------------
 def _desired_rows(x_d, xdot_d, xddot_d, n: int):
     return [Desired(x_d[k], xdot_d[k], xddot_d[k]) for k in range(n)]
-
-
-def reference_acceleration(gains: PcGains, x, xdot, desired: Desired, eta_hat) -> np.ndarray:
-    """a_r of Eq. (37), the PC's commanded acceleration at one measured state (rad/s²):
-
-    xddot_d + Kd edot + Kp e + delta_a, evaluated by ``control_laws`` (``ctc_acceleration``,
-    ``backstepping_errors``, ``pc_delta_a`` of ``gains.variant``), the bracket of ``pc_law``.
-    """
-    errors = control_laws.backstepping_errors(gains, x, xdot, desired)
-    delta = control_laws.pc_delta_a(gains, errors.h, np.asarray(eta_hat, dtype=float))
-    return control_laws.ctc_acceleration(gains, x, xdot, desired) + delta
 
 
 def unit_direction_rows(h, epsilon: float) -> np.ndarray:
@@ -492,7 +481,7 @@ def decrease_along_run(
     """:func:`lyapunov_decrease` from a PC run's log in task-space quantities.
 
     z1 = x - x_d, z2 = xdot - xdot_d of the plant's state (x, xdot); a_r of Eq. (37)
-    (:func:`reference_acceleration`, i.e. ``control_laws``) at the state the law saw
+    (the registry's ``LAWS["pc"].acceleration``, the law's own) at the state the law saw
     (``measured`` (N, 6) = (x, xdot) with noise if given, else the plant's) with the etâ it
     used; eta = xddot - a_r (Eq. (38)), so that measurement noise ends in the residual term.
     xddot from the plant's xdot: "forward" differences (the mean acceleration over
@@ -509,9 +498,10 @@ def decrease_along_run(
     if seen.shape != (t.size, 6):
         raise ValueError(f"measured has shape {seen.shape}; expected ({t.size}, 6)")
     desired = _desired_rows(x_d, xdot_d, xddot_d, t.size)
+    acceleration = control_laws.get_law("pc").acceleration
     a_r = np.array(
         [
-            reference_acceleration(gains, seen[k, :3], seen[k, 3:], desired[k], eta_hat[k])
+            acceleration(gains, seen[k, :3], seen[k, 3:], desired[k], eta_hat[k])
             for k in range(t.size)
         ]
     ).reshape(t.size, 3)

@@ -8,10 +8,11 @@ which the report discusses):
 
 - plant: xddot = f(x, xdot, tau) = H⁻¹(tau - C xdot - G) of the explicit model (nominal
   parameters), Jacobians by central differences, ∂f/∂tau = H⁻¹ exactly;
-- controller: the digital law of ``rspm_drake.control.laws`` (``LAWS[kind]``, the gains of
-  the shipped scenario files) with the controller's (nominal or perturbed) model, its
-  Jacobians by central differences of the law itself: torque and next internal state with
-  respect to the measured state and the internal state.
+- controller: the digital law of ``rspm_drake.control.laws`` (the registry entry
+  ``LAWS[kind]``: its tick and its internal-state layout, with the gains of the shipped
+  scenario files) with the controller's (nominal or perturbed) model, its Jacobians by
+  central differences of the tick itself: torque and next internal state with respect to
+  the measured state and the internal state.
 
 Two loops per point:
 
@@ -132,20 +133,21 @@ def closed_loop_matrix(plant: tuple, controller: tuple) -> np.ndarray:
 def _operating_state(setup: ControllerSetup, model, x0, v0, desired, eta_hat, period):
     """(internal state at the point, indices of it that are differentiated).
 
-    PC: etâ (frozen at ``eta_hat``). SMC + TDE: the state the law itself leaves after a
-    tick at the previous sample on the desired trajectory through the point
-    (x0 - T v0, v0 - T xddot_d); its "started" flag is held, not differentiated.
+    An adapted law (the PC): its etâ, frozen at ``eta_hat``. A law with a delayed estimate
+    (SMC + TDE): the state its own tick leaves at the previous sample on the desired
+    trajectory through the point (x0 - T v0, v0 - T xddot_d); its "started" flag (a field
+    of the law's layout) is held, not differentiated.
     """
     law = setup.law
-    if setup.kind == "pc":
+    if law.adaptation is not None:
         state = np.asarray(eta_hat if eta_hat is not None else law.initial_state(), float)
         return state, np.arange(state.size)
-    if setup.kind == "smc_tde":
+    if law.delayed_acceleration is not None:
         x_prev, v_prev = x0 - period * v0, v0 - period * desired.xddot
         previous = Desired(desired.x - period * desired.xdot, v_prev, desired.xddot)
         _, state = law(model, setup.gains, x_prev, v_prev, previous, law.initial_state(), period)
-        flags = [i for i, name in enumerate(law.state_names) if name == "started"]
-        return np.asarray(state, float), np.setdiff1d(np.arange(len(state)), flags)
+        held = law.layout.indices("started")
+        return np.asarray(state, float), np.setdiff1d(np.arange(len(state)), held)
     return np.zeros(0), np.arange(0)
 
 
@@ -201,7 +203,7 @@ def linearize_loop(
     loop_sampled = actuator_loop(sampled_plant, digital, period)
 
     controller = a_cl = eigenvalues = loop = None
-    if setup.kind != "smc_tde":
+    if law.delayed_acceleration is None:  # a delay law has no continuous counterpart
         controller = ((a_k - np.eye(n_c)) / period, b_k / period, c_k, d_k)
         a_cl = closed_loop_matrix((a_p, b_p), controller)
         eigenvalues = np.linalg.eigvals(a_cl)
@@ -589,7 +591,7 @@ def margin_study(
                     x_d[k],
                     xdot_d[k],
                     xddot_d[k],
-                    eta_hat=-nu if setup.kind == "pc" else None,
+                    eta_hat=-nu if setup.law.adaptation is not None else None,
                     model_name=model_name,
                     t=time_s,
                 )

@@ -51,8 +51,8 @@ class EstimateLog:
 
 def run_estimate(result) -> EstimateLog:
     """etâ of a PC ``RunResult`` (its logged ``internal_state``), aligned to the ticks by
-    replaying etâ_{k+1} = etâ_k + T · ``pc_adaptation_rate(h_k)`` (``pc_law``'s update) on
-    the logged measured state.
+    replaying etâ_{k+1} = etâ_k + T · etâdot_k (the update of the PC's tick, with the
+    registry's ``LAWS["pc"].adaptation``) on the logged measured state.
 
     Raises
     ------
@@ -63,15 +63,17 @@ def run_estimate(result) -> EstimateLog:
     if scenario.controller.kind != "pc" or "internal_state" not in result.signals:
         raise ParameterError(f"run {scenario.run_name} is not a PC run with an internal state")
     gains, period = scenario.gains(), scenario.controller.period_s
+    law = control_laws.get_law("pc")
     logged = np.asarray(result.signals["internal_state"], dtype=float)
+    logged = logged[:, law.layout.slice("eta_hat")]
     seen = result.signals.get("measured", np.hstack([result.x, result.xdot]))
     _, _, xddot_d = scenario.desired_trajectory().evaluate(result.t)
     replay = np.zeros((len(result.t) + 1, 3))
-    replay[0] = control_laws.pc_initial_state()
+    replay[0] = law.initial_state()
     for k in range(len(result.t)):
         desired = Desired(result.x_d[k], result.xdot_d[k], xddot_d[k])
-        h = control_laws.backstepping_errors(gains, seen[k, :3], seen[k, 3:], desired).h
-        replay[k + 1] = replay[k] + period * control_laws.pc_adaptation_rate(gains, h)
+        rate = law.adaptation(gains, seen[k, :3], seen[k, 3:], desired, replay[k])
+        replay[k + 1] = replay[k] + period * rate
     scale = max(float(np.linalg.norm(logged, axis=1).max()), 1e-300)
     differences = [
         float(np.linalg.norm(logged - replay[lag : lag + len(logged)], axis=1).max()) / scale

@@ -8,9 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rspm_drake.analysis import lyapunov
 from rspm_drake.control import laws as control_laws
-from rspm_drake.control.laws import Desired
 from rspm_drake.errors import ParameterError
 from rspm_drake.simulation.scenario import (
     Scenario,
@@ -123,56 +121,16 @@ def family_controller(family: str) -> ControllerSetup:
     return paper_controller(FAMILY_CONTROLLERS[family.removesuffix("_sampled")])
 
 
-def commanded_acceleration(
-    setup: ControllerSetup, x, xdot, desired: Desired, eta_hat=None
-) -> np.ndarray:
-    """The law's commanded task-space acceleration a at one measured state (rad/s²): every
-    law of Table III is tau = Ĥ a + Ĉ xdot + Ĝ (Eq. (36); SMC + TDE adds its delayed
-    estimate). Evaluated by ``control_laws``: ``ctc_acceleration`` (CTC),
-    ``smc_acceleration`` (SMC, and the u of SMC + TDE), a_r of Eq. (37) (PC,
-    :func:`rspm_drake.analysis.lyapunov.reference_acceleration`, with the estimate ``eta_hat``)."""
-    if setup.kind == "ctc":
-        return control_laws.ctc_acceleration(setup.gains, x, xdot, desired)
-    if setup.kind in ("smc", "smc_tde"):
-        return control_laws.smc_acceleration(setup.gains, x, xdot, desired)
-    eta_hat = np.zeros(3) if eta_hat is None else eta_hat
-    return lyapunov.reference_acceleration(setup.gains, x, xdot, desired, eta_hat)
+def law_feedback(setup: ControllerSetup) -> control_laws.LinearFeedback:
+    """(K, R) of the setup's law at zero error: a - xddot_d = K ξ and, for the PC, the
+    adaptation rate etâdot = R ξ (Eq. (54)); ξ = (e, edot) or (e, edot, etâ) for the PC.
 
+    The registry's ``linear_feedback``, the Jacobians of the law's own commanded
+    acceleration (``rspm_drake.control.feedback``); a NamedTuple, so ``K, R = ...`` works.
 
-def _at_error(setup: ControllerSetup, xi: np.ndarray) -> np.ndarray:
-    """a - xddot_d at the error state ξ = (e, edot[, etâ]) about x_d = xdot_d = xddot_d = 0."""
-    zero = np.zeros(3)
-    eta_hat = xi[6:9] if xi.size > 6 else None
-    return commanded_acceleration(setup, -xi[0:3], -xi[3:6], Desired(zero, zero, zero), eta_hat)
-
-
-def law_feedback(setup: ControllerSetup) -> tuple[np.ndarray, np.ndarray | None]:
-    """(K, R): the law's commanded acceleration a - xddot_d = K ξ near ξ = 0, and for the PC
-    the adaptation rate etâdot = R ξ (Eq. (54)), ξ = (e, edot) or (e, edot, etâ) for the PC.
-
-    The Jacobians of ``control_laws`` at zero error, by differences over a step small enough
-    to stay inside SMC's boundary layer (the laws are linear there, so the differences are
-    exact to round-off): CTC [Kp, Kd]; SMC [Kp + γA/phi_b, Kd + γ/phi_b]; PC (proof)
-    [Kp + PB, Kd + P, -I] and R = -2 G_a P [B, I, 0]. Raises ParameterError for the
-    literal PC (nonlinear in (h, etâ) at zero error) and for SMC + TDE (a delay law).
+    Raises
+    ------
+    ParameterError
+        SMC + TDE (a delay law) and the literal PC (nonlinear at zero error).
     """
-    if setup.kind == "smc_tde":
-        raise ParameterError("SMC + TDE is a delay law: no static feedback matrix")
-    if setup.variant == "literal":
-        raise ParameterError("the literal PC is not linear at zero error: no feedback matrix")
-    n = 9 if setup.kind == "pc" else 6
-    step = 1e-3 * getattr(setup.gains, "boundary_layer", 1.0)
-    base = _at_error(setup, np.zeros(n))
-    columns, rates = [], []
-    for i in range(n):
-        xi = np.zeros(n)
-        xi[i] = step
-        columns.append((_at_error(setup, xi) - base) / step)
-        if setup.kind == "pc":
-            zero = np.zeros(3)
-            h = control_laws.backstepping_errors(
-                setup.gains, -xi[0:3], -xi[3:6], Desired(zero, zero, zero)
-            ).h
-            rates.append(control_laws.pc_adaptation_rate(setup.gains, h) / step)
-    rate = np.column_stack(rates) if rates else None
-    return np.column_stack(columns), rate
+    return setup.law.linear_feedback(setup.gains)

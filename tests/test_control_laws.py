@@ -1,4 +1,4 @@
-"""The control laws of control_laws.py against hand-written formulas at fixed states.
+"""The control laws of rspm_drake.control against hand-written formulas at fixed states.
 
 Every expected value is computed here from H, C, G (task_space_dynamics) and the formula of
 scenarios.md / the paper, never by calling the law under test.
@@ -6,15 +6,17 @@ scenarios.md / the paper, never by calling the law under test.
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
+from numpy.testing import assert_allclose, assert_array_equal
 
 from rspm_drake.control.laws import (
     LAWS,
+    TDE_STATE,
     CtcGains,
     Desired,
     PcGains,
     SmcGains,
     SmcTdeGains,
+    TdeState,
     ctc_law,
     gain_matrix,
     get_law,
@@ -86,12 +88,17 @@ def test_smc_tde_uses_the_delayed_torque_and_the_backward_difference_of_the_rate
     tau_prev = np.array([0.61, 1.27, 0.95])
     h, _, _ = hat_terms()
     h_prev, _, _ = task_space_dynamics(MODEL, x_prev, np.zeros(3))
-    state = np.concatenate([tau_prev, xdot_prev, x_prev, [1.0], h_prev.ravel()])
+    state = TDE_STATE.pack(TdeState(tau_prev, xdot_prev, x_prev, 1.0, h_prev))
     xddot_prev = (XDOT - xdot_prev) / PERIOD
     expected = h @ smc_acceleration_by_hand(175.0) + tau_prev - h_prev @ xddot_prev
     tau, new_state = smc_tde_law(MODEL, SmcTdeGains(), X, XDOT, DESIRED, state, PERIOD)
     assert_allclose(tau, expected, rtol=1e-12, atol=1e-12)
-    assert_allclose(new_state, np.concatenate([expected, XDOT, X, [1.0], h.ravel()]), rtol=1e-12)
+    kept = TDE_STATE.unpack(new_state)
+    assert_allclose(kept.tau_prev, expected, rtol=1e-12)
+    assert_array_equal(kept.xdot_prev, XDOT)
+    assert_array_equal(kept.x_prev, X)
+    assert kept.started == 1.0
+    assert_allclose(kept.H_prev, h, rtol=1e-12)
 
 
 def test_smc_tde_first_tick_uses_the_model_for_the_delayed_term():
@@ -101,7 +108,7 @@ def test_smc_tde_first_tick_uses_the_model_for_the_delayed_term():
         MODEL, SmcTdeGains(), X, XDOT, DESIRED, LAWS["smc_tde"].initial_state(), PERIOD
     )
     assert_allclose(tau, expected, rtol=1e-12, atol=1e-12)
-    assert new_state[9] == 1.0
+    assert TDE_STATE.unpack(new_state).started == 1.0
 
 
 def test_smc_tde_recovers_a_constant_unmodelled_torque_from_history():
@@ -113,7 +120,7 @@ def test_smc_tde_recovers_a_constant_unmodelled_torque_from_history():
     xddot = forward_dynamics(ROBOT, x_prev, xdot_prev, tau_prev, joint_disturbance=load)
     xdot_now = xdot_prev + PERIOD * xddot  # one exact-acceleration step of the rate
     h_prev = task_space_dynamics(ROBOT, x_prev, xdot_prev)[0]
-    state = np.concatenate([tau_prev, xdot_prev, x_prev, [1.0], h_prev.ravel()])
+    state = TDE_STATE.pack(TdeState(tau_prev, xdot_prev, x_prev, 1.0, h_prev))
     tau, _ = smc_tde_law(ROBOT, SmcTdeGains(), X, xdot_now, DESIRED, state, PERIOD)
     _, c, g = task_space_dynamics(ROBOT, x_prev, xdot_prev)
     delayed = tau - task_space_dynamics(ROBOT, X, xdot_now)[0] @ smc_acceleration_by_hand(

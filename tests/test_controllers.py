@@ -7,8 +7,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from rspm_drake.control.laws import LAWS, Desired, PcGains
+from rspm_drake.control.laws import LAWS, Desired, PcGains, TdeState
 from rspm_drake.errors import ParameterError
+from rspm_drake.model.dynamics import task_space_dynamics
 from rspm_drake.model.params import RobotParams, perturbed
 from rspm_drake.model.signals import DisturbanceProfile, UniformNoiseSequence
 from rspm_drake.model.trajectory import SmoothSinusoid
@@ -107,14 +108,19 @@ def test_tde_internal_state_keeps_the_last_torque_rate_and_orientation():
     simulator.AdvanceTo(0.0505)  # between the ticks at 50 ms and 51 ms
     context = simulator.get_context()
     sub = controller.GetMyContextFromRoot(context)
-    internal = controller.get_internal_state_output_port().Eval(sub)
+    layout = controller.internal_state_layout()
+    internal = layout.unpack(controller.get_internal_state_output_port().Eval(sub))
     tau = controller.get_tau_output_port().Eval(sub)
-    assert_array_equal(internal[0:3], tau)
-    assert internal[9] == 1.0
+    assert_array_equal(internal.tau_prev, tau)
+    assert internal.started == 1.0
     # x, xdot recorded at the tick: the plant has moved on since, by about 0.5 ms of motion.
     state = plant.get_state_output_port().Eval(plant.GetMyContextFromRoot(context))
-    assert np.all(np.abs(internal[6:9] - state[:3]) < 1e-3 * (np.abs(state[3:]) + 1e-3))
-    assert np.all(np.abs(internal[3:6] - state[3:]) < 0.1)
+    assert np.all(np.abs(internal.x_prev - state[:3]) < 1e-3 * (np.abs(state[3:]) + 1e-3))
+    assert np.all(np.abs(internal.xdot_prev - state[3:]) < 0.1)
+    # Ĥ of the tick's x, kept for the next tick
+    h_hat = task_space_dynamics(MODEL, internal.x_prev, internal.xdot_prev)[0]
+    assert_allclose(internal.H_prev, h_hat, rtol=1e-12)
+    assert len(controller.internal_state_names()) == layout.size
 
 
 def test_pc_etahat_integrates_the_adaptation_law_once_per_tick():
@@ -139,6 +145,24 @@ def test_pc_etahat_integrates_the_adaptation_law_once_per_tick():
         25 * 1e-3 * 2.0 * 300.0 * h,
         rtol=1e-12,
     )
+
+
+def test_set_internal_state_takes_the_laws_record_or_its_flat_vector():
+    controller = DigitalController("smc_tde", MODEL)
+    context = controller.CreateDefaultContext()
+    slots = np.arange(19.0)
+    record = TdeState(slots[0:3], slots[3:6], slots[6:9], 1.0, slots[10:19].reshape(3, 3))
+    controller.set_internal_state(context, record)
+    expected = slots.copy()
+    expected[9] = 1.0  # the documented order: tau, xdot, x, started, Ĥ by rows
+    assert_array_equal(controller.get_internal_state_output_port().Eval(context), expected)
+    controller.set_internal_state(context, 2.0 * expected)
+    assert_array_equal(controller.get_internal_state_output_port().Eval(context), 2.0 * expected)
+    with pytest.raises(ParameterError, match="expected \\(19,\\)"):
+        controller.set_internal_state(context, np.zeros(18))
+    stateless = DigitalController("ctc", MODEL)
+    with pytest.raises(ParameterError, match="no internal state"):
+        stateless.set_internal_state(stateless.CreateDefaultContext(), np.zeros(0))
 
 
 def test_controller_rejects_wrong_gains_type_and_period():

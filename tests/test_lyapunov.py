@@ -258,21 +258,3 @@ def test_decrease_along_run_uses_the_measured_state_for_the_law():
     error_with = np.abs(with_measured.V_dot - exact.V_dot).max()
     assert error_with <= 1e-2 * scale  # forward-difference error only
     assert np.abs(without.V_dot - exact.V_dot).max() > 3.0 * error_with
-
-
-def test_reference_acceleration_is_the_bracket_of_the_pc_law():
-    """a_r of Eq. (37) times Ĥ plus Ĉ xdot + Ĝ is the torque of control_laws.pc_law."""
-    from rspm_drake.model.params import RobotParams, perturbed
-
-    model = perturbed(RobotParams.paper(), 1.3, 1.15)
-    rng = np.random.default_rng(5)
-    for variant in control_laws.PC_VARIANTS:
-        gains = PcGains(variant=variant)
-        x, x_d = np.radians(rng.uniform(-20, 20, (2, 3)))
-        xdot, xdot_d, xddot_d, eta_hat = rng.uniform(-1, 1, (4, 3))
-        desired = control_laws.Desired(x_d, xdot_d, xddot_d)
-        tau, _ = control_laws.pc_law(model, gains, x, xdot, desired, eta_hat, 1e-3)
-        terms = control_laws.model_terms(model, x, xdot)
-        a_r = lyapunov.reference_acceleration(gains, x, xdot, desired, eta_hat)
-        np.testing.assert_allclose(terms.H @ a_r + terms.C_xdot + terms.G, tau, rtol=1e-12,
-                                   atol=1e-12)  # fmt: skip

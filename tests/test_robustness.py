@@ -18,7 +18,6 @@ from rspm_drake.analysis import (
     setups,
 )
 from rspm_drake.control import laws as control_laws
-from rspm_drake.control.laws import Desired
 from rspm_drake.errors import ParameterError
 from rspm_drake.model.params import RobotParams
 from rspm_drake.simulation.scenario import PAPER_SCENARIOS, load_scenario_file, paper_scenario_path
@@ -258,27 +257,6 @@ def test_feedback_matrices_are_the_jacobians_of_the_laws():
     for name in ("smc_tde", "pc_literal"):
         with pytest.raises(ParameterError):
             setups.law_feedback(setups.paper_controller(name))
-
-
-@pytest.mark.parametrize("name", ["ctc", "smc", "smc_tde", "pc", "pc_literal"])
-def test_commanded_acceleration_reproduces_the_laws_torque(name):
-    """Ĥ a + Ĉ xdot + Ĝ with the analysis's a is the torque of control_laws (SMC + TDE: its
-    first tick, before the delayed estimate exists)."""
-    from rspm_drake.model.params import perturbed
-
-    setup = setups.paper_controller(name)
-    model = perturbed(RobotParams.paper(), 1.3, 1.15)
-    rng = np.random.default_rng(3)
-    for _ in range(5):
-        x, x_d = np.radians(rng.uniform(-20, 20, (2, 3)))
-        xdot, xdot_d, xddot_d, eta_hat = rng.uniform(-1, 1, (4, 3))
-        state = eta_hat if setup.kind == "pc" else setup.law.initial_state()
-        desired = Desired(x_d, xdot_d, xddot_d)
-        tau, _ = setup.law(model, setup.gains, x, xdot, desired, state, setup.period_s)
-        terms = control_laws.model_terms(model, x, xdot)
-        a = setups.commanded_acceleration(setup, x, xdot, desired, eta_hat)
-        np.testing.assert_allclose(terms.H @ a + terms.C_xdot + terms.G, tau, rtol=1e-11,
-                                   atol=1e-11)  # fmt: skip
 
 
 def test_every_table_iv_file_lists_the_controllers_the_analysis_certifies():

@@ -1,4 +1,5 @@
-"""The tracking controllers as digital Drake systems (thin wrappers over ``control_laws``).
+"""The tracking controllers as digital Drake systems (thin wrappers over the laws of
+``rspm_drake.control.laws``).
 
 Each controller samples its inputs every ``period_s`` (default 1 ms), evaluates its law once
 and holds the torque until the next tick (zero-order hold): the torque and the law's
@@ -20,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from rspm_drake.control.laws import ControlLaw, Desired, get_law
+from rspm_drake.control.laws import ControlLaw, Desired, StateLayout, get_law
 from rspm_drake.errors import ParameterError
 from rspm_drake.model.params import RobotParams
 
@@ -50,12 +51,13 @@ class DigitalController(LeafSystem):
 
     ``state``: the measured (x, xdot) (6; rad, rad/s). ``desired``: (x_d, xdot_d, xddot_d)
     (9). ``tau``: the held motor torques (3; N·m). ``internal_state``: the law's internal
-    state (etâ for the PC, the TDE's history), only for laws that have one.
+    state (etâ for the PC, the TDE's history), the flat vector of the law's ``layout``
+    (:meth:`internal_state_layout`), only for laws that have one.
 
     Parameters
     ----------
     kind : str
-        "ctc", "smc", "smc_tde" or "pc" (``control_laws.CONTROLLER_KINDS``).
+        "ctc", "smc", "smc_tde" or "pc" (``rspm_drake.control.laws.CONTROLLER_KINDS``).
     model : RobotParams
         The controller's model (possibly ``perturbed``); the plant keeps its own.
     gains : the law's gains dataclass (``CtcGains``, ``SmcGains``, ``SmcTdeGains``,
@@ -87,7 +89,7 @@ class DigitalController(LeafSystem):
         self._tau = self.DeclareStateOutputPort("tau", self._tau_index)
         self._internal_index = None
         self._internal = None
-        if self._law.state_size > 0:
+        if self._law.layout.size > 0:
             self._internal_index = self.DeclareDiscreteState(BasicVector(self._law.initial_state()))
             self._internal = self.DeclareStateOutputPort("internal_state", self._internal_index)
         if not self.period_s > 10 * SAMPLE_LEAD_S:
@@ -96,10 +98,12 @@ class DigitalController(LeafSystem):
 
     @property
     def kind(self) -> str:
+        """The law's key in ``LAWS``."""
         return self._law.kind
 
     @property
     def law(self) -> ControlLaw:
+        """The law's registry entry."""
         return self._law
 
     def get_state_input_port(self):
@@ -116,13 +120,32 @@ class DigitalController(LeafSystem):
         return self._internal
 
     def set_internal_state(self, context, value) -> None:
-        """Set the law's internal state (e.g. a started TDE) in this system's context."""
+        """Set the law's internal state (e.g. a started TDE) in this system's context.
+
+        Parameters
+        ----------
+        value : the flat vector of the law's layout, or its record (e.g. a ``TdeState``).
+        """
         if self._internal_index is None:
             raise ParameterError(f"controller {self.kind!r} has no internal state")
-        context.SetDiscreteState(self._internal_index, np.asarray(value, dtype=float))
+        layout = self._law.layout
+        vector = np.asarray(
+            layout.pack(value) if isinstance(value, layout.record) else value, dtype=float
+        )
+        if vector.shape != (layout.size,):
+            raise ParameterError(
+                f"internal state of controller {self.kind!r} has shape {vector.shape}; "
+                f"expected ({layout.size},) ({layout.record.__name__})"
+            )
+        context.SetDiscreteState(self._internal_index, vector)
+
+    def internal_state_layout(self) -> StateLayout:
+        """The named fields of the ``internal_state`` output (``layout.slice("x_prev")``)."""
+        return self._law.layout
 
     def internal_state_names(self) -> tuple[str, ...]:
-        return self._law.state_names
+        """One label per slot of the ``internal_state`` output."""
+        return self._law.layout.labels
 
     def _tick(self, context, discrete_state):
         measured = self._state.Eval(context)
@@ -131,7 +154,7 @@ class DigitalController(LeafSystem):
             internal = np.zeros(0)
         else:
             internal = context.get_discrete_state(self._internal_index).CopyToVector()
-        tau, new_internal = self._law.law(
+        tau, new_internal = self._law.tick(
             self.model,
             self.gains,
             measured[:3],

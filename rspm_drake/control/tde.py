@@ -1,0 +1,106 @@
+"""SMC with time-delay estimation (SMC + TDE, Table III, scenarios.md):
+
+tau(t) = Ĥ(x) u + [tau(t-L) - Ĥ(x(t-L)) xddot(t-L)],  u = the SMC acceleration,
+
+with L the control period. Its commanded acceleration (the "a" of Eq. (36)) is u; the
+delayed term estimates everything but Ĥ xddot (Ĉ xdot + Ĝ and the model error) from the
+torque applied during the last period and the motion it caused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from rspm_drake.control.common import Desired, GainLike, model_terms
+from rspm_drake.control.smc import SmcGains, smc_acceleration
+from rspm_drake.control.state import (
+    StateLayout,
+    matrix_field,
+    motor_field,
+    scalar_field,
+    task_field,
+)
+
+__all__ = [
+    "TDE_STATE",
+    "TDE_STATE_SIZE",
+    "SmcTdeGains",
+    "TdeState",
+    "backward_difference",
+    "held_model_acceleration",
+    "smc_tde_law",
+    "tde_initial_state",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class SmcTdeGains(SmcGains):
+    """SMC + TDE gains (Table III: Kp = Kd = 175 I, A = I; gamma = 60 I, phi_b = 0.2 rad/s)."""
+
+    kp: GainLike = 175.0
+    kd: GainLike = 175.0
+
+
+class TdeState(NamedTuple):
+    """The TDE's internal state: what it keeps of the previous tick, at t - L."""
+
+    tau_prev: np.ndarray  # tau(t-L), the torque it applied, N·m (3,)
+    xdot_prev: np.ndarray  # xdot(t-L), the measured rate, rad/s (3,)
+    x_prev: np.ndarray  # x(t-L), the measured orientation, rad (3,)
+    started: float  # 1 after the first tick; before it there is no history
+    H_prev: np.ndarray  # Ĥ(x(t-L)) (3, 3), kept so that each tick evaluates the model once
+
+
+TDE_STATE = StateLayout(
+    TdeState,
+    (
+        motor_field("tau_prev"),
+        task_field("xdot_prev"),
+        task_field("x_prev"),
+        scalar_field("started"),
+        matrix_field("H_prev"),
+    ),
+)
+TDE_STATE_SIZE = TDE_STATE.size
+
+
+def tde_initial_state() -> np.ndarray:
+    """The TDE's state before its first tick (no history: ``started`` = 0)."""
+    return TDE_STATE.initial()
+
+
+def backward_difference(xdot, xdot_prev, period_s: float) -> np.ndarray:
+    """xddot(t-L) = (xdot(t) - xdot(t-L)) / L: the mean acceleration over the hold interval
+    in which tau(t-L) acted (rad/s²)."""
+    return (xdot - xdot_prev) / period_s
+
+
+def smc_tde_law(model, gains: SmcTdeGains, x, xdot, desired: Desired, state, period_s):
+    """SMC with time-delay estimation (the module docstring), L = ``period_s``.
+
+    xddot(t-L) is :func:`backward_difference` of the measured rate. On the first tick there
+    is no history and the delayed term is the model's own Ĉ xdot + Ĝ. ``state`` is the flat
+    vector of :data:`TDE_STATE` (:class:`TdeState`).
+    """
+    x = np.asarray(x, dtype=float)
+    xdot = np.asarray(xdot, dtype=float)
+    terms = model_terms(model, x, xdot)
+    u = smc_acceleration(gains, x, xdot, desired)
+    previous = TDE_STATE.unpack(state)
+    if previous.started > 0.5:
+        xddot_prev = backward_difference(xdot, previous.xdot_prev, period_s)
+        delayed = previous.tau_prev - previous.H_prev @ xddot_prev
+    else:
+        delayed = terms.C_xdot + terms.G
+    tau = terms.H @ u + delayed
+    return tau, TDE_STATE.pack(TdeState(tau, xdot, x, 1.0, terms.H))
+
+
+def held_model_acceleration(u, a_prev, xdot, xdot_prev, period_s: float) -> np.ndarray:
+    """The TDE's commanded acceleration when Ĥ and Ĉ xdot + Ĝ are held over a tick (the
+    error model's form of the law): a_k = u_k + a_{k-1} - xddot_{k-1}, the torque law divided
+    through by Ĥ with tau(t-L) = Ĥ a_{k-1} + Ĉ xdot + Ĝ (rad/s²)."""
+    return u + a_prev - backward_difference(xdot, xdot_prev, period_s)
