@@ -69,6 +69,7 @@ def _started_tde_state(model, x, xdot, desired):
 
 
 def law_costs(calls: int, repeats: int) -> dict[str, float]:
+    """Time per call (s) of each law of ``control.laws`` on numpy arrays, by kind."""
     model, x, xdot, desired = _law_inputs()
     costs = {}
     for kind, law in LAWS.items():
@@ -87,6 +88,7 @@ def law_costs(calls: int, repeats: int) -> dict[str, float]:
 
 
 def system_tick_costs(calls: int, repeats: int) -> dict[str, float]:
+    """Time per tick (s) of each ``DigitalController``'s discrete update, by kind."""
     model, x, xdot, desired = _law_inputs()
     costs = {}
     for kind in LAWS:
@@ -110,6 +112,7 @@ def system_tick_costs(calls: int, repeats: int) -> dict[str, float]:
 
 
 def scenario_wall_times(duration_s: float, repeats: int) -> dict[str, float]:
+    """Median wall time (s) of the upper-bound PC run on each plant, and of the plant alone."""
     from rspm_drake.simulation.run import simulate
 
     scenario = load_scenario(paper_scenario_path("upper_bound"), "pc")
@@ -141,29 +144,9 @@ def scenario_wall_times_by_allocator(duration_s: float, repeats: int) -> dict[st
 
 def prototype_alone_wall(duration_s: float) -> float:
     """Wall time of the prototype under a constant (gravity-compensating) torque."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource
+    from rspm_drake.simulation.run import time_prototype_alone
 
-    from rspm_drake.model.dynamics import task_space_dynamics
-    from rspm_drake.systems.prototype import make_prototype
-
-    robot = RobotParams.paper()
-    builder = DiagramBuilder()
-    prototype = builder.AddSystem(make_prototype(robot))
-    _, _, g = task_space_dynamics(robot, np.zeros(3), np.zeros(3))
-    torque = builder.AddSystem(ConstantVectorSource(g))
-    builder.Connect(torque.get_output_port(), prototype.get_tau_input_port())
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    prototype.set_initial_state(
-        prototype.GetMyMutableContextFromRoot(context), np.zeros(3), np.zeros(3)
-    )
-    simulator.Initialize()
-    start = time.perf_counter()
-    simulator.AdvanceTo(duration_s)
-    return time.perf_counter() - start
+    return time_prototype_alone(RobotParams.paper(), duration_s=duration_s).wall_s
 
 
 def format_table(laws, ticks, walls, duration_s, repeats) -> str:
@@ -200,6 +183,7 @@ def format_table(laws, ticks, walls, duration_s, repeats) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Print the table (or, with --walls-only, this process's wall times as JSON)."""
     parser = argparse.ArgumentParser(prog="bench_controllers", description=__doc__.split("\n")[0])
     parser.add_argument("--repeats", type=int, default=5, help="repeats for the per-tick costs")
     parser.add_argument("--scenario-repeats", type=int, default=3, help="repeats per scenario")

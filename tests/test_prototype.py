@@ -1,4 +1,4 @@
-"""The Drake virtual prototype (closed chains, SAP) against the explicit model (issue 3)."""
+"""The Drake virtual prototype (closed chains, SAP) against the explicit model."""
 
 import math
 
@@ -16,9 +16,11 @@ from rspm_drake.model.params import box_inertia, with_payload
 from rspm_drake.reports.prototype_validation import (
     FOOT,
     dynamic_validation,
+    format_report,
     orientation_difference,
     simulate_open_loop,
     static_validation,
+    validation_findings,
 )
 from rspm_drake.systems.prototype import (
     BALL_CONSTRAINT_RADIUS,
@@ -426,8 +428,44 @@ def test_validation_script_writes_its_report_and_refuses_to_overwrite(paper, tmp
     assert (out / "validation.md").read_text() == before
 
 
+def speed_row(realtime_factor: float) -> dict:
+    """A speed-run record as ``realtime_run`` returns it (only the factor matters here)."""
+    return {
+        "allocator": "system",
+        "controller": "ctc",
+        "time_step_ms": 0.5,
+        "repeats": 1,
+        "median_wall_s": 12.0 / realtime_factor,
+        "median_cpu_s": 12.0 / realtime_factor,
+        "realtime_factor": realtime_factor,
+        "realtime_factor_cpu": realtime_factor,
+        "max_tracking_error_deg": 0.01,
+        "plant_alone_us_per_step": 40.0,
+        "plant_alone_share": 0.5,
+    }
+
+
+def test_the_report_judges_each_target_from_the_numbers(paper, short_validation):
+    good = static_validation(paper, count=5)
+    bad = dict(good, gravity=1e-6)  # a static error a hundred times the target
+    realtime = [speed_row(6.0), speed_row(3.0)]
+    half = next(r for r in short_validation.rows if r["time_step_ms"] == 0.5)
+    findings = validation_findings([good, bad], short_validation, half, realtime)
+    assert [check.met for check in findings.static_checks] == [True, False]
+    assert [check.met for check in findings.realtime_checks] == [True, False]
+    orientation, loop_error = findings.half_step_checks
+    assert orientation.measured == half["max_orientation_difference_deg"]
+    assert orientation.met == (orientation.measured < 0.05)
+    assert loop_error.met == (half["max_loop_error_um"] < 10.0)
+    report = format_report(findings)
+    static_lines = [line for line in report.splitlines() if line.startswith("| nominal")]
+    assert static_lines[0].endswith("| met |") and static_lines[1].endswith("| **missed** |")
+    speed_lines = [line for line in report.splitlines() if line.startswith("| system | ctc")]
+    assert ["**missed**" in line for line in speed_lines] == [False, True]
+
+
 @pytest.mark.slow
-def test_two_second_validation_meets_the_issue_targets(paper):
+def test_two_second_validation_meets_the_targets(paper):
     result = dynamic_validation(paper, time_steps=(1e-3, 5e-4, 2.5e-4), duration_s=2.0)
     rows = {row["time_step_ms"]: row for row in result.rows}
     assert rows[0.5]["max_orientation_difference_deg"] < 0.05

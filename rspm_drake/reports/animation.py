@@ -25,16 +25,14 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
 
 from rspm_drake.control.laws import CONTROLLER_KINDS
 from rspm_drake.io import check_writable, staged_directory, write_text_atomic
 from rspm_drake.model.params import RobotParams
 from rspm_drake.model.trajectory import SmoothSinusoid
 from rspm_drake.reports.prototype_validation import FOOT
+from rspm_drake.simulation.closed_loop import ClosedLoop, add_closed_loop, make_plant
 from rspm_drake.systems.controllers import DigitalController
-from rspm_drake.systems.prototype import make_prototype
-from rspm_drake.systems.signals import DesiredTrajectorySource
 
 # scenarios.md: phi (plantar/dorsiflexion) 20°, theta (inversion/eversion) 15°, 0.25 Hz,
 # 1 s smooth start. One ramp plus one period shows the whole motion.
@@ -53,6 +51,8 @@ CAMERA_TARGET = np.array([0.0, 0.0, 0.05])
 
 @dataclass
 class AnimationRun:
+    """The log of one recorded motion, at the controller's period."""
+
     motion: str
     t: np.ndarray  # (N,) s
     x: np.ndarray  # (N, 3) rad, measured orientation
@@ -62,6 +62,7 @@ class AnimationRun:
 
     @property
     def max_error_deg(self) -> float:
+        """The largest tracking error ||x - x_d|| of the run (deg)."""
         return float(np.degrees(np.linalg.norm(self.x - self.x_d, axis=1).max()))
 
 
@@ -99,33 +100,39 @@ def simulate(
         raise ValueError(f"duration_s = {duration_s} s is not valid; expected > 0")
     params = RobotParams.paper() if params is None else params
     builder = DiagramBuilder()
-    prototype = builder.AddSystem(
-        make_prototype(params, time_step=time_step, payload=FOOT if foot else None, meshcat=meshcat)
+    loop = add_closed_loop(
+        builder,
+        plant=make_plant(
+            "prototype",
+            params,
+            time_step_s=time_step,
+            payload=FOOT if foot else None,
+            meshcat=meshcat,
+        ),
+        controller=DigitalController(controller, params),
+        trajectory=trajectory,
     )
-    law = builder.AddSystem(DigitalController(controller, params))
-    source = builder.AddSystem(DesiredTrajectorySource(trajectory))
-    builder.Connect(prototype.get_state_output_port(), law.get_state_input_port())
-    builder.Connect(source.get_desired_output_port(), law.get_desired_input_port())
-    builder.Connect(law.get_tau_output_port(), prototype.get_tau_input_port())
-    period = law.period_s
-    state_log = LogVectorOutput(prototype.get_state_output_port(), builder, period)
-    tau_log = LogVectorOutput(law.get_tau_output_port(), builder, period)
-    loop_log = LogVectorOutput(prototype.get_loop_error_output_port(), builder, period)
+    loop.add_loggers(builder, loop.controller.period_s, ("state", "tau", "loop_error"))
     simulator = Simulator(builder.Build())
     context = simulator.get_mutable_context()
     x0, xdot0, _ = trajectory.evaluate(0.0)
-    prototype.set_initial_state(prototype.GetMyMutableContextFromRoot(context), x0, xdot0)
+    loop.set_initial_state(context, x0, xdot0)
     simulator.Initialize()
     simulator.AdvanceTo(duration_s)
-    states = state_log.FindLog(context)
+    return _animation_run(motion, trajectory, loop, context)
+
+
+def _animation_run(motion: str, trajectory, loop: ClosedLoop, context) -> AnimationRun:
+    """The AnimationRun read from the loop's loggers after the run."""
+    states = loop.loggers["state"].FindLog(context)
     t = states.sample_times()
     return AnimationRun(
         motion=motion,
         t=t,
         x=states.data()[:3].T,
         x_d=trajectory.evaluate(t)[0],
-        tau=tau_log.FindLog(context).data().T,
-        max_loop_error_m=float(loop_log.FindLog(context).data().max()),
+        tau=loop.loggers["tau"].FindLog(context).data().T,
+        max_loop_error_m=float(loop.loggers["loop_error"].FindLog(context).data().max()),
     )
 
 
@@ -160,6 +167,7 @@ def record_animation(
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The options of ``rspm animate``."""
     parser = argparse.ArgumentParser(
         prog="animate", description="Fig. 18: Meshcat HTML animations of the virtual prototype."
     )
@@ -174,13 +182,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _summary_line(motion: str, path: Path, run: AnimationRun, controller: str) -> str:
+    """One printed line per recording: the page, its size, the tracking and loop errors."""
+    return (
+        f"{TITLES[motion]}: {path} ({path.stat().st_size / 1e6:.1f} MB); {controller} max "
+        f"||e|| = {run.max_error_deg:.3f}°, max loop error {run.max_loop_error_m * 1e6:.2f} µm"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """``rspm animate``: 0 when every page was written, 2 on bad input or an existing --out."""
     args = build_parser().parse_args(argv)
     motions = list(MOTIONS) if args.motion == "both" else [args.motion]
     try:
         params = RobotParams.paper() if args.robot is None else RobotParams.from_yaml(args.robot)
         check_writable(args.out, args.overwrite)
-        lines = []
+        recorded = []
         with staged_directory(args.out, args.overwrite) as stage:
             for motion in motions:
                 path, run = record_animation(
@@ -190,13 +207,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                     controller=args.controller,
                     params=params,
                 )
-                lines.append(
-                    f"{TITLES[motion]}: {Path(args.out) / path.name} "
-                    f"({path.stat().st_size / 1e6:.1f} MB); {args.controller} max ||e|| = "
-                    f"{run.max_error_deg:.3f}°, max loop error {run.max_loop_error_m * 1e6:.2f} µm"
-                )
-        print("\n".join(lines))
+                recorded.append((motion, path.name, run))
     except (ValueError, FileExistsError) as e:
         print(f"animate: error: {e}", file=sys.stderr)
         return 2
+    out = Path(args.out)
+    print(
+        "\n".join(_summary_line(m, out / name, run, args.controller) for m, name, run in recorded)
+    )
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

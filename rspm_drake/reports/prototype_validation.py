@@ -1,4 +1,4 @@
-"""Validate the Drake virtual prototype against the explicit model (issue 3).
+"""Validate the Drake virtual prototype against the explicit model.
 
 Three checks, as the paper validates its explicit dynamics against Simscape:
 
@@ -15,8 +15,10 @@ Three checks, as the paper validates its explicit dynamics against Simscape:
    (a Python DigitalController at 1 kHz) in the loop, as a real-time factor.
 
 ``simulate_open_loop`` runs one plant under the input law of (2); ``static_validation``,
-``dynamic_validation`` and ``realtime_run`` do (1)-(3); ``validate`` writes the figure and
-the tables; ``main`` parses the command line::
+``dynamic_validation`` and ``realtime_run`` do (1)-(3); ``validation_findings`` judges their
+numbers against the targets, ``format_report`` renders them, section by section;
+``validate`` runs everything and writes the figure and the tables; ``main`` parses the
+command line::
 
     rspm validate-prototype --out results/prototype [--overwrite] [--quick]
 """
@@ -34,8 +36,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.framework import DiagramBuilder
 
 from rspm_drake import allocator
 from rspm_drake.io import check_writable, save_figure, staged_directory, write_text_atomic
@@ -44,10 +45,11 @@ from rspm_drake.model.ankle import AnkleParams
 from rspm_drake.model.dynamics import kinetic_energy, potential_energy, task_space_dynamics
 from rspm_drake.model.params import RobotParams, with_payload
 from rspm_drake.model.trajectory import SmoothSinusoid
+from rspm_drake.simulation.closed_loop import ClosedLoop, add_closed_loop, make_plant
+from rspm_drake.simulation.run import time_prototype_alone
 from rspm_drake.systems.controllers import DigitalController
-from rspm_drake.systems.explicit_plant import ExplicitRspmPlant
 from rspm_drake.systems.prototype import make_prototype
-from rspm_drake.systems.signals import DesiredTrajectorySource
+from rspm_drake.systems.validation import GravityCompensationExcitation, PdGravityController
 
 # The excitation of the dynamic check: tau_i = G_i(x) + a_i (cos w_i t - cos 2 w_i t).
 # It starts at zero with zero slope and has zero mean velocity, so the robot swings around
@@ -63,11 +65,16 @@ STATIC_BOX_DEG = 25.0
 # scenarios.md's foot: 1.05 kg at (0, 0.05, -0.05) m in the MP frame, a 0.25 x 0.09 x 0.07 m box.
 FOOT = AnkleParams().foot_payload
 
-# Targets of issue 3.
+# What the prototype has to achieve.
 TARGET_STATIC_RELATIVE = 1e-8
 TARGET_ORIENTATION_DEG = 0.05  # at 0.5 ms
 TARGET_LOOP_ERROR_M = 10e-6
 TARGET_REALTIME_FACTOR = 4.0
+
+# The speed check's motion (scenarios.md's plantar/dorsiflexion) and controllers.
+SPEED_CONTROLLERS = ("ctc", "pd_gravity")
+SPEED_LOG_PERIOD_S = 1e-2
+PLANT_ALONE_DURATION_S = 2.0
 
 OUTPUT_FILES = ("validation.md", "convergence.csv", "static.csv", "validation.png")
 
@@ -79,52 +86,16 @@ def excitation_torque(t: float) -> np.ndarray:
     return EXCITATION_AMPLITUDES * (np.cos(w * t) - np.cos(2.0 * w * t))
 
 
-class GravityCompensationExcitation(LeafSystem):
-    """tau = G(x) (explicit model, Eq. (35)) + ``excitation_torque(t)``.
-
-    .. pydrake_system::
-
-        name: GravityCompensationExcitation
-        input_ports:
-        - state
-        output_ports:
-        - tau
-
-    Direct feedthrough: each plant's own (x, xdot) is compensated (continuously for the
-    explicit plant, at every step for the discrete prototype).
-    """
-
-    def __init__(self, params: RobotParams):
-        super().__init__()
-        self.params = params
-        self._state = self.DeclareVectorInputPort("state", 6)
-        self._tau = self.DeclareVectorOutputPort(
-            "tau",
-            3,
-            self._calc,
-            prerequisites_of_calc={
-                self.time_ticket(),
-                self.input_port_ticket(self._state.get_index()),
-            },
-        )
-
-    def get_state_input_port(self):
-        return self._state
-
-    def get_tau_output_port(self):
-        return self._tau
-
-    def _calc(self, context, output):
-        s = self._state.Eval(context)
-        _, _, gravity = task_space_dynamics(self.params, s[:3], s[3:])
-        output.SetFromVector(gravity + excitation_torque(context.get_time()))
-
-
 def cumulative_integral(values: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Running integral of samples on an even grid, 3rd-order accurate (0 at t[0]).
 
     Each interval uses the quadratic through it and one neighbour:
     h/12 (5 f_k + 8 f_k+1 - f_k+2), and h/12 (-f_k-1 + 8 f_k + 5 f_k+1) for the last.
+
+    Raises
+    ------
+    ValueError
+        Fewer than 3 samples, or samples not evenly spaced.
     """
     f = np.asarray(values, dtype=float)
     if len(f) < 3:
@@ -188,56 +159,59 @@ def simulate_open_loop(
         The prototype is sampled at every step: its motor work is summed exactly as the
         discrete scheme applies it, W += tau_n · (Theta_{n+1} - Theta_n). The explicit
         plant's work is the running integral of tau · Thetadot (``cumulative_integral``).
+
+    Raises
+    ------
+    ValueError
+        Unknown ``plant``.
     """
-    if plant not in ("prototype", "explicit"):
-        raise ValueError(f"plant = {plant!r} is not valid; expected 'prototype' or 'explicit'")
     model = params if payload is None else with_payload(params, *payload)
     builder = DiagramBuilder()
-    law = builder.AddSystem(GravityCompensationExcitation(model))
-    if plant == "prototype":
-        system = builder.AddSystem(make_prototype(params, time_step=time_step, payload=payload))
-    else:
-        system = builder.AddSystem(ExplicitRspmPlant(model))
-    builder.Connect(system.get_state_output_port(), law.get_state_input_port())
-    builder.Connect(law.get_tau_output_port(), system.get_tau_input_port())
+    loop = add_closed_loop(
+        builder,
+        plant=make_plant(plant, params, time_step_s=time_step, payload=payload),
+        controller=GravityCompensationExcitation(model, excitation_torque),
+    )
     if plant == "explicit":
-        state_log = LogVectorOutput(system.get_state_output_port(), builder, SAMPLE_PERIOD_S)
-        actuated_log = LogVectorOutput(
-            system.get_actuated_state_output_port(), builder, SAMPLE_PERIOD_S
-        )
-        tau_log = LogVectorOutput(law.get_tau_output_port(), builder, SAMPLE_PERIOD_S)
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    system.set_initial_state(system.GetMyMutableContextFromRoot(context), np.zeros(3), np.zeros(3))
-
+        loop.add_loggers(builder, SAMPLE_PERIOD_S, ("state", "actuated_state", "tau"))
+    simulator = Simulator(builder.Build())
+    loop.set_initial_state(simulator.get_mutable_context(), np.zeros(3), np.zeros(3))
     if plant == "explicit":
-        integrator = ResetIntegratorFromFlags(simulator, "runge_kutta5", SAMPLE_PERIOD_S)
-        integrator.set_target_accuracy(EXPLICIT_ACCURACY)
-        wall = time.perf_counter()
-        simulator.Initialize()
-        simulator.AdvanceTo(duration_s)
-        wall = time.perf_counter() - wall
-        states = state_log.FindLog(context)
-        t = states.sample_times()
-        s = states.data().T
-        theta_dot = actuated_log.FindLog(context).data().T[:, 3:]
-        tau = tau_log.FindLog(context).data().T
-        energy = np.array(
-            [
-                kinetic_energy(model, s[k, :3], s[k, 3:]) + potential_energy(model, s[k, :3])
-                for k in range(len(t))
-            ]
-        )
-        power = np.einsum("ij,ij->i", tau, theta_dot)
-        work = cumulative_integral(power, t)
-        return OpenLoopRun(
-            "explicit", SAMPLE_PERIOD_S, t, s[:, :3], s[:, 3:], tau, energy, work, None, wall
-        )
+        return _explicit_open_loop(simulator, loop, model, duration_s)
+    return _prototype_open_loop(simulator, loop, time_step, duration_s)
 
-    steps = round(duration_s / time_step)
-    proto_context = system.GetMyContextFromRoot(context)
+
+def _explicit_open_loop(simulator, loop: ClosedLoop, model, duration_s) -> OpenLoopRun:
+    integrator = ResetIntegratorFromFlags(simulator, "runge_kutta5", SAMPLE_PERIOD_S)
+    integrator.set_target_accuracy(EXPLICIT_ACCURACY)
+    wall = time.perf_counter()
+    simulator.Initialize()
+    simulator.AdvanceTo(duration_s)
+    wall = time.perf_counter() - wall
+    context = simulator.get_context()
+    states = loop.loggers["state"].FindLog(context)
+    t = states.sample_times()
+    s = states.data().T
+    theta_dot = loop.loggers["actuated_state"].FindLog(context).data().T[:, 3:]
+    tau = loop.loggers["tau"].FindLog(context).data().T
+    energy = np.array(
+        [
+            kinetic_energy(model, s[k, :3], s[k, 3:]) + potential_energy(model, s[k, :3])
+            for k in range(len(t))
+        ]
+    )
+    work = cumulative_integral(np.einsum("ij,ij->i", tau, theta_dot), t)
+    return OpenLoopRun(
+        "explicit", SAMPLE_PERIOD_S, t, s[:, :3], s[:, 3:], tau, energy, work, None, wall
+    )
+
+
+def _prototype_open_loop(simulator, loop: ClosedLoop, time_step, duration_s) -> OpenLoopRun:
+    context = simulator.get_context()
+    prototype, law = loop.plant, loop.controller
+    proto_context = prototype.GetMyContextFromRoot(context)
     law_context = law.GetMyContextFromRoot(context)
+    steps = round(duration_s / time_step)
     records = np.zeros((steps + 1, 15))
     wall = time.perf_counter()
     simulator.Initialize()
@@ -246,11 +220,11 @@ def simulate_open_loop(
             simulator.AdvanceTo(n * time_step)
         # The context now holds state n at t_n; the update to state n + 1 uses this torque.
         records[n, 0] = context.get_time()
-        records[n, 1:7] = system.get_state_output_port().Eval(proto_context)
-        records[n, 7:10] = system.get_actuated_state_output_port().Eval(proto_context)[:3]
+        records[n, 1:7] = prototype.get_state_output_port().Eval(proto_context)
+        records[n, 7:10] = prototype.get_actuated_state_output_port().Eval(proto_context)[:3]
         records[n, 10:13] = law.get_tau_output_port().Eval(law_context)
-        records[n, 13] = system.get_loop_error_output_port().Eval(proto_context)[0]
-        records[n, 14] = system.mechanical_energy(proto_context)
+        records[n, 13] = prototype.get_loop_error_output_port().Eval(proto_context)[0]
+        records[n, 14] = prototype.mechanical_energy(proto_context)
     wall = time.perf_counter() - wall
     tau = records[:, 10:13]
     work = np.concatenate(
@@ -273,7 +247,13 @@ def simulate_open_loop(
 def orientation_difference(
     reference: OpenLoopRun, run: OpenLoopRun
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Times and max_axis |x_run - x_reference| (rad) at the samples the two runs share."""
+    """Times and max_axis |x_run - x_reference| (rad) at the samples the two runs share.
+
+    Raises
+    ------
+    ValueError
+        The two runs have no common sample times.
+    """
     ratio = run.time_step / reference.time_step
     if ratio >= 1.0:  # every k-th reference sample
         k = round(ratio)
@@ -345,6 +325,8 @@ def static_validation(
 # -- 2. dynamic -----------------------------------------------------------------------------------
 @dataclass
 class DynamicValidation:
+    """The explicit reference run, the prototype runs and one row of numbers per run."""
+
     reference: OpenLoopRun
     runs: list[OpenLoopRun]
     rows: list[dict]
@@ -369,93 +351,51 @@ def dynamic_validation(
         run = simulate_open_loop(
             params, plant="prototype", time_step=dt, duration_s=duration_s, payload=payload
         )
-        _, diff = orientation_difference(reference, run)
-        row = {
-            "time_step_ms": dt * 1e3,
-            "max_orientation_difference_deg": float(np.degrees(diff.max())),
-            "order": float("nan"),
-            "max_loop_error_um": float(run.loop_error.max() * 1e6),
-            "loop_error_order": float("nan"),
-            "energy_residual_mJ": float(np.abs(run.energy_residual).max() * 1e3),
-            "max_work_mJ": float(np.abs(run.work).max() * 1e3),
-            "wall_s": run.wall_s,
-            "steps_per_s": (len(run.t) - 1) / run.wall_s,
-        }
-        if rows:
-            previous = rows[-1]
-            halving = math.log(previous["time_step_ms"] / row["time_step_ms"])
-            row["order"] = (
-                math.log(
-                    previous["max_orientation_difference_deg"]
-                    / row["max_orientation_difference_deg"]
-                )
-                / halving
-            )
-            row["loop_error_order"] = (
-                math.log(previous["max_loop_error_um"] / row["max_loop_error_um"]) / halving
-            )
         runs.append(run)
-        rows.append(row)
+        rows.append(_convergence_row(reference, run, rows[-1] if rows else None))
     return DynamicValidation(reference, runs, rows)
 
 
+def _convergence_row(reference: OpenLoopRun, run: OpenLoopRun, coarser: dict | None) -> dict:
+    """One row of the convergence table; the orders against the ``coarser`` row (NaN: none)."""
+    _, diff = orientation_difference(reference, run)
+    row = {
+        "time_step_ms": run.time_step * 1e3,
+        "max_orientation_difference_deg": float(np.degrees(diff.max())),
+        "order": float("nan"),
+        "max_loop_error_um": float(run.loop_error.max() * 1e6),
+        "loop_error_order": float("nan"),
+        "energy_residual_mJ": float(np.abs(run.energy_residual).max() * 1e3),
+        "max_work_mJ": float(np.abs(run.work).max() * 1e3),
+        "wall_s": run.wall_s,
+        "steps_per_s": (len(run.t) - 1) / run.wall_s,
+    }
+    if coarser is not None:
+        halving = math.log(coarser["time_step_ms"] / row["time_step_ms"])
+        for value, order in (
+            ("max_orientation_difference_deg", "order"),
+            ("max_loop_error_um", "loop_error_order"),
+        ):
+            row[order] = math.log(coarser[value] / row[value]) / halving
+    return row
+
+
 # -- 3. speed ------------------------------------------------------------------------------------
-class PdGravityController(LeafSystem):
-    """A lean digital PD + gravity law: tau = G(x) + H(0) (Kp e + Kd edot + xddot_d).
-
-    .. pydrake_system::
-
-        name: PdGravityController
-        input_ports:
-        - state
-        output_ports:
-        - tau
-
-    One system, one ``task_space_dynamics`` call per tick (for G), the desired motion
-    evaluated inside, the torque held between ticks (discrete state). It measures what the
-    prototype allows with the least Python per tick; the paper's controllers are in
-    ``rspm_drake.systems.controllers``.
-    """
-
-    def __init__(self, params: RobotParams, trajectory, period_s=1e-3, kp=225.0, kd=30.0):
-        super().__init__()
-        self.params, self.trajectory = params, trajectory
-        self._inertia = task_space_dynamics(params, np.zeros(3), np.zeros(3))[0]
-        self._kp, self._kd = float(kp), float(kd)
-        self._state = self.DeclareVectorInputPort("state", 6)
-        self._tau_index = self.DeclareDiscreteState(3)
-        self._tau = self.DeclareStateOutputPort("tau", self._tau_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._tick)
-
-    def get_state_input_port(self):
-        return self._state
-
-    def get_tau_output_port(self):
-        return self._tau
-
-    def _tick(self, context, discrete_state):
-        s = self._state.Eval(context)
-        x_d, xdot_d, xddot_d = self.trajectory.evaluate(context.get_time())
-        _, _, gravity = task_space_dynamics(self.params, s[:3], s[3:])
-        a = self._kp * (x_d - s[:3]) + self._kd * (xdot_d - s[3:]) + xddot_d
-        discrete_state.get_mutable_vector(self._tau_index).SetFromVector(
-            gravity + self._inertia @ a
-        )
-
-
-def _closed_loop(params, controller: str, trajectory, time_step):
-    builder = DiagramBuilder()
-    prototype = builder.AddSystem(make_prototype(params, time_step=time_step))
+def _speed_closed_loop(params, controller: str, trajectory, time_step):
+    """The prototype with a 1 kHz Python controller; its state logged every 10 ms."""
     if controller == "ctc":
-        law = builder.AddSystem(DigitalController("ctc", params))
-        source = builder.AddSystem(DesiredTrajectorySource(trajectory))
-        builder.Connect(source.get_desired_output_port(), law.get_desired_input_port())
-    else:
-        law = builder.AddSystem(PdGravityController(params, trajectory))
-    builder.Connect(prototype.get_state_output_port(), law.get_state_input_port())
-    builder.Connect(law.get_tau_output_port(), prototype.get_tau_input_port())
-    log = LogVectorOutput(prototype.get_state_output_port(), builder, 1e-2)
-    return builder.Build(), log
+        law, desired = DigitalController("ctc", params), trajectory
+    else:  # its desired motion is evaluated inside
+        law, desired = PdGravityController(params, trajectory), None
+    builder = DiagramBuilder()
+    loop = add_closed_loop(
+        builder,
+        plant=make_plant("prototype", params, time_step_s=time_step),
+        controller=law,
+        trajectory=desired,
+    )
+    loop.add_loggers(builder, SPEED_LOG_PERIOD_S, ("state",))
+    return builder.Build(), loop.loggers["state"]
 
 
 def realtime_run(
@@ -473,13 +413,18 @@ def realtime_run(
     (Table III gains) fed by ``DesiredTrajectorySource``; "pd_gravity" = the lean
     ``PdGravityController``. Also measured: the prototype alone at a constant torque (the
     SAP solve and Drake's stepping, no Python per step), to show where the time goes.
+
+    Raises
+    ------
+    ValueError
+        Unknown ``controller``.
     """
-    if controller not in ("ctc", "pd_gravity"):
+    if controller not in SPEED_CONTROLLERS:
         raise ValueError(f"controller = {controller!r}; expected 'ctc' or 'pd_gravity'")
     trajectory = SmoothSinusoid(axis=0, amplitude=np.radians(20.0), frequency_hz=0.25)
     walls, cpus, errors = [], [], []
     for _ in range(repeats):
-        diagram, log = _closed_loop(params, controller, trajectory, time_step)
+        diagram, log = _speed_closed_loop(params, controller, trajectory, time_step)
         simulator = Simulator(diagram)
         simulator.Initialize()
         wall, cpu = time.perf_counter(), time.process_time()
@@ -489,19 +434,9 @@ def realtime_run(
         data = log.FindLog(simulator.get_context())
         x_d = trajectory.evaluate(data.sample_times())[0]
         errors.append(float(np.degrees(np.linalg.norm(data.data()[:3].T - x_d, axis=1).max())))
-
-    # The plant alone: constant gravity-compensating torque at home, 2 s.
-    prototype = make_prototype(params, time_step=time_step)
-    context = prototype.CreateDefaultContext()
-    prototype.get_tau_input_port().FixValue(
-        context, task_space_dynamics(params, np.zeros(3), np.zeros(3))[2]
-    )
-    simulator = Simulator(prototype, context)
-    simulator.Initialize()
-    bare_duration = 2.0
-    cpu = time.process_time()
-    simulator.AdvanceTo(bare_duration)
-    bare = (time.process_time() - cpu) / round(bare_duration / time_step)
+    alone = time_prototype_alone(
+        params, time_step_s=time_step, duration_s=PLANT_ALONE_DURATION_S
+    ).cpu_s_per_step
     median, median_cpu = float(np.median(walls)), float(np.median(cpus))
     return {
         "allocator": allocator.active(),
@@ -515,8 +450,8 @@ def realtime_run(
         "realtime_factor": duration_s / median,
         "realtime_factor_cpu": duration_s / median_cpu,
         "max_tracking_error_deg": max(errors),
-        "plant_alone_us_per_step": bare * 1e6,  # CPU time
-        "plant_alone_share": bare * round(duration_s / time_step) / median_cpu,
+        "plant_alone_us_per_step": alone * 1e6,  # CPU time
+        "plant_alone_share": alone * round(duration_s / time_step) / median_cpu,
     }
 
 
@@ -533,28 +468,124 @@ def realtime_run_on(name: str, *, duration_s, time_step, repeats, controller) ->
     return allocator.run_json(args, name)
 
 
+# -- findings ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TargetCheck:
+    """One target of the validation: the number measured, the target and the verdict."""
+
+    claim: str  # what is checked, with its unit
+    measured: float
+    target: float
+    met: bool
+
+
+@dataclass(frozen=True)
+class ValidationFindings:
+    """The numbers of checks 1-3 and their verdicts against the targets.
+
+    ``static_checks`` has one entry per row of ``static_rows``; ``half_step_checks`` the
+    orientation and loop-error targets at the 0.5 ms step (empty when it was not run);
+    ``realtime_checks`` one entry per speed run.
+    """
+
+    static_rows: tuple[dict, ...]
+    static_checks: tuple[TargetCheck, ...]
+    dynamic: DynamicValidation
+    half_step_row: dict | None
+    half_step_checks: tuple[TargetCheck, ...]
+    foot_row: dict | None
+    realtime: tuple[dict, ...]
+    realtime_checks: tuple[TargetCheck, ...]
+
+
+def _below(claim: str, measured: float, target: float) -> TargetCheck:
+    return TargetCheck(claim, measured, target, measured < target)
+
+
+def validation_findings(
+    static_rows: Sequence[dict],
+    dynamic: DynamicValidation,
+    foot_row: dict | None,
+    realtime: Sequence[dict],
+) -> ValidationFindings:
+    """Judge the numbers of ``static_validation``, ``dynamic_validation`` and the speed runs."""
+    static_checks = tuple(
+        _below(
+            f"largest relative error of Eq. (35), {'with foot' if row['payload'] else 'nominal'}",
+            max(row["mass_matrix"], row["coriolis"], row["gravity"]),
+            TARGET_STATIC_RELATIVE,
+        )
+        for row in static_rows
+    )
+    half = next((r for r in dynamic.rows if abs(r["time_step_ms"] - 0.5) < 1e-9), None)
+    half_checks = ()
+    if half is not None:
+        half_checks = (
+            _below(
+                "max Δx at 0.5 ms (deg)",
+                half["max_orientation_difference_deg"],
+                TARGET_ORIENTATION_DEG,
+            ),
+            _below(
+                "max loop error at 0.5 ms (µm)",
+                half["max_loop_error_um"],
+                TARGET_LOOP_ERROR_M * 1e6,
+            ),
+        )
+    realtime_checks = tuple(
+        TargetCheck(
+            "real-time factor (wall)",
+            run["realtime_factor"],
+            TARGET_REALTIME_FACTOR,
+            run["realtime_factor"] >= TARGET_REALTIME_FACTOR,
+        )
+        for run in realtime
+    )
+    return ValidationFindings(
+        tuple(static_rows),
+        static_checks,
+        dynamic,
+        half,
+        half_checks,
+        foot_row,
+        tuple(realtime),
+        realtime_checks,
+    )
+
+
 # -- report ----------------------------------------------------------------------------------------
-def _verdict(ok: bool) -> str:
-    return "met" if ok else "**missed**"
+def _verdict(check: TargetCheck) -> str:
+    return "met" if check.met else "**missed**"
 
 
-def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -> str:
-    lines = ["# Virtual prototype vs explicit model (issue 3)", ""]
-    lines += [
+def format_report(findings: ValidationFindings) -> str:
+    """validation.md: one section per check."""
+    lines = ["# Virtual prototype vs explicit model", ""]
+    lines += _static_section(findings)
+    lines += _dynamic_section(findings)
+    lines += _speed_section(findings)
+    return "\n".join(lines)
+
+
+def _static_section(findings: ValidationFindings) -> list[str]:
+    lines = [
         "## 1. Static: NOC projection of the prototype's tree vs Eq. (35)",
         "",
         "| robot | poses | box | max rel. err. J_σᵀH | J_σᵀC ẋ | J_σᵀG | target 1e-8 |",
         "|---|---|---|---|---|---|---|",
     ]
-    for row in static_rows:
-        worst = max(row["mass_matrix"], row["coriolis"], row["gravity"])
+    for row, check in zip(findings.static_rows, findings.static_checks, strict=True):
         lines.append(
             f"| {'with foot' if row['payload'] else 'nominal'} | {row['poses']} | "
             f"±{row['box_deg']:g}° | {row['mass_matrix']:.2e} | {row['coriolis']:.2e} | "
-            f"{row['gravity']:.2e} | {_verdict(worst < TARGET_STATIC_RELATIVE)} |"
+            f"{row['gravity']:.2e} | {_verdict(check)} |"
         )
-    ref = dynamic.reference
-    lines += [
+    return lines
+
+
+def _dynamic_section(findings: ValidationFindings) -> list[str]:
+    ref = findings.dynamic.reference
+    lines = [
         "",
         f"## 2. Dynamic: gravity compensation + sinusoids, {ref.t[-1]:g} s from rest at home",
         "",
@@ -569,42 +600,59 @@ def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -
         "max abs(E-E0-W) (mJ) | max abs(W) (mJ) | wall (s) | steps/s |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for row in dynamic.rows:
-        lines.append(
-            f"| {row['time_step_ms']:g} | {row['max_orientation_difference_deg']:.3e} | "
-            f"{row['order']:.2f} | {row['max_loop_error_um']:.3f} | "
-            f"{row['loop_error_order']:.2f} | {row['energy_residual_mJ']:.3f} | "
-            f"{row['max_work_mJ']:.1f} | {row['wall_s']:.2f} | {row['steps_per_s']:.0f} |"
-        )
+    lines += [_convergence_line(row) for row in findings.dynamic.rows]
     explicit_residual = float(np.abs(ref.energy_residual).max() * 1e3)
-    lines += [
+    lines.append(
         f"| explicit (RK5) | — | — | — | — | {explicit_residual:.2e} | "
-        f"{np.abs(ref.work).max() * 1e3:.1f} | {ref.wall_s:.2f} | — |",
-    ]
-    half = next((r for r in dynamic.rows if abs(r["time_step_ms"] - 0.5) < 1e-9), None)
-    if half is not None:
-        lines += [
-            "",
-            f"At 0.5 ms: max Δx = {half['max_orientation_difference_deg']:.2e}° (target < "
-            f"{TARGET_ORIENTATION_DEG:g}°: "
-            f"{_verdict(half['max_orientation_difference_deg'] < TARGET_ORIENTATION_DEG)}), "
-            f"loop error {half['max_loop_error_um']:.2f} µm (target < "
-            f"{TARGET_LOOP_ERROR_M * 1e6:g} µm: "
-            f"{_verdict(half['max_loop_error_um'] < TARGET_LOOP_ERROR_M * 1e6)}).",
-        ]
-    if foot_row is not None:
-        lines += [
-            "",
-            "With the foot welded to the MP (scenarios.md; explicit model with the foot merged "
-            f"into the MP), 0.5 ms: max Δx = {foot_row['max_orientation_difference_deg']:.2e}°, "
-            f"loop error {foot_row['max_loop_error_um']:.2f} µm, energy residual "
-            f"{foot_row['energy_residual_mJ']:.3f} mJ.",
-        ]
+        f"{np.abs(ref.work).max() * 1e3:.1f} | {ref.wall_s:.2f} | — |"
+    )
+    lines += _half_step_paragraph(findings)
+    lines += _foot_paragraph(findings.foot_row)
     lines += [
         "",
         "The prototype's energy residual is the numerical dissipation of SAP's implicit "
         "step and of its regularized (slightly compliant) constraints: it shrinks with the "
         "time step. The explicit plant conserves energy to the integrator's accuracy.",
+    ]
+    return lines
+
+
+def _convergence_line(row: dict) -> str:
+    return (
+        f"| {row['time_step_ms']:g} | {row['max_orientation_difference_deg']:.3e} | "
+        f"{row['order']:.2f} | {row['max_loop_error_um']:.3f} | "
+        f"{row['loop_error_order']:.2f} | {row['energy_residual_mJ']:.3f} | "
+        f"{row['max_work_mJ']:.1f} | {row['wall_s']:.2f} | {row['steps_per_s']:.0f} |"
+    )
+
+
+def _half_step_paragraph(findings: ValidationFindings) -> list[str]:
+    if not findings.half_step_checks:
+        return []
+    orientation, loop_error = findings.half_step_checks
+    return [
+        "",
+        f"At 0.5 ms: max Δx = {orientation.measured:.2e}° (target < "
+        f"{orientation.target:g}°: {_verdict(orientation)}), "
+        f"loop error {loop_error.measured:.2f} µm (target < "
+        f"{loop_error.target:g} µm: {_verdict(loop_error)}).",
+    ]
+
+
+def _foot_paragraph(foot_row: dict | None) -> list[str]:
+    if foot_row is None:
+        return []
+    return [
+        "",
+        "With the foot welded to the MP (scenarios.md; explicit model with the foot merged "
+        f"into the MP), 0.5 ms: max Δx = {foot_row['max_orientation_difference_deg']:.2e}°, "
+        f"loop error {foot_row['max_loop_error_um']:.2f} µm, energy residual "
+        f"{foot_row['energy_residual_mJ']:.3f} mJ.",
+    ]
+
+
+def _speed_section(findings: ValidationFindings) -> list[str]:
+    lines = [
         "",
         "## 3. Speed: 12 s closed loop, 1 kHz Python controller in the loop",
         "",
@@ -614,25 +662,22 @@ def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -
         "plant share of CPU | max tracking error (deg) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for run in realtime:
+    for run, check in zip(findings.realtime, findings.realtime_checks, strict=True):
         lines.append(
             f"| {run['allocator']} | {run['controller']} | {run['time_step_ms']:g} | "
-            f"{run['repeats']} | "
-            f"{run['median_wall_s']:.2f} | "
-            f"{run['median_cpu_s']:.2f} | {run['realtime_factor']:.2f}x | "
-            f"{run['realtime_factor_cpu']:.2f}x | "
-            f"{_verdict(run['realtime_factor'] >= TARGET_REALTIME_FACTOR)} | "
-            f"{run['plant_alone_us_per_step']:.0f} | {run['plant_alone_share']:.0%} | "
-            f"{run['max_tracking_error_deg']:.3f} |"
+            f"{run['repeats']} | {run['median_wall_s']:.2f} | {run['median_cpu_s']:.2f} | "
+            f"{run['realtime_factor']:.2f}x | {run['realtime_factor_cpu']:.2f}x | "
+            f"{_verdict(check)} | {run['plant_alone_us_per_step']:.0f} | "
+            f"{run['plant_alone_share']:.0%} | {run['max_tracking_error_deg']:.3f} |"
         )
     lines += [
         "",
         "The closed loop tracks the plantar/dorsiflexion of scenarios.md with a 1 kHz Python "
         "controller: `ctc` = the project's `DigitalController('ctc')` (Table III gains) fed "
         "by the desired-trajectory source (two Python systems per tick); `pd_gravity` = a "
-        "lean one-system PD + gravity law written in this script. 'Plant alone' is the "
-        "prototype stepped at a constant torque with no Python system re-evaluated per "
-        "step: the cost of Drake's SAP solve with the two ball constraints (about 17 µs "
+        "lean one-system PD + gravity law (`rspm_drake.systems.validation`). 'Plant alone' "
+        "is the prototype stepped at a constant torque with no Python system re-evaluated "
+        "per step: the cost of Drake's SAP solve with the two ball constraints (about 17 µs "
         "per step without constraints), a floor no controller code can lower; the rest is "
         "the Python controller, sensor and trajectory. SAP builds and frees its solver "
         "problem at every step, so the C allocator matters: `system` is glibc's malloc, "
@@ -643,7 +688,7 @@ def format_report(static_rows, dynamic: DynamicValidation, foot_row, realtime) -
         "is also given (what an unloaded core would reach).",
         "",
     ]
-    return "\n".join(lines)
+    return lines
 
 
 def _csv(rows: Sequence[dict]) -> str:
@@ -657,35 +702,21 @@ def _csv(rows: Sequence[dict]) -> str:
 
 
 def make_figure(dynamic: DynamicValidation):
+    """validation.png: orientations, Δx, loop error and energy balance by time step."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ref = dynamic.reference
     fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
-    ax = axes[0, 0]
-    half = min(dynamic.runs, key=lambda r: abs(r.time_step - 5e-4))
-    for j, name in enumerate(("phi", "theta", "psi")):
-        (line,) = ax.plot(ref.t, np.degrees(ref.x[:, j]), label=f"{name} explicit")
-        ax.plot(
-            half.t,
-            np.degrees(half.x[:, j]),
-            "--",
-            color=line.get_color(),
-            label=f"{name} prototype {half.time_step * 1e3:g} ms",
-        )
-    ax.set(xlabel="t (s)", ylabel="orientation (deg)", title="MP orientation")
-    ax.legend(fontsize=7)
+    _plot_orientations(axes[0, 0], dynamic)
+    ref = dynamic.reference
     for run in dynamic.runs:
+        label = f"{run.time_step * 1e3:g} ms"
         t, diff = orientation_difference(ref, run)
-        axes[0, 1].semilogy(t[1:], np.degrees(diff[1:]), label=f"{run.time_step * 1e3:g} ms")
-        axes[1, 0].semilogy(
-            run.t[1:], run.loop_error[1:] * 1e6, label=f"{run.time_step * 1e3:g} ms"
-        )
-        axes[1, 1].plot(
-            run.t, run.energy_residual * 1e3, label=f"prototype {run.time_step * 1e3:g} ms"
-        )
+        axes[0, 1].semilogy(t[1:], np.degrees(diff[1:]), label=label)
+        axes[1, 0].semilogy(run.t[1:], run.loop_error[1:] * 1e6, label=label)
+        axes[1, 1].plot(run.t, run.energy_residual * 1e3, label=f"prototype {label}")
     axes[1, 1].plot(ref.t, ref.energy_residual * 1e3, "k", label="explicit (RK5)")
     axes[0, 1].axhline(TARGET_ORIENTATION_DEG, color="r", lw=0.8, ls=":")
     axes[0, 1].set(
@@ -699,6 +730,24 @@ def make_figure(dynamic: DynamicValidation):
     return fig
 
 
+def _plot_orientations(ax, dynamic: DynamicValidation) -> None:
+    """The explicit run's orientation and the prototype's at the step nearest 0.5 ms."""
+    ref = dynamic.reference
+    half = min(dynamic.runs, key=lambda r: abs(r.time_step - 5e-4))
+    for j, name in enumerate(("phi", "theta", "psi")):
+        (line,) = ax.plot(ref.t, np.degrees(ref.x[:, j]), label=f"{name} explicit")
+        ax.plot(
+            half.t,
+            np.degrees(half.x[:, j]),
+            "--",
+            color=line.get_color(),
+            label=f"{name} prototype {half.time_step * 1e3:g} ms",
+        )
+    ax.set(xlabel="t (s)", ylabel="orientation (deg)", title="MP orientation")
+    ax.legend(fontsize=7)
+
+
+# -- the whole validation --------------------------------------------------------------------------
 def validate(
     out_dir,
     *,
@@ -709,7 +758,7 @@ def validate(
     realtime_duration_s: float = 12.0,
     realtime_repeats: int = 3,
     realtime_time_steps: Sequence[float] = (5e-4, 1e-3),
-    realtime_controllers: Sequence[str] = ("ctc", "pd_gravity"),
+    realtime_controllers: Sequence[str] = SPEED_CONTROLLERS,
     realtime_allocators: Sequence[str] | None = None,
     overwrite: bool = False,
 ) -> dict:
@@ -729,20 +778,11 @@ def validate(
     ]
     dynamic = dynamic_validation(params, time_steps=time_steps, duration_s=duration_s)
     foot = dynamic_validation(params, time_steps=(5e-4,), duration_s=duration_s, payload=FOOT)
-    realtime = []
-    for controller in realtime_controllers:
-        for dt in realtime_time_steps:
-            options = dict(
-                duration_s=realtime_duration_s,
-                time_step=dt,
-                repeats=realtime_repeats,
-                controller=controller,
-            )
-            if realtime_allocators is None:
-                realtime.append(realtime_run(params, **options))
-            else:
-                realtime += [realtime_run_on(name, **options) for name in realtime_allocators]
-    report = format_report(static_rows, dynamic, foot.rows[0], realtime)
+    speed = dict(duration_s=realtime_duration_s, repeats=realtime_repeats)
+    realtime = _speed_runs(
+        params, realtime_controllers, realtime_time_steps, realtime_allocators, **speed
+    )
+    report = format_report(validation_findings(static_rows, dynamic, foot.rows[0], realtime))
     figure = make_figure(dynamic)
     with staged_directory(out_dir, overwrite) as stage:
         write_text_atomic(stage / "validation.md", report)
@@ -758,7 +798,21 @@ def validate(
     }
 
 
+def _speed_runs(params, controllers, time_steps, allocators, **options) -> list[dict]:
+    """One speed run per controller and step: here, or once per allocator in a fresh process."""
+    runs = []
+    for controller in controllers:
+        for dt in time_steps:
+            case = dict(options, time_step=dt, controller=controller)
+            if allocators is None:
+                runs.append(realtime_run(params, **case))
+            else:
+                runs += [realtime_run_on(name, **case) for name in allocators]
+    return runs
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The options of ``rspm validate-prototype``."""
     parser = argparse.ArgumentParser(
         prog="validate_prototype",
         description="Validate the Drake virtual prototype against the explicit model.",
@@ -773,7 +827,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     speed = parser.add_argument_group("one speed run in this process, printed as JSON")
     speed.add_argument("--speed-only", action="store_true", help="only run (3) here")
-    speed.add_argument("--controller", default="ctc", choices=("ctc", "pd_gravity"))
+    speed.add_argument("--controller", default="ctc", choices=SPEED_CONTROLLERS)
     speed.add_argument("--time-step", type=float, default=5e-4, help="plant step (s)")
     speed.add_argument("--duration", type=float, default=12.0, help="simulated time (s)")
     speed.add_argument("--repeats", type=int, default=3)
@@ -781,6 +835,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``rspm validate-prototype``: 0 when written (or the speed run printed), 2 on bad input."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.out is None and not args.speed_only:
@@ -817,3 +872,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(result["report"])
     print(f"wrote {', '.join(OUTPUT_FILES)} to {Path(args.out)}")
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -55,9 +55,15 @@ def simulate(params: RobotParams, resolution: int = 121) -> dict:
 
 def write_outputs(data: dict, out: Path) -> None:
     """workspace.png and workspace.md into ``out`` (each written atomically)."""
-    planar, phi_theta, phi_psi = data["planar"], data["phi_theta"], data["phi_psi"]
-    axis_range, single, cubes = data["axis_range"], data["single"], data["cubes"]
+    fig = workspace_figure(data)
+    save_figure(fig, out / "workspace.png", dpi=110)
+    plt.close(fig)
+    write_text_atomic(out / "workspace.md", cube_table(data["cubes"]))
 
+
+def workspace_figure(data: dict):
+    """The two planar conditioning maps (with the operating box) and the single-axis curves."""
+    planar, phi_theta, phi_psi = data["planar"], data["phi_theta"], data["phi_psi"]
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.8))
     for ax, (xlabel, ylabel), image in (
         (axes[0], ("phi (deg)", "theta (deg)"), phi_theta.cond[:, :, 0]),
@@ -71,17 +77,19 @@ def write_outputs(data: dict, out: Path) -> None:
         ax.set_ylabel(ylabel)
         ax.set_title("log10 cond(J_sigma); blank = unreachable/singular")
         fig.colorbar(mesh, ax=ax)
-    for name, cond in single.items():
-        axes[2].semilogy(axis_range, cond, label=f"{name} only")
+    for name, cond in data["single"].items():
+        axes[2].semilogy(data["axis_range"], cond, label=f"{name} only")
     axes[2].set_xlabel("angle (deg)")
     axes[2].set_ylabel("cond(J_sigma)")
     axes[2].set_title("single-axis rotations")
     axes[2].legend()
     axes[2].grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    save_figure(fig, out / "workspace.png", dpi=110)
-    plt.close(fig)
+    return fig
 
+
+def cube_table(cubes) -> str:
+    """workspace.md: reachable fraction and worst conditioning of each cube."""
     lines = [
         "# Workspace of the RSPM (working mode)",
         "",
@@ -91,10 +99,11 @@ def write_outputs(data: dict, out: Path) -> None:
         "",
         "Grid: 13 points per axis. The default operating box is ±30° on each angle.",
     ]
-    write_text_atomic(out / "workspace.md", "\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
+    """``rspm workspace --out DIR``: writes the figure and the table, prints the cubes."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("results/workspace"))
     parser.add_argument("--robot", type=Path, default=None, help="robot YAML (default: paper)")

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from rspm_drake.errors import SimulationError
 from rspm_drake.model import kinematics
 from rspm_drake.model.dynamics import accelerations_unchecked
 from rspm_drake.model.params import RobotParams
@@ -32,6 +35,8 @@ class ExplicitRspmPlant(LeafSystem):
     to tau. ``platform_moment``: moment on the MP about O, world frame (N·m). These two read
     as zero when unconnected. ``state`` = (x, xdot); ``actuated_state`` = (Theta, Thetadot)
     from the IK. Continuous state: (x, xdot).
+
+    Raises SimulationError (during a simulation) when an input is not finite.
     """
 
     def __init__(self, params: RobotParams, x0=None, xdot0=None):
@@ -82,5 +87,13 @@ class ExplicitRspmPlant(LeafSystem):
         s = context.get_continuous_state_vector().CopyToVector()
         tau = np.array(self._tau.Eval(context)) + _input_or_zero(self._disturbance, context)
         moment = np.array(_input_or_zero(self._moment, context))
+        # A non-finite input makes every trial step's error estimate NaN: Drake's error
+        # control would shrink the step forever instead of failing.
+        if not math.isfinite(tau[0] + tau[1] + tau[2] + moment[0] + moment[1] + moment[2]):
+            raise SimulationError(
+                f"the explicit plant's inputs are not finite at t = {context.get_time():.4f} s: "
+                f"tau + joint_disturbance = {tau.tolist()} N·m, platform_moment = "
+                f"{moment.tolist()} N·m"
+            )
         xddot = accelerations_unchecked(self.params, s[:3].copy(), s[3:].copy(), tau, moment)
         derivatives.get_mutable_vector().SetFromVector(np.concatenate([s[3:], xddot]))
