@@ -11,5 +11,9 @@
 | ``ellipsoid`` | (c) invariant-ellipsoid bound on the tracking error |
 | ``error_simulation`` | simulations of the error dynamics and the digital error-model runs |
 | ``model_validation`` | the error model against the full explicit model |
+| ``verification_results`` | what ``rspm verify`` runs and the results of each stage |
+| ``findings`` | the report's verdicts and checks, computed from the results |
+| ``report`` | report.md, sdp_log.csv and results.json, one function per section |
+| ``figures`` | the report's figures |
 | ``verification`` | ``rspm verify``: runs the analyses and writes the report |
 """

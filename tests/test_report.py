@@ -105,6 +105,6 @@ def test_quick_verify_writes_the_report_and_replaces_only_when_asked(tmp_path, q
 
 @pytest.mark.slow
 def test_every_bound_is_at_least_every_simulation(quick_results):
-    for comparison in quick_results.bounds.values():
+    for comparison in quick_results.bounds.comparisons.values():
         for value in comparison.simulated.values():
             assert value <= comparison.ellipsoid.bound

@@ -1,0 +1,591 @@
+"""What ``rspm verify`` concludes, as data: each claim of the paper the analyses speak to,
+with the numbers its verdict is computed from and the results it rests on.
+
+Every finding is a small frozen dataclass (``claim``, ``verdict``, the numbers, the evidence
+objects) computed from :class:`~rspm_drake.analysis.verification_results.VerificationResults`
+by :func:`judge`; :mod:`rspm_drake.analysis.report` puts them into words. The verdicts:
+
+- "proved": a certificate, re-checked;
+- "proved (sampled set)": over the sampled models and poses, under the stated assumptions;
+- "proved (stated assumptions)" / "proved only if the error stays in the tube": a bound
+  whose assumptions hold, or hold only while the error stays in the tube;
+- "supported by simulation only";
+- "not supported (...)": the evidence named goes against it;
+- "refuted": a counterexample;
+- "not proved" / "not verified here".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rspm_drake.analysis import lyapunov, setups
+from rspm_drake.analysis.verification_results import (
+    FAMILY_RUNS,
+    VerificationResults,
+    box_text,
+    has_noise,
+    scenario_key,
+)
+from rspm_drake.paper import REDUCTION_CLAIMS, ReductionClaim
+
+PROVED = "proved"
+PROVED_SAMPLED = "proved (sampled set)"
+PROVED_ASSUMPTIONS = "proved (stated assumptions)"
+PROVED_IN_TUBE = "proved only if the error stays in the tube"
+SIMULATION_ONLY = "supported by simulation only"
+NOT_SUPPORTED_SIMULATION = "not supported (simulation)"
+NOT_SUPPORTED_SAMPLED = "not supported (sampled-data analysis)"
+NOT_SUPPORTED_SAMPLED_AND_SIMULATION = "not supported (sampled-data analysis and simulation)"
+REFUTED = "refuted"
+NOT_PROVED = "not proved"
+NOT_VERIFIED = "not verified here"
+
+# The families of the robust-stability claims and the controllers they stand for.
+ROBUST_STABILITY_TITLES = {"pc": "PC (proof variant)", "ctc": "CTC", "smc_sector": "SMC"}
+# A torque that steps by more than this from one tick to the next is alternating, N·m ...
+TORQUE_STEP_NM = 1.0
+# ... and a run with such steps on more than this share of its ticks is a sampled-data limit
+# cycle (chatter), not a transient.
+CHATTER_SHARE = 0.1
+# A simulated reduction this many points below the claimed one still supports the claim.
+REDUCTION_SLACK_POINTS = 7.5
+
+
+# -- the verdict table ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PrintedEquationFinding:
+    """Eq. (50) as printed, BᵀP + PBᵀ = -Υ, has a positive-definite solution."""
+
+    claim: str
+    verdict: str
+    has_pd_solution: bool
+    eigenvalues: np.ndarray  # of the (unique) solution's symmetric part
+    argument: str  # the proof lyapunov.analyze_printed_equation used
+
+
+@dataclass(frozen=True)
+class CorrectedEquationFinding:
+    """The corrected Eq. (50), (-B)ᵀP + P(-B) = -Υ, gives P ≻ 0."""
+
+    claim: str
+    verdict: str
+    P: np.ndarray
+    eigenvalues: np.ndarray
+    residual: float  # max |(-B)ᵀP + P(-B) + Υ|
+
+    @property
+    def is_identity(self) -> bool:
+        """P = Υ/(2B) = I, as for the paper's B = 10 I, Υ = 20 I."""
+        return bool(np.allclose(self.P, np.eye(len(self.P)), rtol=0.0, atol=1e-12))
+
+
+@dataclass(frozen=True)
+class QuadraticFormFinding:
+    """A quadratic form of V̇_C is negative definite (the text after Eq. (55))."""
+
+    claim: str
+    verdict: str
+    form: lyapunov.QuadraticFormVerdict
+
+
+@dataclass(frozen=True)
+class LiteralLawFinding:
+    """Eq. (55) follows from Eqs. (52)-(54) with the law as printed."""
+
+    claim: str
+    verdict: str
+    # largest value of the literal law's leftover 2 Σ etâ_j h_j (1 - s_j(h)) in V̇_C along the
+    # error-model run (> 0: V̇_C exceeds Eq. (55)'s form; nan: no run to read it from)
+    leftover_peak: float
+    error_model_run: object | None  # error_simulation.ErrorModelRun, upper-bound model
+    error_model_decrease: lyapunov.DecreaseReport | None
+    explicit_run: object | None  # RunResult of the full explicit model
+    explicit_decrease: lyapunov.DecreaseReport | None
+
+
+@dataclass(frozen=True)
+class DecreaseFinding:
+    """Assumption 1: V̇_C < 0 with the paper's gains."""
+
+    claim: str
+    verdict: str
+    form: lyapunov.QuadraticFormVerdict  # M of V̇_C = ζᵀMζ + Pi, proof variant
+    decoupling_kp: float  # the Kp (times I) for which M ≺ 0
+    decoupled_max_eigenvalue: float  # M's largest eigenvalue with that Kp
+    explicit_decrease: lyapunov.DecreaseReport | None  # upper-bound model, no noise
+
+
+@dataclass(frozen=True)
+class RobustStabilityFinding:
+    """A law's closed loop is stable for every model of the paper's box."""
+
+    claim: str
+    verdict: str
+    family: str
+    certified: bool  # a CQLF was found at r = 1 and passed its numpy re-check
+    n_samples: int  # error-system matrices the CQLF covers
+    t_opt: float  # the SDP's optimal t (< 0: strict decrease)
+    recheck: float  # worst normalised LMI eigenvalue over every sample (< 0 certifies)
+    radius: float  # the certified radius (1 = the paper's box)
+    margin_ratio: float
+
+
+@dataclass(frozen=True)
+class TdeFinding:
+    """SMC + TDE is robust to the model uncertainty of the box."""
+
+    claim: str
+    verdict: str
+    certified_at_box: bool  # the delay-estimate recursion has a CQLF at r = 1
+    radius: float  # certified radius of that recursion
+    destabilizing: dict | None  # the frozen perturbation with spectral radius > 1
+    radius_along: dict  # scenario key -> max over the trajectory of ρ(I - Δ(x_d(t)))
+    sampled_radii: dict  # margin model -> largest |z| of the sampled loop over the points
+    explicit_run: object | None  # RunResult, upper-bound scenario
+    torque_step_nm: float  # largest per-tick torque step of that run
+    torque_step_share: float  # share of its ticks with a step above TORQUE_STEP_NM
+
+    @property
+    def unstable_models(self) -> list[str]:
+        """Margin models whose sampled loop has a pole on or outside the unit circle."""
+        return [model for model, rho in self.sampled_radii.items() if rho >= 1.0]
+
+
+@dataclass(frozen=True)
+class DisturbanceBoundFinding:
+    """The PC's tracking error stays bounded under the disturbance."""
+
+    claim: str
+    verdict: str
+    bound: float  # invariant-ellipsoid bound on ‖e‖, rad
+    nu_bar: float  # the input bound it holds for, rad/s²
+    tube_consistent: bool  # the bound lies in the tube ν̄ was taken over, and in the box
+    explicit_run: object | None  # RunResult of the disturbance scenario
+
+
+@dataclass(frozen=True)
+class ErrorComparison:
+    """Max ‖e‖ of two controllers in one scenario and the relative reduction."""
+
+    better_deg: float
+    worse_deg: float
+
+    @property
+    def change_percent(self) -> float:
+        """100 (1 - better / worse): how much lower ``better``'s max error is."""
+        return 100.0 * (1.0 - self.better_deg / self.worse_deg)
+
+
+@dataclass(frozen=True)
+class ReductionFinding:
+    """A reduction of the max error norm claimed by the paper (``paper.REDUCTION_CLAIMS``)."""
+
+    claim: str
+    verdict: str
+    source: ReductionClaim
+    threshold_percent: float  # the smallest simulated reduction that supports the claim
+    explicit: ErrorComparison | None  # runs of the full explicit model (judged first)
+    error_model: ErrorComparison | None
+
+    @property
+    def change_percent(self) -> float:
+        """The reduction the verdict is judged on: the explicit runs', else the error
+        model's."""
+        return (self.explicit or self.error_model).change_percent
+
+
+@dataclass(frozen=True)
+class RlpmFinding:
+    """Observer + controller stability of the RLPM: no certificate here."""
+
+    claim: str
+    verdict: str
+
+
+def printed_equation(r: VerificationResults) -> PrintedEquationFinding:
+    """Eq. (50) as printed: refuted when no positive-definite solution exists."""
+    printed = r.equations.printed
+    return PrintedEquationFinding(
+        "Eq. (50) as printed (Bᵀ P + P Bᵀ = -Υ, B positive definite) has a symmetric "
+        "positive-definite solution P",
+        PROVED if printed.has_pd_solution else REFUTED,
+        printed.has_pd_solution,
+        printed.eigenvalues,
+        printed.argument,
+    )
+
+
+def corrected_equation(r: VerificationResults) -> CorrectedEquationFinding:
+    """The corrected Eq. (50): proved when its solution P is positive definite."""
+    solution = r.equations.lyapunov_solution
+    return CorrectedEquationFinding(
+        "the backstepping Lyapunov equation gives P ≻ 0 (corrected: (-B)ᵀP + P(-B) = -Υ)",
+        PROVED if solution.positive_definite else REFUTED,
+        solution.P,
+        solution.eigenvalues,
+        solution.residual,
+    )
+
+
+def cross_term(r: VerificationResults) -> QuadraticFormFinding:
+    """-2 z̄ᵀP(Kd z2 + (Kp + B²) z1) negative definite: refuted by a positive eigenvalue."""
+    form = r.equations.cross_term_form
+    return QuadraticFormFinding(
+        "-2 z̄ᵀP (Kd z2 + (Kp + B²) z1) is negative definite for positive-definite Kp, Kd "
+        "(text after Eq. (55))",
+        PROVED if form.negative_definite else REFUTED,
+        form,
+    )
+
+
+def literal_law(r: VerificationResults) -> LiteralLawFinding:
+    """Eq. (55) with the literal law: refuted where its leftover term in V̇_C is positive."""
+    key = ("upper", "pc_literal", has_noise("upper"))
+    decrease = r.error_model.decrease.get(key)
+    explicit_decrease = r.explicit.decrease.get(key)
+    logged = decrease if decrease is not None else explicit_decrease
+    peak = np.nan if logged is None else float(logged.terms["literal_leftover"].max())
+    return LiteralLawFinding(
+        "Eq. (55) follows from Eqs. (52)-(54) with the law as printed, delta_a = -h - etâ ⊙ s(h)",
+        REFUTED if peak > 0.0 else NOT_VERIFIED,
+        peak,
+        r.error_model.runs.get(key),
+        decrease,
+        r.explicit.runs.get(key),
+        explicit_decrease,
+    )
+
+
+def assumption_1(r: VerificationResults) -> DecreaseFinding:
+    """Assumption 1's V̇_C < 0: refuted by a positive eigenvalue of M."""
+    form = r.equations.true_form
+    return DecreaseFinding(
+        "Assumption 1 (etȧ = 0): V̇_C < 0 with the paper's gains (Kp = Kd = 220 I, B = 10 I, "
+        "Υ = 20 I)",
+        PROVED if form.negative_definite else REFUTED,
+        form,
+        r.equations.decoupling_kp,
+        float(r.equations.decoupled_form.eigenvalues.max()),
+        r.explicit.decrease.get(("upper", "pc", False)),
+    )
+
+
+def robust_stability(r: VerificationResults) -> list[RobustStabilityFinding]:
+    """Each law's stability over the box: proved (sampled set) with a re-checked CQLF at
+    r = 1 and a certified radius >= 1."""
+    found = []
+    for family, title in ROBUST_STABILITY_TITLES.items():
+        if family not in r.robustness.radii:
+            continue
+        radius, common = r.robustness.radii[family], r.robustness.cqlf[family]
+        certified = bool(common.certified and common.worst_recheck < 0.0)
+        found.append(
+            RobustStabilityFinding(
+                f"{title}: the closed loop is stable for every model in the paper's "
+                f"{box_text(short=True)} box (the mismatch a time-varying Δ(x))",
+                PROVED_SAMPLED if certified and radius.radius >= 1.0 else NOT_PROVED,
+                family,
+                certified,
+                common.n_matrices,
+                common.t_opt,
+                common.worst_recheck,
+                radius.radius,
+                radius.margin_ratio,
+            )
+        )
+    return found
+
+
+def sampled_radius(r: VerificationResults, controller: str, model: str) -> float:
+    """max |z| of the sampled loops of ``controller`` with ``model`` over the margin points
+    (nan if none was linearized)."""
+    values = [
+        row.sampled.spectral_radius
+        for row in r.margins.rows
+        if row.controller == controller and row.model_name == model
+    ]
+    return max(values) if values else np.nan
+
+
+def torque_steps(result) -> tuple[float, float]:
+    """(largest |tau_i(k+1) - tau_i(k)| (N·m), share of ticks with a step above
+    ``TORQUE_STEP_NM``) of a run: a torque that alternates from tick to tick is a
+    sampled-data limit cycle. (nan, nan) for a missing or one-sample run."""
+    if result is None or len(result.tau) < 2:
+        return np.nan, np.nan
+    steps = np.abs(np.diff(result.tau, axis=0)).max(axis=1)
+    return float(steps.max()), float(np.mean(steps > TORQUE_STEP_NM))
+
+
+def smc_tde(r: VerificationResults) -> TdeFinding | None:
+    """SMC + TDE over the box: not supported once a sampled loop is unstable (and the
+    explicit run chatters), else proved with a certified radius >= 1."""
+    if "smc_tde" not in r.robustness.radii:
+        return None
+    radius = r.robustness.radii["smc_tde"]
+    sampled = {model: sampled_radius(r, "smc_tde", model) for model in r.config.margin_models}
+    sampled = {model: rho for model, rho in sampled.items() if np.isfinite(rho)}
+    explicit = r.explicit.runs.get(("upper", "smc_tde", has_noise("upper")))
+    step, share = torque_steps(explicit)
+    chatter = explicit is not None and share > CHATTER_SHARE
+    unstable = any(rho >= 1.0 for rho in sampled.values())
+    if unstable:
+        verdict = NOT_SUPPORTED_SAMPLED_AND_SIMULATION if chatter else NOT_SUPPORTED_SAMPLED
+    elif radius.radius < 1.0:
+        verdict = SIMULATION_ONLY
+    else:
+        verdict = PROVED_SAMPLED
+    return TdeFinding(
+        "SMC + TDE is robust to the model uncertainty of the box",
+        verdict,
+        bool(r.robustness.cqlf["smc_tde"].certified),
+        radius.radius,
+        radius.destabilizing,
+        dict(r.error_model.tde_radius_along),
+        sampled,
+        explicit,
+        step,
+        share,
+    )
+
+
+def disturbance_bound(r: VerificationResults) -> DisturbanceBoundFinding | None:
+    """The PC's bounded error under disturbance: proved under the stated assumptions when
+    the bound lies inside its own tube and the sampled box."""
+    comparison = r.bounds.comparisons.get(("disturbance", "pc"))
+    if comparison is None:
+        return None
+    return DisturbanceBoundFinding(
+        "PC: bounded tracking error under bounded disturbance and fast-varying "
+        "uncertainty (Assumption 2, 'gains large enough')",
+        PROVED_ASSUMPTIONS if comparison.tube_consistent else PROVED_IN_TUBE,
+        comparison.ellipsoid.bound,
+        comparison.nu_bar,
+        comparison.tube_consistent,
+        r.explicit.runs.get(("disturbance", "pc", has_noise("disturbance"))),
+    )
+
+
+def reduction(r: VerificationResults, claim: ReductionClaim) -> ReductionFinding | None:
+    """A claimed reduction of the max error: supported by simulation when the runs reduce it
+    by at least the claim less ``REDUCTION_SLACK_POINTS``."""
+    key = scenario_key(claim.row)
+    noisy = has_noise(key)
+    model = [r.error_model.runs.get((key, name, noisy)) for name in (claim.better, claim.worse)]
+    full = [r.explicit.runs.get((key, name, noisy)) for name in (claim.better, claim.worse)]
+    error_model = None
+    if all(run is not None for run in model):
+        error_model = ErrorComparison(model[0].max_error_deg, model[1].max_error_deg)
+    explicit = None
+    if all(run is not None and run.stable for run in full):
+        explicit = ErrorComparison(*(run.metrics.max_error_deg for run in full))
+    if explicit is None and error_model is None:
+        return None
+    threshold = 100.0 * claim.fraction - REDUCTION_SLACK_POINTS
+    change = (explicit or error_model).change_percent
+    verdict = SIMULATION_ONLY if change >= threshold else NOT_SUPPORTED_SIMULATION
+    return ReductionFinding(claim.text, verdict, claim, threshold, explicit, error_model)
+
+
+def rlpm() -> RlpmFinding:
+    """The RLPM's observer + controller stability: shown by simulation only (the Table V
+    runs of ``rspm reproduce`` and the ankle tests), no certificate."""
+    return RlpmFinding("observer + controller stability, Eqs. (66)-(68) (RLPM)", SIMULATION_ONLY)
+
+
+# -- section checks -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BoundCheck:
+    """An invariant-ellipsoid bound against the simulations and the explicit-plant run."""
+
+    covers_simulations: bool  # bound >= every simulated max ‖e‖ (to 1e-9 relative)
+    explicit_run: object | None  # RunResult of the controller the family stands for
+    explicit_within: bool | None  # its max ‖e‖ <= the bound (None: no stable run)
+
+
+@dataclass(frozen=True)
+class PhaseLoss:
+    """Phase margin lost to the zero-order hold, one controller with one model."""
+
+    controller: str
+    model: str
+    continuous_deg: float  # smallest loop-at-a-time PM over the margin points
+    sampled_deg: float
+    crossover: float  # rad/s, of the continuous loop with the smallest PM
+    predicted_deg: float  # ω_c T / 2: the hold's first-order phase loss at that crossover
+
+    @property
+    def loss_deg(self) -> float:
+        return self.continuous_deg - self.sampled_deg
+
+
+@dataclass(frozen=True)
+class SdpGroup:
+    """The SDPs of one kind: how many, how long, how many passed the re-check."""
+
+    name: str
+    count: int
+    solve_time_s: float
+    wall_time_s: float
+    passed: int  # re-check < 0 (accepted)
+    worst_passing: float  # largest passing re-check (-inf if none passed)
+    statuses: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """A certificate the report claims, with the numpy re-check of its SDP solution."""
+
+    what: str
+    recheck: float  # worst normalised LMI eigenvalue over the whole sample set (< 0: holds)
+
+
+def bound_check(r: VerificationResults, key: tuple) -> BoundCheck:
+    """The bound of (scenario key, family) ``key`` against its simulations and run."""
+    scenario, family = key
+    comparison = r.bounds.comparisons[key]
+    bound = comparison.ellipsoid.bound
+    covers = all(value <= bound * (1 + 1e-9) for value in comparison.simulated.values())
+    full = r.explicit.runs.get((scenario, FAMILY_RUNS.get(family, ""), has_noise(scenario)))
+    within = None
+    if full is not None and full.stable:
+        within = bool(np.radians(full.metrics.max_error_deg) <= bound)
+    return BoundCheck(covers, full, within)
+
+
+def phase_losses(r: VerificationResults) -> list[PhaseLoss]:
+    """Per controller and model with every loop stable: the smallest loop-at-a-time phase
+    margin over the margin points, continuous and sampled, and the hold's ω_c T / 2."""
+    groups: dict = {}
+    for row in r.margins.rows:
+        groups.setdefault((row.controller, row.model_name), []).append(row)
+    found = []
+    for (controller, model), group in groups.items():
+        continuous = [row.continuous for row in group if row.continuous is not None]
+        if not continuous or not all(s.stable for s in continuous):
+            continue
+        if not all(row.sampled.stable for row in group):
+            continue
+        worst = min(continuous, key=lambda s: s.min_phase_margin())
+        crossover = worst.crossover_of_min_phase_margin()
+        period = setups.paper_controller(controller).period_s
+        found.append(
+            PhaseLoss(
+                controller,
+                model,
+                min(s.min_phase_margin() for s in continuous),
+                min(row.sampled.min_phase_margin() for row in group),
+                crossover,
+                float(np.degrees(crossover * period / 2.0)),
+            )
+        )
+    return found
+
+
+def sdp_groups(r: VerificationResults) -> list[SdpGroup]:
+    """Every SDP solved, grouped as :meth:`VerificationResults.sdp_records` names them."""
+    grouped: dict = {}
+    for group, record in r.sdp_records():
+        grouped.setdefault(group, []).append(record)
+    found = []
+    for name, records in grouped.items():
+        passing = [record.recheck for record in records if record.recheck < 0.0]
+        found.append(
+            SdpGroup(
+                name,
+                len(records),
+                sum(record.solve_time_s for record in records),
+                sum(record.wall_time_s for record in records),
+                len(passing),
+                max(passing, default=-np.inf),
+                tuple(sorted({record.status for record in records})),
+            )
+        )
+    return found
+
+
+def certificates(r: VerificationResults) -> list[Certificate]:
+    """Every certificate the report claims from an SDP: each CQLF found at r = 1 and each
+    finite invariant-ellipsoid bound, with the re-check of the solution it rests on."""
+    found = [
+        Certificate(f"CQLF at r = 1, {family}", result.worst_recheck)
+        for family, result in r.robustness.cqlf.items()
+        if result.certified
+    ]
+    found += [
+        Certificate(f"invariant ellipsoid, {scenario}/{family}", c.ellipsoid.recheck)
+        for (scenario, family), c in r.bounds.comparisons.items()
+        if np.isfinite(c.ellipsoid.bound)
+    ]
+    return found
+
+
+# -- everything -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Findings:
+    """Every finding of the report (a claim the run could not speak to is None)."""
+
+    printed_equation: PrintedEquationFinding
+    corrected_equation: CorrectedEquationFinding
+    cross_term: QuadraticFormFinding
+    literal_law: LiteralLawFinding
+    assumption_1: DecreaseFinding
+    robust_stability: tuple[RobustStabilityFinding, ...]
+    smc_tde: TdeFinding | None
+    disturbance_bound: DisturbanceBoundFinding | None
+    reduction: ReductionFinding | None
+    rlpm: RlpmFinding
+    bound_checks: dict  # (scenario key, family) -> BoundCheck
+    phase_losses: tuple[PhaseLoss, ...]
+    sdp_groups: tuple[SdpGroup, ...]
+    certificates: tuple[Certificate, ...]
+
+    @property
+    def verdicts(self) -> list:
+        """The verdict table's findings, in the report's order."""
+        rows = [
+            self.printed_equation,
+            self.corrected_equation,
+            self.cross_term,
+            self.literal_law,
+            self.assumption_1,
+            *self.robust_stability,
+            self.smc_tde,
+            self.disturbance_bound,
+            self.reduction,
+            self.rlpm,
+        ]
+        return [row for row in rows if row is not None]
+
+    def robust_stability_of(self, family: str) -> RobustStabilityFinding | None:
+        """The robust-stability finding of ``family`` (None if it was not analysed)."""
+        return next((f for f in self.robust_stability if f.family == family), None)
+
+
+def judge(results: VerificationResults) -> Findings:
+    """Every finding of ``results``.
+
+    Parameters
+    ----------
+    results : VerificationResults
+        What ``verification.run_verification`` returned.
+    """
+    return Findings(
+        printed_equation=printed_equation(results),
+        corrected_equation=corrected_equation(results),
+        cross_term=cross_term(results),
+        literal_law=literal_law(results),
+        assumption_1=assumption_1(results),
+        robust_stability=tuple(robust_stability(results)),
+        smc_tde=smc_tde(results),
+        disturbance_bound=disturbance_bound(results),
+        reduction=reduction(results, REDUCTION_CLAIMS[0]),
+        rlpm=rlpm(),
+        bound_checks={key: bound_check(results, key) for key in results.bounds.comparisons},
+        phase_losses=tuple(phase_losses(results)),
+        sdp_groups=tuple(sdp_groups(results)),
+        certificates=tuple(certificates(results)),
+    )

@@ -1,0 +1,795 @@
+"""The words of ``rspm verify``: report.md, sdp_log.csv and results.json from the results
+(:mod:`~rspm_drake.analysis.verification_results`) and the findings
+(:mod:`~rspm_drake.analysis.findings`).
+
+Each section of the report is one short function returning its Markdown parts; nothing here
+judges: verdicts and checks come from :func:`rspm_drake.analysis.findings.judge`.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import io
+import json
+
+import numpy as np
+
+from rspm_drake.analysis import error_simulation, margins, setups
+from rspm_drake.analysis.findings import (
+    CorrectedEquationFinding,
+    DecreaseFinding,
+    DisturbanceBoundFinding,
+    Findings,
+    LiteralLawFinding,
+    PrintedEquationFinding,
+    QuadraticFormFinding,
+    ReductionFinding,
+    RlpmFinding,
+    RobustStabilityFinding,
+    TdeFinding,
+    judge,
+    torque_steps,
+)
+from rspm_drake.analysis.verification_results import (
+    FAMILY_TITLES,
+    SCENARIO_FILES,
+    VerificationResults,
+    box_text,
+    has_noise,
+)
+from rspm_drake.paper import TABLE_IV
+
+INTRO = (
+    "Paper: Ahmadi et al., Robotica 2024, Eqs. (36)-(56). Robot: the paper's (nominal plant); "
+    "controllers: the laws of `rspm_drake.control.laws` with the Table III gains, periods, "
+    "trajectories, model uncertainty, noise and disturbance of the shipped scenario files "
+    "(`rspm_drake/scenarios/*.yaml`). Every SDP was solved with Clarabel (cvxpy) and "
+    "accepted only after a numpy re-check of every LMI over the whole sample set "
+    "(`sdp_log.csv`). Runs of the full explicit model use "
+    '`rspm_drake.simulation.run.simulate(..., plant="explicit")`, the digital controllers of '
+    "the toolkit."
+)
+MISPRINTS = [
+    ["Eq. (50)", "Bᵀ P + P Bᵀ = -Υ with B positive definite (the text calls B Hurwitz)",
+     "(-B)ᵀ P + P(-B) = -Υ: -B is Hurwitz, P = Υ/(2B) = I"],
+    ["Eq. (52), first line", "V̇_z1 = -z1ᵀ B z1",
+     "z1ᵀ ż1 = -z1ᵀ B z1 + z1ᵀ z̄, since ż1 = z̄ - B z1 (Eq. (48))"],
+    ["Eq. (52), last line", "z̄ᵀ(BᵀP + PBᵀ) z̄ = -z̄ᵀ Υ z̄",
+     "2 z̄ᵀ P B z̄ = +z̄ᵀ Υ z̄ with the corrected P (ż̄ contains +B z̄, Eq. (49))"],
+    ["Eqs. (53), (56)", "delta_a = -h - etâ ⊙ s(h)",
+     "both: 'proof' (-h - etâ, for which the h-E terms cancel) and 'literal'"],
+    ["Eq. (55)", "quadratic part -2z̄ᵀP(Kd z2 + (Kp+B²)z1) - 2hᵀh - z̄ᵀΥz̄",
+     "ζᵀMζ of `rspm_drake.analysis.lyapunov.vdot_quadratic_form`, derived from Eqs. (42)-(49)"],
+    ["after Eq. (55)", "-2z̄ᵀP(Kd z2 + (Kp+B²)z1) is negative definite",
+     "it is indefinite (see the verdicts)"],
+    ["Eq. (39)", "eta treated as an external signal",
+     "eta = (Δ - I)(a_r - xddot_d) - Δν depends on a_r, hence on etâ: the Δ-form error "
+     "dynamics keep that loop"],
+]  # fmt: skip
+EQ50_PROOF = (
+    "Proof for any positive-definite B: a symmetric solution X also solves the transposed "
+    "equation XB + BX = -Υ; adding the two, S X + X S = -Υ with S = (B + Bᵀ)/2 ≻ 0. In S's "
+    "eigenbasis X̃_ij = -Ῡ_ij/(λ_i + λ_j): the Hadamard product of -Ῡ ≺ 0 and the Cauchy "
+    "matrix [1/(λ_i + λ_j)] ≻ 0, so X ≺ 0 (Schur product theorem; the Lyapunov inertia "
+    "theorem for the anti-Hurwitz S). No positive-definite solution exists."
+)
+VC_TEXT = (
+    "Exactly, from Eqs. (42)-(49) with etâdot = 2 Ga h and delta_a = -h - etâ: "
+    "V̇_C = ζᵀMζ + Pi, ζ = (z1, z̄), Pi = -Eᵀ Ga⁻¹ etȧ, with "
+    "M = [[-B, ½I + NᵀP], [·, sym(2P(B - Kd)) - 2P²]], N = Kd B - Kp - B². "
+    "The paper's claim V̇_C < 0 under Assumption 1 needs M ≺ 0."
+)
+VC_RUNS_TEXT = (
+    "V_C along PC runs of the error model (the digital law, Δ(t) and ν(t) along the phi "
+    "trajectory, the scenario's own noise sequence). V̇_C (central differences) is "
+    "split into the quadratic term ζᵀMζ, the literal law's leftover, Pi and the residual "
+    "(noise, the Euler adaptation update, finite differences); each interval where V_C "
+    "increases is attributed to the term with the largest positive integral over it."
+)
+VC_REAL_TEXT = (
+    "V_C along PC runs of the full explicit model (`lyapunov.decrease_along_run`): z1, z2 "
+    "from the plant's state, a_r of Eq. (37) from the state the law measured (noise "
+    "included) and the etâ it used (the logged internal state, aligned to the ticks by "
+    "replaying the law's update: lag and replay difference shown), eta = xddot - a_r with "
+    "xddot the forward difference of the plant's rate over each hold interval. 'no noise' "
+    "is the same scenario with its noise removed, to separate the noise's share."
+)
+ROBUSTNESS_TEXT = (
+    "Error dynamics (e = x_d - x, Δ = H⁻¹Ĥ, ν = Ĥ⁻¹[(H - Ĥ)xddot_d + (C - Ĉ)xdot + G - Ĝ - d]):"
+    " ë = -Δ(a - xddot_d) + Δν for every law of the form tau = Ĥa + Ĉxdot + Ĝ; the feedback "
+    "matrices are the Jacobians of the laws of `control_laws`. Assumptions: "
+    "(i) Δ(x(t)) stays in the convex hull of the sampled set; (ii) ‖ν(t)‖ <= its maximum "
+    "over the trajectory tube (the error stays in the tube); (iii) SMC's sat is the "
+    "time-varying gain diag(k), k_i in [0, 1/phi_b] (exact) or its linear region; (iv) the "
+    "TDE analysis is the classical acceleration-error recursion with Ĥ and the plant's "
+    "C xdot + G held over one period; (v) the sampled-data families hold Δ and ν over a "
+    "tick. Radius r scales the box about the nominal model (r = 1: {box}, the models of the "
+    "upper- and lower-bound scenario files); the margin ratio is the certified r, as "
+    "MATLAB's robstab reports it. The destabilizing search looks for a frozen (constant) Δ "
+    "with an unstable error system on the perimeters of the scaled boxes, at every sampled "
+    "pose; where it lands on a near-singular pose of the perturbed model (large "
+    "cond(J_sigma)), the limit is the model description breaking down (Ĥ unbounded), not "
+    "the law. Samples: "
+)
+BOUNDS_TEXT = (
+    "Invariant ellipsoid {ξᵀY⁻¹ξ <= 1} for ‖ν‖ <= ν̄ (S-procedure, decay rate α swept): since "
+    "ξ(0) = 0 lies inside, ‖e(t)‖ <= the bound for all t. Simulations of the same uncertain "
+    "linear system: along the trajectory (Δ(t), ν(t) of the scenario), the frozen worst-case "
+    "(peak-to-peak) input, and random switching of Δ with worst-case inputs. ν̄ is the "
+    "maximum over a tube around the trajectory (in brackets: on the trajectory alone); the "
+    "tube starts at ±3°, ±30°/s and is grown to the ellipsoid's own bounds on e and edot "
+    "until it contains them (a fixed point: the bound scales linearly in ν̄), so assumption "
+    "(ii) is met, up to ±10°, ±300°/s; 'not reached' marks a bound that outgrows its tube "
+    "(ν grows with the rate through C xdot), which then holds only while the error stays in "
+    "the tube shown. The last column checks that x_d plus the bound stays in the ±25° box "
+    "where Δ was sampled (assumption (i))."
+)
+RUNS_TEXT = (
+    "Runs of every controller of the shipped scenarios (as shipped: the upper and "
+    "lower rows with their noise), max / mean ‖e‖ in degrees: the error model (1 kHz "
+    "digital law, sat and s(h) nonlinear), the full explicit model, and the paper's "
+    "Table IV (the prototype runs are those of `rspm reproduce`):"
+)
+VALIDATION_TEXT = (
+    "The error model (Δ and ν evaluated on x_d, not on x) against runs of the full "
+    'explicit model (`simulate(..., plant="explicit")`: the same digital law, gains, '
+    "controller model, trajectory, disturbance and noise sequence), over the samples "
+    "both have; for the PC also the estimate etâ (rad/s², largest difference of the "
+    "largest value):"
+)
+MARGINS_TEXT = (
+    "Frozen-time linearization at points of the phi trajectory (x = x_d, xdot = xdot_d; the "
+    "PC's etâ frozen at -ν, the value that cancels the model error there; the TDE's history "
+    "at the previous sample of the trajectory); plant: the explicit model (nominal); "
+    "controller: the law of `control_laws` with its model (nominal, upper or lower bound), "
+    "differentiated as it runs. Two loops side by side: **continuous** (the law read as a "
+    "continuous-time controller, the usual analysis; it ignores the sampling) and "
+    "**sampled** (exact: the plant discretized with its zero-order hold at T = 1 ms, "
+    '`control.c2d(..., method="zoh")`, closed with the discrete law: x(t_k) sampled, the '
+    "torque held on [t_k, t_k+1); SMC + TDE exists only there). The hold costs about "
+    "ω_c T/2 of phase at the crossover ω_c (table below). Loop at a time at the actuator "
+    "inputs, L = -KP, in s or in z = e^{jωT} up to the Nyquist frequency π/T. The open-loop "
+    "plant is unstable (gravity), so each loop has a *lower* gain margin (the loop gain may "
+    "drop by that factor); the continuous upper one is infinite when the phase never crosses "
+    "-180° again, the sampled one is finite (at the latest at π/T, where L is real). Minimum "
+    "over the three channels. Sampled margins come from python-control's frequency-response "
+    "(FRD) method on a dense grid plus the points z = ±1 (its polynomial method in z is "
+    "numerically unreliable for these loops, whose poles cluster near z = 1); 'PM check' is "
+    "this module's own Brent-refined sweep. Stability: max Re λ of the continuous loop, max "
+    "|z| of the sampled one (< 1: stable). "
+)
+SDP_TEXT = (
+    "Solver: Clarabel via cvxpy. Every solve with its status, solver and wall times and "
+    "re-check is in `sdp_log.csv`; a solve whose re-check is >= 0 was not accepted (a "
+    "failed bisection step, or a cutting-plane round that added constraints)."
+)
+RLPM_EVIDENCE = (
+    "no certificate here: Eq. (68) bounds V̇_T only under τ̇_e ≈ 0 and an exact model, "
+    "and the paper's Eq. (69) carries the wrong sign for its own τ_e = τ_rl - τ_r (the "
+    "toolkit adds τ_rl - ξ_e). The evidence is the Table V runs of `rspm reproduce` "
+    "(reproduction report, '../report.md' when written by it): the RLPM on the "
+    "prototype with the hysteretic ankle, nominal and upper-bound model + noise; and "
+    "tests/test_ankle.py, where ξ_e converges at the rate K predicts (Eq. (65))"
+)
+# The header of each table of the report.
+FORM_HEADER = ["quadratic form", "eigenvalues (min, max)", "negative definite",
+               "witness e, edot (rad, rad/s)"]  # fmt: skip
+DECREASE_HEADER = ["scenario", "controller", "noise", "max / mean ‖e‖ (°)",
+                   "time V_C increases", "where and why"]  # fmt: skip
+ESTIMATE_HEADER = ["scenario", "controller", "noise", "lag (ticks)", "replay difference"]
+RADIUS_HEADER = ["family", "CQLF at r = 1", "certified radius (margin ratio)", "first failed r",
+                 "destabilizing frozen perturbation (upper bound)", "SDP time (s)"]  # fmt: skip
+BOUND_HEADER = ["scenario", "family", "ν̄ (rad/s²)", "tube", "bound ‖e‖ (°)",
+                "bound ‖edot‖ (°/s)", "α (1/s)", "re-check", "simulated max ‖e‖ (°)",
+                "bound >= simulation", "explicit-plant max ‖e‖ (°)",
+                "x_d + bound in the ±25° box"]  # fmt: skip
+RUNS_HEADER = ["scenario", "controller", "error model", "explicit model",
+               "largest torque step per tick (N·m)", "paper (Table IV)"]  # fmt: skip
+VALIDATION_HEADER = ["scenario", "controller", "model (inertia, kinematic scale)", "noise",
+                     "duration (s)", "explicit max ‖e‖ (°)", "error model max ‖e‖ (°)",
+                     "max abs(Δ‖e‖) (°)", "max ‖Δe‖ (°)",
+                     "etâ: max ‖Δetâ‖ of max ‖etâ‖"]  # fmt: skip
+PHASE_LOSS_HEADER = ["controller", "model", "PM continuous (°)", "PM sampled (°)", "loss (°)",
+                     "ω_c (rad/s)", "ω_c T/2 (°)"]  # fmt: skip
+MARGIN_HEADER = ["controller", "model", "t (s)", "continuous: max Re λ (1/s)",
+                 "PM (°) at ω_c (rad/s)", "GM low / high", "disk margin", "max σ(S)",
+                 "sampled: max abs z", "PM (°) at ω_c (rad/s)", "PM check (°)",
+                 "GM low / high", "disk margin", "max σ(S)"]  # fmt: skip
+SDP_HEADER = ["SDPs", "count", "solver time (s)", "wall time (s)", "passed the re-check",
+              "worst passing re-check", "statuses"]  # fmt: skip
+
+
+# -- cells ----------------------------------------------------------------------------------------
+def _deg(value: float) -> str:
+    return "∞" if not np.isfinite(value) else f"{np.degrees(value):.3f}"
+
+
+def _num(value, digits: int = 3) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, float) and not np.isfinite(value):
+        return "∞" if value > 0 else ("-∞" if value < 0 else "nan")
+    return f"{value:.{digits}g}"
+
+
+def _vector(v, digits: int = 4) -> str:
+    return str(np.round(np.asarray(v, dtype=float), digits).tolist())
+
+
+def _span(eigenvalues: np.ndarray) -> str:
+    return f"[{eigenvalues.min():.1f}, {eigenvalues.max():.1f}]"
+
+
+def _noise_label(noisy: bool) -> str:
+    return "yes" if noisy else "no"
+
+
+def _table(header: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def run_cell(run: error_simulation.ErrorModelRun) -> str:
+    """max / mean ‖e‖ (degrees) of an error-model run, or where it diverged."""
+    if not np.all(np.isfinite(run.e)):
+        bad = int(np.argmin(np.all(np.isfinite(run.e), axis=1)))
+        return f"diverged at t = {run.t[max(bad - 1, 0)]:.3f} s"
+    return f"{run.max_error_deg:.3f} / {run.mean_error_deg:.3f}"
+
+
+def explicit_cell(result) -> str:
+    """max / mean ‖e‖ (degrees) of an explicit-plant run, or where it stopped."""
+    if result is None:
+        return "—"
+    if not result.stable:
+        return f"unstable: {result.verdict.reason}"
+    m = result.metrics
+    return f"{m.max_error_deg:.3f} / {m.mean_error_deg:.3f}"
+
+
+# -- the verdicts' evidence, in words -------------------------------------------------------------
+@functools.singledispatch
+def evidence(finding) -> str:
+    """The evidence of a finding of :class:`~rspm_drake.analysis.findings.Findings`, in
+    words."""
+    raise TypeError(f"no evidence text for {type(finding).__name__}")
+
+
+@evidence.register
+def _(finding: PrintedEquationFinding) -> str:
+    return finding.argument
+
+
+@evidence.register
+def _(finding: CorrectedEquationFinding) -> str:
+    solution = "P = Υ/(2B) = I" if finding.is_identity else f"P = {_vector(finding.P, 12)}"
+    return (
+        f"{solution}, eigenvalues {_vector(finding.eigenvalues, 12)}, residual "
+        f"{finding.residual:.1e}"
+    )
+
+
+@evidence.register
+def _(finding: QuadraticFormFinding) -> str:
+    form = finding.form
+    text = f"as a form in (z1, z̄) its eigenvalues span {_span(form.eigenvalues)}"
+    if form.negative_definite:
+        return text
+    return (
+        f"{text}; e.g. e = {_vector(form.witness_e)}, edot = {_vector(form.witness_edot)} "
+        "makes it positive"
+    )
+
+
+@evidence.register
+def _(finding: LiteralLawFinding) -> str:
+    text = "the literal law leaves 2 Σ etâ_j h_j (1 - s_j(h)) in V̇_C, of either sign"
+    if finding.error_model_run is not None:
+        text += f"; with it the error model, upper-bound model: {run_cell(finding.error_model_run)}"
+    if finding.error_model_decrease is not None:
+        share = 100 * finding.error_model_decrease.fraction_increasing
+        text += f" (V_C increases {share:.0f} % of the time before)"
+    if finding.explicit_run is not None:
+        text += f"; the full explicit model: {explicit_cell(finding.explicit_run)}"
+    if finding.explicit_decrease is not None:
+        text += f"; V_C along that real log: {finding.explicit_decrease.summary()}"
+    return text
+
+
+@evidence.register
+def _(finding: DecreaseFinding) -> str:
+    form = finding.form
+    text = (
+        "even with the proof variant V̇_C = ζᵀMζ, ζ = (z1, z̄), M's eigenvalues in "
+        f"{_span(form.eigenvalues)}"
+    )
+    if not form.negative_definite:
+        text += f"; V_C grows at e = {_vector(form.witness_e)}, edot = {_vector(form.witness_edot)}"
+    text += (
+        f". It would hold with Kp = Kd B - B² + ½P⁻¹ = {finding.decoupling_kp:.1f} I (M's "
+        f"largest eigenvalue then {finding.decoupled_max_eigenvalue:.1f})"
+    )
+    if finding.explicit_decrease is not None:
+        text += (
+            ". On the explicit plant (upper-bound model, no noise): "
+            f"{finding.explicit_decrease.summary()}"
+        )
+    return text
+
+
+@evidence.register
+def _(finding: RobustStabilityFinding) -> str:
+    found = "certified" if finding.certified else "none found"
+    return (
+        f"common quadratic Lyapunov function over {finding.n_samples} samples at r = 1: "
+        f"{found} (t* = {finding.t_opt:.3g}, re-check {finding.recheck:.2g}); certified "
+        f"radius {finding.radius:.3f} (margin ratio {finding.margin_ratio:.2f})"
+    )
+
+
+@evidence.register
+def _(finding: TdeFinding) -> str:
+    text = (
+        "the delay estimate's error recursion ε_k = (I - Δ) ε_(k-1) is certified to r = "
+        f"{finding.radius:.3f}"
+    )
+    d = finding.destabilizing
+    if d is not None:
+        text += (
+            f"; frozen spectral radius > 1 at r = {d['radius']:.3f} (inertia × "
+            f"{d['inertia_scale']:.3f}, kinematics × {d['kinematic_scale']:.3f}, x = "
+            f"{d['x_deg']}°)"
+        )
+    if finding.radius_along:
+        shown = ", ".join(f"{k} {v:.3f}" for k, v in finding.radius_along.items())
+        text += f"; max over the phi trajectory of ρ(I - Δ(x_d(t))): {shown}"
+    if finding.sampled_radii:
+        shown = ", ".join(f"{model} {rho:.4f}" for model, rho in finding.sampled_radii.items())
+        text += (
+            "; spectral radius of the sampled loop (the full law, 1 kHz zero-order hold), "
+            f"largest over the margin points: {shown}"
+        )
+    if finding.explicit_run is not None:
+        text += (
+            f"; explicit-plant run, upper bound: {explicit_cell(finding.explicit_run)}°, "
+            f"torque steps up to {finding.torque_step_nm:.1f} N·m per tick on "
+            f"{100 * finding.torque_step_share:.0f} % of the ticks"
+        )
+    return text
+
+
+@evidence.register
+def _(finding: DisturbanceBoundFinding) -> str:
+    text = (
+        f"invariant ellipsoid: ‖e‖ <= {_deg(finding.bound)}° in the disturbance scenario "
+        f"(ν̄ = {finding.nu_bar:.2f} rad/s²); the paper's argument is not a proof (Pi is never "
+        "shown to be dominated)"
+    )
+    if finding.explicit_run is not None:
+        text += (
+            f"; the explicit-plant run (max / mean ‖e‖ °): {explicit_cell(finding.explicit_run)}"
+        )
+    return text
+
+
+@evidence.register
+def _(finding: ReductionFinding) -> str:
+    better, worse = finding.source.better.upper(), finding.source.worse.upper()
+    parts = []
+    for label, comparison in (
+        ("explicit-plant runs", finding.explicit),
+        ("error model", finding.error_model),
+    ):
+        if comparison is not None:
+            parts.append(
+                f"{label}: {better} {comparison.better_deg:.3f}° vs {worse} "
+                f"{comparison.worse_deg:.3f}° ({comparison.change_percent:+.1f} %)"
+            )
+    parts.append("the prototype runs of `rspm reproduce` are the test on the virtual robot")
+    return "; ".join(parts)
+
+
+@evidence.register
+def _(finding: RlpmFinding) -> str:
+    return RLPM_EVIDENCE
+
+
+def verdict_rows(findings: Findings) -> list[tuple[str, str, str]]:
+    """(claim, verdict, evidence) of every finding of the verdict table."""
+    return [(f.claim, f.verdict, evidence(f)) for f in findings.verdicts]
+
+
+# -- sections -------------------------------------------------------------------------------------
+def verdict_section(findings: Findings) -> list[str]:
+    """The verdict table and the misprints."""
+    return [
+        "\n## Verdicts\n",
+        _table(["claim of the paper", "verdict", "evidence"], verdict_rows(findings)),
+        "\n## Misprints found, and what the toolkit uses instead\n",
+        _table(["where", "as printed", "used here"], MISPRINTS),
+    ]
+
+
+def equation_50_section(r: VerificationResults) -> list[str]:
+    """Section 1: Eq. (50) corrected and as printed."""
+    s = r.equations.lyapunov_solution
+    return [
+        "\n## 1. Eq. (50)\n",
+        f"Corrected equation solved numerically (`control_laws.solve_backstepping_lyapunov`, "
+        f"the solver behind `PcGains.P`): P = "
+        f"{_vector(s.P, 12)}, eigenvalues {_vector(s.eigenvalues, 12)}, residual "
+        f"max|(-B)ᵀP + P(-B) + Υ| = {s.residual:.2e} (relative {s.relative_residual:.1e}): "
+        "P is symmetric positive definite.\n",
+        f"Printed equation: {r.equations.printed.argument}.\n",
+        EQ50_PROOF,
+    ]
+
+
+def _form_row(name: str, verdict, witness: bool) -> list:
+    e = verdict.eigenvalues
+    shown = f"{_vector(verdict.witness_e)}, {_vector(verdict.witness_edot)}" if witness else "—"
+    return [name, f"{e.min():.2f}, {e.max():.2f}", verdict.negative_definite, shown]
+
+
+def _decrease_rows(reports: dict, runs: dict, cell) -> list:
+    rows = []
+    for (scenario, controller, noisy), rep in reports.items():
+        share = "—" if rep is None else f"{100 * rep.fraction_increasing:.1f} %"
+        run = runs.get((scenario, controller, noisy))
+        rows.append([scenario, controller, _noise_label(noisy), cell(run), share,
+                     "—" if rep is None else rep.summary()])  # fmt: skip
+    return rows
+
+
+def _estimate_parts(r: VerificationResults) -> list[str]:
+    rows = [
+        [*key[:2], _noise_label(key[2]), estimate.lag, f"{estimate.replay_difference:.1e}"]
+        for key, estimate in r.explicit.estimates.items()
+        if key in r.explicit.decrease
+    ]
+    if not rows:
+        return []
+    return [
+        "\nThe logged etâ of those runs against the law's update replayed on the "
+        "logged measured state (relative difference):\n",
+        _table(ESTIMATE_HEADER, rows),
+    ]
+
+
+def vc_section(r: VerificationResults) -> list[str]:
+    """Section 2: the quadratic forms of V̇_C and V_C along the PC runs."""
+    q = r.equations
+    forms = [
+        _form_row("M (paper gains)", q.true_form, True),
+        _form_row("Eq. (55) as printed", q.printed_form, True),
+        _form_row("-2z̄ᵀP(Kd z2 + (Kp+B²)z1)", q.cross_term_form, False),
+        _form_row(f"M with Kp = {q.decoupling_kp:.1f} I", q.decoupled_form, False),
+    ]
+    real = _decrease_rows(r.explicit.decrease, r.explicit.runs, explicit_cell)
+    model = _decrease_rows(
+        r.error_model.decrease, r.error_model.runs, lambda run: run_cell(run) if run else "—"
+    )
+    return [
+        "\n## 2. V_C of Eq. (51) and its derivative\n",
+        VC_TEXT + "\n",
+        _table(FORM_HEADER, forms),
+        "\n" + VC_REAL_TEXT + "\n",
+        _table(DECREASE_HEADER, real),
+        *_estimate_parts(r),
+        "\n" + VC_RUNS_TEXT + "\n",
+        _table(DECREASE_HEADER, model),
+        "\n![V_C along the PC runs](fig_vc.png)\n",
+    ]
+
+
+def _radius_row(r: VerificationResults, family: str) -> list:
+    radius, common = r.robustness.radii[family], r.robustness.cqlf[family]
+    d = radius.destabilizing
+    if d is None:
+        destabilizing = f"none found up to r = {_num(radius.searched_to)}"
+    else:
+        destabilizing = (
+            f"r = {d['radius']:.3f}: inertia × {d['inertia_scale']:.3f}, kinematics × "
+            f"{d['kinematic_scale']:.3f}, x = {d['x_deg']}°, growth {d['growth']:.3g}"
+        )
+        conditioning = r.robustness.destabilizing_conditioning.get(family)
+        if conditioning is not None:
+            destabilizing += f" (the model's cond(J_sigma) there: {conditioning['cond']:.3g})"
+    certificate = (
+        f"{'yes' if common.certified else 'no'} (t* = {common.t_opt:.3g}, re-check "
+        f"{common.worst_recheck:.2g}, {common.n_active}/{common.n_matrices} LMIs)"
+    )
+    solve_time = sum(x.solve_time_s for x in radius.records)
+    return [
+        FAMILY_TITLES.get(family, family), certificate, f"{radius.radius:.3f}",
+        _num(radius.failed_radius, 4), destabilizing, f"{solve_time:.2f}",
+    ]  # fmt: skip
+
+
+def robustness_section(r: VerificationResults) -> list[str]:
+    """Section 3: CQLF at the paper's box and certified radii."""
+    text = ROBUSTNESS_TEXT.format(box=box_text()) + r.robustness.operating_description + ".\n"
+    return [
+        "## 3. Certified robustness (cvxpy + Clarabel)\n",
+        text,
+        _table(RADIUS_HEADER, [_radius_row(r, family) for family in r.robustness.radii]),
+        "\n![certified radius vs the paper's box](fig_radius.png)\n",
+    ]
+
+
+def _bound_row(r: VerificationResults, findings: Findings, key: tuple) -> list:
+    scenario, family = key
+    comparison, tube = r.bounds.comparisons[key], r.bounds.tubes[key]
+    check = findings.bound_checks[key]
+    e = comparison.ellipsoid
+    sims = ", ".join(f"{name} {_deg(value)}" for name, value in comparison.simulated.items())
+    on, _ = r.bounds.nu_sensitivity[scenario]
+    tube_shown = f"±{tube.half_width_deg:.2g}°, ±{tube.rate_half_width_deg:.3g}°/s" + (
+        "" if tube.contains_bound else " (not reached)"
+    )
+    if check.explicit_run is None:
+        explicit = "—"
+    elif check.explicit_within is None:
+        explicit = "unstable"
+    else:
+        explicit = f"{check.explicit_run.metrics.max_error_deg:.3f}" + (
+            "" if check.explicit_within else " (**above**)"
+        )
+    return [
+        scenario, FAMILY_TITLES.get(family, family), f"{comparison.nu_bar:.2f} ({on:.2f})",
+        tube_shown, _deg(e.bound), _deg(comparison.rate_bound), _num(e.alpha), f"{e.recheck:.1e}",
+        sims, "yes" if check.covers_simulations else "**NO**", explicit,
+        "yes" if tube.in_sampled_box else "no",
+    ]  # fmt: skip
+
+
+def bounds_section(r: VerificationResults, findings: Findings) -> list[str]:
+    """Section 4, first part: the invariant-ellipsoid bounds against simulation."""
+    return [
+        "## 4. Ultimate error bound vs simulation\n",
+        BOUNDS_TEXT + "\n",
+        _table(BOUND_HEADER, [_bound_row(r, findings, key) for key in r.bounds.comparisons]),
+    ]
+
+
+def _paper_cell(scenario: str, controller: str) -> str:
+    """Table IV's max / mean ‖e‖ for a controller of the report (— for the literal PC, which
+    the paper does not run, and where the paper has no entry)."""
+    kind = setups.paper_controller(controller).kind
+    paper = TABLE_IV.get((SCENARIO_FILES.get(scenario, scenario), kind))
+    if paper is None or controller == "pc_literal":
+        return "—"
+    return f"{paper[0]} / {paper[1]}"
+
+
+def runs_section(r: VerificationResults) -> list[str]:
+    """Section 4, second part: every controller on the error model, the explicit model and
+    in the paper's Table IV."""
+    rows = []
+    for (scenario, name, noisy), run in r.error_model.runs.items():
+        if noisy != has_noise(scenario):
+            continue
+        full = r.explicit.runs.get((scenario, name, noisy))
+        step = "—" if full is None else f"{torque_steps(full)[0]:.2f}"
+        rows.append([scenario, name, run_cell(run), explicit_cell(full), step,
+                     _paper_cell(scenario, name)])  # fmt: skip
+    return [
+        "\n" + RUNS_TEXT + "\n",
+        _table(RUNS_HEADER, rows),
+    ]
+
+
+def _validation_row(v) -> list:
+    eta = "—"
+    if v.estimate is not None:
+        eta = (
+            f"{v.eta_hat_difference:.3g} of {v.eta_hat_peak:.3g} (lag {v.estimate.lag}, "
+            f"replay {v.estimate.replay_difference:.1e})"
+        )
+    full = f"{v.full_max_deg:.3f}" + ("" if v.full_stable else f" ({v.full_reason})")
+    return [
+        v.scenario, v.controller, str(v.scales), _noise_label(v.noise), f"{v.duration_s:g}",
+        full, f"{v.error_model_max_deg:.3f}", f"{v.max_difference_deg:.4f}",
+        f"{v.max_error_difference_deg:.4f}", eta,
+    ]  # fmt: skip
+
+
+def validation_section(r: VerificationResults) -> list[str]:
+    """Section 4, last part: the error model against the full explicit model."""
+    return [
+        "\n" + VALIDATION_TEXT + "\n",
+        _table(VALIDATION_HEADER, [_validation_row(v) for v in r.explicit.validations]),
+        "\n![bounds vs simulation](fig_bounds.png)\n\n![runs](fig_runs.png)\n",
+    ]
+
+
+def _loop_cells(summary: margins.LoopSummary | None, sampled: bool) -> list:
+    """stability, PM at ω_c, [PM check], GM low / high, disk margin, max σ(S) of one loop."""
+    width = 6 if sampled else 5
+    if summary is None:
+        return ["—"] * width
+    stability = f"{summary.spectral_radius:.5f}" if sampled else f"{summary.stability:.4g}"
+    if not summary.stable:  # not asymptotically stable: margins meaningless
+        state = "unstable" if summary.stability > 1e-9 else "marginal"
+        return [f"{stability} ({state})", *["—"] * (width - 2), f"{summary.sensitivity_peak:.3f}"]
+    loops = summary.loops
+    worst = min(loops, key=lambda x: x.phase_margin)
+    cells = [stability, f"{worst.phase_margin:.2f} at {worst.gain_crossover:.0f}"]
+    if sampled:
+        cells.append(f"{min(x.check_phase_margin for x in loops):.2f}")
+    cells += [
+        f"{_num(max(x.gain_margin_low for x in loops))} / "
+        f"{_num(min(x.gain_margin_high for x in loops))}",
+        _num(min(x.disk_margin for x in loops)),
+        f"{summary.sensitivity_peak:.3f}",
+    ]
+    return cells
+
+
+def _margin_row(row: margins.MarginRow) -> list:
+    return [
+        row.controller,
+        row.model_name,
+        f"{row.t:g}",
+        *_loop_cells(row.continuous, sampled=False),
+        *_loop_cells(row.sampled, sampled=True),
+    ]
+
+
+def _phase_loss_parts(findings: Findings) -> list[str]:
+    if not findings.phase_losses:
+        return []
+    rows = [
+        [loss.controller, loss.model, f"{loss.continuous_deg:.2f}", f"{loss.sampled_deg:.2f}",
+         f"{loss.loss_deg:.2f}", f"{loss.crossover:.0f}", f"{loss.predicted_deg:.2f}"]
+        for loss in findings.phase_losses
+    ]  # fmt: skip
+    return [
+        "Phase margin lost to the 1 kHz zero-order hold (smallest loop-at-a-time "
+        "PM over the points):\n",
+        _table(PHASE_LOSS_HEADER, rows),
+        "",
+    ]
+
+
+def margins_section(r: VerificationResults, findings: Findings) -> list[str]:
+    """Section 5: continuous and sampled margins of the linearized loops."""
+    return [
+        "## 5. Margins of the linearized loops: continuous and sampled\n",
+        MARGINS_TEXT + f"Multiloop disk margins: {r.margins.multiloop_note}.\n",
+        *_phase_loss_parts(findings),
+        _table(MARGIN_HEADER, [_margin_row(row) for row in r.margins.rows]),
+        "\n![closed-loop eigenvalues](fig_eigenvalues.png)\n",
+    ]
+
+
+def sdp_section(r: VerificationResults, findings: Findings) -> list[str]:
+    """Section 6: the SDPs by kind and the time of each stage."""
+    rows = [
+        [g.name, g.count, f"{g.solve_time_s:.2f}", f"{g.wall_time_s:.2f}", g.passed,
+         f"{g.worst_passing:.2e}", ", ".join(g.statuses)]
+        for g in findings.sdp_groups
+    ]  # fmt: skip
+    return [
+        "## 6. SDP log and timing\n",
+        _table(SDP_HEADER, rows),
+        "\n" + SDP_TEXT + "\n",
+        _table(["stage", "wall time (s)"], [[k, f"{v:.1f}"] for k, v in r.timings.items()]),
+    ]
+
+
+def render_markdown(results: VerificationResults) -> str:
+    """The report text (Markdown).
+
+    Parameters
+    ----------
+    results : VerificationResults
+        What ``verification.run_verification`` returned.
+    """
+    findings = judge(results)
+    parts = [
+        "# Stability verification\n",
+        INTRO,
+        *verdict_section(findings),
+        *equation_50_section(results),
+        *vc_section(results),
+        *robustness_section(results),
+        *bounds_section(results, findings),
+        *runs_section(results),
+        *validation_section(results),
+        *margins_section(results, findings),
+        *sdp_section(results, findings),
+    ]
+    return "\n".join(parts) + "\n"
+
+
+# -- sdp_log.csv and results.json -----------------------------------------------------------------
+SDP_LOG_COLUMNS = ["group", "name", "solver", "status", "solve_time_s", "wall_time_s",
+                   "objective", "recheck", "n_constraints"]  # fmt: skip
+
+
+def sdp_log_csv(results: VerificationResults) -> str:
+    """sdp_log.csv: one row per SDP solved (``SDP_LOG_COLUMNS``)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(SDP_LOG_COLUMNS)
+    for group, rec in results.sdp_records():
+        writer.writerow([
+            group, rec.name, rec.solver, rec.status, f"{rec.solve_time_s:.6f}",
+            f"{rec.wall_time_s:.6f}", f"{rec.objective:.9g}", f"{rec.recheck:.6e}",
+            rec.n_constraints,
+        ])  # fmt: skip
+    return buffer.getvalue()
+
+
+def _number(value):
+    value = float(value)
+    return value if np.isfinite(value) else str(value)
+
+
+def _run_label(key: tuple) -> str:
+    scenario, name, noisy = key
+    return f"{scenario}/{name}/{'noise' if noisy else 'clean'}"
+
+
+def _margin_json(row: margins.MarginRow) -> dict:
+    continuous = None if row.continuous is None else _number(row.continuous.min_phase_margin())
+    return {
+        "controller": row.controller,
+        "model": row.model_name,
+        "t_s": row.t,
+        "continuous_phase_margin_deg": continuous,
+        "sampled_phase_margin_deg": _number(row.sampled.min_phase_margin()),
+        "sampled_spectral_radius": _number(row.sampled.spectral_radius),
+    }
+
+
+def _validation_json(v) -> dict:
+    return {
+        "scenario": v.scenario,
+        "controller": v.controller,
+        "explicit_max_deg": _number(v.full_max_deg),
+        "error_model_max_deg": _number(v.error_model_max_deg),
+        "max_error_difference_deg": _number(v.max_error_difference_deg),
+        "eta_hat_difference": _number(v.eta_hat_difference),
+        "eta_hat_peak": _number(v.eta_hat_peak),
+    }
+
+
+def results_json(results: VerificationResults) -> str:
+    """results.json: the report's headline numbers and verdicts."""
+    r = results
+    comparisons = r.bounds.comparisons.items()
+    data = {
+        "P": r.equations.lyapunov_solution.P.tolist(),
+        "lyapunov_residual": r.equations.lyapunov_solution.residual,
+        "printed_equation_has_pd_solution": r.equations.printed.has_pd_solution,
+        "vdot_form_eigenvalues": r.equations.true_form.eigenvalues.tolist(),
+        "certified_radius": {f: _number(x.radius) for f, x in r.robustness.radii.items()},
+        "cqlf_at_paper_box": {f: bool(c.certified) for f, c in r.robustness.cqlf.items()},
+        "destabilizing": {f: x.destabilizing for f, x in r.robustness.radii.items()},
+        "ellipsoid_bound_deg": {
+            f"{s}/{f}": _number(np.degrees(b.ellipsoid.bound)) for (s, f), b in comparisons
+        },
+        "simulated_max_deg": {
+            f"{s}/{f}": {k: _number(np.degrees(v)) for k, v in b.simulated.items()}
+            for (s, f), b in comparisons
+        },
+        "error_model_runs": {_run_label(k): run_cell(x) for k, x in r.error_model.runs.items()},
+        "explicit_model_runs": {
+            _run_label(k): explicit_cell(x) for k, x in r.explicit.runs.items()
+        },
+        "error_model_validation": [_validation_json(v) for v in r.explicit.validations],
+        "vc_increasing_share_real_runs": {
+            _run_label(k): None if rep is None else _number(rep.fraction_increasing)
+            for k, rep in r.explicit.decrease.items()
+        },
+        "margins": [_margin_json(row) for row in r.margins.rows],
+        "verdicts": [
+            {"claim": c, "verdict": v, "evidence": e} for c, v, e in verdict_rows(judge(r))
+        ],
+        "timings_s": r.timings,
+    }
+    return json.dumps(data, indent=2)

@@ -1,0 +1,100 @@
+"""The verdicts of ``rspm verify`` as data: the findings of one quick run, read from the
+dataclasses of ``rspm_drake.analysis.findings`` rather than from the report's prose.
+
+The quick configuration samples 4 orientations of the box (the full report 48), so it
+cannot refute SMC + TDE's common Lyapunov function at the paper's box (the full report's
+destabilizing pose is not among its samples): here SMC + TDE is judged by its sampled-data
+loop, which the quick run does linearize at the upper-bound model.
+"""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from rspm_drake.analysis import findings as F
+from rspm_drake.analysis import verification
+from rspm_drake.paper import REDUCTION_CLAIMS
+
+PROVED_VERDICTS = (F.PROVED, F.PROVED_SAMPLED, F.PROVED_ASSUMPTIONS)
+
+
+@pytest.fixture(scope="module")
+def results():
+    return verification.run_verification(verification.VerifyConfig.quick(), quiet=True)
+
+
+@pytest.fixture(scope="module")
+def findings(results):
+    return F.judge(results)
+
+
+def test_printed_eq_50_has_no_positive_definite_solution(findings):
+    printed = findings.printed_equation
+    assert not printed.has_pd_solution
+    assert printed.eigenvalues.max() < 0.0  # the unique solution is negative definite
+    assert printed.verdict == F.REFUTED
+
+
+def test_corrected_eq_50_gives_the_identity_and_solves_the_equation(results, findings):
+    corrected = findings.corrected_equation
+    gains = results.equations.pc_gains
+    b, upsilon = gains.backstepping, gains.upsilon
+    assert_allclose((-b).T @ corrected.P + corrected.P @ (-b), -upsilon, rtol=0.0, atol=1e-9)
+    assert_allclose(corrected.P, np.eye(3), rtol=0.0, atol=1e-12)
+    assert corrected.is_identity and np.linalg.eigvalsh(corrected.P).min() > 0.0
+    assert corrected.verdict == F.PROVED
+
+
+@pytest.mark.parametrize("family", ["ctc", "smc_sector", "pc"])
+def test_ctc_smc_and_pc_are_certified_over_the_papers_box(results, findings, family):
+    stability = findings.robust_stability_of(family)
+    assert stability is not None, f"the quick run does not analyse {family}"
+    assert stability.certified and stability.recheck < 0.0  # found and re-checked in numpy
+    assert stability.radius >= 1.0
+    assert stability.verdict == F.PROVED_SAMPLED
+    certificate = results.robustness.cqlf[family].P
+    assert np.linalg.eigvalsh(0.5 * (certificate + certificate.T)).min() > 0.0
+
+
+def test_smc_tde_is_not_supported_over_the_box(findings):
+    tde = findings.smc_tde
+    assert tde is not None
+    assert tde.verdict not in PROVED_VERDICTS
+    assert tde.verdict.startswith("not supported")
+    # what the quick run shows it by: a pole of the sampled loop on or outside the unit
+    # circle with the upper-bound model
+    assert tde.sampled_radii["upper"] >= 1.0
+    assert tde.unstable_models == ["upper"]
+
+
+def test_the_quadratic_forms_of_vdot_are_indefinite_with_the_papers_gains(findings):
+    for finding in (findings.cross_term, findings.assumption_1):
+        assert not finding.form.negative_definite
+        assert finding.form.witness_value > 0.0  # a state at which the form is positive
+        assert finding.verdict == F.REFUTED
+    assert findings.assumption_1.decoupled_max_eigenvalue < 0.0  # the Kp that would fix it
+
+
+def test_the_literal_law_leaves_a_positive_term_in_vdot(findings):
+    literal = findings.literal_law
+    assert literal.leftover_peak > 0.0
+    assert literal.verdict == F.REFUTED
+
+
+def test_every_claimed_certificate_passes_its_numpy_recheck(results, findings):
+    assert findings.certificates
+    for certificate in findings.certificates:
+        assert certificate.recheck < 0.0, certificate.what
+    for group, record in results.sdp_records():
+        if record.recheck < 0.0:  # an accepted solve rests on a solution, not a status
+            assert record.status in ("optimal", "optimal_inaccurate"), (group, record.name)
+    for family, radius in results.robustness.radii.items():
+        certified_steps = sum(1 for step in radius.steps if step[1])
+        passing = sum(1 for record in radius.records if record.recheck < 0.0)
+        assert passing >= certified_steps, family
+
+
+def test_the_reduction_claim_is_the_papers_first(findings):
+    reduction = findings.reduction
+    assert reduction is not None and reduction.source == REDUCTION_CLAIMS[0]
+    assert reduction.claim == REDUCTION_CLAIMS[0].text
