@@ -22,7 +22,7 @@ SCRIPTS = {
         "run one scenario file: rspm run SCENARIO.yaml --out DIR",
     ),
     "reproduce": (
-        "rspm_drake.reports.table_iv",
+        "rspm_drake.reports.reproduction",
         "run every paper scenario and write the reproduction report: rspm reproduce --out DIR",
     ),
     "verify": (

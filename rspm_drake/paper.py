@@ -89,3 +89,55 @@ REDUCTION_CLAIMS = (
         "conclusion",
     ),
 )
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A claim of the paper that the reports check against the runs."""
+
+    text: str  # the claim in words
+    source: str  # where the paper makes it
+
+
+# Section 8.2 and Table IV: the tracking comparison.
+PC_LOWEST_ERROR = Claim(
+    "The PC gives the lowest max and mean error norm in every Table IV row",
+    "Table IV (bold), Section 8.2",
+)
+TDE_TORQUE_OSCILLATES_WITH_NOISE = Claim(
+    "With measurement noise the SMC + TDE torques are very oscillatory, because TDE "
+    "differentiates the measured rate (Figs. 15-16)",
+    "Section 8.2",
+)
+NOISE_HARDLY_INCREASES_ERROR = Claim(
+    "The tracking error is not much increased by the noise",
+    "Section 8.2",
+)
+IDEAL_SAME_LEVEL = Claim(
+    "In ideal conditions the controllers track at the same level",
+    "Section 8.2",
+)
+
+# Section 8.2 and Table V: passive exercise against the ankle resistance.
+CASE_1_LPM_AND_RLPM_ALIKE = Claim(
+    "Case 1 (accurate LPM): the tracking error is negligible and LPM and RLPM differ little",
+    "Section 8.2, Fig. 20(a)",
+)
+CASE_2_RLPM_REDUCES_ERROR = Claim(
+    "Case 2 (F0 = 6 N·m): the LPM keeps the loop stable with a visible error; the RLPM "
+    "reduces it significantly",
+    "Section 8.2, Fig. 20(b)",
+)
+CASES_3_4_UNSTABLE_WITHOUT_OBSERVER = Claim(
+    "Cases 3 and 4: the robot becomes unstable without the observer",
+    "Section 8.2",
+)
+RLPM_ERROR_BELOW_BOUND = Claim(
+    f"With the RLPM the tracking error stays below {RLPM_ERROR_BOUND_DEG}° (cases 3 and 4)",
+    "Section 8.2, Fig. 22",
+)
+OBSERVER_ESTIMATES_RESISTANCE = Claim(
+    "Despite the measurement noise and the parametric uncertainties the observer estimates "
+    "the torque needed against the resistance",
+    "Section 8.2, Figs. 21, 23",
+)

@@ -1,12 +1,14 @@
 """Table V scenarios: the ankle section, the ankle in ``simulate()``, and the RLPM closed loop.
 
 Short runs through the same ``simulate()`` the command line and ``rspm reproduce`` use,
-mostly on the explicit plant (fast). What is asserted was measured first (see the closing
-note of issue 5); the paper's claim that case 3 diverges without the observer is not
-among them, because it does not happen here.
+mostly on the explicit plant (fast). What is asserted was measured first on the full runs;
+the paper's claim that case 3 diverges without the observer is not among them, because it
+does not happen here (the report judges it from the runs).
 """
 
+import csv
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -17,7 +19,9 @@ from numpy.testing import assert_allclose
 from rspm_drake.model import ankle as ank
 from rspm_drake.model.dynamics import actuator_moment_map
 from rspm_drake.model.params import RobotParams
-from rspm_drake.simulation.run import build_diagram, moment_map_batch, simulate
+from rspm_drake.simulation.ankle_terms import moment_map_batch
+from rspm_drake.simulation.closed_loop import build_diagram
+from rspm_drake.simulation.run import simulate
 from rspm_drake.simulation.scenario import (
     TABLE_V_SCENARIOS,
     load_scenario,
@@ -257,7 +261,9 @@ def test_full_rlpm_run_of_cases_3_and_4_stays_below_the_papers_bound(case):
 
 # -- the report ----------------------------------------------------------------------------
 def test_reproduce_writes_the_table_v_section_from_its_runs(tmp_path):
-    from rspm_drake.reports.table_iv import reproduce
+    from rspm_drake.paper import CASES_3_4_UNSTABLE_WITHOUT_OBSERVER
+    from rspm_drake.reports.findings import DOES_NOT_HOLD, HOLDS
+    from rspm_drake.reports.reproduction import reproduce
 
     runs = [case_run(1, "none"), case_run(1, "lpm"), case_run(3, "lpm"), case_run(3, "rlpm")]
     runs.append(case_run(3, "rlpm", uncertain=True))
@@ -268,11 +274,22 @@ def test_reproduce_writes_the_table_v_section_from_its_runs(tmp_path):
     assert "## Table V: passive exercise against the ankle resistance" in text
     assert "| 3 (-2, 0.04, 0.36) | PC + RLPM |" in text
     assert "| any (no LPM used) | PC alone |" in text
-    assert "the robot becomes unstable without the observer" in text  # the claim is checked
     assert "τ_rl − ξ_e" in text  # the sign convention is stated
     assert not (tmp_path / "table_iv.md").exists()  # no tracking runs: no Table IV
-    rows = (tmp_path / "table_v.csv").read_text().strip().splitlines()
-    assert len(rows) == 1 + len(runs)
+    rows = list(csv.DictReader((tmp_path / "table_v.csv").read_text().splitlines()))
+    assert len(rows) == len(runs)
+    # The claim that case 3 diverges without the observer is judged from its LPM run.
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    (claim,) = [
+        c
+        for c in summary["table_v_claims"]
+        if c["claim"] == CASES_3_4_UNSTABLE_WITHOUT_OBSERVER.text
+    ]
+    (lpm,) = [r for r in rows if r["case"] == "3" and r["compensation"] == "lpm"]
+    (nominal,) = claim["parts"]  # only the nominal model has an LPM run here
+    assert nominal["verdict"] == (DOES_NOT_HOLD if lpm["stable"] == "True" else HOLDS)
+    assert claim["verdict"] == nominal["verdict"]
+    assert f"| {claim['claim']} | {claim['source']} | **{claim['verdict_text']}** |" in text
     for name in (
         "fig19_ankle_resistance_loops.png",
         "fig22_error_norms_cases_3_4.png",

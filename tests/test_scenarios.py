@@ -13,11 +13,16 @@ import pytest
 import yaml
 from conftest import assert_scenario_error
 from numpy.testing import assert_allclose, assert_array_equal
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import MatrixGain
 
 from rspm_drake.errors import ScenarioError
 from rspm_drake.model.trajectory import SmoothSinusoid, smooth_step
+from rspm_drake.simulation.closed_loop import ExtensionPorts
+from rspm_drake.simulation.failures import STEP_FLOOR_FACTOR
 from rspm_drake.simulation.metrics import first_violation, tracking_metrics
-from rspm_drake.simulation.run import load_run, main, save_run, simulate
+from rspm_drake.simulation.run import MIN_EXPLICIT_STEP_S, main, simulate
+from rspm_drake.simulation.runs import load_run, save_run
 from rspm_drake.simulation.scenario import (
     PAPER_SCENARIOS,
     load_scenario,
@@ -287,6 +292,88 @@ def test_a_diverging_run_is_reported_unstable_not_raised(plant):
     assert result.metrics is not None
 
 
+class HeldTorque(LeafSystem):
+    """An extension's torque: zero, then ``fault`` after ``after_s``.
+
+    ``fault`` "nan": the torque is discrete state that turns NaN (a digital system that
+    diverged); "raise": evaluating the torque raises a RuntimeError (a programming error on
+    a finite state).
+    """
+
+    def __init__(self, fault: str, after_s: float = 0.1):
+        super().__init__()
+        self.fault, self.after_s = fault, after_s
+        self.set_name("held_torque")
+        index = self.DeclareDiscreteState(3)
+        self.DeclarePeriodicDiscreteUpdateEvent(1e-3, 0.0, self._tick)
+        if fault == "nan":
+            self.DeclareStateOutputPort("torque", index)
+        else:
+            self.DeclareVectorOutputPort(
+                "torque", 3, self._raise_late, prerequisites_of_calc={self.time_ticket()}
+            )
+
+    def _tick(self, context, discrete_state):
+        value = np.full(3, np.nan) if context.get_time() > self.after_s else np.zeros(3)
+        discrete_state.get_mutable_vector().SetFromVector(value)
+
+    def _raise_late(self, context, output):
+        if context.get_time() > self.after_s:
+            # Worded like Drake's numerical failures: the message must not decide.
+            raise RuntimeError("deliberately broken extension: NaN step did not converge")
+        output.SetFromVector(np.zeros(3))
+
+
+def torque_extension(fault: str):
+    def extension(builder, loop):
+        return ExtensionPorts(torque=[builder.AddSystem(HeldTorque(fault)).get_output_port()])
+
+    return extension
+
+
+def stiff_spring(builder, loop):
+    """A joint-space spring of 1e12 N·m/rad about home: far too stiff for an explicit step."""
+    spring = builder.AddSystem(MatrixGain(np.hstack([-1e12 * np.eye(3), np.zeros((3, 3))])))
+    builder.Connect(loop.plant.get_state_output_port(), spring.get_input_port())
+    return ExtensionPorts(joint_disturbance=[spring.get_output_port()])
+
+
+def test_a_step_collapse_of_the_explicit_plant_is_reported_naming_the_step_floor():
+    result = simulate(
+        run("ideal", "ctc"), duration_s=0.5, plant="explicit", extensions=[stiff_spring]
+    )
+    assert not result.stable
+    # The state stays finite and at home: only the integrator's step tells what happened.
+    assert np.all(np.isfinite(result.x)) and np.degrees(np.abs(result.x).max()) < 1e-6
+    assert "integrator reached its minimum step" in result.verdict.reason
+    assert f"{MIN_EXPLICIT_STEP_S:g} s" in result.verdict.reason
+    floor_band = STEP_FLOOR_FACTOR * MIN_EXPLICIT_STEP_S
+    smallest = float(result.verdict.reason.split("smallest step taken ")[1].split(" s")[0])
+    assert MIN_EXPLICIT_STEP_S <= smallest <= floor_band
+
+
+@pytest.mark.parametrize("plant", ["explicit", "prototype"])
+def test_a_non_finite_torque_stops_the_run_naming_what_is_not_finite(plant):
+    result = simulate(
+        run("ideal", "ctc"), duration_s=0.5, plant=plant, extensions=[torque_extension("nan")]
+    )
+    assert not result.stable
+    assert 0.1 <= result.verdict.end_time_s < 0.11
+    if plant == "explicit":  # the plant's own input check, before Drake's step control
+        assert "the explicit plant's inputs are not finite" in result.verdict.reason
+    else:  # Drake rejects the NaN actuation; the state check names the system that holds it
+        assert "the state of held_torque is not finite" in result.verdict.reason
+    assert np.all(np.isfinite(result.x)) and np.all(np.isfinite(result.tau))
+
+
+@pytest.mark.parametrize("plant", ["explicit", "prototype"])
+def test_an_error_no_check_explains_propagates(plant):
+    with pytest.raises(RuntimeError, match="deliberately broken extension"):
+        simulate(
+            run("ideal", "ctc"), duration_s=0.5, plant=plant, extensions=[torque_extension("raise")]
+        )
+
+
 def test_run_folder_is_written_once_and_loads_back(tmp_path):
     result = simulate(run("disturbance", "pc"), duration_s=0.2, plant="explicit")
     folder = save_run(result, tmp_path / "disturbance" / "pc")
@@ -326,8 +413,11 @@ def test_command_line_runs_a_scenario_and_refuses_to_overwrite(tmp_path, capsys)
 
 
 def test_reproduce_writes_the_report_from_its_runs(tmp_path):
-    from rspm_drake.reports.table_iv import main as reproduce_main
-    from rspm_drake.reports.table_iv import reproduce
+    from rspm_drake.paper import REDUCTION_CLAIMS
+    from rspm_drake.reports.findings import DOES_NOT_HOLD, HOLDS, HOLDS_BY_A_WIDER_MARGIN
+    from rspm_drake.reports.reproduction import main as reproduce_main
+    from rspm_drake.reports.reproduction import reproduce
+    from rspm_drake.reports.table_iv import REDUCTION_HOLDS_FROM
 
     runs = [load_scenario(paper_scenario_path("disturbance"), n) for n in ("ctc", "smc", "pc")]
     report = reproduce(
@@ -336,16 +426,26 @@ def test_reproduce_writes_the_report_from_its_runs(tmp_path):
     text = report.read_text()
     assert "| external disturbance | PC (proof δa) |" in text
     # The abstract's claim (PC 37.5 % below SMC under disturbance) is judged from these runs.
-    row = next(line for line in text.splitlines() if "37.5 % less than the SMC" in line)
+    abstract = REDUCTION_CLAIMS[0]
+    assert (abstract.source, abstract.better, abstract.worse) == ("abstract", "pc", "smc")
     maxima = {
         name: json.loads((tmp_path / "runs" / "disturbance" / name / "metrics.json").read_text())[
             "metrics"
         ]["max_error_deg"]
         for name in ("pc", "smc")
     }
+    (finding,) = [
+        c
+        for c in json.loads((tmp_path / "summary.json").read_text())["claims"]
+        if c["claim"] == abstract.text
+    ]
+    assert finding["numbers"]["measured"] == 1 - maxima["pc"] / maxima["smc"]
+    holds = maxima["pc"] <= (1 - REDUCTION_HOLDS_FROM * abstract.fraction) * maxima["smc"]
+    assert (finding["verdict"] in (HOLDS, HOLDS_BY_A_WIDER_MARGIN)) == holds
+    assert (finding["verdict"] == DOES_NOT_HOLD) == (maxima["pc"] >= maxima["smc"])
+    row = next(line for line in text.splitlines() if line.startswith(f"| {abstract.text} |"))
     assert f"{maxima['pc']:.3f}° vs SMC {maxima['smc']:.3f}°" in row
-    holds = maxima["pc"] <= (1 - 0.375) * maxima["smc"]
-    assert ("**holds" in row) == holds and ("does not hold" in row) == (not holds)
+    assert f"**{finding['verdict_text']}**" in row
     rows = (tmp_path / "table_iv.csv").read_text().strip().splitlines()
     assert len(rows) == 1 + 3
     assert "paper_max_error_deg" in rows[0] and ",2.166," in rows[1]

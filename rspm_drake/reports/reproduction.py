@@ -1,0 +1,450 @@
+"""Reproduce the paper's experiments (Section 8.2: Table IV, Figs. 11-17; Table V, Figs. 19-24).
+
+``reproduce(out)`` runs every default run of the shipped paper scenarios, Table IV's and
+Table V's (plus a few companion runs that the discussion needs: the uncertainty rows without
+noise, SMC with a chattering boundary layer, SMC + TDE under the disturbance, the literal PC
+against the ankle; ``runs``) in parallel processes, saves one run folder each under
+``out/runs``, and writes the report into ``out``:
+
+- ``table_iv.md`` / ``table_iv.csv``: Table IV with the paper's numbers side by side and the
+  relative differences, and the other rows;
+- ``table_v.md`` / ``table_v.csv``: Table V's runs, case by case;
+- ``fig11_desired_trajectory.png`` ... ``fig17_disturbance.png``,
+  ``fig19_ankle_resistance_loops.png`` ... ``fig24_control_efforts.png`` and a few more;
+- ``report.md``: the tables, what the reproduction shows, each of the paper's claims
+  checked against it, and why it differs;
+- ``summary.json``: the records and the findings as data.
+
+The data flow one way: runs → records (``table_iv``, ``table_v``) → findings (the claims
+checked) → the report's sections, each rendered by a short function here. Nothing is tuned
+toward the paper's numbers: the scenario files hold the values of scenarios.md, and the
+discussion is computed from the runs.
+
+``main(argv)`` is the command line, wired as ``rspm reproduce``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import platform
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rspm_drake.analysis import verification
+from rspm_drake.io import check_writable, write_text_atomic
+from rspm_drake.paper import TABLE_IV_ROWS
+from rspm_drake.reports.findings import Finding, claims_table, finding_as_dict
+from rspm_drake.reports.formatting import write_records_csv
+from rspm_drake.reports.runs import DEFAULT_WORKERS, all_runs, load_results, run_all
+from rspm_drake.reports.table_iv import (
+    OTHER_ROWS,
+    abstract_versus_table_note,
+    claims,
+    markdown_table,
+    table_records,
+)
+from rspm_drake.reports.table_iv_discussion import discussion
+from rspm_drake.reports.table_iv_figures import make_figures
+from rspm_drake.reports.table_v import (
+    MODELS,
+    is_ankle_result,
+    table_v_claims,
+    table_v_markdown,
+    table_v_records,
+)
+from rspm_drake.reports.table_v_discussion import table_v_discussion
+from rspm_drake.reports.table_v_figures import make_table_v_figures
+from rspm_drake.simulation.scenario import Scenario
+
+__all__ = [
+    "Section",
+    "build_parser",
+    "main",
+    "reproduce",
+    "run_verification_into",
+    "table_iv_section",
+    "table_v_section",
+    "write_report",
+]
+
+
+@dataclass(frozen=True)
+class Section:
+    """One table's part of the report: its Markdown, and what was computed for it."""
+
+    lines: tuple[str, ...]  # the section's Markdown, joined with newlines by the report
+    figures: tuple[str, ...] = ()  # file names of its figures, in report order
+    records: tuple = ()  # the records of its runs (``table_iv`` / ``table_v``)
+    findings: tuple[Finding, ...] = ()  # the paper's claims, checked
+
+
+EMPTY_SECTION = Section(())
+
+
+# -- Table IV ---------------------------------------------------------------------------------
+def _write_table_iv_files(records, out: Path) -> tuple[str, str]:
+    """table_iv.csv and table_iv.md; returns (the paper's rows, every row) as Markdown."""
+    write_records_csv(records, out / "table_iv.csv")
+    table = markdown_table(records, TABLE_IV_ROWS, with_paper=True)
+    others = markdown_table(records, (*OTHER_ROWS, *TABLE_IV_ROWS), with_paper=False)
+    write_text_atomic(
+        out / "table_iv.md",
+        "# Table IV: reproduction vs paper\n\n" + table + "\n## All runs\n\n" + others,
+    )
+    return table, others
+
+
+def table_iv_section(results: Mapping, out: Path) -> Section:
+    """Table IV's files, figures, claims and discussion from the tracking runs."""
+    records = table_records(results)
+    table, others = _write_table_iv_files(records, out)
+    figures = make_figures(results, out)
+    findings = claims(records)
+    lines = (
+        "## Table IV, side by side (max and mean ‖e_x‖ in degrees; diff = (sim - paper) / paper)",
+        "",
+        table,
+        "## The paper's claims, checked",
+        "",
+        claims_table(findings),
+        abstract_versus_table_note(),
+        "",
+        "## What the reproduction shows",
+        "",
+        discussion(results),
+        "",
+        "## All runs",
+        "",
+        "Companion rows beyond the paper: the ideal baseline, the inversion/eversion motion "
+        "(upper bound + noise), the uncertainty rows without noise, the literal PC variant, "
+        "SMC with phi_b = 0.05 rad/s and SMC + TDE under the disturbance. TV = the torque's "
+        "total variation per second, sum over motors.",
+        "",
+        others,
+    )
+    return Section(lines, tuple(figures), tuple(records), tuple(findings))
+
+
+# -- Table V ----------------------------------------------------------------------------------
+def _write_table_v_files(records, out: Path) -> tuple[str, str]:
+    """table_v.csv and table_v.md; returns (the main table, the literal-PC companions' table
+    or "") as Markdown."""
+    write_records_csv(records, out / "table_v.csv")
+    main_table = table_v_markdown(records, "proof")
+    companion_models = sorted({r.model for r in records if r.variant != "proof"}, key=MODELS.index)
+    companion_table = (
+        table_v_markdown(records, "literal", companion_models) if companion_models else ""
+    )
+    companion_text = (
+        "\n## Companion: the literal PC variant (nominal model)\n\n" + companion_table
+        if companion_table
+        else ""
+    )
+    write_text_atomic(
+        out / "table_v.md",
+        "# Table V: the PC against the ankle resistance (reproduction)\n\n"
+        + main_table
+        + companion_text,
+    )
+    return main_table, companion_table
+
+
+def _table_v_setup(ankle_results: Mapping) -> str:
+    """The set-up of the Table V runs: plant, foot, actual resistance, compensations."""
+    plants = sorted({r.scenario.plant.kind for r in ankle_results.values()})
+    durations = sorted({round(float(r.scenario.duration_s), 3) for r in ankle_results.values()})
+    any_run = next(iter(ankle_results.values()))
+    gain = any_run.scenario.ankle.observer_gain
+    ankle = any_run.scenario.ankle.ankle_params()
+    return (
+        f"Plant: {', '.join(plants)}, with the foot on the MP ({ankle.foot_mass_kg:g} kg; the "
+        f"controllers' model does not have it); {len(ankle_results)} runs of "
+        f"{', '.join(f'{d:g}' for d in durations)} s; the PC (Table III gains; proof variant "
+        "unless stated) on the plantar/dorsiflexion trajectory. The actual resistance (that "
+        "of scenarios.md): F = F0* + K theta_a + b thetadot_a + k_h z with a Bouc-Wen state z "
+        f"(F0* = {ankle.f0_nm:g} N·m, Kdf* = {ankle.k_dorsi_nm_per_deg:g}, Kpf* = "
+        f"{ankle.k_plantar_nm_per_deg:g} N·m/deg, b = {ankle.damping_nms_per_deg:g} N·m·s/deg, "
+        f"k_h = {ankle.hysteresis_nm:g} N·m, theta_y = {ankle.yield_angle_deg:g}°), plus "
+        "stiffness and damping on the other axes; the ankle's moment on the MP is −F. "
+        "Compensations: none, "
+        "the LPM τ_rl = J_a⁻ᵀ (F_rl, 0, 0) (Eqs. (58)-(59)), and the RLPM τ_rl − ξ_e with the "
+        f"observer of Eq. (60), K = {gain:g} I, run at the control period with the "
+        "controller's model. Sign: the paper defines τ_e = τ_rl − τ_r, which ξ_e estimates; "
+        "the torque that cancels it is −ξ_e, so the RLPM adds τ_rl − ξ_e (Eq. (69) prints "
+        "+ξ_e, consistent only with τ_e = τ_r − τ_rl; see rspm_drake/model/ankle.py). "
+        "'PC alone' uses no LPM, so its one run stands for every case. The uncertain rows use "
+        "the Table IV upper-bound model (×1.30 inertia, ×1.15 geometry) for the PC, the LPM's "
+        "J_a⁻ᵀ and the observer, and 0.01 % noise."
+    )
+
+
+def table_v_section(results: Mapping, out: Path) -> Section:
+    """Table V's files, figures, claims and discussion; ``results`` may hold other runs:
+    only those against the ankle are used (no section without them)."""
+    ankle_results = {k: r for k, r in results.items() if is_ankle_result(r)}
+    if not ankle_results:
+        return EMPTY_SECTION
+    records = table_v_records(ankle_results)
+    main_table, companion_table = _write_table_v_files(records, out)
+    figures = make_table_v_figures(ankle_results, out)
+    findings = table_v_claims(records)
+    lines = [
+        "## Table V: passive exercise against the ankle resistance (Section 7, Figs. 19-24)",
+        "",
+        _table_v_setup(ankle_results),
+        "",
+        main_table,
+        "## Table V: the paper's claims, checked",
+        "",
+        claims_table(findings),
+        "## Table V: what the reproduction shows",
+        "",
+        table_v_discussion(ankle_results, records),
+        "",
+    ]
+    if companion_table:
+        lines += ["Companion runs, the literal PC variant:", "", companion_table]
+    return Section(tuple(lines), tuple(figures), tuple(records), tuple(findings))
+
+
+# -- the report -------------------------------------------------------------------------------
+def _git_revision() -> str:
+    try:
+        return subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).parent,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def _verification_lines(out: Path) -> list[str]:
+    """A link to the stability-verification report (``rspm verify``), next to this one."""
+    lines = ["## Stability verification", ""]
+    if (out / "verification" / "report.md").exists():
+        lines.append(
+            "The paper's stability claims (Eq. (50), the Lyapunov function of Eq. (51), the "
+            "robustness to the uncertainty box, margins) are checked in "
+            "[verification/report.md](verification/report.md)."
+        )
+    else:
+        lines.append(
+            "The paper's stability claims (Eq. (50), the Lyapunov function of Eq. (51), the "
+            "robustness to the uncertainty box, margins) are checked by "
+            f"`rspm verify --out {out / 'verification'}`, whose report this section links "
+            "once it exists (rebuild with `rspm reproduce --out ... --report-only`)."
+        )
+    return [*lines, ""]
+
+
+def _overview_lines(results: Mapping, tracking_runs: int, wall_time_s: float | None) -> list[str]:
+    """The report's title, what was run (plant, durations, wall times) and the set-up."""
+    plants = sorted({r.scenario.plant.kind for r in results.values()})
+    durations = sorted({round(float(r.scenario.duration_s), 3) for r in results.values()})
+    walls = [r.wall_time_s for r in results.values() if np.isfinite(r.wall_time_s)]
+    return [
+        "# Reproduction of the experiments of Section 8.2 (Tables IV and V, Figs. 11-24)",
+        "",
+        f"Plant: {', '.join(plants)}; runs of {', '.join(f'{d:g}' for d in durations)} s; "
+        f"{len(results)} runs ({tracking_runs} tracking, {len(results) - tracking_runs} "
+        "against the ankle); simulation wall time per run: median "
+        f"{np.median(walls):.1f} s, max {np.max(walls):.1f} s"
+        + (f"; whole reproduction {wall_time_s:.0f} s" if wall_time_s else "")
+        + f". Code revision {_git_revision()}, Python {platform.python_version()}.",
+        "",
+        "Every value the paper leaves out (trajectory, boundary layer, B, Upsilon, eps, "
+        "noise, disturbance, how the model is perturbed, the actual ankle) is fixed in "
+        "`shared/design/scenarios.md` and held in `rspm_drake/scenarios/*.yaml`; nothing is "
+        "tuned toward the paper's numbers. Controllers run at 1 kHz with a zero-order hold "
+        "and see x and xdot (with noise where stated); their model is "
+        "`perturbed(RobotParams.paper(), ...)`, the plant keeps the nominal robot. P of "
+        "Eq. (50) is solved from the corrected equation (-B)ᵀP + P(-B) = -Υ (the printed "
+        "form has no positive-definite solution): P = I for B = 10 I, Υ = 20 I.",
+        "",
+    ]
+
+
+def _figure_lines(figures: Sequence[str]) -> list[str]:
+    return [
+        "## Figures",
+        "",
+        *[f"- [{name}]({name})" for name in figures],
+        "",
+        "Figs. 11, 17(a) and 19 of the paper are not published numerically; the trajectory, "
+        "the disturbance and the actual ankle here are those of scenarios.md. Run folders "
+        "(scenario, metrics, logged t, x, x_d, tau and the other signals) are under `runs/`.",
+        "",
+    ]
+
+
+def _summary(table_iv: Section, table_v: Section, wall_time_s: float | None) -> dict:
+    """summary.json: the records and the findings as data, the figures, the wall time."""
+    return {
+        "records": [dataclasses.asdict(r) for r in table_iv.records],
+        "claims": [finding_as_dict(f) for f in table_iv.findings],
+        "table_v_records": [dataclasses.asdict(r) for r in table_v.records],
+        "table_v_claims": [finding_as_dict(f) for f in table_v.findings],
+        "figures": [*table_iv.figures, *table_v.figures],
+        "wall_time_s": wall_time_s,
+    }
+
+
+def write_report(out: Path, results: Mapping, wall_time_s: float | None = None) -> Path:
+    """Tables, figures, report.md and summary.json from the runs in ``results`` (Table IV
+    and Table V); returns the path of report.md."""
+    out.mkdir(parents=True, exist_ok=True)
+    if wall_time_s is None and (out / "summary.json").exists():  # a rebuilt report keeps it
+        wall_time_s = json.loads((out / "summary.json").read_text()).get("wall_time_s")
+    tracking = {k: r for k, r in results.items() if not is_ankle_result(r)}
+    table_iv = table_iv_section(tracking, out) if tracking else EMPTY_SECTION
+    table_v = table_v_section(results, out)
+    lines = [
+        *_overview_lines(results, len(tracking), wall_time_s),
+        *table_iv.lines,
+        *table_v.lines,
+        *_verification_lines(out),
+        *_figure_lines([*table_iv.figures, *table_v.figures]),
+    ]
+    report = out / "report.md"
+    write_text_atomic(report, "\n".join(lines))
+    summary = _summary(table_iv, table_v, wall_time_s)
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
+    return report
+
+
+def reproduce(
+    out,
+    *,
+    workers: int = DEFAULT_WORKERS,
+    duration_s: float | None = None,
+    plant: str | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+    runs: Sequence[Scenario] | None = None,
+) -> Path:
+    """Run everything (or ``runs``) and write the report.
+
+    Parameters
+    ----------
+    out : str or Path
+        The output folder: the report, its tables and figures, and ``runs/``.
+    workers : int
+        Processes that simulate in parallel (1: in this process).
+    duration_s, plant : optional
+        Override every run's duration (s) and plant ("prototype" or "explicit").
+    overwrite : bool
+        Replace existing run folders instead of refusing.
+    progress : bool
+        Show a progress bar on stderr.
+    runs : sequence of Scenario, optional
+        The runs to make; by default :func:`~rspm_drake.reports.runs.all_runs`.
+
+    Returns
+    -------
+    Path
+        The path of report.md.
+
+    Raises
+    ------
+    FileExistsError
+        A run folder exists and ``overwrite`` is false.
+    """
+    out = Path(out)
+    start = time.perf_counter()
+    run_all(
+        out,
+        all_runs() if runs is None else runs,
+        workers=workers,
+        duration_s=duration_s,
+        plant=plant,
+        overwrite=overwrite,
+        progress=progress,
+    )
+    results = load_results(out)
+    return write_report(out, results, time.perf_counter() - start)
+
+
+# -- the command line -------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    """The options of ``rspm reproduce``."""
+    parser = argparse.ArgumentParser(
+        prog="rspm reproduce",
+        description="Run the paper's experiments and write the Table IV and Table V report.",
+    )
+    parser.add_argument("--out", required=True, help="output directory (report + runs/)")
+    parser.add_argument(
+        "--workers", type=int, default=DEFAULT_WORKERS, help="parallel processes (default 2)"
+    )
+    parser.add_argument("--plant", choices=("prototype", "explicit"), help="override the plant")
+    parser.add_argument("--duration", type=float, metavar="S", help="override every duration_s")
+    parser.add_argument("--overwrite", action="store_true", help="replace existing run folders")
+    parser.add_argument(
+        "--report-only",
+        action="store_true",
+        help="do not simulate: rebuild the report from the run folders under --out",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="skip the stability-verification report (rspm verify) into OUT/verification",
+    )
+    return parser
+
+
+def run_verification_into(out: Path, overwrite: bool, quiet: bool) -> Path:
+    """``rspm verify`` into ``out / "verification"``, which the report then links."""
+    target = out / "verification"
+    check_writable(target, overwrite)  # before minutes of work
+    results = verification.run_verification(verification.VerifyConfig(), quiet=quiet)
+    return verification.write_report(results, target, overwrite=overwrite)
+
+
+def _report_from_args(args, out: Path) -> Path:
+    """Rebuild the report from the run folders (``--report-only``), or run and write it."""
+    if args.report_only:
+        results = load_results(out)
+        if not results:
+            raise ValueError(f"no run folders under {out / 'runs'}")
+        return write_report(out, results)
+    report = reproduce(
+        out,
+        workers=args.workers,
+        duration_s=args.duration,
+        plant=args.plant,
+        overwrite=args.overwrite,
+        progress=not args.no_progress,
+    )
+    if not args.no_verify:
+        run_verification_into(out, args.overwrite, quiet=args.no_progress)
+        report = write_report(out, load_results(out))  # now with the link
+    return report
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``rspm reproduce --out DIR``: 0 on success, 2 on bad input or existing runs."""
+    args = build_parser().parse_args(argv)
+    out = Path(args.out)
+    try:
+        if args.workers < 1:
+            raise ValueError(f"--workers = {args.workers}; expected >= 1")
+        report = _report_from_args(args, out)
+    except (ValueError, FileExistsError) as e:
+        print(f"rspm reproduce: error: {e}", file=sys.stderr)
+        return 2
+    for table in ("table_iv.md", "table_v.md"):
+        if (out / table).exists():
+            print((out / table).read_text())
+    print(f"report: {report}")
+    return 0
