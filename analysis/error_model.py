@@ -1,4 +1,6 @@
-"""Certified robustness of the tracking controllers under model mismatch (cvxpy + Clarabel).
+"""The tracking error dynamics of each law under model mismatch, as uncertain linear systems.
+
+The analyses built on them are certified with cvxpy + Clarabel (``cqlf``, ``ellipsoid``).
 
 The error dynamics (scenarios.md conventions, e = x_d - x). Every law of Table III has the
 form tau = Ĥ a + Ĉ xdot + Ĝ with a = xddot_d + (law-specific feedback). With the plant
@@ -67,7 +69,11 @@ from rspm_drake.analysis.setups import (
     paper_scenario,
 )
 from rspm_drake.errors import ParameterError, WorkspaceError
-from rspm_drake.model.dynamics import task_space_dynamics, task_space_dynamics_batch
+from rspm_drake.model.dynamics import (
+    inertia_mismatch,
+    task_space_dynamics,
+    task_space_dynamics_batch,
+)
 from rspm_drake.model.params import RobotParams, perturbed
 from rspm_drake.model.signals import DisturbanceProfile
 from rspm_drake.model.trajectory import SmoothSinusoid
@@ -368,7 +374,7 @@ class MismatchModel:
             model = perturbed(self.params, inertia_scale, kinematic_scale)
             h_hat, _, _, ok = _dynamics_rows(model, self.ops.X, np.zeros_like(self.ops.X))
             dropped += int((~ok).sum())
-            deltas.append(np.linalg.solve(self.h[ok], h_hat[ok]))
+            deltas.append(inertia_mismatch(self.h[ok], h_hat[ok]))
             origin.append(np.tile([inertia_scale, kinematic_scale], (ok.sum(), 1)))
             xs.append(self.ops.X[ok])
         return MismatchSamples(

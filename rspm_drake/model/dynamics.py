@@ -199,6 +199,26 @@ def kinetic_energy(params: RobotParams, x, xdot) -> float:
     return float(0.5 * t @ m @ t)
 
 
+def inertia_mismatch(H_plant, H_model) -> np.ndarray:
+    """Δ = H⁻¹ Ĥ: how a controller's model of the inertia (Ĥ, Eq. (35) of the model's
+    parameters) differs from the plant's (H) at the same orientations.
+
+    Every law of the paper commands tau = Ĥ a + Ĉ xdot + Ĝ, so the plant's acceleration is
+    Δ a + (terms independent of a): Δ = I for an exact model, and its spread over the
+    operating set and the uncertainty box is what the robustness analyses bound.
+
+    Parameters
+    ----------
+    H_plant, H_model : (3, 3) or (N, 3, 3)
+        The plant's and the model's H at the same orientations.
+
+    Returns
+    -------
+    (3, 3) or (N, 3, 3)
+    """
+    return np.linalg.solve(H_plant, H_model)
+
+
 def actuator_moment_map(params: RobotParams, x) -> np.ndarray:
     """J_a^-T: a world-frame moment m on the MP enters actuator space as J_a^-T m (§5)."""
     return dynamics_terms(params, x, np.zeros(3)).moment_map
