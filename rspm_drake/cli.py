@@ -38,6 +38,10 @@ SCRIPTS = {
 }
 
 
+# Every subcommand of rspm: the built-in self-check and the script subcommands.
+COMMANDS = ("selfcheck", *SCRIPTS)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``rspm`` argument parser (the script subcommands parse their own options)."""
     parser = argparse.ArgumentParser(
