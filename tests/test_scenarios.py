@@ -16,7 +16,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
-from rspm_drake.errors import ScenarioError
+from rspm_drake.errors import ScenarioError, WorkspaceError
 from rspm_drake.model.trajectory import SmoothSinusoid, smooth_step
 from rspm_drake.simulation.closed_loop import ExtensionPorts
 from rspm_drake.simulation.failures import STEP_FLOOR_FACTOR
@@ -297,7 +297,8 @@ class HeldTorque(LeafSystem):
 
     ``fault`` "nan": the torque is discrete state that turns NaN (a digital system that
     diverged); "raise": evaluating the torque raises a RuntimeError (a programming error on
-    a finite state).
+    a finite state); "workspace": a WorkspaceError (a model that cannot reach the pose, the
+    robot's behaviour); "value": a plain ValueError (a programming error).
     """
 
     def __init__(self, fault: str, after_s: float = 0.1):
@@ -319,6 +320,10 @@ class HeldTorque(LeafSystem):
 
     def _raise_late(self, context, output):
         if context.get_time() > self.after_s:
+            if self.fault == "workspace":
+                raise WorkspaceError("deliberate: limb 2 has no real solution")
+            if self.fault == "value":
+                raise ValueError("deliberately broken extension: a bad argument")
             # Worded like Drake's numerical failures: the message must not decide.
             raise RuntimeError("deliberately broken extension: NaN step did not converge")
         output.SetFromVector(np.zeros(3))
@@ -371,6 +376,23 @@ def test_an_error_no_check_explains_propagates(plant):
     with pytest.raises(RuntimeError, match="deliberately broken extension"):
         simulate(
             run("ideal", "ctc"), duration_s=0.5, plant=plant, extensions=[torque_extension("raise")]
+        )
+
+
+def test_a_model_that_cannot_reach_the_pose_ends_the_run_and_a_value_error_propagates():
+    result = simulate(
+        run("ideal", "ctc"),
+        duration_s=0.5,
+        plant="explicit",
+        extensions=[torque_extension("workspace")],
+    )
+    assert not result.stable and "limb 2 has no real solution" in result.verdict.reason
+    with pytest.raises(ValueError, match="deliberately broken extension"):
+        simulate(
+            run("ideal", "ctc"),
+            duration_s=0.5,
+            plant="explicit",
+            extensions=[torque_extension("value")],
         )
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
-from rspm_drake.errors import ScenarioError
+from rspm_drake.errors import ScenarioError, SingularityError, WorkspaceError
 from rspm_drake.model import kinematics
 from rspm_drake.model.dynamics import jacobian_sigma_batch, task_space_dynamics
 from rspm_drake.model.params import RobotParams
@@ -173,7 +173,9 @@ def _advance(simulator: Simulator, loop: ClosedLoop, t_end: float, integrator, b
             if reason is None:
                 raise  # a wiring or programming error, not the robot's behaviour
             return reason
-        except (ValueError, ArithmeticError) as error:  # left the workspace, singular, ...
+        except (WorkspaceError, SingularityError) as error:
+            # A model evaluated inside the loop (the controller's, the ankle's) cannot reach
+            # or resolve the measured pose: the robot's behaviour. Other ValueErrors propagate.
             return f"stopped at t = {context.get_time():.3f} s: {error}"
         if bar is not None:
             bar.update(min(t_next, duration_s) - bar.n)
