@@ -35,6 +35,11 @@ SCRIPTS = {
     ),
     "animate": ("rspm_drake.reports.animation", "Meshcat HTML animations of the Fig. 18 motions"),
     "workspace": ("rspm_drake.reports.workspace", "workspace map figure and table"),
+    "export": (
+        "rspm_drake.model.files.command",
+        "write the robot as SDFormat, MJCF or URDF, or check a file against it: "
+        "rspm export --format sdf ROBOT.yaml --out FILE",
+    ),
 }
 
 

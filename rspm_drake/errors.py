@@ -31,6 +31,11 @@ class SimulationError(RuntimeError):
     """A simulation that had to stop (loop closure lost, non-finite state)."""
 
 
+class ModelFileError(ValueError):
+    """A model file (SDFormat, MJCF, URDF) of an unknown format, that a tool cannot load, or
+    that does not match the robot description it is loaded next to."""
+
+
 def positive_number(name: str, value, unit: str = "", *, allow_zero: bool = False) -> float:
     """``value`` as a float, checked finite and > 0 (>= 0 with ``allow_zero``).
 

@@ -13,6 +13,7 @@ from rspm_drake.errors import ParameterError, SimulationError, WorkspaceError
 from rspm_drake.model import kinematics
 from rspm_drake.model.dynamics import BODY_NAMES, forward_dynamics, task_space_dynamics
 from rspm_drake.model.params import box_inertia, with_payload
+from rspm_drake.model.visuals import equivalent_box_size, great_circle_points
 from rspm_drake.reports.prototype_validation import (
     FOOT,
     dynamic_validation,
@@ -22,13 +23,7 @@ from rspm_drake.reports.prototype_validation import (
     static_validation,
     validation_findings,
 )
-from rspm_drake.systems.prototype import (
-    BALL_CONSTRAINT_RADIUS,
-    RspmPrototype,
-    equivalent_box_size,
-    great_circle_points,
-    make_prototype,
-)
+from rspm_drake.systems.prototype import BALL_CONSTRAINT_RADIUS, RspmPrototype, make_prototype
 from rspm_drake.systems.sensors import loop_closure_error
 
 

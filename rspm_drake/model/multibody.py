@@ -1,9 +1,10 @@
 """The RSPM as a Drake MultibodyPlant spanning tree, and its natural orthogonal complement.
 
-Seven bodies (rspm-model.md §3), seven revolute joints: base -> proximal_i about -u_i,
-proximal_i -> distal_i about w_i, distal_1 -> MP about v_1. Every joint is zero at the home
-pose x = 0, so its angle is (Theta_i, beta_i, zeta_1) minus the home value. The two missing
-joints (distal_2 -> MP, distal_3 -> MP) are closed by constraints in ``prototype.py``.
+Seven bodies (rspm-model.md §3), seven revolute joints, as ``tree.py`` describes them:
+base -> proximal_i about -u_i, proximal_i -> distal_i about w_i, distal_1 -> MP about v_1.
+Every joint is zero at the home pose x = 0, so its angle is (Theta_i, beta_i, zeta_1) minus
+the home value. The two missing joints (distal_2 -> MP, distal_3 -> MP) are closed by
+constraints in ``prototype.py``.
 
 Body frames coincide with the frames of rspm-model.md §3 at home and have their origin at
 O, the centre of rotation.
@@ -24,19 +25,18 @@ from pydrake.multibody.tree import (
     SpatialInertia,
 )
 
-from rspm_drake.model.dynamics import BODY_NAMES, body_poses
-from rspm_drake.model.kinematics import KinematicState, kinematic_state
+from rspm_drake.model.kinematics import KinematicState
 from rspm_drake.model.params import RobotParams
+from rspm_drake.model.tree import JOINT_NAMES, WORLD, TreeDescription, tree_description
 
-JOINT_NAMES = (
-    "actuated_1",
-    "passive_1",
-    "actuated_2",
-    "passive_2",
-    "actuated_3",
-    "passive_3",
-    "platform_1",
-)
+__all__ = [
+    "JOINT_NAMES",
+    "RspmTree",
+    "TreeModel",
+    "add_rspm_tree",
+    "make_tree_model",
+    "spatial_inertias",
+]
 
 
 @dataclass
@@ -91,16 +91,20 @@ def _wrap(angle):
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def spatial_inertias(params: RobotParams) -> dict[str, SpatialInertia]:
-    """Spatial inertia of each body about O, in its body frame (= the §3 frame at home)."""
-    rotations, coms = body_poses(params, np.zeros(3))
-    bodies = [params.proximal, params.distal] * 3 + [params.platform]
-    out = {}
-    for name, rot, com, body in zip(BODY_NAMES, rotations, coms, bodies, strict=True):
-        out[name] = SpatialInertia.MakeFromCentralInertia(
-            body.mass, rot.T @ com, RotationalInertia(*_inertia_args(body.inertia))
+def spatial_inertias(
+    params: RobotParams, description: TreeDescription | None = None
+) -> dict[str, SpatialInertia]:
+    """Spatial inertia of each tree body about O, in its body frame (= the §3 frame at home).
+
+    From ``description`` (default: ``tree_description(params)``); a foot is not a tree body.
+    """
+    description = tree_description(params) if description is None else description
+    return {
+        body.name: SpatialInertia.MakeFromCentralInertia(
+            body.mass, body.com_B, RotationalInertia(*_inertia_args(body.inertia_B))
         )
-    return out
+        for body in description.bodies[: len(JOINT_NAMES)]
+    }
 
 
 def _inertia_args(inertia):
@@ -115,23 +119,26 @@ def _inertia_args(inertia):
 
 
 def add_rspm_tree(plant: MultibodyPlant, params: RobotParams, prefix: str = "") -> RspmTree:
-    """Add the RSPM spanning tree (7 bodies, 7 revolute joints) to an unfinalized plant."""
-    home = kinematic_state(params, np.zeros(3))
-    rotations, _ = body_poses(params, np.zeros(3))
+    """Add the RSPM spanning tree (7 bodies, 7 revolute joints) to an unfinalized plant.
+
+    Bodies, inertias and joint axes are those of ``tree_description(params)``.
+    """
+    description = tree_description(params)
+    home = description.home
     x_wb0 = {
-        name: RigidTransform(RotationMatrix(rot), np.zeros(3))
-        for name, rot in zip(BODY_NAMES, rotations, strict=True)
+        body.name: RigidTransform(RotationMatrix(body.R_WB), np.zeros(3))
+        for body in description.bodies
     }
     bodies = {
         name: plant.AddRigidBody(prefix + name, inertia)
-        for name, inertia in spatial_inertias(params).items()
+        for name, inertia in spatial_inertias(params, description).items()
     }
 
     home_frames = {}
 
     def frame_aligned_with_world_at_home(body_name: str):
         """A frame on the body that coincides with the world frame at home."""
-        if body_name == "world":
+        if body_name == WORLD:
             return plant.world_frame()
         if body_name not in home_frames:
             home_frames[body_name] = plant.AddFrame(
@@ -144,22 +151,17 @@ def add_rspm_tree(plant: MultibodyPlant, params: RobotParams, prefix: str = "") 
         return home_frames[body_name]
 
     joints = {}
-
-    def add_joint(name, parent, child, axis_w):
+    for name in JOINT_NAMES:
+        joint = description.joint(name)
         joints[name] = plant.AddJoint(
             RevoluteJoint(
                 prefix + name,
-                frame_aligned_with_world_at_home(parent),
-                frame_aligned_with_world_at_home(child),
-                np.asarray(axis_w, dtype=float),
+                frame_aligned_with_world_at_home(joint.parent),
+                frame_aligned_with_world_at_home(joint.child),
+                np.asarray(joint.axis_W, dtype=float),
                 0.0,
             )
         )
-
-    for i in range(3):
-        add_joint(f"actuated_{i + 1}", "world", f"proximal_{i + 1}", -home.u[i])
-        add_joint(f"passive_{i + 1}", f"proximal_{i + 1}", f"distal_{i + 1}", home.w[i])
-    add_joint("platform_1", "distal_1", "mp", home.v[0])
     return RspmTree(params, bodies, joints, home.theta, home.beta, home.zeta)
 
 

@@ -17,6 +17,10 @@ Motor torques enter as JointActuator inputs on the actuated joints. Their axis i
 the actuator input is the paper's tau_i (the moment -tau_i u_i on proximal i, rspm-model.md
 §2) and the joint angle is Theta_i - Theta_i(home).
 
+The plant is built in code from ``tree.tree_description(params)`` (the default), or parsed
+from an SDFormat file of the same description (``make_prototype(..., from_file=PATH)``, the
+``rspm export --format sdf`` file), checked against ``params`` when loaded.
+
 Constraints need a discrete plant with SAP (a continuous plant fails at simulation time).
 The loop-closure error of SAP's regularized constraints is a few um at 1 ms steps and
 shrinks with the square of the time step.
@@ -25,6 +29,8 @@ shrinks with the square of the time step.
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -39,35 +45,41 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 
-from rspm_drake.errors import ParameterError, SingularityError, WorkspaceError, positive_number
+from rspm_drake.errors import ParameterError, positive_number
 from rspm_drake.model import kinematics
-from rspm_drake.model.dynamics import BODY_NAMES, body_poses
-from rspm_drake.model.multibody import RspmTree, add_rspm_tree
-from rspm_drake.model.params import BodyParams, RobotParams, with_payload
+from rspm_drake.model.files import add_checked_sdf
+from rspm_drake.model.multibody import JOINT_NAMES, RspmTree, add_rspm_tree
+from rspm_drake.model.params import RobotParams, with_payload
+from rspm_drake.model.tree import (
+    BALL_CONSTRAINT_RADIUS,
+    WORLD,
+    TreeDescription,
+    assemble_home,
+    check_foot,
+    tree_description,
+)
 from rspm_drake.systems.sensors import LoopClosureMonitor, LoopPoint, PlatformChain, RspmSensor
 
-BALL_CONSTRAINT_RADIUS = 0.2  # m, distance from O of the ball-constraint point on v_i
+__all__ = [
+    "BALL_CONSTRAINT_RADIUS",
+    "DEFAULT_LOOP_CHECK_PERIOD",
+    "DEFAULT_LOOP_ERROR_LIMIT",
+    "DEFAULT_TIME_STEP",
+    "PlatformMomentInput",
+    "RspmPrototype",
+    "assemble_home",
+    "check_time_step",
+    "make_prototype",
+]
+
 DEFAULT_TIME_STEP = 5e-4  # s (scenarios.md)
 DEFAULT_LOOP_ERROR_LIMIT = 1e-3  # m
 # How often the loop-closure watchdog looks (s). The gap drifts slowly; a check costs a
 # Python call (~30 us), so checking every 0.5 ms step would cost ~20 % of a closed-loop run.
 DEFAULT_LOOP_CHECK_PERIOD = 5e-3
 
-# Visual geometry (no effect on the dynamics).
-_LINK_RADIUS = 0.008  # m, capsule radius of the curved links
-_ARC_SEGMENTS = 10
-_LIMB_COLORS = (
-    np.array([0.85, 0.33, 0.10, 1.0]),
-    np.array([0.13, 0.55, 0.13, 1.0]),
-    np.array([0.12, 0.38, 0.80, 1.0]),
-)
-_DISTAL_SHADE = 0.7
-_BASE_COLOR = np.array([0.35, 0.35, 0.38, 1.0])
-_PLATFORM_COLOR = np.array([0.80, 0.80, 0.82, 0.9])
-_FOOT_COLOR = np.array([0.93, 0.76, 0.62, 0.9])
 
-
-# -- layer 1: assembly and geometry helpers (numpy only) ----------------------------------
+# -- layer 1: checks (numpy only) -----------------------------------------------------------
 def check_time_step(time_step) -> float:
     """The plant's time step (s) as a float, else ParameterError naming the valid range."""
     try:
@@ -84,49 +96,6 @@ def check_time_step(time_step) -> float:
             f"time_step = {value:g} s is too coarse for the closed chains; expected <= 0.01 s"
         )
     return value
-
-
-def assemble_home(params: RobotParams) -> kinematics.KinematicState:
-    """The kinematic state at home (x = 0), or WorkspaceError if it cannot be assembled."""
-    try:
-        return kinematics.kinematic_state(params, np.zeros(3), np.zeros(3))
-    except (WorkspaceError, SingularityError) as e:
-        raise WorkspaceError(
-            "the robot description cannot be assembled at the home pose x = 0 "
-            f"(alpha1 = {math.degrees(params.alpha1):.3f}°, alpha2 = "
-            f"{math.degrees(params.alpha2):.3f}°, gamma = {math.degrees(params.gamma):.3f}°, "
-            f"eta = {np.degrees(params.eta).round(3).tolist()}°): {e}"
-        ) from e
-
-
-def link_arc_radius(com_radius: float, arc_angle: float) -> float:
-    """Radius R of a thin circular link of angle alpha whose com lies at ``com_radius``.
-
-    A thin arc has its centre of mass at k R from the centre, k = sin(alpha/2) / (alpha/2)
-    (rspm-model.md §3: R = 0.287 m proximal, 0.210 m distal for the paper's robot).
-    """
-    k = math.sin(arc_angle / 2.0) / (arc_angle / 2.0)
-    return com_radius / k
-
-
-def great_circle_points(a, b, radius: float, count: int) -> np.ndarray:
-    """``count`` points (count, 3) on the great-circle arc from unit(a) to unit(b), at radius."""
-    a = np.asarray(a, float) / np.linalg.norm(a)
-    b = np.asarray(b, float) / np.linalg.norm(b)
-    angle = math.acos(float(np.clip(a @ b, -1.0, 1.0)))
-    s = np.linspace(0.0, 1.0, count)[:, None]
-    if angle < 1e-9:
-        return radius * np.repeat(a[None], count, axis=0)
-    return radius * (np.sin((1 - s) * angle) * a + np.sin(s * angle) * b) / math.sin(angle)
-
-
-def equivalent_box_size(mass: float, inertia) -> tuple[np.ndarray, np.ndarray]:
-    """Edge lengths (3,) and axes (columns of a rotation) of the solid box of equal inertia."""
-    moments, axes = np.linalg.eigh(np.asarray(inertia, dtype=float))
-    if np.linalg.det(axes) < 0:
-        axes[:, 2] = -axes[:, 2]
-    squares = 6.0 / mass * (moments.sum() - 2.0 * moments)  # a_k² = 6 (I_sum - 2 I_k) / m
-    return np.sqrt(np.maximum(squares, 1e-8)), axes
 
 
 # -- layer 2: the platform-moment input ------------------------------------------------------------
@@ -194,7 +163,7 @@ class RspmPrototype(Diagram):
     ``scene_graph``, ``tree`` (RspmTree handles), ``params`` (the robot description it was
     built from), ``payload``, ``rigid_body_params`` (params with the payload merged into the
     MP: the explicit model of the same rigid bodies), ``time_step``, ``loop_error_limit``,
-    ``loop_points``.
+    ``loop_points``, ``from_file`` (the SDFormat file the plant was parsed from, or None).
     """
 
     def __init__(
@@ -205,6 +174,7 @@ class RspmPrototype(Diagram):
         meshcat=None,
         loop_error_limit: float = DEFAULT_LOOP_ERROR_LIMIT,
         loop_check_period: float | None = None,
+        from_file: str | os.PathLike | None = None,
     ):
         super().__init__()
         self.time_step = check_time_step(time_step)
@@ -215,11 +185,13 @@ class RspmPrototype(Diagram):
             else positive_number("loop_check_period", loop_check_period, "s")
         )
         self.params = params
-        self.payload = _check_payload(payload)
+        self.payload = check_foot(payload, "payload")
         self.rigid_body_params = (
             params if self.payload is None else with_payload(params, *self.payload)
         )
-        self.home = assemble_home(params)
+        self.from_file = None if from_file is None else Path(from_file)
+        description = tree_description(params, self.payload)
+        self.home = description.home
 
         builder = DiagramBuilder()
         # Unsampled output ports: the poses and velocities the sensor reads are computed from
@@ -232,17 +204,25 @@ class RspmPrototype(Diagram):
         plant, scene_graph = AddMultibodyPlant(config, builder)
         plant.set_name("rspm_plant")
         plant.mutable_gravity_field().set_gravity_vector(np.asarray(params.gravity))
-        tree = add_rspm_tree(plant, params)
-        foot = None
-        if self.payload is not None:
-            foot = _add_foot(plant, tree, *self.payload)
-        loop_points = _add_ball_constraints(plant, tree, params, self.home)
-        actuators = [
-            plant.AddJointActuator(f"motor_{i + 1}", tree.joints[f"actuated_{i + 1}"])
-            for i in range(3)
-        ]
-        _add_visuals(plant, tree, params, self.home, foot, self.payload)
-        plant.Finalize()
+        chain = ("actuated_1", "passive_1", "platform_1")
+        if self.from_file is None:
+            tree = add_rspm_tree(plant, params)
+            foot = None
+            if self.payload is not None:
+                foot = _add_foot(plant, tree, *self.payload)
+            loop_points = _add_ball_constraints(plant, tree, description)
+            actuators = [
+                plant.AddJointActuator(joint.motor, tree.joints[joint.name])
+                for joint in description.motors
+            ]
+            _add_visuals(plant, tree, description, foot)
+            plant.Finalize()
+            chain_axes = [tree.joints[name].revolute_axis() for name in chain]
+        else:
+            tree, loop_points = _load_tree(plant, self.from_file, params, description)
+            actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
+            # The parsed joint frames are the child bodies' frames, not the world at home.
+            chain_axes = [description.joint(name).axis_W for name in chain]
 
         mp_index = tree.bodies["mp"].index()
         # tau and the joint disturbance go straight to the plant, which sums its full
@@ -254,12 +234,12 @@ class RspmPrototype(Diagram):
             moment_input.GetOutputPort("spatial_forces"),
             plant.get_applied_spatial_force_input_port(),
         )
-        chain_joints = [tree.joints[name] for name in ("actuated_1", "passive_1", "platform_1")]
+        chain_joints = [tree.joints[name] for name in chain]
         actuated_joints = [tree.joints[f"actuated_{i + 1}"] for i in range(3)]
         sensor = builder.AddSystem(
             RspmSensor(
                 plant,
-                PlatformChain([joint.revolute_axis() for joint in chain_joints]),
+                PlatformChain(chain_axes),
                 [joint.position_start() for joint in chain_joints],
                 [joint.velocity_start() for joint in chain_joints],
                 [joint.position_start() for joint in actuated_joints],
@@ -389,6 +369,7 @@ def make_prototype(
     meshcat=None,
     loop_error_limit: float = DEFAULT_LOOP_ERROR_LIMIT,
     loop_check_period: float | None = None,
+    from_file: str | os.PathLike | None = None,
 ) -> RspmPrototype:
     """Build the virtual prototype of ``params``.
 
@@ -410,6 +391,12 @@ def make_prototype(
         A run whose ball-constraint gap exceeds this (m) stops with SimulationError.
     loop_check_period : float, optional
         How often the gap is checked (s); default 5 ms (or the time step if longer).
+    from_file : path, optional
+        Parse the plant from this SDFormat file (``rspm export --format sdf``, with the
+        foot when ``payload`` is given) instead of building it in code. The file is checked
+        against ``params`` and ``payload`` (bodies, inertias, joint axes, ball-constraint
+        points); its actuators are named after their joints, its ground visuals sit on a
+        massless ``base`` body.
 
     Raises
     ------
@@ -417,6 +404,8 @@ def make_prototype(
         Non-positive or non-finite time step, limit or payload data.
     WorkspaceError
         The description cannot be assembled at the home pose.
+    ModelFileError
+        ``from_file`` is not an SDFormat file Drake can parse, or it does not match.
     """
     return RspmPrototype(
         params,
@@ -425,29 +414,11 @@ def make_prototype(
         meshcat=meshcat,
         loop_error_limit=loop_error_limit,
         loop_check_period=loop_check_period,
+        from_file=from_file,
     )
 
 
 # -- construction helpers --------------------------------------------------------------------
-def _check_payload(payload):
-    if payload is None:
-        return None
-    try:
-        mass, com, inertia = payload
-    except (TypeError, ValueError) as e:
-        raise ParameterError(
-            f"payload = {payload!r} is not a (mass, com_in_MP_frame, inertia) triple"
-        ) from e
-    com = np.asarray(com, dtype=float)
-    inertia = np.asarray(inertia, dtype=float)
-    if com.shape != (3,) or not np.all(np.isfinite(com)):
-        raise ParameterError(f"payload com = {com.tolist()} is not a finite 3-vector (m)")
-    if mass == 0.0:  # a massless payload (e.g. an ankle model without a foot) is no payload
-        return None
-    BodyParams(float(mass), inertia).validate("payload")
-    return float(mass), com, inertia
-
-
 def _add_foot(plant, tree: RspmTree, mass, com, inertia):
     """The payload as its own body, welded to the MP (its body frame is the MP frame)."""
     i = inertia
@@ -461,102 +432,45 @@ def _add_foot(plant, tree: RspmTree, mass, com, inertia):
     return foot
 
 
-def _home_rotations(params: RobotParams) -> dict[str, np.ndarray]:
-    rotations, _ = body_poses(params, np.zeros(3))
-    return dict(zip(BODY_NAMES, rotations, strict=True))
-
-
-def _add_ball_constraints(plant, tree: RspmTree, params, home) -> list[LoopPoint]:
+def _add_ball_constraints(plant, tree: RspmTree, description: TreeDescription) -> list[LoopPoint]:
     """Close limbs 2 and 3: the point BALL_CONSTRAINT_RADIUS · v_i on distal_i and the MP."""
-    rotations = _home_rotations(params)
     points = []
-    for i in (1, 2):
-        p_W = BALL_CONSTRAINT_RADIUS * home.v[i]
-        distal = tree.bodies[f"distal_{i + 1}"]
-        mp = tree.bodies["mp"]
-        p_AP = rotations[f"distal_{i + 1}"].T @ p_W
-        p_BQ = rotations["mp"].T @ p_W
-        plant.AddBallConstraint(distal, p_AP, mp, p_BQ)
-        points.append(LoopPoint(int(distal.index()), p_AP, int(mp.index()), p_BQ))
+    for loop in description.loop_closures:
+        body_a, body_b = tree.bodies[loop.body_a], tree.bodies[loop.body_b]
+        plant.AddBallConstraint(body_a, loop.p_AP, body_b, loop.p_BQ)
+        points.append(LoopPoint(int(body_a.index()), loop.p_AP, int(body_b.index()), loop.p_BQ))
     return points
 
 
-def _segment_pose(p0, p1) -> tuple[RigidTransform, float]:
-    d = np.asarray(p1) - np.asarray(p0)
-    length = float(np.linalg.norm(d))
-    return RigidTransform(RotationMatrix.MakeFromOneVector(d, 2), 0.5 * (p0 + p1)), length
+def _load_tree(plant, path: Path, params: RobotParams, description: TreeDescription):
+    """The tree parsed from the SDFormat file at ``path`` and checked: (RspmTree, loop points)."""
+    instance, loops = add_checked_sdf(plant, path, description)
+    bodies = {body.name: plant.GetBodyByName(body.name, instance) for body in description.bodies}
+    joints = {name: plant.GetJointByName(name, instance) for name in JOINT_NAMES}
+    home = description.home
+    tree = RspmTree(params, bodies, joints, home.theta, home.beta, home.zeta)
+    points = [
+        LoopPoint(
+            int(bodies[loop.body_a].index()), loop.p_AP, int(bodies[loop.body_b].index()), loop.p_BQ
+        )
+        for loop in loops
+    ]
+    return tree, points
 
 
-def _add_polyline(plant, body, R_WB, points_W, radius, color, name):
-    """Capsules along a polyline given in world coordinates at home."""
-    points_B = np.asarray(points_W) @ R_WB  # rows: R_WB^T p
-    for k in range(len(points_B) - 1):
-        X_BG, length = _segment_pose(points_B[k], points_B[k + 1])
-        plant.RegisterVisualGeometry(body, X_BG, Capsule(radius, length), f"{name}_{k}", color)
+_SHAPES = {"capsule": Capsule, "cylinder": Cylinder, "sphere": Sphere, "box": Box}
 
 
-def _add_visuals(plant, tree: RspmTree, params, home, foot, payload) -> None:
-    """Illustration geometry: links as capsule chains on their arcs, MP disk, base, foot."""
-    rotations = _home_rotations(params)
-    r_p = link_arc_radius(params.proximal_com_radius, params.alpha1)
-    r_d = link_arc_radius(params.distal_com_radius, params.alpha2)
-    world = plant.world_body()
-    n = _ARC_SEGMENTS + 1
-    motor_tops = []
-    for i in range(3):
-        u, w, v = home.u[i], home.w[i], home.v[i]
-        color = _LIMB_COLORS[i]
-        shade = color * np.array([_DISTAL_SHADE] * 3 + [1.0])
-        proximal, distal = tree.bodies[f"proximal_{i + 1}"], tree.bodies[f"distal_{i + 1}"]
-        # The proximal arc, and the pin along w_i down to the distal arc's radius.
-        _add_polyline(
-            plant,
-            proximal,
-            rotations[f"proximal_{i + 1}"],
-            np.vstack([great_circle_points(u, w, r_p, n), [r_d * w]]),
-            _LINK_RADIUS,
-            color,
-            f"proximal_{i + 1}_arc",
-        )
-        _add_polyline(
-            plant,
-            distal,
-            rotations[f"distal_{i + 1}"],
-            great_circle_points(w, v, r_d, n),
-            _LINK_RADIUS,
-            shade,
-            f"distal_{i + 1}_arc",
-        )
-        # The motor on the base, along u_i outside the proximal arc.
-        X_WG, length = _segment_pose(1.02 * r_p * u, 1.22 * r_p * u)
-        plant.RegisterVisualGeometry(
-            world, X_WG, Cylinder(0.022, length), f"motor_{i + 1}", _BASE_COLOR
-        )
-        motor_tops.append(1.22 * r_p * u)
-    for i in range(3):
-        X_WG, length = _segment_pose(motor_tops[i], motor_tops[(i + 1) % 3])
-        plant.RegisterVisualGeometry(
-            world, X_WG, Capsule(0.012, length), f"base_{i + 1}", _BASE_COLOR
-        )
-    plant.RegisterVisualGeometry(world, RigidTransform(), Sphere(0.006), "centre", _BASE_COLOR)
-    # The MP: a disk through the distal arcs' ends r_d v_i0 (MP frame = world at home).
-    mp = tree.bodies["mp"]
-    v0 = home.v
-    centre = r_d * v0.mean(axis=0)
-    disk_radius = float(np.linalg.norm(r_d * v0[0] - centre))
-    plant.RegisterVisualGeometry(
-        mp, RigidTransform(centre), Cylinder(disk_radius, 0.008), "platform", _PLATFORM_COLOR
-    )
-    plant.RegisterVisualGeometry(
-        mp,
-        RigidTransform(np.asarray(params.platform_com)),
-        Sphere(0.012),
-        "platform_com",
-        _PLATFORM_COLOR,
-    )
+def _add_visuals(plant, tree: RspmTree, description: TreeDescription, foot) -> None:
+    """Illustration geometry (``model/visuals.py``): link arcs, motors, base, MP disk, foot."""
+    body_of = {WORLD: plant.world_body(), **tree.bodies}
     if foot is not None:
-        mass, com, inertia = payload
-        size, axes = equivalent_box_size(mass, inertia)
+        body_of["foot"] = foot
+    for shape in description.visuals:
         plant.RegisterVisualGeometry(
-            foot, RigidTransform(RotationMatrix(axes), com), Box(*size), "foot", _FOOT_COLOR
+            body_of[shape.body],
+            RigidTransform(RotationMatrix(shape.R_BG), shape.p_BG),
+            _SHAPES[shape.kind](*shape.size),
+            shape.name,
+            np.asarray(shape.rgba),
         )
