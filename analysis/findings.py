@@ -21,9 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rspm_drake.analysis import lyapunov, setups
+from rspm_drake.analysis import lyapunov, margins, setups
 from rspm_drake.analysis.verification_results import (
     FAMILY_RUNS,
+    MarginResults,
     VerificationResults,
     box_text,
     has_noise,
@@ -52,6 +53,12 @@ TORQUE_STEP_NM = 1.0
 CHATTER_SHARE = 0.1
 # A simulated reduction this many points below the claimed one still supports the claim.
 REDUCTION_SLACK_POINTS = 7.5
+# The loop-at-a-time disk margins overstate robustness when the multiloop one is more than
+# this share below their smallest: far above the numerical error of the comparison (both on
+# the same frequency grid; on decoupled loops they agree to 1e-9).
+OVERSTATEMENT = 0.01
+# The margin model the multiloop margins are "nominal" with (a key of MODEL_FILES).
+NOMINAL_MODEL = "nominal"
 
 
 # -- the verdict table ----------------------------------------------------------------------------
@@ -423,6 +430,65 @@ class PhaseLoss:
 
 
 @dataclass(frozen=True)
+class DiskMargins:
+    """Balanced disk margins of one controller's loop with one model, over the margin points
+    (the smallest of each)."""
+
+    model: str
+    stable: bool  # asymptotically stable at every margin point
+    loop_at_a_time: float  # smallest SISO disk margin over channels and points (nan: unstable)
+    multiloop: margins.DiskMargin | None  # None: not computed, or the loop is not stable
+    t: float  # s, the margin point of ``multiloop`` (nan without it)
+
+    @property
+    def severity(self) -> float:
+        """What ranks the corners (smallest: worst): 0 for a loop that is not stable, else
+        the multiloop α, or the loop-at-a-time one where no multiloop one was computed."""
+        if not self.stable:
+            return 0.0
+        return self.loop_at_a_time if self.multiloop is None else self.multiloop.disk_margin
+
+    @property
+    def overstated(self) -> bool | None:
+        """The smallest loop-at-a-time margin exceeds the multiloop one by more than
+        ``OVERSTATEMENT`` (None: no multiloop margin)."""
+        if self.multiloop is None:
+            return None
+        return bool(self.multiloop.disk_margin < (1.0 - OVERSTATEMENT) * self.loop_at_a_time)
+
+
+@dataclass(frozen=True)
+class MultiloopMargins:
+    """Multiloop against loop-at-a-time disk margins of one controller's continuous or
+    sampled loop: nominal and at the worst corner of the paper's box."""
+
+    controller: str
+    loop: str  # "continuous" or "sampled"
+    nominal: DiskMargins | None  # None: the nominal model was not among the margin models
+    worst_corner: DiskMargins | None  # the corner of smallest severity (None: no corner run)
+    corners: tuple[DiskMargins, ...]  # every corner analysed, in the order of the box
+
+
+@dataclass(frozen=True)
+class MultiloopFinding:
+    """The multiloop (MIMO) disk margins at the actuator inputs of every analysed loop."""
+
+    computed: bool  # slycot was importable: multiloop margins exist for the stable loops
+    note: str  # how they were computed, or why they were not
+    worst_by: str  # what ranks the corners: "multiloop" or "loop-at-a-time" disk margin
+    margins: tuple[MultiloopMargins, ...]
+
+    def overstated(self) -> list[MultiloopMargins]:
+        """The loops whose loop-at-a-time margins overstate robustness, nominal or at the
+        worst corner."""
+        return [
+            m
+            for m in self.margins
+            if any(x is not None and x.overstated for x in (m.nominal, m.worst_corner))
+        ]
+
+
+@dataclass(frozen=True)
 class SdpGroup:
     """The SDPs of one kind: how many, how long, how many passed the re-check."""
 
@@ -485,6 +551,46 @@ def phase_losses(r: VerificationResults) -> list[PhaseLoss]:
     return found
 
 
+def disk_margins(model: str, points: list) -> DiskMargins:
+    """The smallest disk margins of one loop with ``model`` over ``points``, a list of
+    (t, margins.LoopSummary)."""
+    if not all(summary.stable for _, summary in points):
+        return DiskMargins(model, False, np.nan, None, np.nan)
+    computed = [(summary.multiloop, t) for t, summary in points if summary.multiloop is not None]
+    multiloop, t = min(computed, key=lambda x: x[0].disk_margin, default=(None, np.nan))
+    siso = min(summary.min_disk_margin() for _, summary in points)
+    return DiskMargins(model, True, float(siso), multiloop, float(t))
+
+
+def multiloop_margins(m: MarginResults) -> MultiloopFinding:
+    """Per controller and loop (continuous, sampled): the smallest multiloop and
+    loop-at-a-time disk margins over the margin points, with the nominal model and at the
+    worst corner of the box (the corner with the smallest multiloop margin, a loop that is
+    not stable counting as 0; without slycot the smallest loop-at-a-time margin)."""
+    groups: dict = {}
+    for row in [*m.rows, *m.corner_rows]:
+        for kind, summary in (("continuous", row.continuous), ("sampled", row.sampled)):
+            if summary is not None:
+                models = groups.setdefault((row.controller, kind), {})
+                models.setdefault(row.model_name, []).append((row.t, summary))
+    found = []
+    for (controller, kind), models in groups.items():
+        nominal = models.get(NOMINAL_MODEL)
+        corners = tuple(disk_margins(name, models[name]) for name in m.corners if name in models)
+        found.append(
+            MultiloopMargins(
+                controller,
+                kind,
+                None if nominal is None else disk_margins(NOMINAL_MODEL, nominal),
+                min(corners, key=lambda x: x.severity, default=None),
+                corners,
+            )
+        )
+    computed = m.multiloop_note == margins.MULTILOOP_METHOD
+    worst_by = "multiloop" if computed else "loop-at-a-time"
+    return MultiloopFinding(computed, m.multiloop_note, worst_by, tuple(found))
+
+
 def sdp_groups(r: VerificationResults) -> list[SdpGroup]:
     """Every SDP solved, grouped as :meth:`VerificationResults.sdp_records` names them."""
     grouped: dict = {}
@@ -540,6 +646,7 @@ class Findings:
     rlpm: RlpmFinding
     bound_checks: dict  # (scenario key, family) -> BoundCheck
     phase_losses: tuple[PhaseLoss, ...]
+    multiloop: MultiloopFinding
     sdp_groups: tuple[SdpGroup, ...]
     certificates: tuple[Certificate, ...]
 
@@ -586,6 +693,7 @@ def judge(results: VerificationResults) -> Findings:
         rlpm=rlpm(),
         bound_checks={key: bound_check(results, key) for key in results.bounds.comparisons},
         phase_losses=tuple(phase_losses(results)),
+        multiloop=multiloop_margins(results.margins),
         sdp_groups=tuple(sdp_groups(results)),
         certificates=tuple(certificates(results)),
     )

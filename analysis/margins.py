@@ -30,13 +30,24 @@ Two loops per point:
 Margins are taken at the actuator inputs (the loop broken at tau): L = -K P,
 negative-feedback convention, in s (continuous) or z = e^{jωT} (sampled, ω up to the
 Nyquist frequency π/T). Loop at a time: channel i open, the other two closed. Multiloop
-(MIMO) disk margins need slycot; without it they are reported as unavailable and only the
+(MIMO): the balanced disk margin of all three channels perturbed at once (python-control
+``disk_margins``, skew 0, with slycot's μ upper bound AB13MD), on the same frequency grid as
+the loop-at-a-time disk margins; without slycot it is reported as not computed and only the
 loop-at-a-time (SISO) disk margins are given.
+
+Disk margins (balanced, skew 0) follow the convention of python-control and of Seiler,
+Packard and Gahinet, "An introduction to disk margins", IEEE Control Systems Magazine 2020:
+each channel's gain may become f = (1 + δ/2)/(1 - δ/2) with |δ| < α, and
+α = 1 / max_ω μ(S - I/2), S = (I + L)⁻¹ (S - I/2 = (S - T)/2). The multiloop α lets every
+channel take such an f at once and independently: the structure is three complex scalars,
+for which μ equals its D-scaled upper bound (at most three complex blocks), so the only
+approximation is the grid (the minimum over it is an upper bound on the exact α). A disk
+margin needs an asymptotically stable closed loop; python-control does not check it, so this
+module does and reports none for a loop that is not.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import warnings
 from dataclasses import dataclass
 
@@ -483,13 +494,102 @@ def sensitivity_peak(loop: control.StateSpace, omega=None) -> tuple[float, float
     return float(values[k]), float(omega[k])
 
 
-def multiloop_disk_margin(loop: control.StateSpace, omega=None) -> tuple[float | None, str]:
-    """Balanced MIMO disk margin (python-control, needs slycot) or (None, the reason)."""
-    if importlib.util.find_spec("slycot") is None:
-        return None, "slycot is not importable: multiloop disk margins not computed"
-    omega = default_frequencies(loop) if omega is None else omega
-    dm, _, _ = control.disk_margins(loop, omega)
-    return float(dm), "python-control disk_margins (mu upper bound, slycot)"
+# The note of a loop whose multiloop disk margin could not be computed for want of slycot.
+SLYCOT_MISSING = (
+    "multiloop disk margins not computed: slycot is not importable (pip install 'slycot>=0.7')"
+)
+MULTILOOP_METHOD = "python-control disk_margins (balanced, skew 0; slycot AB13MD μ upper bound)"
+NOT_STABLE = "closed loop not asymptotically stable: no disk margin"
+
+
+@dataclass(frozen=True)
+class DiskMargin:
+    """A balanced (skew 0) disk margin and the gain and phase margins it implies.
+
+    disk_margin : α, the smallest over the frequency grid; every channel's gain may take any
+        f = (1 + δ/2)/(1 - δ/2), |δ| < α, at once (multiloop) or alone (loop at a time).
+    gain_margin_db : 20 log10((1 + α/2)/(1 - α/2)), the gain may grow or shrink by this
+        factor (inf for α >= 2), as python-control returns it.
+    phase_margin_deg : 2 atan(α/2), in degrees: the phase each channel may take.
+    frequency : rad/s, the grid point where α is smallest.
+    """
+
+    disk_margin: float
+    gain_margin_db: float
+    phase_margin_deg: float
+    frequency: float
+
+
+def disk_implied_margins(alpha: float) -> tuple[float, float]:
+    """(gain margin (dB), phase margin (deg)) of the balanced disk of size ``alpha``.
+
+    Parameters
+    ----------
+    alpha : float
+        The balanced (skew 0) disk margin α >= 0.
+
+    Returns
+    -------
+    tuple of float
+        20 log10((1 + α/2)/(1 - α/2)) (inf for α >= 2) and 2 atan(α/2) in degrees: where
+        the disk of gains f crosses the real axis and the unit circle.
+    """
+    gain_db = np.inf if alpha >= 2.0 else 20.0 * np.log10((1 + alpha / 2) / (1 - alpha / 2))
+    return float(gain_db), float(np.degrees(2.0 * np.arctan(alpha / 2.0)))
+
+
+def slycot_importable() -> bool:
+    """Whether slycot imports (python-control needs it for MIMO disk margins)."""
+    try:
+        import slycot  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def closed_loop_stability(loop: control.StateSpace) -> float:
+    """max Re λ (1/s) of the loop closed with u = -y, or for a sampled loop the continuous
+    equivalent max log|z| / T (< 0: asymptotically stable)."""
+    a, b, c, d = (np.asarray(m) for m in (loop.A, loop.B, loop.C, loop.D))
+    closed = a - b @ np.linalg.solve(np.eye(d.shape[0]) + d, c)
+    eigenvalues = np.linalg.eigvals(closed)
+    dt = _dt(loop)
+    if dt is None:
+        return float(eigenvalues.real.max())
+    radius = float(np.abs(eigenvalues).max())
+    return float(np.log(radius) / dt) if radius > 0.0 else -np.inf
+
+
+def multiloop_disk_margin(loop: control.StateSpace, omega=None) -> tuple[DiskMargin | None, str]:
+    """The balanced multiloop (MIMO) disk margin of ``loop`` over the grid ``omega``.
+
+    Parameters
+    ----------
+    loop : control.StateSpace
+        A square loop L (negative feedback), continuous or sampled (then evaluated at
+        z = e^{jωT}, ω <= π/T).
+    omega : array_like, optional
+        Frequencies, rad/s (default :func:`default_frequencies`).
+
+    Returns
+    -------
+    tuple
+        (:class:`DiskMargin`, the method) or (None, why not: ``SLYCOT_MISSING`` without
+        slycot, ``NOT_STABLE`` when the closed loop is not asymptotically stable).
+    """
+    if not slycot_importable():
+        return None, SLYCOT_MISSING
+    if closed_loop_stability(loop) >= -1e-9:
+        return None, NOT_STABLE
+    omega = default_frequencies(loop) if omega is None else np.asarray(omega, dtype=float)
+    with warnings.catch_warnings():  # python-control divides by zero at α = 2 (DGM = inf)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        alpha, gain_db, phase_deg = control.disk_margins(loop, omega, skew=0.0, returnall=True)
+    k = int(np.argmin(alpha))
+    return (
+        DiskMargin(float(alpha[k]), float(gain_db[k]), float(phase_deg[k]), float(omega[k])),
+        MULTILOOP_METHOD,
+    )
 
 
 # -- a study over trajectory points and models ---------------------------------------------------
@@ -509,12 +609,16 @@ class LoopSummary:
     loops: list
     sensitivity_peak: float
     sensitivity_frequency: float
-    multiloop_disk_margin: float | None
+    multiloop: DiskMargin | None  # None: not computed, for the reason in multiloop_note
     multiloop_note: str
 
     @property
     def stable(self) -> bool:
         return self.stability < -1e-9
+
+    def min_disk_margin(self) -> float:
+        """The smallest loop-at-a-time (SISO) balanced disk margin over the channels."""
+        return min(x.disk_margin for x in self.loops)
 
     def min_phase_margin(self) -> float:
         return min(x.phase_margin for x in self.loops)
@@ -524,7 +628,9 @@ class LoopSummary:
 
 
 def summarize_loop(kind: str, loop: control.StateSpace, eigenvalues: np.ndarray) -> LoopSummary:
-    """Eigenvalues, loop-at-a-time margins, sensitivity peak and MIMO disk margin of a loop."""
+    """Eigenvalues, loop-at-a-time margins, sensitivity peak and multiloop disk margin of a
+    loop (``kind`` "continuous" or "sampled"; the multiloop one on the same grid as the
+    loop-at-a-time ones, and only for an asymptotically stable loop)."""
     if kind == "sampled":
         radius = float(np.abs(eigenvalues).max())
         stability = float(np.log(radius) / loop.dt)
@@ -532,7 +638,7 @@ def summarize_loop(kind: str, loop: control.StateSpace, eigenvalues: np.ndarray)
         radius, stability = np.nan, float(eigenvalues.real.max())
     omega = default_frequencies(loop)
     peak, peak_w = sensitivity_peak(loop, omega)
-    dm, note = multiloop_disk_margin(loop, omega)
+    multiloop, note = multiloop_disk_margin(loop, omega)
     return LoopSummary(
         kind=kind,
         eigenvalues=eigenvalues,
@@ -541,9 +647,22 @@ def summarize_loop(kind: str, loop: control.StateSpace, eigenvalues: np.ndarray)
         loops=loop_at_a_time(loop, omega),
         sensitivity_peak=peak,
         sensitivity_frequency=peak_w,
-        multiloop_disk_margin=dm,
+        multiloop=multiloop,
         multiloop_note=note,
     )
+
+
+def box_corners(half_widths: tuple[float, float]) -> list[tuple[float, float]]:
+    """(inertia_scale, kinematic_scale) = (1 ± a, 1 ± b) of the four corners of the box of
+    half-widths ``half_widths`` = (a, b) about the nominal model (upper, mixed, mixed, lower).
+
+    Parameters
+    ----------
+    half_widths : tuple of float
+        (a, b), e.g. ``setups.paper_box()`` (0.3, 0.15).
+    """
+    a, b = half_widths
+    return [(1.0 + a, 1.0 + b), (1.0 + a, 1.0 - b), (1.0 - a, 1.0 + b), (1.0 - a, 1.0 - b)]
 
 
 @dataclass(frozen=True)

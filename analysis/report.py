@@ -17,11 +17,14 @@ import numpy as np
 
 from rspm_drake.analysis import error_simulation, margins, setups
 from rspm_drake.analysis.findings import (
+    OVERSTATEMENT,
     CorrectedEquationFinding,
     DecreaseFinding,
+    DiskMargins,
     DisturbanceBoundFinding,
     Findings,
     LiteralLawFinding,
+    MultiloopFinding,
     PrintedEquationFinding,
     QuadraticFormFinding,
     ReductionFinding,
@@ -157,7 +160,23 @@ MARGINS_TEXT = (
     "(FRD) method on a dense grid plus the points z = ±1 (its polynomial method in z is "
     "numerically unreliable for these loops, whose poles cluster near z = 1); 'PM check' is "
     "this module's own Brent-refined sweep. Stability: max Re λ of the continuous loop, max "
-    "|z| of the sampled one (< 1: stable). "
+    "|z| of the sampled one (< 1: stable). 'multiloop': the multiloop disk margin of the "
+    "table after this one, at that point."
+)
+MULTILOOP_TEXT = (
+    "Multiloop (MIMO) disk margins at the actuator inputs, beside the loop-at-a-time ones: "
+    "the balanced (skew 0) disk margin α with all three channels perturbed at once and "
+    "independently, each channel's gain becoming f = (1 + δ/2)/(1 - δ/2), abs(δ) < α "
+    "(python-control `disk_margins`: α = 1/max_ω μ(S - I/2), S = (I + L)⁻¹, μ by slycot's "
+    "AB13MD, its upper bound exact for three complex scalar blocks), on the same frequency "
+    "grid as the loop-at-a-time disk margins, only for asymptotically stable loops. The disk "
+    "implies a gain margin of ±20 log10((1 + α/2)/(1 - α/2)) dB and a phase margin of "
+    "±2 atan(α/2) in every channel at once. Smallest over the margin points, with the nominal "
+    "model and at the worst corner of the paper's box ({box}; corners named (inertia scale, "
+    "kinematic scale), 'upper' and 'lower' those of the scenario files): the corner with the "
+    "smallest {worst_by} disk margin, a corner where the loop is not asymptotically stable "
+    "counting as 0. The loop-at-a-time margins overstate robustness where the multiloop α is "
+    "more than {overstatement:g} % below their smallest (ratio in brackets)."
 )
 SDP_TEXT = (
     "Solver: Clarabel via cvxpy. Every solve with its status, solver and wall times and "
@@ -193,9 +212,13 @@ VALIDATION_HEADER = ["scenario", "controller", "model (inertia, kinematic scale)
 PHASE_LOSS_HEADER = ["controller", "model", "PM continuous (°)", "PM sampled (°)", "loss (°)",
                      "ω_c (rad/s)", "ω_c T/2 (°)"]  # fmt: skip
 MARGIN_HEADER = ["controller", "model", "t (s)", "continuous: max Re λ (1/s)",
-                 "PM (°) at ω_c (rad/s)", "GM low / high", "disk margin", "max σ(S)",
-                 "sampled: max abs z", "PM (°) at ω_c (rad/s)", "PM check (°)",
-                 "GM low / high", "disk margin", "max σ(S)"]  # fmt: skip
+                 "PM (°) at ω_c (rad/s)", "GM low / high", "disk margin", "multiloop",
+                 "max σ(S)", "sampled: max abs z", "PM (°) at ω_c (rad/s)", "PM check (°)",
+                 "GM low / high", "disk margin", "multiloop", "max σ(S)"]  # fmt: skip
+MULTILOOP_HEADER = ["controller", "loop", "nominal: loop at a time",
+                    "nominal: multiloop α (disk GM, PM at ω)", "worst corner",
+                    "worst corner: loop at a time", "worst corner: multiloop α (disk GM, PM at ω)",
+                    "loop at a time overstates: nominal / worst corner"]  # fmt: skip
 SDP_HEADER = ["SDPs", "count", "solver time (s)", "wall time (s)", "passed the re-check",
               "worst passing re-check", "statuses"]  # fmt: skip
 
@@ -606,8 +629,9 @@ def validation_section(r: VerificationResults) -> list[str]:
 
 
 def _loop_cells(summary: margins.LoopSummary | None, sampled: bool) -> list:
-    """stability, PM at ω_c, [PM check], GM low / high, disk margin, max σ(S) of one loop."""
-    width = 6 if sampled else 5
+    """stability, PM at ω_c, [PM check], GM low / high, disk margin, multiloop disk margin,
+    max σ(S) of one loop."""
+    width = 7 if sampled else 6
     if summary is None:
         return ["—"] * width
     stability = f"{summary.spectral_radius:.5f}" if sampled else f"{summary.stability:.4g}"
@@ -622,7 +646,8 @@ def _loop_cells(summary: margins.LoopSummary | None, sampled: bool) -> list:
     cells += [
         f"{_num(max(x.gain_margin_low for x in loops))} / "
         f"{_num(min(x.gain_margin_high for x in loops))}",
-        _num(min(x.disk_margin for x in loops)),
+        _num(summary.min_disk_margin()),
+        "—" if summary.multiloop is None else _num(summary.multiloop.disk_margin),
         f"{summary.sensitivity_peak:.3f}",
     ]
     return cells
@@ -654,13 +679,63 @@ def _phase_loss_parts(findings: Findings) -> list[str]:
     ]
 
 
+def _multiloop_cell(margin: DiskMargins | None) -> str:
+    """α (disk GM, PM at ω, t) of the multiloop margin of ``margin``."""
+    if margin is None:
+        return "—"
+    if not margin.stable:
+        return "not stable"
+    x = margin.multiloop
+    if x is None:
+        return "—"
+    frequency = f"{x.frequency:.0f}" if x.frequency >= 10.0 else f"{x.frequency:.2g}"
+    return (
+        f"{x.disk_margin:.3g} (±{_num(x.gain_margin_db)} dB, ±{x.phase_margin_deg:.1f}° at "
+        f"{frequency} rad/s, t = {margin.t:g} s)"
+    )
+
+
+def _overstated_cell(margin: DiskMargins | None) -> str:
+    if margin is None or margin.overstated is None:
+        return "—"
+    ratio = margin.loop_at_a_time / margin.multiloop.disk_margin
+    return f"{'yes' if margin.overstated else 'no'} (×{ratio:.3f})"
+
+
+def _siso_cell(margin: DiskMargins | None) -> str:
+    if margin is None:
+        return "—"
+    return _num(margin.loop_at_a_time) if margin.stable else "not stable"
+
+
+def multiloop_parts(found: MultiloopFinding) -> list[str]:
+    """Section 5, multiloop part: the multiloop against the loop-at-a-time disk margins of
+    every loop, nominal and at the worst corner of the box (``Findings.multiloop``)."""
+    text = MULTILOOP_TEXT.format(
+        box=box_text(), worst_by=found.worst_by, overstatement=100 * OVERSTATEMENT
+    )
+    if not found.computed:
+        text += f" {found.note[0].upper()}{found.note[1:]}."
+    rows = [
+        [m.controller, m.loop, _siso_cell(m.nominal), _multiloop_cell(m.nominal),
+         "—" if m.worst_corner is None else m.worst_corner.model, _siso_cell(m.worst_corner),
+         _multiloop_cell(m.worst_corner),
+         f"{_overstated_cell(m.nominal)} / {_overstated_cell(m.worst_corner)}"]
+        for m in found.margins
+    ]  # fmt: skip
+    return [text + "\n", _table(MULTILOOP_HEADER, rows), ""]
+
+
 def margins_section(r: VerificationResults, findings: Findings) -> list[str]:
-    """Section 5: continuous and sampled margins of the linearized loops."""
+    """Section 5: continuous and sampled margins of the linearized loops, loop at a time and
+    multiloop (the rows of the extra box corners last)."""
+    rows = [_margin_row(row) for row in [*r.margins.rows, *r.margins.corner_rows]]
     return [
         "## 5. Margins of the linearized loops: continuous and sampled\n",
-        MARGINS_TEXT + f"Multiloop disk margins: {r.margins.multiloop_note}.\n",
+        MARGINS_TEXT + "\n",
         *_phase_loss_parts(findings),
-        _table(MARGIN_HEADER, [_margin_row(row) for row in r.margins.rows]),
+        *multiloop_parts(findings.multiloop),
+        _table(MARGIN_HEADER, rows),
         "\n![closed-loop eigenvalues](fig_eigenvalues.png)\n",
     ]
 
@@ -734,6 +809,12 @@ def _run_label(key: tuple) -> str:
     return f"{scenario}/{name}/{'noise' if noisy else 'clean'}"
 
 
+def _multiloop_json(summary: margins.LoopSummary | None):
+    if summary is None or summary.multiloop is None:
+        return None
+    return _number(summary.multiloop.disk_margin)
+
+
 def _margin_json(row: margins.MarginRow) -> dict:
     continuous = None if row.continuous is None else _number(row.continuous.min_phase_margin())
     return {
@@ -743,6 +824,43 @@ def _margin_json(row: margins.MarginRow) -> dict:
         "continuous_phase_margin_deg": continuous,
         "sampled_phase_margin_deg": _number(row.sampled.min_phase_margin()),
         "sampled_spectral_radius": _number(row.sampled.spectral_radius),
+        "continuous_multiloop_disk_margin": _multiloop_json(row.continuous),
+        "sampled_multiloop_disk_margin": _multiloop_json(row.sampled),
+    }
+
+
+def _disk_margins_json(margin: DiskMargins | None) -> dict | None:
+    if margin is None:
+        return None
+    multiloop = margin.multiloop
+    return {
+        "model": margin.model,
+        "stable": margin.stable,
+        "loop_at_a_time_disk_margin": _number(margin.loop_at_a_time),
+        "multiloop_disk_margin": None if multiloop is None else _number(multiloop.disk_margin),
+        "multiloop_gain_margin_db": None
+        if multiloop is None
+        else _number(multiloop.gain_margin_db),
+        "multiloop_phase_margin_deg": None if multiloop is None else multiloop.phase_margin_deg,
+        "loop_at_a_time_overstates": margin.overstated,
+    }
+
+
+def _multiloop_summary_json(findings: Findings) -> dict:
+    found = findings.multiloop
+    return {
+        "computed": found.computed,
+        "note": found.note,
+        "worst_corner_by": found.worst_by,
+        "loops": [
+            {
+                "controller": m.controller,
+                "loop": m.loop,
+                "nominal": _disk_margins_json(m.nominal),
+                "worst_corner": _disk_margins_json(m.worst_corner),
+            }
+            for m in found.margins
+        ],
     }
 
 
@@ -761,6 +879,7 @@ def _validation_json(v) -> dict:
 def results_json(results: VerificationResults) -> str:
     """results.json: the report's headline numbers and verdicts."""
     r = results
+    findings = judge(r)
     comparisons = r.bounds.comparisons.items()
     data = {
         "P": r.equations.lyapunov_solution.P.tolist(),
@@ -787,8 +906,10 @@ def results_json(results: VerificationResults) -> str:
             for k, rep in r.explicit.decrease.items()
         },
         "margins": [_margin_json(row) for row in r.margins.rows],
+        "corner_margins": [_margin_json(row) for row in r.margins.corner_rows],
+        "multiloop_disk_margins": _multiloop_summary_json(findings),
         "verdicts": [
-            {"claim": c, "verdict": v, "evidence": e} for c, v, e in verdict_rows(judge(r))
+            {"claim": c, "verdict": v, "evidence": e} for c, v, e in verdict_rows(findings)
         ],
         "timings_s": r.timings,
     }

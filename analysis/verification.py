@@ -361,21 +361,49 @@ def analyse_bounds(
 
 
 # -- margins --------------------------------------------------------------------------------------
+def corner_name(scales: tuple[float, float]) -> str:
+    """The report's name of the box corner (inertia_scale, kinematic_scale) = ``scales``."""
+    return f"corner ({scales[0]:g}, {scales[1]:g})"
+
+
 def analyse_margins(config: VerifyConfig, params: RobotParams, quiet: bool) -> MarginResults:
-    """Continuous and sampled margins of each controller with each ``margin_models`` model."""
+    """Continuous and sampled margins (loop at a time and multiloop) of each controller with
+    each ``margin_models`` model and, with ``margin_corners``, at the corners of the paper's
+    box that are not among those models (the ``corner_controllers`` there)."""
     _progress("verify: margins (continuous and sampled)", quiet)
-    models = {
-        name: setups.paper_scenario(MODEL_FILES[name]).controller_model(params)
-        for name in config.margin_models
+    files = {name: setups.paper_scenario(MODEL_FILES[name]) for name in config.margin_models}
+    models = {name: scenario.controller_model(params) for name, scenario in files.items()}
+    scales = {
+        name: (scenario.model.inertia_scale, scenario.model.kinematic_scale)
+        for name, scenario in files.items()
     }
-    rows = margins.margin_study(
-        params,
-        models,
-        error_model.scenario_trajectories()[0],
-        times=config.margin_times,
-        controllers=config.margin_controllers,
+    corners, corner_models = [], {}
+    for corner in margins.box_corners(setups.paper_box()) if config.margin_corners else []:
+        name = next(
+            (n for n, s in scales.items() if np.allclose(s, corner, rtol=0.0, atol=1e-12)), None
+        )
+        if name is None:
+            name = corner_name(corner)
+            corner_models[name] = perturbed(params, *corner)
+        corners.append(name)
+
+    def study(chosen: dict, controllers: tuple) -> list:
+        return margins.margin_study(
+            params,
+            chosen,
+            error_model.scenario_trajectories()[0],
+            times=config.margin_times,
+            controllers=controllers,
+        )
+
+    note = margins.MULTILOOP_METHOD if margins.slycot_importable() else margins.SLYCOT_MISSING
+    corner_controllers = config.corner_controllers or config.margin_controllers
+    return MarginResults(
+        study(models, config.margin_controllers),
+        note,
+        study(corner_models, corner_controllers),
+        tuple(corners),
     )
-    return MarginResults(rows, rows[0].sampled.multiloop_note if rows else "")
 
 
 # -- all stages -----------------------------------------------------------------------------------

@@ -105,6 +105,10 @@ class VerifyConfig:
     margin_times: tuple = (3.0, 4.0, 5.0)
     margin_models: tuple = tuple(MODEL_FILES)
     margin_controllers: tuple = margins.MARGIN_CONTROLLERS
+    # Margins also at the corners of the paper's box that no margin model sits at (the worst
+    # corner of the multiloop margins is chosen among all four).
+    margin_corners: bool = True
+    corner_controllers: tuple | None = None  # the controllers analysed there (None: all)
     # error-model runs and the operating set's trajectories, s (None: the scenarios' duration)
     duration_s: float | None = None
     # Runs of the full explicit model (rspm_drake.simulation.run.simulate, plant="explicit"), s
@@ -133,6 +137,7 @@ class VerifyConfig:
             margin_times=(4.0,),
             margin_models=("upper",),
             margin_controllers=("ctc", "pc", "smc_tde"),
+            corner_controllers=("ctc",),
             duration_s=1.0,
             explicit_duration_s=0.2,
             validation_scenarios=("upper",),
@@ -208,10 +213,12 @@ class BoundResults:
 
 @dataclass(frozen=True)
 class MarginResults:
-    """Continuous and sampled margins of the linearized loops."""
+    """Continuous and sampled margins of the linearized loops, loop at a time and multiloop."""
 
-    rows: list  # margins.MarginRow per controller, model and time
-    multiloop_note: str
+    rows: list  # margins.MarginRow per controller, margin model and time
+    multiloop_note: str  # how the multiloop disk margins were computed, or why they were not
+    corner_rows: list = dataclasses.field(default_factory=list)  # the same, extra box corners
+    corners: tuple = ()  # model names (in rows or corner_rows) at the corners of the box
 
 
 @dataclass(frozen=True)

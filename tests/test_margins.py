@@ -1,12 +1,17 @@
 """Margins and linearizations: known SISO answers (continuous and sampled), decoupled MIMO,
 exact CTC cancellation, agreement with the error-dynamics families of
-rspm_drake.analysis.robustness."""
+rspm_drake.analysis.robustness; multiloop disk margins against single loops, python-control's
+documented coupled example and an independent μ, and without slycot."""
+
+import sys
 
 import control
+import control.exception
+import control.margins
 import numpy as np
 import pytest
-from scipy.linalg import expm
-from scipy.optimize import brentq
+from scipy.linalg import block_diag, expm
+from scipy.optimize import brentq, minimize_scalar
 
 from rspm_drake.analysis import error_model, margins, setups
 from rspm_drake.model.dynamics import task_space_dynamics
@@ -229,12 +234,180 @@ def test_literal_pc_linearization_is_marginal_at_zero_estimate():
     assert np.sum(np.abs(np.abs(lin.eigenvalues_sampled) - 1.0) < 1e-9) == 3  # z = 1
 
 
-def test_multiloop_disk_margin_says_why_when_slycot_is_missing():
-    loop = _cubic_loop(2.0)
-    value, note = margins.multiloop_disk_margin(loop)
-    try:
-        import slycot  # noqa: F401
-    except ImportError:
-        assert value is None and "slycot" in note
-    else:
-        assert value is not None and value > 0
+# -- multiloop (MIMO) disk margins --------------------------------------------------------------
+def _balanced_disk_margin(loop_values: np.ndarray) -> np.ndarray:
+    """The SISO balanced disk margin at each frequency from L itself: 1/abs(S - 1/2) =
+    2 abs(1 + L) / abs(1 - L) (S = 1/(1 + L)), independent of python-control."""
+    return 2.0 * np.abs(1.0 + loop_values) / np.abs(1.0 - loop_values)
+
+
+def _decoupled_cubic_loops(gains) -> control.StateSpace:
+    """diag(k_i / (s + 1)³): three channels that do not see each other."""
+    blocks = [control.ss(control.tf([k], [1.0, 3.0, 3.0, 1.0])) for k in gains]
+    return control.ss(
+        block_diag(*(np.asarray(x.A) for x in blocks)),
+        block_diag(*(np.asarray(x.B) for x in blocks)),
+        block_diag(*(np.asarray(x.C) for x in blocks)),
+        np.zeros((len(gains), len(gains))),
+    )
+
+
+def test_multiloop_disk_margin_of_a_decoupled_loop_is_the_smallest_single_loop_one():
+    """A diagonal L: μ over three complex scalars of a diagonal matrix is its largest entry,
+    so frequency by frequency the multiloop α is the smallest single-loop α, and on the same
+    grid their minima agree to rounding (1e-9 relative leaves AB13MD's iteration room; the
+    grid's own error, up to ~1e-4 of α here, is the same for both and does not enter)."""
+    pytest.importorskip("slycot")
+    gains = (2.0, 6.0, 4.0)  # the middle channel has the smallest margin
+    loop = _decoupled_cubic_loops(gains)
+    omega = margins.default_frequencies(loop)
+    multiloop, note = margins.multiloop_disk_margin(loop, omega)
+    assert multiloop is not None, note
+    single = margins.loop_at_a_time(loop, omega)
+    reference = [_balanced_disk_margin(k / (1j * omega + 1.0) ** 3) for k in gains]
+    for row, alpha in zip(single, reference, strict=True):
+        assert row.disk_margin == pytest.approx(alpha.min(), rel=1e-9)
+    assert multiloop.disk_margin == pytest.approx(min(x.disk_margin for x in single), rel=1e-9)
+    assert multiloop.disk_margin == pytest.approx(reference[1].min(), rel=1e-9)
+    assert multiloop.frequency == omega[np.argmin(reference[1])]
+    # the gain and phase margins of the balanced disk: from α, and as python-control's SISO
+    gain_db, phase_deg = margins.disk_implied_margins(multiloop.disk_margin)
+    assert multiloop.gain_margin_db == pytest.approx(gain_db, rel=1e-9)
+    assert multiloop.phase_margin_deg == pytest.approx(phase_deg, rel=1e-9)
+    assert multiloop.gain_margin_db == pytest.approx(single[1].disk_gain_margin, rel=1e-9)
+    assert multiloop.phase_margin_deg == pytest.approx(single[1].disk_phase_margin, rel=1e-9)
+
+
+def _spinning_body_loop(controller: np.ndarray) -> control.StateSpace:
+    """python-control's MIMO disk-margin example, broken at the plant input as this module
+    breaks the robot's loops: P = ss([[0, 10], [-10, 0]], I, [[1, 10], [-10, 1]], 0), y = P u,
+    tau = K y, L = -(-K C)(sI - A)⁻¹ B = K P (``actuator_loop`` with the full state measured
+    and D_c = -K C)."""
+    a, c = np.array([[0.0, 10.0], [-10.0, 0.0]]), np.array([[1.0, 10.0], [-10.0, 1.0]])
+    static = (np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)), -controller @ c)
+    return margins.actuator_loop((a, np.eye(2)), static)
+
+
+def _exact_two_block_mu(matrix: np.ndarray) -> float:
+    """μ of a 2×2 matrix over two complex scalars: for at most three complex blocks μ equals
+    its D-scaled upper bound inf_d σ̄(D M D⁻¹), D = diag(d, 1), convex in log d."""
+
+    def scaled(log_d):
+        d = np.diag([np.exp(log_d), 1.0])
+        return np.linalg.svd(d @ matrix @ np.linalg.inv(d), compute_uv=False)[0]
+
+    return float(minimize_scalar(scaled, bounds=(-20.0, 20.0), method="bounded").fun)
+
+
+def test_multiloop_disk_margin_of_the_coupled_example_matches_python_controls_values():
+    """Reference values: python-control's control/tests/margin_test.py, test_mimo_disk_margin
+    (the system of its examples/disk_margins.py, the grid logspace(-1, 3, 1001)): at the plant
+    input DM = 0.3754, disk-based GM 3.3 dB, PM 21.26°. python-control asserts them to
+    atol 0.1; its own μ bound gives α = 0.3770 on that grid, which the exact two-block μ
+    below confirms, so the documented 0.3754 is 0.4 % low and held here to 2e-3: tight
+    enough to tell the balanced margin from the S-based one (skew 1: 0.370) or the loop
+    with the controller transposed (unstable)."""
+    pytest.importorskip("slycot")
+    omega = np.logspace(-1, 3, 1001)
+    loop = _spinning_body_loop(np.array([[1.0, -2.0], [0.0, 1.0]]))
+    multiloop, note = margins.multiloop_disk_margin(loop, omega)
+    assert multiloop is not None, note
+    assert multiloop.disk_margin == pytest.approx(0.3754, abs=2e-3)
+    assert multiloop.gain_margin_db == pytest.approx(3.3, abs=0.05)
+    assert multiloop.phase_margin_deg == pytest.approx(21.26, abs=0.1)
+    # independently: α = 1 / max_ω μ(S - I/2) with μ by its D-scaling, exact for two blocks;
+    # S = (I + L)⁻¹ = I - C (jωI - (A - BC))⁻¹ B, regular on the axis (A - BC is stable, while
+    # A has poles ±10j on the grid)
+    a, b, c = (np.asarray(m) for m in (loop.A, loop.B, loop.C))
+    closed = a - b @ c
+    mu = [
+        _exact_two_block_mu(
+            0.5 * np.eye(2) - c @ np.linalg.solve(1j * w * np.eye(len(a)) - closed, b)
+        )
+        for w in omega
+    ]
+    assert multiloop.disk_margin == pytest.approx(1.0 / max(mu), rel=1e-6)
+    # the example's point: each loop alone tolerates far more (α near 2) than both at once
+    assert min(row.disk_margin for row in margins.loop_at_a_time(loop, omega)) > 4.0 * 0.3754
+    # the controller transposed closes an unstable loop: no disk margin to give
+    swapped, why = margins.multiloop_disk_margin(
+        _spinning_body_loop(np.array([[1.0, 0.0], [-2.0, 1.0]])), omega
+    )
+    assert swapped is None and why == margins.NOT_STABLE
+
+
+def test_sampled_multiloop_disk_margin_of_decoupled_loops_is_the_smallest_single_loop_one():
+    """Three ZOH double integrators under sampled PD laws of different gains, one per
+    channel; the reference is the closed form of each channel's L(z) (see
+    ``_double_integrator_sweep``) on z = e^{jωT}, up to the Nyquist frequency."""
+    pytest.importorskip("slycot")
+    laws = ((225.0, 225.0), (2000.0, 100.0), (520.0, 520.0))
+    a = block_diag(*[np.array([[0.0, 1.0], [0.0, 0.0]])] * 3)
+    b = block_diag(*[np.array([[0.0], [1.0]])] * 3)
+    gains = block_diag(*(np.array([[kp, kd]]) for kp, kd in laws))
+    law = (np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((3, 0)), -gains)
+    loop = margins.actuator_loop(margins.sample_plant(a, b, T), law, T)
+    assert loop.dt == T
+    omega = margins.default_frequencies(loop)
+    multiloop, note = margins.multiloop_disk_margin(loop, omega)
+    assert multiloop is not None, note
+    z = np.exp(1j * omega * T)
+    reference = [
+        _balanced_disk_margin(kp * T * T * (z + 1.0) / (2.0 * (z - 1.0) ** 2) + kd * T / (z - 1.0))
+        for kp, kd in laws
+    ]
+    single = margins.loop_at_a_time(loop, omega)
+    for row, alpha in zip(single, reference, strict=True):
+        assert row.disk_margin == pytest.approx(alpha.min(), rel=1e-9)
+    worst = int(np.argmin([alpha.min() for alpha in reference]))
+    assert worst != 0  # the test would not see a margin read from the first channel only
+    assert multiloop.disk_margin == pytest.approx(reference[worst].min(), rel=1e-9)
+    assert multiloop.frequency == omega[np.argmin(reference[worst])]
+
+
+def _without_slycot(monkeypatch) -> None:
+    """The process as it is where slycot is not installed: ``import slycot`` fails, and
+    python-control has no AB13MD and knows slycot is missing (it caches that check)."""
+    monkeypatch.setitem(sys.modules, "slycot", None)
+    monkeypatch.setattr(control.margins, "ab13md", None)
+    monkeypatch.setattr(control.exception, "slycot_installed", False)
+
+
+def test_without_slycot_multiloop_margins_say_why_and_the_rest_runs(monkeypatch):
+    params = RobotParams.paper()
+    x, xd, xdd = _trajectory_point(4.0)
+    lin = margins.linearize_loop(setups.paper_controller("ctc"), params, params, x, xd, xdd)
+    loops = {
+        "continuous": (lin.loop, lin.eigenvalues),
+        "sampled": (lin.loop_sampled, lin.eigenvalues_sampled),
+    }
+    installed = {kind: margins.summarize_loop(kind, *loop) for kind, loop in loops.items()}
+    _without_slycot(monkeypatch)
+    assert not margins.slycot_importable()
+    value, note = margins.multiloop_disk_margin(_decoupled_cubic_loops((2.0, 6.0, 4.0)))
+    assert value is None and note == margins.SLYCOT_MISSING
+    assert "slycot is not importable (pip install 'slycot>=0.7')" in note
+    for kind, loop in loops.items():
+        summary = margins.summarize_loop(kind, *loop)
+        assert summary.multiloop is None and summary.multiloop_note == margins.SLYCOT_MISSING
+        assert summary.stable and len(summary.loops) == 3
+        # the loop-at-a-time margins do not need slycot: the same as with it, where it is
+        for row, reference in zip(summary.loops, installed[kind].loops, strict=True):
+            assert row.disk_margin == pytest.approx(reference.disk_margin, rel=1e-9)
+            assert row.phase_margin == pytest.approx(reference.phase_margin, rel=1e-6)
+            assert row.check_phase_margin == pytest.approx(reference.check_phase_margin, rel=1e-9)
+
+
+def test_multiloop_disk_margin_is_none_for_a_loop_that_is_not_stable():
+    pytest.importorskip("slycot")
+    unstable = control.ss(control.tf([1.0], [1.0, -1.0]))  # 1/(s - 1): closed pole at 0
+    value, note = margins.multiloop_disk_margin(unstable)
+    assert value is None and note == margins.NOT_STABLE
+    stable = control.ss(control.tf([4.0], [1.0, -1.0]))  # closed pole at -3
+    value, _ = margins.multiloop_disk_margin(stable)
+    assert value is not None and value.disk_margin > 0.0
+
+
+def test_box_corners_are_the_four_scale_combinations():
+    corners = margins.box_corners((0.3, 0.15))
+    assert sorted(corners) == sorted([(1.3, 1.15), (1.3, 0.85), (0.7, 1.15), (0.7, 0.85)])

@@ -1,12 +1,19 @@
 """``rspm verify``: never overwrites silently, writes atomically, and says what it found."""
 
 import csv
+import dataclasses
 import json
 import math
+import sys
 
+import control.exception
+import control.margins
 import pytest
 
+from rspm_drake.analysis import findings, margins
+from rspm_drake.analysis import report as words
 from rspm_drake.analysis import verification as report
+from rspm_drake.model.params import RobotParams
 
 
 def test_refuses_a_non_empty_out_before_running(tmp_path, capsys):
@@ -75,6 +82,37 @@ def test_quick_verify_report_has_its_sections_and_every_sdp_is_rechecked(tmp_pat
     data = json.loads((out / "results.json").read_text())
     assert data["printed_equation_has_pd_solution"] is False
     assert data["error_model_validation"] and data["vc_increasing_share_real_runs"]
+    # the multiloop disk margins beside the loop-at-a-time ones, with the worst corner
+    assert "worst corner: multiloop α (disk GM, PM at ω)" in text
+    multiloop = data["multiloop_disk_margins"]
+    assert multiloop["computed"] == margins.slycot_importable()
+    assert {(x["controller"], x["loop"]) for x in multiloop["loops"]} >= {("ctc", "sampled")}
+
+
+def test_without_slycot_the_report_says_so_and_the_rest_runs(monkeypatch, quick_results):
+    """The margins stage as it runs where slycot is not installed, rendered into the quick
+    report: one sentence says why there are no multiloop margins; the loop-at-a-time
+    margins, the worst corner (by them) and every other section are still there."""
+    monkeypatch.setitem(sys.modules, "slycot", None)
+    monkeypatch.setattr(control.margins, "ab13md", None)
+    monkeypatch.setattr(control.exception, "slycot_installed", False)
+    config = report.VerifyConfig(
+        margin_times=(4.0,), margin_models=("upper",), margin_controllers=("ctc",)
+    )
+    without = report.analyse_margins(config, RobotParams.paper(), quiet=True)
+    assert without.multiloop_note == margins.SLYCOT_MISSING
+    assert len(without.corners) == 4 and len(without.corner_rows) == 3
+    found = findings.multiloop_margins(without)
+    assert not found.computed and found.worst_by == "loop-at-a-time"
+    for loop in found.margins:
+        assert loop.worst_corner.multiloop is None and loop.worst_corner.loop_at_a_time > 0.0
+        severities = [corner.severity for corner in loop.corners]
+        assert loop.worst_corner.severity == min(severities) and len(severities) == 4
+    text = words.render_markdown(dataclasses.replace(quick_results, margins=without))
+    sentence = "Multiloop disk margins not computed: slycot is not importable (pip install "
+    assert sentence + "'slycot>=0.7')." in text
+    positions = [text.find(heading) for heading in SECTIONS]
+    assert all(p >= 0 for p in positions) and positions == sorted(positions)
 
 
 @pytest.mark.slow

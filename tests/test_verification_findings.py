@@ -12,7 +12,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from rspm_drake.analysis import findings as F
-from rspm_drake.analysis import verification
+from rspm_drake.analysis import margins, verification
 from rspm_drake.paper import REDUCTION_CLAIMS
 
 PROVED_VERDICTS = (F.PROVED, F.PROVED_SAMPLED, F.PROVED_ASSUMPTIONS)
@@ -98,3 +98,47 @@ def test_the_reduction_claim_is_the_papers_first(findings):
     reduction = findings.reduction
     assert reduction is not None and reduction.source == REDUCTION_CLAIMS[0]
     assert reduction.claim == REDUCTION_CLAIMS[0].text
+
+
+def test_multiloop_disk_margins_never_exceed_the_loop_at_a_time_ones(results):
+    """Perturbing one channel is a special case of perturbing all at once, so on the same
+    grid the multiloop α can only be smaller than every single-loop α (AB13MD's bound is
+    exact for three complex scalars: 1e-9 is rounding)."""
+    pytest.importorskip("slycot")
+    checked = 0
+    for row in [*results.margins.rows, *results.margins.corner_rows]:
+        for summary in (row.continuous, row.sampled):
+            if summary is None or not summary.stable:
+                continue
+            assert summary.multiloop is not None, summary.multiloop_note
+            assert summary.multiloop.disk_margin <= summary.min_disk_margin() * (1 + 1e-9)
+            gain_db, phase_deg = margins.disk_implied_margins(summary.multiloop.disk_margin)
+            assert_allclose(summary.multiloop.gain_margin_db, gain_db, rtol=1e-9)
+            assert_allclose(summary.multiloop.phase_margin_deg, phase_deg, rtol=1e-9)
+            checked += 1
+    assert checked >= 4
+
+
+def test_the_worst_corner_is_the_corner_with_the_smallest_multiloop_margin(results, findings):
+    pytest.importorskip("slycot")
+    found = findings.multiloop
+    assert found.computed and found.worst_by == "multiloop"
+    ctc = [m for m in found.margins if m.controller == "ctc"]
+    assert {m.loop for m in ctc} == {"continuous", "sampled"}
+    for loop in found.margins:
+        corners = loop.corners
+        assert loop.worst_corner.severity == min(corner.severity for corner in corners)
+        if loop.controller == "ctc":  # the quick run analyses CTC at all four corners
+            assert len(corners) == 4 and {c.model for c in corners} == set(results.margins.corners)
+        for corner in corners:
+            if corner.stable and corner.multiloop is not None:
+                overstated = (
+                    corner.multiloop.disk_margin < (1 - F.OVERSTATEMENT) * corner.loop_at_a_time
+                )
+                assert corner.overstated == overstated
+    # SMC + TDE's sampled loop is unstable with the upper-bound model (the TDE finding's
+    # spectral radius): that corner is its worst, with no margin
+    tde = next(m for m in found.margins if m.controller == "smc_tde")
+    assert tde.loop == "sampled" and tde.worst_corner.model == "upper"
+    assert not tde.worst_corner.stable and tde.worst_corner.multiloop is None
+    assert findings.smc_tde.sampled_radii["upper"] >= 1.0
