@@ -7,10 +7,11 @@ Prints a table (median of repeats):
 2. each ``DigitalController`` tick: the periodic discrete update evaluated on a context whose
    inputs are fixed (the law plus the Drake port and state plumbing; the cost of re-fixing
    the input, which forces a fresh evaluation, is measured and subtracted);
-3. the wall time of a 12 s scenario (upper bound + noise, PC) on the Drake prototype and on
-   the explicit plant, and of the prototype alone under a constant torque for the same time
-   (how much of the prototype run is the plant itself), each in a fresh process on glibc's
-   malloc and on mimalloc (``rspm_drake.allocator``), side by side.
+3. the wall time of a 12 s scenario (upper bound + noise, PC: a 1 kHz Python controller)
+   on the Drake prototype, on the explicit plant and on MuJoCo (RK4 and implicitfast; when
+   the ``mujoco`` extra is installed), and of each plant alone under a constant torque
+   (how much of a run is the plant itself), each in a fresh process on glibc's malloc and
+   on mimalloc (``rspm_drake.allocator``), side by side.
 
 Targets: controller tick <= 200 us; a 12 s prototype scenario <= 4 s wall.
 
@@ -20,6 +21,7 @@ Targets: controller tick <= 200 us; a 12 s prototype scenario <= 4 s wall.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -111,22 +113,60 @@ def system_tick_costs(calls: int, repeats: int) -> dict[str, float]:
     return costs
 
 
-def scenario_wall_times(duration_s: float, repeats: int) -> dict[str, float]:
-    """Median wall time (s) of the upper-bound PC run on each plant, and of the plant alone."""
-    from rspm_drake.simulation.run import simulate
+# The plants timed side by side: name -> (plant kind, MuJoCo integrator); MuJoCo only when
+# the mujoco extra is installed.
+PLANTS = {
+    "prototype": ("prototype", "rk4"),
+    "explicit": ("explicit", "rk4"),
+    "mujoco rk4": ("mujoco", "rk4"),
+    "mujoco implicitfast": ("mujoco", "implicitfast"),
+}
+ALONE_DURATION_S = 2.0  # the plant alone drifts off its unstable equilibrium at home
+
+
+def available_plants() -> list[str]:
+    """The names of ``PLANTS`` this environment can build."""
+    from rspm_drake.systems.mujoco_plant import mujoco_available
+
+    return [name for name, (kind, _) in PLANTS.items() if kind != "mujoco" or mujoco_available()]
+
+
+def _with_plant(scenario, name: str):
+    kind, integrator = PLANTS[name]
+    plant = dataclasses.replace(scenario.plant, kind=kind, mujoco_integrator=integrator)
+    return scenario.replace(plant=plant)
+
+
+def scenario_wall_times(duration_s: float, repeats: int) -> dict[str, dict]:
+    """Median wall times (s) of the upper-bound PC run on each plant, and of each plant alone.
+
+    Returns ``{"scenario": {plant: wall_s}, "alone": {plant: {"wall_s", "cpu_us_per_step"}}}``;
+    the plant alone is stepped ``ALONE_DURATION_S`` at home under its gravity-compensating
+    torque (``time_plant_alone``).
+    """
+    from rspm_drake.simulation.run import simulate, time_plant_alone
 
     scenario = load_scenario(paper_scenario_path("upper_bound"), "pc")
-    times = {}
-    for plant in ("prototype", "explicit"):
-        walls = []
-        for _ in range(repeats):
-            result = simulate(scenario, duration_s=duration_s, plant=plant, progress=False)
-            walls.append(result.wall_time_s)
-        times[plant] = float(np.median(walls))
-    times["prototype alone"] = float(
-        np.median([prototype_alone_wall(duration_s) for _ in range(repeats)])
-    )
-    return times
+    walls, alone = {}, {}
+    for name in available_plants():
+        run = _with_plant(scenario, name)
+        results = [simulate(run, duration_s=duration_s, progress=False) for _ in range(repeats)]
+        walls[name] = float(np.median([result.wall_time_s for result in results]))
+        kind, integrator = PLANTS[name]
+        timings = [
+            time_plant_alone(
+                RobotParams.paper(),
+                plant=kind,
+                duration_s=ALONE_DURATION_S,
+                mujoco_integrator=integrator,
+            )
+            for _ in range(repeats)
+        ]
+        alone[name] = {
+            "wall_s": float(np.median([t.wall_s for t in timings])),
+            "cpu_us_per_step": float(np.median([t.cpu_s_per_step for t in timings])) * 1e6,
+        }
+    return {"scenario": walls, "alone": alone}
 
 
 def scenario_wall_times_by_allocator(duration_s: float, repeats: int) -> dict[str, dict]:
@@ -142,13 +182,6 @@ def scenario_wall_times_by_allocator(duration_s: float, repeats: int) -> dict[st
     return results
 
 
-def prototype_alone_wall(duration_s: float) -> float:
-    """Wall time of the prototype under a constant (gravity-compensating) torque."""
-    from rspm_drake.simulation.run import time_prototype_alone
-
-    return time_prototype_alone(RobotParams.paper(), duration_s=duration_s).wall_s
-
-
 def format_table(laws, ticks, walls, duration_s, repeats) -> str:
     """The printed table; ``walls`` = ``scenario_wall_times_by_allocator``."""
     lines = [
@@ -158,26 +191,42 @@ def format_table(laws, ticks, walls, duration_s, repeats) -> str:
     for kind in LAWS:
         ok = "ok" if ticks[kind] * 1e6 <= TICK_TARGET_US else "MISSED"
         lines.append(f"{kind:12s} {laws[kind] * 1e6:15.1f} {ticks[kind] * 1e6:19.1f} {ok:>7s}")
-    lines.append("")
-    lines.append(
-        f"wall time of a {duration_s:g} s scenario (upper bound + noise, PC; median of "
-        f"{repeats}; target <= {SCENARIO_TARGET_S * duration_s / 12.0:g} s on the prototype)"
-    )
     names = list(walls)
-    header = f"{'plant':18s}" + "".join(
-        f" {name + ' s':>14s} {'x real time':>12s}" for name in names
-    )
-    lines.append(header)
-    rows = [key for key in walls[names[0]] if key != "allocator"]
-    for row in rows:
-        cells = "".join(f" {walls[n][row]:14.2f} {duration_s / walls[n][row]:12.2f}" for n in names)
-        lines.append(f"{row:18s}{cells}")
+    lines += [
+        "",
+        f"wall time of a {duration_s:g} s scenario (upper bound + noise, PC with its 1 kHz "
+        f"Python controller; median of {repeats}; target <= "
+        f"{SCENARIO_TARGET_S * duration_s / 12.0:g} s on the prototype)",
+        f"{'plant':20s}" + "".join(f" {name + ' s':>14s} {'x real time':>12s}" for name in names),
+    ]
+    for plant in walls[names[0]]["scenario"]:
+        cells = "".join(
+            f" {walls[n]['scenario'][plant]:14.2f} {duration_s / walls[n]['scenario'][plant]:12.2f}"
+            for n in names
+        )
+        lines.append(f"{plant:20s}{cells}")
+    lines += [
+        "",
+        f"the plant alone: {ALONE_DURATION_S:g} s at home under its gravity-compensating torque, "
+        "no controller (median)",
+        f"{'plant':20s}"
+        + "".join(f" {name + ' us/step':>18s} {'x real time':>12s}" for name in names),
+    ]
+    for plant in walls[names[0]]["alone"]:
+        cells = "".join(
+            f" {walls[n]['alone'][plant]['cpu_us_per_step']:18.1f} "
+            f"{ALONE_DURATION_S / walls[n]['alone'][plant]['wall_s']:12.2f}"
+            for n in names
+        )
+        lines.append(f"{plant:20s}{cells}")
+    lines.append("(us/step is CPU time; the explicit plant's steps are its RK3's, max 0.5 ms)")
     for name in names:
         w = walls[name]
+        closed, alone = w["scenario"]["prototype"], w["alone"]["prototype"]["wall_s"]
         lines.append(
             f"{name} (ran on {w['allocator']}): closed-loop extras on the prototype "
             f"(controller, trajectory, noise, loggers, checks) "
-            f"{w['prototype'] - w['prototype alone']:.2f} s of {w['prototype']:.2f} s"
+            f"{closed - alone * duration_s / ALONE_DURATION_S:.2f} s of {closed:.2f} s"
         )
     return "\n".join(lines)
 

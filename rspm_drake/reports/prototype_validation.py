@@ -1,6 +1,6 @@
-"""Validate the Drake virtual prototype against the explicit model.
+"""Validate the Drake virtual prototype and the MuJoCo plant against the explicit model.
 
-Three checks, as the paper validates its explicit dynamics against Simscape:
+Four checks, as the paper validates its explicit dynamics against Simscape:
 
 1. **Static** — at seeded random poses in the ±25° cube with random rates, the prototype
    plant's own tree (constraints ignored) projected with the natural orthogonal complement
@@ -11,14 +11,19 @@ Three checks, as the paper validates its explicit dynamics against Simscape:
    steps) and the explicit plant (RK5) for 2 s from rest at home. Reported: the largest
    orientation difference, the loop-closure error, and the energy balance
    E(t) - E(0) - W(t) of both plants (W the motor work).
-3. **Speed** — wall time of a 12 s closed-loop run of the prototype with the project's CTC
-   (a Python DigitalController at 1 kHz) in the loop, as a real-time factor.
+3. **MuJoCo** — the runs of (2) on the MuJoCo plant (the MJCF export; optional extra
+   ``mujoco``, skipped when it is missing), with RK4 and implicitfast, the law evaluated at
+   every stage of MuJoCo's integrator or held over each step: orientation difference to the
+   explicit run and to the prototype, loop gap, energy balance, orders in the step.
+4. **Speed** — wall time of a 12 s closed-loop run of the prototype and of the MuJoCo plant
+   with the project's CTC (a Python DigitalController at 1 kHz) in the loop, as a
+   real-time factor, and of each plant alone.
 
 ``simulate_open_loop`` runs one plant under the input law of (2); ``static_validation``,
-``dynamic_validation`` and ``realtime_run`` do (1)-(3); ``validation_findings`` judges their
-numbers against the targets, ``format_report`` renders them, section by section;
-``validate`` runs everything and writes the figure and the tables; ``main`` parses the
-command line::
+``dynamic_validation``, ``mujoco_validation`` and ``realtime_run`` do (1)-(4);
+``validation_findings`` judges their numbers against the targets, ``format_report``
+renders them, section by section; ``validate`` runs everything and writes the figure and
+the tables; ``main`` parses the command line::
 
     rspm validate-prototype --out results/prototype [--overwrite] [--quick]
 """
@@ -46,8 +51,9 @@ from rspm_drake.model.dynamics import kinetic_energy, potential_energy, task_spa
 from rspm_drake.model.params import RobotParams, with_payload
 from rspm_drake.model.trajectory import SmoothSinusoid
 from rspm_drake.simulation.closed_loop import ClosedLoop, add_closed_loop, make_plant
-from rspm_drake.simulation.run import time_prototype_alone
+from rspm_drake.simulation.run import time_plant_alone
 from rspm_drake.systems.controllers import DigitalController
+from rspm_drake.systems.mujoco_plant import MUJOCO_EXTRA, mujoco_available, run_with_stage_law
 from rspm_drake.systems.prototype import make_prototype
 from rspm_drake.systems.validation import GravityCompensationExcitation, PdGravityController
 
@@ -114,15 +120,15 @@ def cumulative_integral(values: np.ndarray, t: np.ndarray) -> np.ndarray:
 class OpenLoopRun:
     """Samples of one run. Arrays have one row per sample (times ``t``, s)."""
 
-    plant: str  # "prototype" or "explicit"
-    time_step: float  # s (the prototype's step; the explicit plant's sample period)
+    plant: str  # "prototype", "explicit", "mujoco <integrator>" (+ ", law at every stage")
+    time_step: float  # s (a discrete plant's step; the explicit plant's sample period)
     t: np.ndarray
     x: np.ndarray  # (N, 3) rad
     xdot: np.ndarray  # (N, 3) rad/s
     tau: np.ndarray  # (N, 3) N·m, the torque applied from t on
     energy: np.ndarray  # (N,) J, kinetic + potential
     work: np.ndarray  # (N,) J, motor work since t = 0
-    loop_error: np.ndarray | None  # (N,) m (prototype only)
+    loop_error: np.ndarray | None  # (N,) m (prototype and MuJoCo)
     wall_s: float
 
     @property
@@ -138,6 +144,7 @@ def simulate_open_loop(
     time_step: float = 5e-4,
     duration_s: float = DURATION_S,
     payload=None,
+    mujoco_integrator: str = "rk4",
 ) -> OpenLoopRun:
     """Run one plant from rest at home under gravity compensation + ``excitation_torque``.
 
@@ -145,18 +152,21 @@ def simulate_open_loop(
     ----------
     params : RobotParams
         The robot; with ``payload`` the explicit plant uses ``with_payload(params, ...)``.
-    plant : "prototype" or "explicit"
+    plant : "prototype", "explicit" or "mujoco"
     time_step : float
-        The prototype's SAP step (s). The explicit plant (RK5, accuracy 1e-10) is sampled
-        every ``SAMPLE_PERIOD_S`` and ignores it.
+        The step of a discrete plant (the prototype's SAP step, MuJoCo's), which holds the
+        law over each step (s). The explicit plant (RK5, accuracy 1e-10) is sampled every
+        ``SAMPLE_PERIOD_S`` and ignores it.
     duration_s : float
     payload : (mass, com, inertia), optional
         A foot welded to the MP (scenarios.md).
+    mujoco_integrator : str
+        The MuJoCo plant's integrator.
 
     Returns
     -------
     OpenLoopRun
-        The prototype is sampled at every step: its motor work is summed exactly as the
+        A discrete plant is sampled at every step: its motor work is summed exactly as the
         discrete scheme applies it, W += tau_n · (Theta_{n+1} - Theta_n). The explicit
         plant's work is the running integral of tau · Thetadot (``cumulative_integral``).
 
@@ -169,7 +179,13 @@ def simulate_open_loop(
     builder = DiagramBuilder()
     loop = add_closed_loop(
         builder,
-        plant=make_plant(plant, params, time_step_s=time_step, payload=payload),
+        plant=make_plant(
+            plant,
+            params,
+            time_step_s=time_step,
+            payload=payload,
+            mujoco_integrator=mujoco_integrator,
+        ),
         controller=GravityCompensationExcitation(model, excitation_torque),
     )
     if plant == "explicit":
@@ -178,7 +194,8 @@ def simulate_open_loop(
     loop.set_initial_state(simulator.get_mutable_context(), np.zeros(3), np.zeros(3))
     if plant == "explicit":
         return _explicit_open_loop(simulator, loop, model, duration_s)
-    return _prototype_open_loop(simulator, loop, time_step, duration_s)
+    name = plant if plant == "prototype" else f"mujoco {mujoco_integrator}"
+    return _discrete_open_loop(simulator, loop, name, time_step, duration_s)
 
 
 def _explicit_open_loop(simulator, loop: ClosedLoop, model, duration_s) -> OpenLoopRun:
@@ -206,7 +223,7 @@ def _explicit_open_loop(simulator, loop: ClosedLoop, model, duration_s) -> OpenL
     )
 
 
-def _prototype_open_loop(simulator, loop: ClosedLoop, time_step, duration_s) -> OpenLoopRun:
+def _discrete_open_loop(simulator, loop: ClosedLoop, name, time_step, duration_s) -> OpenLoopRun:
     context = simulator.get_context()
     prototype, law = loop.plant, loop.controller
     proto_context = prototype.GetMyContextFromRoot(context)
@@ -231,7 +248,7 @@ def _prototype_open_loop(simulator, loop: ClosedLoop, time_step, duration_s) -> 
         [[0.0], np.cumsum(np.einsum("ij,ij->i", tau[:-1], np.diff(records[:, 7:10], axis=0)))]
     )
     return OpenLoopRun(
-        "prototype",
+        name,
         time_step,
         records[:, 0],
         records[:, 1:4],
@@ -380,17 +397,139 @@ def _convergence_row(reference: OpenLoopRun, run: OpenLoopRun, coarser: dict | N
     return row
 
 
-# -- 3. speed ------------------------------------------------------------------------------------
-def _speed_closed_loop(params, controller: str, trajectory, time_step):
-    """The prototype with a 1 kHz Python controller; its state logged every 10 ms."""
+# -- 3. the MuJoCo plant -----------------------------------------------------------------------
+MUJOCO_VALIDATION_INTEGRATORS = ("rk4", "implicitfast")
+# How a MuJoCo run applies the input law: evaluated at every stage of MuJoCo's integrator
+# (the ODE of the law applied continuously, as the explicit reference applies it), or held
+# over each step, as the plant does inside a diagram (and the prototype).
+MUJOCO_LAWS = ("stage", "held")
+
+
+def mujoco_stage_law_run(
+    params: RobotParams,
+    *,
+    time_step: float,
+    integrator: str = "rk4",
+    duration_s: float = DURATION_S,
+    payload=None,
+) -> OpenLoopRun:
+    """The MuJoCo model under the dynamic check's law, evaluated at every integrator stage.
+
+    ``simulate_open_loop``'s law (gravity compensation + ``excitation_torque``), applied by
+    MuJoCo's control callback (``mujoco_plant.run_with_stage_law``); sampled at every step.
+    The motor work is the running integral of tau · Thetadot (``cumulative_integral``).
+    """
+    plant = make_plant(
+        "mujoco", params, time_step_s=time_step, payload=payload, mujoco_integrator=integrator
+    )
+    model = plant.rigid_body_params
+
+    def law(t, x, xdot):
+        return task_space_dynamics(model, x, xdot)[2] + excitation_torque(t)
+
+    run = run_with_stage_law(plant, law, duration_s)
+    work = cumulative_integral(np.einsum("ij,ij->i", run.tau, run.theta_dot), run.t)
+    return OpenLoopRun(
+        f"mujoco {integrator}, law at every stage",
+        time_step,
+        run.t,
+        run.x,
+        run.xdot,
+        run.tau,
+        run.energy,
+        work,
+        run.loop_gap,
+        run.wall_s,
+    )
+
+
+@dataclass
+class MujocoValidation:
+    """The MuJoCo runs of the dynamic check: one row per integrator, law and time step.
+
+    Each row is a ``dynamic_validation`` row (against the explicit reference; the orders
+    against the next coarser step of the same integrator and law) with ``integrator``,
+    ``law`` ("stage" or "held") and ``max_difference_to_prototype_deg`` (against the
+    prototype's run at the same step, NaN when there is none). ``skipped`` says why there
+    are no rows (mujoco is not installed), else "".
+    """
+
+    rows: list[dict]
+    skipped: str = ""
+
+
+def mujoco_validation(
+    params: RobotParams,
+    reference: OpenLoopRun,
+    prototype_runs: Sequence[OpenLoopRun] = (),
+    *,
+    time_steps: Sequence[float] = TIME_STEPS,
+    duration_s: float = DURATION_S,
+    integrators: Sequence[str] = MUJOCO_VALIDATION_INTEGRATORS,
+) -> MujocoValidation:
+    """The dynamic check on the MuJoCo plant, each integrator with each law of ``MUJOCO_LAWS``.
+
+    ``reference`` is the explicit run (``dynamic_validation(...).reference``) and
+    ``prototype_runs`` the prototype's runs of the same law, by time step. Without the
+    ``mujoco`` package: no rows, and ``skipped`` says so.
+    """
+    if not mujoco_available():
+        return MujocoValidation([], f"mujoco is not installed ({MUJOCO_EXTRA})")
+    prototype_at = {run.time_step: run for run in prototype_runs}
+    rows = []
+    for integrator in integrators:
+        for law in MUJOCO_LAWS:
+            coarser = None
+            for dt in sorted(time_steps, reverse=True):
+                options = dict(time_step=dt, duration_s=duration_s)
+                if law == "stage":
+                    run = mujoco_stage_law_run(params, integrator=integrator, **options)
+                else:
+                    run = simulate_open_loop(
+                        params, plant="mujoco", mujoco_integrator=integrator, **options
+                    )
+                row = _convergence_row(reference, run, coarser)
+                rows.append(
+                    {
+                        "integrator": integrator,
+                        "law": law,
+                        **row,
+                        "max_difference_to_prototype_deg": _difference_deg(
+                            prototype_at.get(dt), run
+                        ),
+                    }
+                )
+                coarser = row
+    return MujocoValidation(rows)
+
+
+def _difference_deg(reference: OpenLoopRun | None, run: OpenLoopRun) -> float:
+    """max |x_run - x_reference| (deg) over the shared samples; NaN without a reference."""
+    if reference is None:
+        return float("nan")
+    return float(np.degrees(orientation_difference(reference, run)[1].max()))
+
+
+# -- 4. speed ------------------------------------------------------------------------------------
+# The plants of the speed check: name -> (plant kind, MuJoCo integrator).
+SPEED_PLANTS = {
+    "prototype": ("prototype", "rk4"),
+    "mujoco rk4": ("mujoco", "rk4"),
+    "mujoco implicitfast": ("mujoco", "implicitfast"),
+}
+
+
+def _speed_closed_loop(params, controller: str, trajectory, time_step, plant="prototype"):
+    """``plant`` with a 1 kHz Python controller; its state logged every 10 ms."""
     if controller == "ctc":
         law, desired = DigitalController("ctc", params), trajectory
     else:  # its desired motion is evaluated inside
         law, desired = PdGravityController(params, trajectory), None
     builder = DiagramBuilder()
+    kind, integrator = SPEED_PLANTS[plant]
     loop = add_closed_loop(
         builder,
-        plant=make_plant("prototype", params, time_step_s=time_step),
+        plant=make_plant(kind, params, time_step_s=time_step, mujoco_integrator=integrator),
         controller=law,
         trajectory=desired,
     )
@@ -405,26 +544,31 @@ def realtime_run(
     time_step: float = 5e-4,
     repeats: int = 3,
     controller: str = "ctc",
+    plant: str = "prototype",
 ) -> dict:
-    """Wall and CPU time of a closed-loop run: prototype + a 1 kHz Python controller.
+    """Wall and CPU time of a closed-loop run: a plant + a 1 kHz Python controller.
 
     The desired motion is the plantar/dorsiflexion of scenarios.md (phi: 20°, 0.25 Hz,
     1 s smooth start). ``controller``: "ctc" = the project's ``DigitalController("ctc")``
     (Table III gains) fed by ``DesiredTrajectorySource``; "pd_gravity" = the lean
-    ``PdGravityController``. Also measured: the prototype alone at a constant torque (the
-    SAP solve and Drake's stepping, no Python per step), to show where the time goes.
+    ``PdGravityController``. ``plant``: a name of ``SPEED_PLANTS`` (the prototype, or MuJoCo
+    with one of its integrators). Also measured: the plant alone at a constant torque (for
+    the prototype the SAP solve and Drake's stepping, no Python per step), to show where the
+    time goes.
 
     Raises
     ------
     ValueError
-        Unknown ``controller``.
+        Unknown ``controller`` or ``plant``.
     """
     if controller not in SPEED_CONTROLLERS:
         raise ValueError(f"controller = {controller!r}; expected 'ctc' or 'pd_gravity'")
+    if plant not in SPEED_PLANTS:
+        raise ValueError(f"plant = {plant!r}; expected one of {list(SPEED_PLANTS)}")
     trajectory = SmoothSinusoid(axis=0, amplitude=np.radians(20.0), frequency_hz=0.25)
     walls, cpus, errors = [], [], []
     for _ in range(repeats):
-        diagram, log = _speed_closed_loop(params, controller, trajectory, time_step)
+        diagram, log = _speed_closed_loop(params, controller, trajectory, time_step, plant)
         simulator = Simulator(diagram)
         simulator.Initialize()
         wall, cpu = time.perf_counter(), time.process_time()
@@ -434,13 +578,19 @@ def realtime_run(
         data = log.FindLog(simulator.get_context())
         x_d = trajectory.evaluate(data.sample_times())[0]
         errors.append(float(np.degrees(np.linalg.norm(data.data()[:3].T - x_d, axis=1).max())))
-    alone = time_prototype_alone(
-        params, time_step_s=time_step, duration_s=PLANT_ALONE_DURATION_S
+    kind, integrator = SPEED_PLANTS[plant]
+    alone = time_plant_alone(
+        params,
+        plant=kind,
+        time_step_s=time_step,
+        duration_s=PLANT_ALONE_DURATION_S,
+        mujoco_integrator=integrator,
     ).cpu_s_per_step
     median, median_cpu = float(np.median(walls)), float(np.median(cpus))
     return {
         "allocator": allocator.active(),
         "controller": controller,
+        "plant": plant,
         "duration_s": duration_s,
         "time_step_ms": time_step * 1e3,
         "repeats": repeats,
@@ -455,7 +605,9 @@ def realtime_run(
     }
 
 
-def realtime_run_on(name: str, *, duration_s, time_step, repeats, controller) -> dict:
+def realtime_run_on(
+    name: str, *, duration_s, time_step, repeats, controller, plant="prototype"
+) -> dict:
     """``realtime_run`` on the paper's robot in a fresh process on allocator ``name``."""
     args = [
         "-m",
@@ -463,6 +615,8 @@ def realtime_run_on(name: str, *, duration_s, time_step, repeats, controller) ->
         "--speed-only",
         "--controller",
         controller,
+        "--plant",
+        plant,
     ]
     args += ["--time-step", time_step, "--duration", duration_s, "--repeats", repeats]
     return allocator.run_json(args, name)
@@ -481,11 +635,12 @@ class TargetCheck:
 
 @dataclass(frozen=True)
 class ValidationFindings:
-    """The numbers of checks 1-3 and their verdicts against the targets.
+    """The numbers of checks 1-4 and their verdicts against the targets.
 
     ``static_checks`` has one entry per row of ``static_rows``; ``half_step_checks`` the
     orientation and loop-error targets at the 0.5 ms step (empty when it was not run);
-    ``realtime_checks`` one entry per speed run.
+    ``realtime_checks`` one entry per speed run; ``mujoco_checks`` the same two targets for
+    each MuJoCo integrator and law at 0.5 ms (``mujoco`` None: the check was not run).
     """
 
     static_rows: tuple[dict, ...]
@@ -496,6 +651,8 @@ class ValidationFindings:
     foot_row: dict | None
     realtime: tuple[dict, ...]
     realtime_checks: tuple[TargetCheck, ...]
+    mujoco: MujocoValidation | None = None
+    mujoco_checks: tuple[TargetCheck, ...] = ()
 
 
 def _below(claim: str, measured: float, target: float) -> TargetCheck:
@@ -507,8 +664,10 @@ def validation_findings(
     dynamic: DynamicValidation,
     foot_row: dict | None,
     realtime: Sequence[dict],
+    mujoco: MujocoValidation | None = None,
 ) -> ValidationFindings:
-    """Judge the numbers of ``static_validation``, ``dynamic_validation`` and the speed runs."""
+    """Judge the numbers of ``static_validation``, ``dynamic_validation``, the speed runs and
+    (optionally) ``mujoco_validation``."""
     static_checks = tuple(
         _below(
             f"largest relative error of Eq. (35), {'with foot' if row['payload'] else 'nominal'}",
@@ -550,7 +709,31 @@ def validation_findings(
         foot_row,
         tuple(realtime),
         realtime_checks,
+        mujoco,
+        _mujoco_checks(mujoco),
     )
+
+
+def _mujoco_checks(mujoco: MujocoValidation | None) -> tuple[TargetCheck, ...]:
+    """The prototype's 0.5 ms targets for every MuJoCo integrator and law run at 0.5 ms."""
+    checks = []
+    for row in [] if mujoco is None else mujoco.rows:
+        if abs(row["time_step_ms"] - 0.5) > 1e-9:
+            continue
+        name = f"MuJoCo {row['integrator']}, law {row['law']}"
+        checks += [
+            _below(
+                f"{name}: max Δx at 0.5 ms (deg)",
+                row["max_orientation_difference_deg"],
+                TARGET_ORIENTATION_DEG,
+            ),
+            _below(
+                f"{name}: max loop gap at 0.5 ms (µm)",
+                row["max_loop_error_um"],
+                TARGET_LOOP_ERROR_M * 1e6,
+            ),
+        ]
+    return tuple(checks)
 
 
 # -- report ----------------------------------------------------------------------------------------
@@ -563,6 +746,7 @@ def format_report(findings: ValidationFindings) -> str:
     lines = ["# Virtual prototype vs explicit model", ""]
     lines += _static_section(findings)
     lines += _dynamic_section(findings)
+    lines += _mujoco_section(findings)
     lines += _speed_section(findings)
     return "\n".join(lines)
 
@@ -651,20 +835,78 @@ def _foot_paragraph(foot_row: dict | None) -> list[str]:
     ]
 
 
+def _mujoco_section(findings: ValidationFindings) -> list[str]:
+    lines = ["", "## 3. MuJoCo: the same runs on the MJCF export", ""]
+    mujoco = findings.mujoco
+    if mujoco is None or not mujoco.rows:
+        reason = "not run" if mujoco is None else f"skipped: {mujoco.skipped}"
+        return [*lines, f"The MuJoCo plant was {reason}."]
+    lines += [
+        "The law of section 2 on `MujocoRspmPlant` (the MJCF of `rspm export --format mjcf`: "
+        "the same tree, limbs 2 and 3 closed by `connect` equalities whose time constant is "
+        "2 steps, the stiffest MuJoCo allows). Law `stage`: evaluated at every stage of "
+        "MuJoCo's integrator (its control callback), the continuous law of the explicit "
+        "reference; `held`: held over each step, as the plant does in a diagram and as the "
+        "prototype does. Δx and the loop gap against the explicit run; Δ prototype against "
+        "the prototype's run at the same step; orders against the next coarser step.",
+        "",
+        "| integrator | law | time step (ms) | max Δx (deg) | order | Δ prototype (deg) | "
+        "max loop gap (µm) | order | max abs(E-E0-W) (mJ) | wall (s) | steps/s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [_mujoco_line(row) for row in mujoco.rows]
+    missed = [check.claim for check in findings.mujoco_checks if not check.met]
+    if findings.mujoco_checks:
+        verdict = "all met" if not missed else f"**missed**: {'; '.join(missed)}"
+        lines += [
+            "",
+            f"The prototype's targets at 0.5 ms (Δx < {TARGET_ORIENTATION_DEG:g}°, loop gap < "
+            f"{TARGET_LOOP_ERROR_M * 1e6:g} µm) for each integrator and law: {verdict}.",
+        ]
+    lines += [
+        "",
+        "With the law at every stage, RK4 converges at second order, not fourth: the "
+        "connect constraints are critically damped springs whose time constant is tied to "
+        "the step, so the loop gap and the pose error they cause both scale with the step "
+        "squared. implicitfast is first order, and evaluates the law once per step either "
+        "way, so its two rows are the same run. A law held over each step lags the "
+        "continuous one by half a step on average: RK4 integrates that held input exactly "
+        "and shows the lag (first order), so its held rows are the farthest from the "
+        "explicit run; the semi-implicit steps of implicitfast and of SAP, which move the "
+        "pose with the new velocity, offset most of it, so they agree with each other far "
+        "better than with the explicit run. In a closed loop the "
+        "digital controller's torque is held by the controller itself, for every plant "
+        "alike; only inputs computed from the plant's state without a controller (the "
+        "ankle's resistance) are held by the plant.",
+    ]
+    return lines
+
+
+def _mujoco_line(row: dict) -> str:
+    return (
+        f"| {row['integrator']} | {row['law']} | {row['time_step_ms']:g} | "
+        f"{row['max_orientation_difference_deg']:.3e} | {row['order']:.2f} | "
+        f"{row['max_difference_to_prototype_deg']:.3e} | {row['max_loop_error_um']:.2e} | "
+        f"{row['loop_error_order']:.2f} | {row['energy_residual_mJ']:.2e} | "
+        f"{row['wall_s']:.2f} | {row['steps_per_s']:.0f} |"
+    )
+
+
 def _speed_section(findings: ValidationFindings) -> list[str]:
     lines = [
         "",
-        "## 3. Speed: 12 s closed loop, 1 kHz Python controller in the loop",
+        "## 4. Speed: 12 s closed loop, 1 kHz Python controller in the loop",
         "",
-        "| allocator | controller | plant step (ms) | repeats | median wall (s) | "
+        "| allocator | controller | plant | plant step (ms) | repeats | median wall (s) | "
         "median CPU (s) | "
         "real-time factor (wall) | (CPU) | target ≥ 4x | plant alone (CPU µs/step) | "
         "plant share of CPU | max tracking error (deg) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for run, check in zip(findings.realtime, findings.realtime_checks, strict=True):
         lines.append(
-            f"| {run['allocator']} | {run['controller']} | {run['time_step_ms']:g} | "
+            f"| {run['allocator']} | {run['controller']} | {run.get('plant', 'prototype')} | "
+            f"{run['time_step_ms']:g} | "
             f"{run['repeats']} | {run['median_wall_s']:.2f} | {run['median_cpu_s']:.2f} | "
             f"{run['realtime_factor']:.2f}x | {run['realtime_factor_cpu']:.2f}x | "
             f"{_verdict(check)} | {run['plant_alone_us_per_step']:.0f} | "
@@ -679,7 +921,9 @@ def _speed_section(findings: ValidationFindings) -> list[str]:
         "is the prototype stepped at a constant torque with no Python system re-evaluated "
         "per step: the cost of Drake's SAP solve with the two ball constraints (about 17 µs "
         "per step without constraints), a floor no controller code can lower; the rest is "
-        "the Python controller, sensor and trajectory. SAP builds and frees its solver "
+        "the Python controller, sensor and trajectory. For MuJoCo, 'plant alone' is "
+        "`mj_step` plus the plant's own Python step (inputs, state copy, warnings), which a "
+        "Drake LeafSystem pays at every step. SAP builds and frees its solver "
         "problem at every step, so the C allocator matters: `system` is glibc's malloc, "
         "`mimalloc` the allocator `rspm` runs on by default (`rspm_drake/allocator.py`, "
         "`RSPM_ALLOCATOR=system` to opt out); each row ran in a fresh process on the "
@@ -760,12 +1004,18 @@ def validate(
     realtime_time_steps: Sequence[float] = (5e-4, 1e-3),
     realtime_controllers: Sequence[str] = SPEED_CONTROLLERS,
     realtime_allocators: Sequence[str] | None = None,
+    realtime_plants: Sequence[str] | None = None,
+    mujoco_integrators: Sequence[str] = MUJOCO_VALIDATION_INTEGRATORS,
     overwrite: bool = False,
 ) -> dict:
-    """Run checks 1-3 and write validation.md, convergence.csv, static.csv, validation.png.
+    """Run checks 1-4 and write validation.md, convergence.csv, static.csv, validation.png
+    (and mujoco_convergence.csv when the MuJoCo check ran).
 
-    The speed runs (3) run in this process, or with ``realtime_allocators`` (e.g. ("system",
-    "mimalloc")) once in a fresh process on each allocator, for the paper's robot.
+    The MuJoCo check (3) runs ``mujoco_integrators`` at ``time_steps``, unless the mujoco
+    package is missing (the report says so). The speed runs (4) run each plant of
+    ``realtime_plants`` (default: every ``SPEED_PLANTS`` entry that can be built) in this
+    process, or with ``realtime_allocators`` (e.g. ("system", "mimalloc")) once in a fresh
+    process on each allocator, for the paper's robot.
 
     Refuses a non-empty ``out_dir`` unless ``overwrite`` (checked before the runs); the
     folder is written in a staging directory and renamed into place. Returns the numbers.
@@ -778,36 +1028,62 @@ def validate(
     ]
     dynamic = dynamic_validation(params, time_steps=time_steps, duration_s=duration_s)
     foot = dynamic_validation(params, time_steps=(5e-4,), duration_s=duration_s, payload=FOOT)
+    mujoco = mujoco_validation(
+        params,
+        dynamic.reference,
+        dynamic.runs,
+        time_steps=time_steps,
+        duration_s=duration_s,
+        integrators=mujoco_integrators,
+    )
+    if realtime_plants is None:
+        realtime_plants = [
+            name
+            for name, (kind, _) in SPEED_PLANTS.items()
+            if kind != "mujoco" or not mujoco.skipped
+        ]
     speed = dict(duration_s=realtime_duration_s, repeats=realtime_repeats)
     realtime = _speed_runs(
-        params, realtime_controllers, realtime_time_steps, realtime_allocators, **speed
+        params,
+        realtime_controllers,
+        realtime_plants,
+        realtime_time_steps,
+        realtime_allocators,
+        **speed,
     )
-    report = format_report(validation_findings(static_rows, dynamic, foot.rows[0], realtime))
+    findings = validation_findings(static_rows, dynamic, foot.rows[0], realtime, mujoco)
+    report = format_report(findings)
     figure = make_figure(dynamic)
     with staged_directory(out_dir, overwrite) as stage:
         write_text_atomic(stage / "validation.md", report)
         write_text_atomic(stage / "convergence.csv", _csv(dynamic.rows))
         write_text_atomic(stage / "static.csv", _csv(static_rows))
+        if mujoco.rows:
+            write_text_atomic(stage / "mujoco_convergence.csv", _csv(mujoco.rows))
         save_figure(figure, stage / "validation.png", dpi=120)
     return {
         "static": static_rows,
         "dynamic": dynamic.rows,
         "foot": foot.rows,
+        "mujoco": mujoco.rows,
+        "mujoco_skipped": mujoco.skipped,
         "realtime": realtime,
         "report": report,
     }
 
 
-def _speed_runs(params, controllers, time_steps, allocators, **options) -> list[dict]:
-    """One speed run per controller and step: here, or once per allocator in a fresh process."""
+def _speed_runs(params, controllers, plants, time_steps, allocators, **options) -> list[dict]:
+    """One speed run per controller, plant and step: here, or once per allocator in a fresh
+    process."""
     runs = []
     for controller in controllers:
-        for dt in time_steps:
-            case = dict(options, time_step=dt, controller=controller)
-            if allocators is None:
-                runs.append(realtime_run(params, **case))
-            else:
-                runs += [realtime_run_on(name, **case) for name in allocators]
+        for plant in plants:
+            for dt in time_steps:
+                case = dict(options, time_step=dt, controller=controller, plant=plant)
+                if allocators is None:
+                    runs.append(realtime_run(params, **case))
+                else:
+                    runs += [realtime_run_on(name, **case) for name in allocators]
     return runs
 
 
@@ -828,6 +1104,7 @@ def build_parser() -> argparse.ArgumentParser:
     speed = parser.add_argument_group("one speed run in this process, printed as JSON")
     speed.add_argument("--speed-only", action="store_true", help="only run (3) here")
     speed.add_argument("--controller", default="ctc", choices=SPEED_CONTROLLERS)
+    speed.add_argument("--plant", default="prototype", choices=list(SPEED_PLANTS))
     speed.add_argument("--time-step", type=float, default=5e-4, help="plant step (s)")
     speed.add_argument("--duration", type=float, default=12.0, help="simulated time (s)")
     speed.add_argument("--repeats", type=int, default=3)
@@ -848,6 +1125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             time_step=args.time_step,
             repeats=args.repeats,
             controller=args.controller,
+            plant=args.plant,
         )
         print(json.dumps(run))
         return 0
@@ -870,7 +1148,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"validate_prototype: error: {e}", file=sys.stderr)
         return 2
     print(result["report"])
-    print(f"wrote {', '.join(OUTPUT_FILES)} to {Path(args.out)}")
+    if result["mujoco_skipped"]:
+        print(f"validate_prototype: the MuJoCo check was skipped: {result['mujoco_skipped']}")
+    written = [*OUTPUT_FILES, *(["mujoco_convergence.csv"] if result["mujoco"] else [])]
+    print(f"wrote {', '.join(written)} to {Path(args.out)}")
     return 0
 
 

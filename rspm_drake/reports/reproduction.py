@@ -62,7 +62,7 @@ from rspm_drake.reports.table_v import (
 )
 from rspm_drake.reports.table_v_discussion import table_v_discussion
 from rspm_drake.reports.table_v_figures import make_table_v_figures
-from rspm_drake.simulation.scenario import Scenario
+from rspm_drake.simulation.scenario import PLANT_KINDS, Scenario
 
 __all__ = [
     "Section",
@@ -342,7 +342,7 @@ def reproduce(
     workers : int
         Processes that simulate in parallel (1: in this process).
     duration_s, plant : optional
-        Override every run's duration (s) and plant ("prototype" or "explicit").
+        Override every run's duration (s) and plant ("prototype", "explicit" or "mujoco").
     overwrite : bool
         Replace existing run folders instead of refusing.
     progress : bool
@@ -386,7 +386,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--workers", type=int, default=DEFAULT_WORKERS, help="parallel processes (default 2)"
     )
-    parser.add_argument("--plant", choices=("prototype", "explicit"), help="override the plant")
+    parser.add_argument(
+        "--plant",
+        choices=PLANT_KINDS,
+        help="override the plant (mujoco needs pip install -e '.[mujoco]')",
+    )
     parser.add_argument("--duration", type=float, metavar="S", help="override every duration_s")
     parser.add_argument("--overwrite", action="store_true", help="replace existing run folders")
     parser.add_argument(

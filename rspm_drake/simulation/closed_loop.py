@@ -17,7 +17,7 @@ The diagram::
                                                                v
     plant.state ─> MeasurementNoise (if any) ─> measured ─> controller ─tau─┐
         ^                                                                   v
-        └───── plant (prototype | explicit) <─ tau <─ Adder(controller, extra torques)
+        └─ plant (prototype | explicit | mujoco) <─ tau <─ Adder(controller, extra torques)
                  ^ joint_disturbance <─ JointDisturbance (if any) + extra terms
                  ^ platform_moment   <─ AnkleResistance (if an ankle) + extra terms
 
@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import Adder, LogVectorOutput
 
+from rspm_drake.errors import ScenarioError
 from rspm_drake.model.params import RobotParams, with_payload
 from rspm_drake.model.signals import noise_amplitudes
 from rspm_drake.simulation.scenario import PLANT_KINDS, Scenario
@@ -78,7 +79,7 @@ class ClosedLoop:
     VectorLogSinks of ``add_loggers`` by name.
     """
 
-    plant: object  # ExplicitRspmPlant or RspmPrototype
+    plant: object  # ExplicitRspmPlant, RspmPrototype or MujocoRspmPlant
     controller: LeafSystem  # DigitalController or any system with state in, tau out
     measured_state: OutputPort  # what the controller sees (with noise, if any)
     trajectory_source: DesiredTrajectorySource | None = None
@@ -99,7 +100,7 @@ class ClosedLoop:
         """Every output port ``add_loggers`` can log, by name.
 
         ``state`` (the plant's true x, xdot), ``actuated_state`` (Theta, Thetadot), ``tau``
-        (the motor torque), ``loop_error`` (prototype only), ``joint_disturbance`` and
+        (the motor torque), ``loop_error`` (prototype and MuJoCo), ``joint_disturbance`` and
         ``internal_state`` (the law's state) when present, and the extensions' logs.
         """
         ports = {
@@ -164,29 +165,45 @@ def make_plant(
     time_step_s: float = 5e-4,
     payload=None,
     meshcat=None,
+    mujoco_integrator: str = "rk4",
 ):
-    """The plant of a closed loop: the Drake prototype or the explicit model of ``robot``.
+    """The plant of a closed loop: the Drake prototype, the explicit model or MuJoCo.
 
     Parameters
     ----------
-    kind : "prototype" or "explicit"
+    kind : "prototype", "explicit" or "mujoco"
     robot : RobotParams
         The plant's description (nominal).
     time_step_s : float
-        The prototype's SAP step (s); the explicit plant ignores it.
+        The prototype's SAP step or the MuJoCo plant's step (s); the explicit plant ignores
+        it.
     payload : (mass, com, inertia), optional
-        A foot on the MP: a welded body of the prototype, or merged into the MP body of the
-        explicit model (``with_payload``).
+        A foot on the MP: a welded body of the prototype and of the MuJoCo model, or merged
+        into the MP body of the explicit model (``with_payload``).
     meshcat : pydrake.geometry.Meshcat, optional
-        Draws the prototype there.
+        Draws the prototype there (the other plants draw nothing).
+    mujoco_integrator : str
+        The MuJoCo plant's integrator (``scenario.MUJOCO_INTEGRATORS``).
 
     Raises
     ------
     ValueError
         Unknown ``kind``.
+    ScenarioError
+        ``kind`` is "mujoco" and the ``mujoco`` package is not installed (the message names
+        the extra that installs it).
     """
     if kind == "explicit":
         return ExplicitRspmPlant(robot if payload is None else with_payload(robot, *payload))
+    if kind == "mujoco":
+        from rspm_drake.systems.mujoco_plant import MujocoRspmPlant  # imports mujoco itself
+
+        try:
+            return MujocoRspmPlant(
+                robot, time_step=time_step_s, payload=payload, integrator=mujoco_integrator
+            )
+        except ImportError as e:
+            raise ScenarioError(f"plant = 'mujoco': {e}") from e
     if kind != "prototype":
         raise ValueError(f"plant = {kind!r} is not valid; expected one of {list(PLANT_KINDS)}")
     from rspm_drake.systems.prototype import (
@@ -209,6 +226,7 @@ def scenario_plant(scenario: Scenario, robot: RobotParams, meshcat=None):
         time_step_s=scenario.plant.time_step_s,
         payload=payload,
         meshcat=meshcat,
+        mujoco_integrator=scenario.plant.mujoco_integrator,
     )
 
 
@@ -230,7 +248,7 @@ def add_closed_loop(
     Parameters
     ----------
     builder : DiagramBuilder
-    plant : ExplicitRspmPlant or RspmPrototype
+    plant : ExplicitRspmPlant, RspmPrototype or MujocoRspmPlant
         Not yet in a builder (``make_plant``).
     controller : LeafSystem
         A system with ``get_state_input_port()`` and ``get_tau_output_port()`` (and

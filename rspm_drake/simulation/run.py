@@ -41,7 +41,7 @@ from rspm_drake.simulation.runs import (
     save_run,
     select_runs,
 )
-from rspm_drake.simulation.scenario import Scenario, as_scenario
+from rspm_drake.simulation.scenario import PLANT_KINDS, Scenario, as_scenario
 
 CHUNK_S = 0.02  # the run is advanced (and checked, and the progress bar moved) in chunks
 PROGRESS_MIN_DURATION_S = 2.0  # shorter runs never show a progress bar
@@ -66,8 +66,8 @@ def simulate(
     scenario : Scenario or path
     duration_s : float, optional
         Override the scenario's duration (e.g. short test versions).
-    plant : "prototype" or "explicit", optional
-        Override the scenario's plant.
+    plant : "prototype", "explicit" or "mujoco", optional
+        Override the scenario's plant (its step and integrator settings stay).
     extensions : sequence of callables
         ``extension(builder, loop) -> ExtensionPorts``: extra systems and input terms
         (``closed_loop.add_closed_loop``).
@@ -85,7 +85,7 @@ def simulate(
     Raises
     ------
     ScenarioError
-        Bad scenario values.
+        Bad scenario values, or the MuJoCo plant without the ``mujoco`` package.
     WorkspaceError
         The start pose is outside the workspace.
     RuntimeError
@@ -102,7 +102,9 @@ def simulate(
     loop.set_initial_state(simulator.get_mutable_context(), x0, xdot0)
     integrator = None
     if scenario.plant.kind == "explicit":
-        integrator = _explicit_integrator(simulator, scenario)
+        integrator = _explicit_integrator(
+            simulator, scenario.plant.time_step_s, scenario.plant.integrator_accuracy
+        )
 
     # One period past the last sample (t = duration), so that it is surely logged.
     n_samples = round(scenario.duration_s / scenario.controller.period_s) + 1
@@ -130,10 +132,10 @@ def _with_overrides(scenario: Scenario, duration_s, plant) -> Scenario:
     return scenario
 
 
-def _explicit_integrator(simulator: Simulator, scenario: Scenario):
+def _explicit_integrator(simulator: Simulator, max_step_s: float, accuracy: float):
     """RK3 with error control, its maximum step the plant's time step, throwing below 1e-7 s."""
-    integrator = ResetIntegratorFromFlags(simulator, "runge_kutta3", scenario.plant.time_step_s)
-    integrator.set_target_accuracy(scenario.plant.integrator_accuracy)
+    integrator = ResetIntegratorFromFlags(simulator, "runge_kutta3", max_step_s)
+    integrator.set_target_accuracy(accuracy)
     integrator.set_requested_minimum_step_size(MIN_EXPLICIT_STEP_S)
     integrator.set_throw_on_minimum_step_size_violation(True)
     return integrator
@@ -275,38 +277,78 @@ def _rebuilt_signals(loop: ClosedLoop, t, x, xdot, data) -> dict:
 # -- the plant alone ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PlantAloneTiming:
-    """Cost of stepping the prototype with no Python system in the loop."""
+    """Cost of stepping a plant alone: no controller, trajectory or logger in the loop."""
 
     duration_s: float  # simulated time, s
-    steps: int  # SAP steps taken
+    steps: int  # plant steps taken (the explicit plant: its integrator's steps)
     wall_s: float  # wall time of the run, s
     cpu_s: float  # CPU time of the run (this process), s
 
     @property
     def cpu_s_per_step(self) -> float:
-        """CPU time per SAP step, s."""
+        """CPU time per plant step, s."""
         return self.cpu_s / self.steps
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated time over wall time."""
+        return self.duration_s / self.wall_s
+
+
+def time_plant_alone(
+    robot: RobotParams,
+    *,
+    plant: str = "prototype",
+    time_step_s: float = 5e-4,
+    duration_s: float = 2.0,
+    mujoco_integrator: str = "rk4",
+    integrator_accuracy: float = 1e-6,
+) -> PlantAloneTiming:
+    """Step one plant alone at home under its constant gravity-compensating torque.
+
+    The prototype: Drake's SAP solve with the two ball constraints and the sensor; MuJoCo:
+    ``mj_step`` and the plant's Python step; the explicit plant: its error-controlled RK3
+    (maximum step ``time_step_s``, ``integrator_accuracy``) as ``simulate`` sets it. What
+    is left is the floor a closed loop with Python systems cannot go below.
+
+    Parameters
+    ----------
+    robot : RobotParams
+    plant : "prototype", "explicit" or "mujoco"
+    time_step_s, duration_s : float
+        The plant's step and the simulated time (s).
+    mujoco_integrator : str
+        The MuJoCo plant's integrator.
+    integrator_accuracy : float
+        The explicit plant's target accuracy.
+    """
+    system = make_plant(plant, robot, time_step_s=time_step_s, mujoco_integrator=mujoco_integrator)
+    context = system.CreateDefaultContext()
+    system.set_initial_state(context, np.zeros(3), np.zeros(3))
+    gravity = task_space_dynamics(robot, np.zeros(3), np.zeros(3))[2]
+    system.get_tau_input_port().FixValue(context, gravity)
+    simulator = Simulator(system, context)
+    integrator = None
+    if plant == "explicit":
+        integrator = _explicit_integrator(simulator, time_step_s, integrator_accuracy)
+    simulator.Initialize()
+    wall, cpu = time.perf_counter(), time.process_time()
+    simulator.AdvanceTo(duration_s)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    steps = (
+        round(duration_s / time_step_s) if integrator is None else integrator.get_num_steps_taken()
+    )
+    return PlantAloneTiming(duration_s, steps, wall, cpu)
 
 
 def time_prototype_alone(
     robot: RobotParams, *, time_step_s: float = 5e-4, duration_s: float = 2.0
 ) -> PlantAloneTiming:
-    """Step the prototype alone at home under its constant gravity-compensating torque.
-
-    What is left is the cost of Drake's SAP solve with the two ball constraints and of the
-    sensor: the floor a closed loop with Python systems cannot go below.
-    """
-    prototype = make_plant("prototype", robot, time_step_s=time_step_s)
-    context = prototype.CreateDefaultContext()
-    prototype.set_initial_state(context, np.zeros(3), np.zeros(3))
-    gravity = task_space_dynamics(robot, np.zeros(3), np.zeros(3))[2]
-    prototype.get_tau_input_port().FixValue(context, gravity)
-    simulator = Simulator(prototype, context)
-    simulator.Initialize()
-    wall, cpu = time.perf_counter(), time.process_time()
-    simulator.AdvanceTo(duration_s)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    return PlantAloneTiming(duration_s, round(duration_s / time_step_s), wall, cpu)
+    """``time_plant_alone`` of the prototype: the cost of Drake's SAP solve with the two ball
+    constraints and of the sensor."""
+    return time_plant_alone(
+        robot, plant="prototype", time_step_s=time_step_s, duration_s=duration_s
+    )
 
 
 # -- command line -------------------------------------------------------------------------------
@@ -329,7 +371,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--all", action="store_true", help="also run the controllers marked run_by_default: false"
     )
-    parser.add_argument("--plant", choices=("prototype", "explicit"), help="override the plant")
+    parser.add_argument(
+        "--plant",
+        choices=PLANT_KINDS,
+        help="override the plant (mujoco needs pip install -e '.[mujoco]')",
+    )
     parser.add_argument("--duration", type=float, metavar="S", help="override duration_s")
     parser.add_argument("--overwrite", action="store_true", help="replace existing run folders")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -376,5 +422,6 @@ __all__ = [
     "run_directory",
     "save_run",
     "simulate",
+    "time_plant_alone",
     "time_prototype_alone",
 ]

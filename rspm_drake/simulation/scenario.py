@@ -49,7 +49,9 @@ PAPER_SCENARIOS = ("ideal", "upper_bound", "lower_bound", "disturbance", "invers
 TABLE_V_SCENARIOS = tuple(f"ankle_case{case}" for case in TABLE_V_CASES) + tuple(
     f"ankle_case{case}_uncertain" for case in TABLE_V_CASES
 )
-PLANT_KINDS = ("prototype", "explicit")
+PLANT_KINDS = ("prototype", "explicit", "mujoco")
+# MuJoCo's integrators (mjINT_*, in lower case) a scenario may ask for; the mujoco extra.
+MUJOCO_INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
 # What is added to the controller's torque against the ankle resistance (Section 7): nothing,
 # the LPM of Eq. (59), or the RLPM of Eqs. (60), (69) (LPM + observer).
 COMPENSATION_MODES = ("none", "lpm", "rlpm")
@@ -115,17 +117,29 @@ class _Section:
 class PlantConfig(_Section):
     """The ``plant`` section: which plant the closed loop runs on, and its step."""
 
-    kind: str = "prototype"  # "prototype" (Drake closed-chain MultibodyPlant) or "explicit"
-    # Prototype: the SAP step (s). Explicit: the integrator's maximum step (s).
+    # "prototype" (Drake closed-chain MultibodyPlant), "explicit" (Eq. (35)) or "mujoco"
+    # (the MJCF export on MuJoCo: pip install -e '.[mujoco]')
+    kind: str = "prototype"
+    # Prototype and MuJoCo: the plant's step (s). Explicit: the integrator's maximum step (s).
     time_step_s: float = 5e-4
     # Explicit plant only: the error-controlled integrator's target accuracy.
     integrator_accuracy: float = 1e-6
+    # MuJoCo plant only: its integrator, one of MUJOCO_INTEGRATORS.
+    mujoco_integrator: str = "rk4"
 
     @classmethod
     def _parse(cls, key, value, where):
         if key == "kind":
             if value not in PLANT_KINDS:
                 _fail(where, f"{value!r} is not a plant; expected one of {list(PLANT_KINDS)}")
+            return value
+        if key == "mujoco_integrator":
+            if value not in MUJOCO_INTEGRATORS:
+                _fail(
+                    where,
+                    f"{value!r} is not a MuJoCo integrator; expected one of "
+                    f"{list(MUJOCO_INTEGRATORS)}",
+                )
             return value
         return _number(value, where, minimum=0.0)
 
