@@ -183,29 +183,38 @@ def pc_adaptation_rate(gains: PcGains, h) -> np.ndarray:
     return 2.0 * gains.adaptation @ h
 
 
-def pc_acceleration(gains: PcGains, x, xdot, desired: Desired, state) -> np.ndarray:
-    """a_r of Eq. (37), the PC's commanded acceleration (rad/s²):
-    xddot_d + Kd edot + Kp e + delta_a, with the estimate etâ of ``state`` (:data:`PC_STATE`)
-    and delta_a of ``gains.variant`` (:func:`pc_delta_a`)."""
-    errors = backstepping_errors(gains, x, xdot, desired)
+def pc_acceleration_and_rate(
+    gains: PcGains, x, xdot, desired: Desired, state
+) -> tuple[np.ndarray, np.ndarray]:
+    """a_r of Eq. (37) and etâdot of Eq. (54) at one measured state, from one evaluation of
+    the backstepping errors: a_r = xddot_d + Kd edot + Kp e + delta_a, with the estimate etâ
+    of ``state`` (:data:`PC_STATE`) and delta_a of ``gains.variant`` (:func:`pc_delta_a`);
+    etâdot = 2 G_a h (rad/s², rad/s³)."""
+    h = backstepping_errors(gains, x, xdot, desired).h
     eta_hat = PC_STATE.unpack(state).eta_hat
-    return ctc_acceleration(gains, x, xdot, desired) + pc_delta_a(gains, errors.h, eta_hat)
+    acceleration = ctc_acceleration(gains, x, xdot, desired) + pc_delta_a(gains, h, eta_hat)
+    return acceleration, pc_adaptation_rate(gains, h)
+
+
+def pc_acceleration(gains: PcGains, x, xdot, desired: Desired, state) -> np.ndarray:
+    """a_r of Eq. (37), the PC's commanded acceleration (rad/s²)
+    (:func:`pc_acceleration_and_rate`)."""
+    return pc_acceleration_and_rate(gains, x, xdot, desired, state)[0]
 
 
 def pc_adaptation(gains: PcGains, x, xdot, desired: Desired, state) -> np.ndarray:
-    """etâdot = 2 G_a h at the measured state (Eq. (54)); ``state`` is unused (the rate does
-    not depend on etâ) and taken for the common signature."""
-    return pc_adaptation_rate(gains, backstepping_errors(gains, x, xdot, desired).h)
+    """etâdot = 2 G_a h at the measured state (Eq. (54), :func:`pc_acceleration_and_rate`);
+    the rate does not depend on etâ."""
+    return pc_acceleration_and_rate(gains, x, xdot, desired, state)[1]
 
 
 def pc_law(model, gains: PcGains, x, xdot, desired: Desired, state, period_s):
-    """The proposed controller (the module docstring): tau = Ĥ a_r + Ĉ xdot + Ĝ with a_r of
-    :func:`pc_acceleration`, and etâ (``state``) integrated by forward Euler over one period:
-    etâ_{k+1} = etâ_k + T · 2 G_a h_k (:func:`pc_adaptation`)."""
+    """The proposed controller (the module docstring): tau = Ĥ a_r + Ĉ xdot + Ĝ, and etâ
+    (``state``) integrated by forward Euler over one period: etâ_{k+1} = etâ_k + T · 2 G_a h_k
+    (both from :func:`pc_acceleration_and_rate`)."""
     terms = model_terms(model, x, xdot)
-    acceleration = pc_acceleration(gains, x, xdot, desired, state)
-    new_state = state + period_s * pc_adaptation(gains, x, xdot, desired, state)
-    return computed_torque(terms, acceleration), new_state
+    acceleration, rate = pc_acceleration_and_rate(gains, x, xdot, desired, state)
+    return computed_torque(terms, acceleration), state + period_s * rate
 
 
 def pc_feedback(gains: PcGains) -> LinearFeedback:
