@@ -43,6 +43,7 @@ NOT_SUPPORTED_SAMPLED_AND_SIMULATION = "not supported (sampled-data analysis and
 REFUTED = "refuted"
 NOT_PROVED = "not proved"
 NOT_VERIFIED = "not verified here"
+PROVED_CONTINUUM = "proved on the continuum"
 
 # The families of the robust-stability claims and the controllers they stand for.
 ROBUST_STABILITY_TITLES = {"pc": "PC (proof variant)", "ctc": "CTC", "smc_sector": "SMC"}
@@ -301,6 +302,78 @@ def robust_stability(r: VerificationResults) -> list[RobustStabilityFinding]:
                 common.worst_recheck,
                 radius.radius,
                 radius.margin_ratio,
+            )
+        )
+    return found
+
+
+@dataclass(frozen=True)
+class ContinuumFinding:
+    """A certificate on the continuum of a region × the box (``covering.CoveringResult``),
+    beside the sampled one of the same family."""
+
+    claim: str
+    verdict: str
+    family: str
+    region: str
+    radius: float
+    n_proved: int
+    n_open: int
+    n_singular: int
+    max_depth: int
+    largest_radius: float
+    proved_volume: float
+    counterexample: dict | None
+    time_s: float
+    sampled: str  # the sampled certificate of the same family, in words
+
+
+CONTINUUM_TITLES = {
+    "ctc": "CTC", "smc_sector": "SMC (sat as a sector)", "smc_linear": "SMC (linear layer)",
+    "smc_tde": "SMC + TDE (I - Δ a contraction)", "pc": "PC (proof variant)",
+    "ctc_sampled": "CTC at 1 kHz", "smc_linear_sampled": "SMC at 1 kHz",
+    "pc_sampled": "PC at 1 kHz",
+}  # fmt: skip
+
+
+def continuum(r: VerificationResults) -> list[ContinuumFinding]:
+    """Per family and region at r = 1: proved on the continuum when every cell is proved (no
+    cell left open or singular, no counterexample); refuted when a frozen counterexample was
+    found; otherwise not proved (the budget was hit)."""
+    if r.continuum is None:
+        return []
+    found = []
+    for (region, family), result in r.continuum.lyapunov.coverings.items():
+        if result.proved:
+            verdict = PROVED_CONTINUUM
+        elif result.counterexample is not None:
+            verdict = REFUTED
+        else:
+            verdict = NOT_PROVED
+        common = r.robustness.cqlf.get(family)
+        sampled = (
+            "not run" if common is None else
+            f"{'certified' if common.certified else 'none found'} over {common.n_matrices} "
+            f"samples (t* = {common.t_opt:.3g})"
+        )  # fmt: skip
+        title = CONTINUUM_TITLES.get(family, family)
+        found.append(
+            ContinuumFinding(
+                f"{title}: a common quadratic Lyapunov function for every orientation of the "
+                f"{region} and every model of the {box_text(short=True)} box",
+                verdict,
+                family,
+                region,
+                result.radius,
+                result.n_proved,
+                result.n_open,
+                result.n_singular,
+                result.max_depth,
+                result.largest_radius,
+                result.proved_volume,
+                result.counterexample,
+                result.time_s,
+                sampled,
             )
         )
     return found
@@ -640,6 +713,7 @@ class Findings:
     literal_law: LiteralLawFinding
     assumption_1: DecreaseFinding
     robust_stability: tuple[RobustStabilityFinding, ...]
+    continuum: tuple[ContinuumFinding, ...]
     smc_tde: TdeFinding | None
     disturbance_bound: DisturbanceBoundFinding | None
     reduction: ReductionFinding | None
@@ -660,6 +734,7 @@ class Findings:
             self.literal_law,
             self.assumption_1,
             *self.robust_stability,
+            *self.continuum,
             self.smc_tde,
             self.disturbance_bound,
             self.reduction,
@@ -687,6 +762,7 @@ def judge(results: VerificationResults) -> Findings:
         literal_law=literal_law(results),
         assumption_1=assumption_1(results),
         robust_stability=tuple(robust_stability(results)),
+        continuum=tuple(continuum(results)),
         smc_tde=smc_tde(results),
         disturbance_bound=disturbance_bound(results),
         reduction=reduction(results, REDUCTION_CLAIMS[0]),

@@ -18,6 +18,7 @@ import numpy as np
 from rspm_drake.analysis import error_simulation, margins, setups
 from rspm_drake.analysis.findings import (
     OVERSTATEMENT,
+    ContinuumFinding,
     CorrectedEquationFinding,
     DecreaseFinding,
     DiskMargins,
@@ -353,6 +354,25 @@ def _(finding: RobustStabilityFinding) -> str:
 
 
 @evidence.register
+def _(finding: ContinuumFinding) -> str:
+    where = (
+        f"{finding.n_proved} cells proved, {finding.n_open} open, {finding.n_singular} with a "
+        f"possibly unreachable or singular pose; refinement depth {finding.max_depth}; "
+        f"largest enclosure radius {_num(finding.largest_radius)}; "
+        f"{100 * finding.proved_volume:.1f} % of the region × box proved; "
+        f"{finding.time_s:.0f} s"
+    )
+    found = finding.counterexample
+    if found is not None:
+        where += (
+            f"; frozen counterexample at x = {found['x_deg']}°, s_k = "
+            f"{found['kinematic_scale']:.4f}, s_I = {found['inertia_scale']:.3f} (growth "
+            f"{found['growth']:.3g} 1/s)"
+        )
+    return f"covering: {where}. Sampled CQLF: {finding.sampled}"
+
+
+@evidence.register
 def _(finding: TdeFinding) -> str:
     text = (
         "the delay estimate's error recursion ε_k = (I - Δ) ε_(k-1) is certified to r = "
@@ -540,6 +560,153 @@ def robustness_section(r: VerificationResults) -> list[str]:
         _table(RADIUS_HEADER, [_radius_row(r, family) for family in r.robustness.radii]),
         "\n![certified radius vs the paper's box](fig_radius.png)\n",
     ]
+
+
+CONTINUUM_TEXT = (
+    "The certificates of sections 3 and 4 hold at the sampled Δ only. Here they are proved "
+    "for every orientation of a region and every model of the box: the region × the "
+    "kinematic scale is cut into cells, Δ/s_I is enclosed on each cell rigorously "
+    "({method}; a proof, not a sample), the inertia scale enters exactly through its two "
+    "end points (Ĥ is linear in it), and each LMI, affine in Δ, is proved on the whole "
+    "enclosure by the S-procedure with one multiplier per entry (norm-bounded, entrywise "
+    "uncertainty). One common P per family is found by an SDP over the cells (cutting "
+    "planes), every cell is re-checked in numpy, and failing cells are split (branch and "
+    "bound) until all are proved, a budget is hit, or a frozen counterexample is found. "
+    "Cells whose enclosure cannot exclude an unreachable or singular pose are reported, "
+    "never certified. Regions: the tube about each shipped trajectory that ν̄ assumes, "
+    "and the operating box. {cost}"
+)
+CELLS = "cells proved / open / pose not excluded"
+CONTINUUM_HEADER = ["family", "region", "verdict", CELLS, "depth", "largest enclosure radius",
+                    "proved share", "time (s)", "sampled CQLF (section 3)"]  # fmt: skip
+CONTINUUM_RADIUS_HEADER = ["family", "region", "box radius r", "verdict", CELLS, "time (s)"]
+CONTINUUM_ELLIPSOID_HEADER = ["scenario", "family", "tube", "verdict", CELLS, "depth",
+                              "time (s)"]  # fmt: skip
+
+
+def _cells(result) -> str:
+    return f"{result.n_proved} / {result.n_open} / {result.n_singular}"
+
+
+def _covering_verdict(result) -> str:
+    if result.proved:
+        return "proved"
+    if result.counterexample is not None:
+        return "refuted (frozen counterexample)"
+    return "not proved (budget)"
+
+
+def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
+    """Section 3b: the certificates on the continuum (the covering)."""
+    if r.continuum is None:
+        return [
+            "## 3b. Certificates on the continuum\n",
+            "Not run (`rspm verify --quick`: the sampled analyses only).\n",
+        ]
+    c = r.continuum
+    sampled_s = r.timings.get("(a) CQLF at r = 1 and (b) radii", np.nan)
+    cost = (
+        f"{c.lyapunov.n_enclosed} cells enclosed in {c.lyapunov.enclosure_s:.0f} s; the "
+        f"coverings took {c.lyapunov.time_s:.0f} s on the second core (the sampled CQLFs "
+        f"and radii {sampled_s:.0f} s); each round's cell counts and depth are in "
+        "covering_log.csv, each SDP in sdp_log.csv."
+    )
+    rows = [
+        [f.family, f.region, f.verdict,
+         f"{f.n_proved} / {f.n_open} / {f.n_singular}", f.max_depth,
+         _num(f.largest_radius), f"{100 * f.proved_volume:.1f} %", f"{f.time_s:.0f}",
+         f.sampled]
+        for f in findings.continuum
+    ]  # fmt: skip
+    parts = [
+        "## 3b. Certificates on the continuum (sound covering)\n",
+        CONTINUUM_TEXT.format(method=c.method, cost=cost) + "\n",
+        _table(CONTINUUM_HEADER, rows),
+    ]
+    radius_rows = [
+        [family, result.region, f"{result.radius:g}", _covering_verdict(result),
+         _cells(result), f"{result.time_s:.0f}"]
+        for family, results in c.lyapunov.radii.items() for result in results
+    ]  # fmt: skip
+    if radius_rows:
+        summary = []
+        for family, results in c.lyapunov.radii.items():
+            proved = [x.radius for x in results if x.proved]
+            failed = [x.radius for x in results if not x.proved]
+            sampled = r.robustness.radii.get(family)
+            summary.append(
+                f"{family}: covered certified radius >= {max([1.0, *proved]):g}"
+                + (f" (r = {min(failed):g} not proved)" if failed else "")
+                + (f"; sampled certified radius {sampled.radius:.3f}" if sampled else "")
+            )
+        parts += [
+            "\nThe covered certified radius: bisection on r over the first tube, from r = 1 "
+            "(the box scaled by r about the nominal model; a covering not proved within its "
+            "budget is not a refutation). " + "; ".join(summary) + ".\n",
+            _table(CONTINUUM_RADIUS_HEADER, radius_rows),
+        ]
+    ellipsoid_rows = [
+        [scenario, family, result.region, _covering_verdict(result), _cells(result),
+         result.max_depth, f"{result.time_s:.0f}"]
+        for (scenario, family), result in c.ellipsoids.items()
+    ]  # fmt: skip
+    if ellipsoid_rows:
+        parts += [
+            "\nThe invariant ellipsoids of section 4 (their Y and α fixed) re-checked on every "
+            "orientation of their tube at their scenario's model:\n",
+            _table(CONTINUUM_ELLIPSOID_HEADER, ellipsoid_rows),
+        ]
+    return parts
+
+
+COVERING_LOG_COLUMNS = ["certificate", "region", "radius", "round", "cells", "proved",
+                        "failing", "singular", "depth", "elapsed_s"]  # fmt: skip
+
+
+def covering_log_csv(results: VerificationResults) -> str:
+    """covering_log.csv: per covering and round the cells checked, proved, failing and
+    singular, the refinement depth and the elapsed time."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(COVERING_LOG_COLUMNS)
+    c = results.continuum
+    if c is None:
+        return buffer.getvalue()
+    everything = [*c.lyapunov.coverings.values(), *c.ellipsoids.values()]
+    everything += [x for results_ in c.lyapunov.radii.values() for x in results_]
+    for result in everything:
+        for row in result.log:
+            writer.writerow([result.name, result.region, result.radius] + [
+                row[k] for k in COVERING_LOG_COLUMNS[3:]
+            ])  # fmt: skip
+    return buffer.getvalue()
+
+
+def _continuum_json(results: VerificationResults) -> dict | None:
+    c = results.continuum
+    if c is None:
+        return None
+
+    def summary(result) -> dict:
+        return {
+            "region": result.region, "radius": result.radius, "proved": result.proved,
+            "cells_proved": result.n_proved, "cells_open": result.n_open,
+            "cells_singular": result.n_singular, "max_depth": result.max_depth,
+            "largest_enclosure_radius": _number(result.largest_radius),
+            "proved_share": result.proved_volume, "counterexample": result.counterexample,
+            "time_s": result.time_s,
+        }  # fmt: skip
+
+    return {
+        "method": c.method,
+        "cells_enclosed": c.lyapunov.n_enclosed,
+        "enclosure_s": c.lyapunov.enclosure_s,
+        "lyapunov": [dict(family=f, **summary(x)) for (_, f), x in c.lyapunov.coverings.items()],
+        "radii": {f: [summary(x) for x in xs] for f, xs in c.lyapunov.radii.items()},
+        "ellipsoids": [
+            dict(scenario=s, family=f, **summary(x)) for (s, f), x in c.ellipsoids.items()
+        ],
+    }
 
 
 def _bound_row(r: VerificationResults, findings: Findings, key: tuple) -> list:
@@ -771,6 +938,7 @@ def render_markdown(results: VerificationResults) -> str:
         *equation_50_section(results),
         *vc_section(results),
         *robustness_section(results),
+        *continuum_section(results, findings),
         *bounds_section(results, findings),
         *runs_section(results),
         *validation_section(results),
@@ -911,6 +1079,7 @@ def results_json(results: VerificationResults) -> str:
         "verdicts": [
             {"claim": c, "verdict": v, "evidence": e} for c, v, e in verdict_rows(findings)
         ],
+        "continuum": _continuum_json(r),
         "timings_s": r.timings,
     }
     return json.dumps(data, indent=2)

@@ -4,7 +4,8 @@ Runs the analyses of :mod:`rspm_drake.analysis.lyapunov`, :mod:`~rspm_drake.anal
 :mod:`~rspm_drake.analysis.ellipsoid`, :mod:`~rspm_drake.analysis.error_simulation`,
 :mod:`~rspm_drake.analysis.model_validation` and :mod:`~rspm_drake.analysis.margins` on the
 paper's robot and controllers and writes ``DIR/report.md``, its PNG figures,
-``DIR/sdp_log.csv`` (every SDP: solver, status, solve time, re-check) and
+``DIR/sdp_log.csv`` (every SDP: solver, status, solve time, re-check),
+``DIR/covering_log.csv`` (every covering round: cells, proved, split, depth, time) and
 ``DIR/results.json``. The directory is written atomically (built next to DIR, then renamed
 into place) and an existing non-empty DIR is never overwritten unless ``--overwrite`` is
 given.
@@ -20,9 +21,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import multiprocessing
 import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +33,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from rspm_drake.analysis import (
+    continuum,
     cqlf,
     ellipsoid,
     error_model,
@@ -446,22 +450,84 @@ def _run_stages(config: VerifyConfig, quiet: bool) -> VerificationResults:
         duration_s=duration,
         seed=config.seed,
     )
-    mismatch = error_model.MismatchModel(params, ops)
-    robustness = timed(
-        "(a) CQLF at r = 1 and (b) radii",
-        analyse_robustness, config, params, mismatch, ops.description, quiet,
-    )  # fmt: skip
-    model_runs = timed("error-model runs and V_C", run_error_model, duration, params)
-    explicit = timed("explicit-plant runs: validation, V_C", run_explicit_model, config, quiet)
-    tubes = TubeInputs(config, params, duration)
-    bounds = timed(
-        "(c) invariant ellipsoids and simulations",
-        analyse_bounds, config, ops, mismatch, model_runs.inputs, tubes, quiet,
-    )  # fmt: skip
-    margin_results = timed("margins", analyse_margins, config, params, quiet)
+    with ProcessPoolExecutor(1, mp_context=_worker_context()) as pool:
+        # (d)'s coverings need nothing of the sampled stages: on the second core meanwhile
+        coverings = None
+        if config.continuum is not None:
+            # the first tube, the boxes and the larger radii there; the other tubes here after
+            coverings = pool.submit(
+                continuum.cover_regions_limited, params, ops.tube_deg, config.continuum, quiet,
+                tubes=(0,),
+            )  # fmt: skip
+        mismatch = error_model.MismatchModel(params, ops)
+        robustness = timed(
+            "(a) CQLF at r = 1 and (b) radii",
+            analyse_robustness, config, params, mismatch, ops.description, quiet,
+        )  # fmt: skip
+        model_runs = timed("error-model runs and V_C", run_error_model, duration, params)
+        explicit = timed("explicit-plant runs: validation, V_C", run_explicit_model, config, quiet)
+        tubes = TubeInputs(config, params, duration)
+        bounds = timed(
+            "(c) invariant ellipsoids and simulations",
+            analyse_bounds, config, ops, mismatch, model_runs.inputs, tubes, quiet,
+        )  # fmt: skip
+        margin_results = timed("margins", analyse_margins, config, params, quiet)
+        continuum_results = None
+        if coverings is not None:
+            start = time.perf_counter()
+            here = continuum.cover_regions(
+                params, ops.tube_deg, config.continuum, quiet, tubes=(1,), boxes=False,
+                radii=False,
+            )  # fmt: skip
+            timings["(d) coverings of the second tube"] = time.perf_counter() - start
+            worker = coverings.result()
+            lyapunov_coverings = continuum.merged(worker, here)
+            start = time.perf_counter()
+            checks = continuum.check_ellipsoids(
+                params, ellipsoid_checks(bounds), config.continuum, quiet
+            )
+            continuum_results = continuum.ContinuumResults(
+                lyapunov_coverings, checks, continuum.METHOD
+            )
+            timings["(d) coverings on the second core (beside the stages above)"] = worker.time_s
+            timings["(d) ellipsoid re-checks on the continuum"] = time.perf_counter() - start
     return VerificationResults(
-        config, equations, robustness, model_runs, explicit, bounds, margin_results, timings
+        config,
+        equations,
+        robustness,
+        model_runs,
+        explicit,
+        bounds,
+        margin_results,
+        timings,
+        continuum=continuum_results,
     )
+
+
+def _worker_context():
+    """fork where the platform has it (no re-import of the caller's __main__, which a script
+    without a main guard would re-run under spawn); spawn elsewhere."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+
+
+def ellipsoid_checks(bounds: BoundResults) -> list[continuum.EllipsoidCheck]:
+    """The sampled ellipsoids of (c) with their scenario's trajectory, tube and model."""
+    checks = []
+    for (key, family), comparison in bounds.comparisons.items():
+        run = scenario_run(key, "pc")
+        checks.append(
+            continuum.EllipsoidCheck(
+                key,
+                family,
+                error_model.trajectory_label(run.desired_trajectory()),
+                bounds.tubes[(key, family)].half_width_deg,
+                run.model.inertia_scale,
+                run.model.kinematic_scale,
+                comparison.ellipsoid,
+            )
+        )
+    return checks
 
 
 # -- files and command line -----------------------------------------------------------------------
@@ -494,6 +560,7 @@ def write_report(
     with staged_directory(out, overwrite) as staging:
         (staging / "report.md").write_text(report.render_markdown(results))
         (staging / "sdp_log.csv").write_text(report.sdp_log_csv(results))
+        (staging / "covering_log.csv").write_text(report.covering_log_csv(results))
         (staging / "results.json").write_text(report.results_json(results))
         figures.make_figures(results, staging)
     return out
@@ -503,7 +570,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``rspm verify`` (for wiring into the ``rspm`` command line)."""
     parser.add_argument("--out", required=True, help="directory to write the report into")
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
-    parser.add_argument("--quick", action="store_true", help="small sample sets (a smoke test)")
+    parser.add_argument(
+        "--quick", action="store_true",
+        help="the sampled analyses only, without the covering of the continuum (<= 3 min)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--smoke", action="store_true", help="small sample sets and one covering (a smoke test)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of every sample set")
     parser.add_argument("--quiet", action="store_true", help="no progress messages")
 
@@ -512,7 +585,9 @@ def run_from_args(args: argparse.Namespace) -> int:
     """Run ``rspm verify`` from parsed arguments (see :func:`add_arguments`)."""
     out = Path(args.out)
     check_writable(out, args.overwrite)  # fail before minutes of work, not after
-    config = VerifyConfig.quick() if args.quick else VerifyConfig()
+    config = VerifyConfig.quick() if args.smoke else VerifyConfig()
+    if args.quick:
+        config = dataclasses.replace(config, continuum=None)
     config = dataclasses.replace(config, seed=args.seed)
     start = time.perf_counter()
     results = run_verification(config, quiet=args.quiet)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from rspm_drake.analysis import lyapunov, margins, setups
+from rspm_drake.analysis import continuum, lyapunov, margins, setups
 from rspm_drake.control.laws import PcGains
 from rspm_drake.simulation.scenario import Scenario
 
@@ -85,6 +85,9 @@ def box_text(short: bool = False) -> str:
     )
 
 
+DEFAULT_CONTINUUM = continuum.ContinuumConfig()
+
+
 @dataclass(frozen=True)
 class VerifyConfig:
     """What ``rspm verify`` runs (sizes of the sample sets, searches, sweeps and runs)."""
@@ -117,6 +120,8 @@ class VerifyConfig:
     validation_scenarios: tuple = tuple(SCENARIO_FILES)  # every controller, as shipped
     # (scenario, noisy) pairs whose PC runs (both variants) get V_C along the real log
     vc_runs: tuple = (("upper", True), ("upper", False), ("ideal", False))
+    # (d) certificates on the continuum (None: the sampled analyses only, ``--quick``)
+    continuum: continuum.ContinuumConfig | None = DEFAULT_CONTINUUM
 
     @classmethod
     def quick(cls) -> VerifyConfig:
@@ -142,6 +147,7 @@ class VerifyConfig:
             explicit_duration_s=0.2,
             validation_scenarios=("upper",),
             vc_runs=(("upper", True),),
+            continuum=continuum.ContinuumConfig.smoke(),
         )
 
 
@@ -233,6 +239,7 @@ class VerificationResults:
     bounds: BoundResults
     margins: MarginResults
     timings: dict  # stage -> wall time, s
+    continuum: continuum.ContinuumResults | None = None  # (d); None without the covering
 
     def sdp_records(self) -> list[tuple[str, object]]:
         """(group, sdp.SdpRecord) for every SDP solved, in the order of the report."""
@@ -245,4 +252,6 @@ class VerificationResults:
             records += [("invariant ellipsoid", r) for r in comparison.ellipsoid.records]
         if self.equations.printed.sdp is not None:
             records.append(("printed Eq. (50)", self.equations.printed.sdp))
+        if self.continuum is not None:
+            records += [("covering (continuum)", r) for r in self.continuum.records()]
         return records

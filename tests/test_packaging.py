@@ -91,7 +91,7 @@ def test_selfcheck_runs_from_the_installed_wheel(installed):
 @pytest.mark.slow
 def test_verify_and_reproduce_run_from_the_installed_wheel(installed):
     out = installed["cwd"]
-    verify = run_installed(installed, "verify", "--quick", "--quiet", "--out", str(out / "v"))
+    verify = run_installed(installed, "verify", "--smoke", "--quiet", "--out", str(out / "v"))
     assert verify.returncode == 0, verify.stderr[-3000:]
     assert (out / "v" / "report.md").read_text().startswith("#")
     reproduce = run_installed(

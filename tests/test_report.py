@@ -44,6 +44,7 @@ SECTIONS = (
     "## 1. Eq. (50)",
     "## 2. V_C of Eq. (51)",
     "## 3. Certified robustness",
+    "## 3b. Certificates on the continuum",
     "## 4. Ultimate error bound vs simulation",
     "## 5. Margins of the linearized loops: continuous and sampled",
     "## 6. SDP log and timing",
@@ -79,8 +80,12 @@ def test_quick_verify_report_has_its_sections_and_every_sdp_is_rechecked(tmp_pat
         assert not math.isnan(recheck)
         if row["status"] in ("optimal", "optimal_inaccurate"):
             assert math.isfinite(recheck)  # an accepted status was re-checked in numpy
+    with (out / "covering_log.csv").open() as f:
+        log = list(csv.DictReader(f))
+    assert log and all(int(row["proved"]) <= int(row["cells"]) for row in log)
     data = json.loads((out / "results.json").read_text())
     assert data["printed_equation_has_pd_solution"] is False
+    assert data["continuum"]["cells_enclosed"] > 0
     assert data["error_model_validation"] and data["vc_increasing_share_real_runs"]
     # the multiloop disk margins beside the loop-at-a-time ones, with the worst corner
     assert "worst corner: multiloop α (disk GM, PM at ω)" in text

@@ -1,0 +1,576 @@
+"""Certificates on the continuum: a sound covering of the mismatch set by cells.
+
+The sampled certificates of :mod:`~rspm_drake.analysis.cqlf` and
+:mod:`~rspm_drake.analysis.ellipsoid` hold at the sampled Δ only. Here the operating region ×
+the uncertainty box is cut into cells (orientation × kinematic scale; the inertia scale is
+exact through its two end points, see :mod:`~rspm_drake.analysis.enclosure`), Δ is enclosed
+rigorously on each cell, and each LMI, affine in Δ, is proved on the whole enclosure:
+
+    F(Δ) = F_0 + Σ_ij Δ_ij F_ij  ≺ 0   for all |Δ - C| <= R (elementwise)
+    ⇐  λ_max(F(C)) + Σ_ij R_ij ‖F_ij‖₂ < 0                       (Weyl's inequality)
+
+(the robust LMI lemma for a norm-bounded, entrywise uncertainty). For a Lyapunov function
+the norms are SDP variables: ‖F_ij(P)‖₂ <= τ_ij is the LMI [[τ I, F_ij], [F_ij, τ I]] ⪰ 0, so
+one common P and τ are found by an SDP over the cells' conditions (cutting planes: solve on
+the worst cells, check every cell in numpy, add the violators). Cells that fail at the final
+P are split (branch and bound) until every cell is proved, a budget is hit, or a point of a
+cell is found where the frozen closed loop is unstable (a counterexample). Cells whose
+enclosure cannot exclude an unreachable or singular pose are reported, never certified.
+
+Every check is re-done in numpy after the solve; a cell is proved when its bound is below
+-``MARGIN`` times the size of F(C), far above the rounding of the eigenvalue computation.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import numpy as np
+from scipy.linalg import matrix_balance
+
+from rspm_drake.analysis.enclosure import Cell, Enclosure
+from rspm_drake.analysis.error_model import ErrorFamily, error_family, frozen_instability
+from rspm_drake.analysis.sdp import SdpRecord, solve_recorded
+from rspm_drake.analysis.setups import ControllerSetup
+from rspm_drake.errors import WorkspaceError
+
+MARGIN = 1e-9  # relative: a proved LMI has λ_max <= -MARGIN ‖F(C)‖
+# Cells whose enclosure is wider than this are left out of the SDP for P (they are split
+# before they could be proved); they are still checked.
+RADIUS_CAP = 0.15
+SEARCHED_CELLS = 128  # failing cells searched for a frozen counterexample per round
+# ratios μ tried for the multipliers of a fixed certificate's check (per cell the best)
+MULTIPLIER_GRID = tuple(4.0**k for k in range(-4, 5))
+
+
+# -- LMIs affine in Δ -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class AffineFamily:
+    """A(Δ) = base + Σ_ij Δ_ij slopes[:, i, j] for each feedback vertex (V of them), and the
+    input map B(Δ) likewise; ``time`` "continuous" or "discrete"."""
+
+    name: str
+    time: str
+    base: np.ndarray  # (V, n, n)
+    slopes: np.ndarray  # (V, 3, 3, n, n)
+    input_base: np.ndarray  # (V, n, 3)
+    input_slopes: np.ndarray  # (V, 3, 3, n, 3)
+
+    def at(self, delta: np.ndarray) -> ErrorFamily:
+        """The error family at Δ samples (K, 3, 3): (V K) matrices, vertex-major."""
+        a = self.base[:, None] + np.einsum("kij,vijab->vkab", delta, self.slopes)
+        b = self.input_base[:, None] + np.einsum("kij,vijab->vkab", delta, self.input_slopes)
+        n = a.shape[-1]
+        return ErrorFamily(
+            self.name, self.time, a.reshape(-1, n, n), b.reshape(-1, n, 3),
+            np.eye(3, n), tuple(f"xi_{k}" for k in range(n)),
+        )  # fmt: skip
+
+
+def affine_family(family: str, setup: ControllerSetup | None = None) -> AffineFamily:
+    """The error dynamics of ``family`` (``error_family``) as affine functions of Δ, read from
+    the family at Δ = 0 and at the nine unit matrices (exact: A and B are affine in Δ)."""
+    units = np.zeros((10, 3, 3))
+    for k in range(9):
+        units[k + 1].flat[k] = 1.0
+    fam = error_family(family, units, setup)
+    n = fam.A.shape[-1]
+    a = fam.A.reshape(-1, 10, n, n)
+    b = fam.B.reshape(-1, 10, n, 3)
+    base, input_base = a[:, 0], b[:, 0]
+    slopes = (a[:, 1:] - base[:, None]).reshape(-1, 3, 3, n, n)
+    input_slopes = (b[:, 1:] - input_base[:, None]).reshape(-1, 3, 3, n, 3)
+    return AffineFamily(family, fam.time, base, slopes, input_base, input_slopes)
+
+
+def rank_one_factors(family: AffineFamily) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """[A_ij | B_ij] = u_ij [a_ij; b_ij]ᵀ for every vertex and entry (every family of
+    ``error_family`` has Δ_ij entering through one column u_ij): u (V, 3, 3, n),
+    a (V, 3, 3, n), b (V, 3, 3, 3)."""
+    stacked = np.concatenate([family.slopes, family.input_slopes], axis=-1)
+    u, sv, vt = np.linalg.svd(stacked)
+    if np.any(sv[..., 1] > 1e-12 * np.maximum(sv[..., 0], 1.0)):
+        raise ValueError(f"the Δ-slopes of {family.name} are not rank one; expected u aᵀ")
+    n = family.base.shape[-1]
+    column = u[..., :, 0] * sv[..., 0:1]
+    row = vt[..., 0, :]
+    return column, row[..., :n], row[..., n:]
+
+
+@dataclass(frozen=True)
+class AffineLmi:
+    """F(Δ) = base + Σ_ij Δ_ij (U_ij V_ijᵀ + V_ij U_ijᵀ) ≺ 0 for each vertex v, a
+    certificate's condition with rank-two slopes (base (V, m, m), U and V (V, 3, 3, m)).
+
+    On a box |Δ - C| <= R the S-procedure with one multiplier s_ij > 0 per entry proves it:
+    Young's inequality 2 w (Vᵀx)(Uᵀx) <= s R² (Vᵀx)² + (Uᵀx)²/s for |w| <= R gives
+
+        F(C) + Σ_ij (s_ij R_ij² V_ij V_ijᵀ + U_ij U_ijᵀ / s_ij) ≺ 0   ⇒   F ≺ 0 on the box.
+    """
+
+    name: str
+    base: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+
+    def at(self, centres: np.ndarray, vertex: int) -> np.ndarray:
+        """F(C) (N, m, m) for centres (N, 3, 3)."""
+        u, v = self.u[vertex], self.v[vertex]
+        slope = np.einsum("ija,ijb->ijab", u, v)
+        slope = slope + np.swapaxes(slope, -1, -2)
+        return self.base[vertex] + np.einsum("nij,ijab->nab", centres, slope)
+
+    def margins(self, centres: np.ndarray, radii: np.ndarray, multipliers=None) -> np.ndarray:
+        """Per cell (N): max over vertices of λ_max of the S-procedure bound above, divided by
+        max(‖F(C)‖, 1); < -MARGIN proves the cell.
+
+        The multipliers s_ij (N, V, 3, 3) are given (an SDP's) or, where NaN or not given,
+        μ ‖U_ij‖ / (R_ij ‖V_ij‖) (the two terms' norms in the ratio μ²), the best μ of a
+        log grid per cell: any s > 0 gives a valid bound.
+        """
+        worst = np.full(len(centres), -np.inf)
+        for vertex in range(self.base.shape[0]):
+            u, v = self.u[vertex], self.v[vertex]  # (3, 3, m)
+            f = self.at(centres, vertex)
+            f = 0.5 * (f + np.swapaxes(f, 1, 2))
+            size = np.maximum(np.abs(np.linalg.eigvalsh(f)).max(axis=1), 1.0)
+            nu, nv = np.linalg.norm(u, axis=-1), np.linalg.norm(v, axis=-1)  # (3, 3)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                wv = np.where(nv > 0, nu / nv, 0.0)  # s R² = R ‖U‖/‖V‖
+                wu = np.where(nu > 0, nv / nu, 0.0)  # 1/s = R ‖V‖/‖U‖
+            given = None if multipliers is None else multipliers[:, vertex]
+            has = np.zeros(radii.shape, bool) if given is None else np.isfinite(given) & (given > 0)
+            vv = np.einsum("ija,ijb->ijab", v, v)
+            uu = np.einsum("ija,ijb->ijab", u, u)
+            best = np.full(len(centres), np.inf)
+            for mu in (1.0,) if has.all() else MULTIPLIER_GRID:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    weight_v = np.where(has, (given if given is not None else 0) * radii**2,
+                                        mu * radii * wv[None])  # fmt: skip
+                    weight_u = np.where(has, 1.0 / np.where(has, given, 1.0) if given is not None
+                                        else 0.0, radii * wu[None] / mu)  # fmt: skip
+                weight_u = np.where(radii > 0, weight_u, 0.0)
+                bound = (
+                    f
+                    + np.einsum("nij,ijab->nab", weight_v, vv)
+                    + np.einsum("nij,ijab->nab", weight_u, uu)
+                )
+                bound = 0.5 * (bound + np.swapaxes(bound, 1, 2))
+                best = np.minimum(best, np.linalg.eigvalsh(bound)[:, -1] / size)
+            worst = np.maximum(worst, best)
+        return worst
+
+
+def lyapunov_lmi(family: AffineFamily, p: np.ndarray) -> AffineLmi:
+    """Aᵀ P + P A ≺ 0 (continuous) or -[[P, AᵀP], [PA, P]] ≺ 0 (discrete, the Schur form of
+    AᵀPA - P ≺ 0), affine in Δ: with A_ij = u aᵀ the slopes are U = P u, V = a (continuous)
+    or U = -[0; P u], V = [a; 0] (discrete)."""
+    u, a, _ = rank_one_factors(family)
+    pu = u @ p  # P symmetric: (P u)ᵀ rows
+    if family.time == "continuous":
+        base = np.swapaxes(family.base, -1, -2) @ p + p @ family.base
+        return AffineLmi(f"Lyapunov {family.name}", base, pu, a)
+    pa = p @ family.base
+    pp = np.broadcast_to(p, pa.shape)
+    base = -np.block([[pp, np.swapaxes(pa, -1, -2)], [pa, pp]])
+    zero = np.zeros_like(pu)
+    return AffineLmi(
+        f"Lyapunov {family.name}",
+        base,
+        -np.concatenate([zero, pu], axis=-1),
+        np.concatenate([a, zero], axis=-1),
+    )
+
+
+def ellipsoid_lmi(family: AffineFamily, y: np.ndarray, alpha: float) -> AffineLmi:
+    """[[AY + YAᵀ + αY, B], [Bᵀ, -α I]] ≺ 0 (the invariant ellipsoid of ν̄ = 1 for a fixed Y
+    and decay rate α), affine in Δ: U = [u; 0], V = [Y a; b]."""
+    u, a, b = rank_one_factors(family)
+    top = family.base @ y + y @ np.swapaxes(family.base, -1, -2) + alpha * y
+    corner = np.broadcast_to(-alpha * np.eye(3), (family.base.shape[0], 3, 3))
+    base = np.block([[top, family.input_base], [np.swapaxes(family.input_base, -1, -2), corner]])
+    zero = np.zeros((*u.shape[:-1], 3))
+    return AffineLmi(
+        f"ellipsoid {family.name}",
+        base,
+        np.concatenate([u, zero], axis=-1),
+        np.concatenate([a @ y, b], axis=-1),
+    )
+
+
+# -- the mismatch: enclosures on cells, values at points ------------------------------------------
+@dataclass(frozen=True)
+class MismatchSource:
+    """Where Δ/s_I comes from: rigorous enclosures over cells and float values at points
+    (N, 4) (for counterexamples); ``method`` says how the enclosures are made."""
+
+    enclose: Callable[[list[Cell]], list[Enclosure]]
+    evaluate: Callable[[np.ndarray], np.ndarray]
+    method: str
+
+
+def inertia_vertices(radius: float, half_width: float) -> np.ndarray:
+    """The two end points of the inertia scale's range [1 - r h, 1 + r h]."""
+    return np.array([1.0 - radius * half_width, 1.0 + radius * half_width])
+
+
+def box_margins(lmi: AffineLmi, enclosures: list[Enclosure], scales: np.ndarray) -> np.ndarray:
+    """Worst margin over the inertia end points ``scales`` per enclosure (inf if singular)."""
+    ok = np.array([not e.singular for e in enclosures], dtype=bool)
+    out = np.full(len(enclosures), np.inf)
+    if ok.any():
+        centres = np.array([e.centre for e, good in zip(enclosures, ok, strict=True) if good])
+        radii = np.array([e.radius for e, good in zip(enclosures, ok, strict=True) if good])
+        worst = np.full(len(centres), -np.inf)
+        for s in scales:
+            worst = np.maximum(worst, lmi.margins(s * centres, s * radii))
+        out[ok] = worst
+    return out
+
+
+# -- one common P over the cells ------------------------------------------------------------------
+@dataclass(frozen=True)
+class RobustLyapunov:
+    """A common P for every cell (or the failure to find one): ``t_opt`` < 0 and every cell's
+    bound re-checked; ``margins`` per cell at the returned P; ``multipliers`` (N, V, 3, 3)
+    the SDP's s_ij of the cells it was given (NaN elsewhere)."""
+
+    P: np.ndarray | None
+    t_opt: float
+    margins: np.ndarray
+    multipliers: np.ndarray
+    records: list
+
+
+def _scaling(family: AffineFamily) -> np.ndarray:
+    """Diagonal state scaling T (ξ = T ξ') that balances the nominal A (Δ = I), as ``cqlf``."""
+    nominal = family.base + family.slopes[:, 0, 0] + family.slopes[:, 1, 1] + family.slopes[:, 2, 2]
+    nominal = nominal.mean(axis=0)
+    rate = nominal - np.eye(len(nominal)) if family.time == "discrete" else nominal
+    _, scaling = matrix_balance(rate, permute=False, separate=True)
+    return np.asarray(scaling[0], dtype=float)
+
+
+def _scaled_family(family: AffineFamily, t: np.ndarray) -> AffineFamily:
+    """The family in the coordinates ξ = T ξ' (A' = T⁻¹ A T, B' = T⁻¹ B)."""
+    inv = 1.0 / t
+    return AffineFamily(
+        family.name, family.time,
+        inv[:, None] * family.base * t[None, :],
+        inv[:, None] * family.slopes * t[None, :],
+        inv[:, None] * family.input_base,
+        inv[:, None] * family.input_slopes,
+    )  # fmt: skip
+
+
+def _cell_lmi(family: AffineFamily, factors, p_var, vertex: int, centre, radius, s_var):
+    """The S-procedure LMI of one cell and vertex (cvxpy), ⪯ 0 proves it:
+    [[F(C) + Σ s R² V Vᵀ, U_11 … U_33], [·, -diag(s)]], U linear in P."""
+    u, a, _ = factors
+    base = family.base[vertex] + np.einsum("ij,ijab->ab", centre, family.slopes[vertex])
+    r2 = (radius**2).ravel()
+    us, vs = u[vertex].reshape(9, -1), a[vertex].reshape(9, -1)
+    if family.time == "continuous":
+        f = base.T @ p_var + p_var @ base
+        big_u = p_var @ us.T  # (n, 9)
+        vv = sum(s_var[k] * r2[k] * np.outer(vs[k], vs[k]) for k in range(9) if r2[k] > 0)
+        top = f + vv
+    else:
+        n = base.shape[0]
+        pa = p_var @ base
+        f = -cp.bmat([[p_var, pa.T], [pa, p_var]])
+        big_u = -cp.vstack([np.zeros((n, 9)), p_var @ us.T])
+        v_ext = np.hstack([vs, np.zeros((9, n))])
+        vv = sum(s_var[k] * r2[k] * np.outer(v_ext[k], v_ext[k]) for k in range(9) if r2[k] > 0)
+        top = f + vv
+    return cp.bmat([[top, big_u], [big_u.T, -cp.diag(s_var)]])
+
+
+def robust_lyapunov(
+    family: AffineFamily,
+    enclosures: list[Enclosure],
+    scales: np.ndarray,
+    p_max: float = 1e3,
+    initial: int = 24,
+    batch: int = 24,
+    max_rounds: int = 8,
+) -> RobustLyapunov:
+    """One P with every cell's S-procedure LMI (every inertia end point s and feedback
+    vertex, multipliers per cell) ⪯ t I, I ⪯ P ⪯ p_max I; minimise t. Cutting planes over
+    the cells: solve on the worst, re-check all in numpy (the SDP's multipliers for its cells,
+    balanced ones elsewhere), add the violators.
+
+    Solved in balanced coordinates (ξ = T ξ', P = T⁻ᵀ P' T⁻¹); re-checked in the original.
+    """
+    t_scale = _scaling(family)
+    scaled = _scaled_family(family, t_scale)
+    factors = rank_one_factors(scaled)
+    n_vertices = family.base.shape[0]
+    good = [k for k, e in enumerate(enclosures) if not e.singular and e.largest_radius < RADIUS_CAP]
+    margins_all = np.full(len(enclosures), np.inf)
+    multipliers = np.full((len(enclosures), n_vertices, 3, 3), np.nan)
+    records: list[SdpRecord] = []
+    if not good:
+        return RobustLyapunov(None, np.inf, margins_all, multipliers, records)
+    radii_good = np.array([enclosures[k].largest_radius for k in good])
+    order = list(np.argsort(-radii_good))
+    active = set(order[: initial // 2]) | set(order[:: max(1, len(order) // (initial // 2))])
+    n = family.base.shape[-1]
+    p_original, t_opt = None, np.inf
+    for round_index in range(max_rounds):
+        p_var, t_var = cp.Variable((n, n), symmetric=True), cp.Variable()
+        constraints = [p_var >> np.eye(n), p_var << p_max * np.eye(n)]
+        s_vars = {}
+        for k in sorted(active):
+            e = enclosures[good[k]]
+            for s_index, s in enumerate(scales):
+                for vertex in range(n_vertices):
+                    s_var = cp.Variable(9, nonneg=True)
+                    s_vars[(k, s_index, vertex)] = s_var
+                    lmi = _cell_lmi(
+                        scaled, factors, p_var, vertex, s * e.centre, s * e.radius, s_var
+                    )
+                    constraints.append(lmi << t_var * np.eye(lmi.shape[0]))
+        problem = cp.Problem(cp.Minimize(t_var), constraints)
+
+        def recheck(p_var=p_var, s_vars=s_vars, active=frozenset(active)):
+            nonlocal margins_all, p_original, multipliers
+            if p_var.value is None:
+                return np.inf
+            inv = 1.0 / t_scale
+            p_original = inv[:, None] * p_var.value * inv[None, :]
+            p_original = 0.5 * (p_original + p_original.T)
+            margins_all, multipliers = _sdp_margins(
+                scaled, 0.5 * (p_var.value + p_var.value.T), enclosures, scales, good, s_vars
+            )
+            return float(np.max(margins_all[[good[k] for k in active]]))
+
+        record = solve_recorded(
+            problem, f"covering {family.name} round {round_index + 1} ({len(active)} cells)",
+            recheck,
+        )  # fmt: skip
+        records.append(record)
+        t_opt = float(t_var.value) if t_var.value is not None else np.inf
+        if record.status not in ("optimal", "optimal_inaccurate") or t_opt >= 0.0:
+            break
+        failing = [k for k in range(len(good)) if margins_all[good[k]] >= -MARGIN]
+        new = [k for k in failing if k not in active]
+        if not new:
+            break
+        active |= set(sorted(new, key=lambda k: -margins_all[good[k]])[:batch])
+    return RobustLyapunov(p_original, t_opt, margins_all, multipliers, records)
+
+
+def _sdp_margins(family, p, enclosures, scales, good, s_vars):
+    """Margins of every cell at P, worst over the inertia end points, in the SDP's (balanced)
+    coordinates and with its multipliers where it had the cell (balanced ones elsewhere): the
+    LMI there is a congruence of the original, so its sign proves the original."""
+    lmi = lyapunov_lmi(family, p)
+    n_vertices = family.base.shape[0]
+    worst = np.full(len(enclosures), np.inf)
+    multipliers = np.full((len(enclosures), n_vertices, 3, 3), np.nan)
+    ok = [k for k, e in enumerate(enclosures) if not e.singular]
+    if not ok:
+        return worst, multipliers
+    centres = np.array([enclosures[k].centre for k in ok])
+    radii = np.array([enclosures[k].radius for k in ok])
+    position = {cell: row for row, cell in enumerate(ok)}
+    result = np.full(len(ok), -np.inf)
+    for s_index, s in enumerate(scales):
+        given = np.full((len(ok), n_vertices, 3, 3), np.nan)
+        for (k, si, vertex), var in s_vars.items():
+            if si == s_index and var.value is not None:
+                given[position[good[k]], vertex] = np.asarray(var.value).reshape(3, 3)
+        result = np.maximum(result, lmi.margins(s * centres, s * radii, given))
+    worst[ok] = result
+    return worst, multipliers
+
+
+# -- branch and bound -----------------------------------------------------------------------------
+@dataclass
+class CoveringLog:
+    """What the covering did: per round the cells checked, proved, split, and the time."""
+
+    rows: list = field(default_factory=list)
+
+    def add(self, **row) -> None:
+        self.rows.append(row)
+
+
+@dataclass(frozen=True)
+class CoveringResult:
+    """A covering of ``region`` × the box scaled by ``radius`` for one certificate.
+
+    ``proved``: every cell of the region proved (no open or singular cell). Cells: proved,
+    open (budget hit), singular (may hold an unreachable or singular pose). ``counterexample``:
+    a point (phi, theta, psi deg, s_k, s_I) where the frozen closed loop is unstable, with its
+    growth rate, or None. ``largest_radius``: the largest enclosure radius among proved cells.
+    """
+
+    name: str
+    region: str
+    radius: float
+    method: str
+    proved: bool
+    n_proved: int
+    n_open: int
+    n_singular: int
+    max_depth: int
+    largest_radius: float
+    proved_volume: float
+    counterexample: dict | None
+    singular_examples: list
+    time_s: float
+    records: list
+    log: list
+    P: np.ndarray | None = None
+
+
+def _split_all(cells: list[Cell], widths: np.ndarray) -> list[Cell]:
+    out = []
+    for cell in cells:
+        out.extend(cell.split(widths))
+    return out
+
+
+def _volume(cell: Cell, extent: np.ndarray) -> float:
+    """The cell's share of the region's volume (coordinates of zero extent left out)."""
+    b = cell.bounds
+    share = np.where(extent > 0.0, (b[:, 1] - b[:, 0]) / np.where(extent > 0, extent, 1.0), 1.0)
+    return float(np.prod(share))
+
+
+def frozen_counterexample(
+    family: AffineFamily, source: MismatchSource, cells: list[Cell], scales: np.ndarray,
+    n_points: int = 16, seed: int = 0,
+) -> dict | None:  # fmt: skip
+    """The most unstable frozen point found at the centres and ``n_points`` random
+    orientations of ``cells`` (at the centre and both ends of each cell's kinematic scale,
+    both inertia end points): its (x deg, s_k, s_I) and growth; None if all are stable."""
+    rng = np.random.default_rng(seed)
+    best = None
+    for cell in cells:
+        b = cell.bounds
+        x = np.vstack([cell.centre[:3], cell.sample(n_points, rng)[:, :3]])
+        points = np.vstack([np.column_stack([x, np.full(len(x), s)]) for s in (
+            cell.centre[3], b[3, 0], b[3, 1])])  # fmt: skip
+        try:
+            d = source.evaluate(points)
+        except WorkspaceError:
+            continue
+        for s in scales:
+            growth = frozen_instability(family.at(s * d)).reshape(family.base.shape[0], -1)
+            worst = growth.max(axis=0)
+            k = int(np.argmax(worst))
+            if worst[k] >= 0.0 and (best is None or worst[k] > best["growth"]):
+                best = {
+                    "x_deg": np.degrees(points[k, :3]).round(4).tolist(),
+                    "kinematic_scale": float(points[k, 3]),
+                    "inertia_scale": float(s),
+                    "growth": float(worst[k]),
+                }
+    return best
+
+
+def cover(
+    name: str,
+    region: str,
+    cells: list[Cell],
+    family: AffineFamily,
+    source: MismatchSource,
+    scales: np.ndarray,
+    radius: float = 1.0,
+    certificate: Callable[[list[Enclosure]], tuple[np.ndarray, list]] | None = None,
+    max_cells: int = 20000,
+    max_depth: int = 8,
+    time_budget_s: float = 120.0,
+    quiet: bool = True,
+) -> CoveringResult:
+    """Branch and bound: enclose the cells, find the certificate (default: a common P over
+    them, :func:`robust_lyapunov`), check every cell, split the failing and singular ones,
+    repeat until all are proved, ``max_cells`` cells were enclosed, ``max_depth`` is reached,
+    the time budget is spent, or a frozen counterexample is found."""
+    start = time.perf_counter()
+    bounds = np.array([c.bounds for c in cells])
+    extent = bounds[:, :, 1].max(axis=0) - bounds[:, :, 0].min(axis=0)
+    widths = np.maximum((bounds[:, :, 1] - bounds[:, :, 0]).max(axis=0), 1e-12)
+    log = CoveringLog()
+    records: list = []
+    proved: list[Enclosure] = []
+    pending = source.enclose(cells)
+    n_enclosed = len(pending)
+    counterexample, singular_examples = None, []
+    p_final = None
+    round_index = 0
+    while pending:
+        round_index += 1
+        everything = proved + pending
+        if certificate is None:
+            found = robust_lyapunov(family, everything, scales)
+            records.extend(found.records)
+            margins = found.margins
+            if found.P is not None:
+                p_final = found.P
+        else:  # a fixed certificate (e.g. the sampled ellipsoid): its margins per cell
+            margins, new_records = certificate(everything)
+            records.extend(new_records)
+        # the margins re-check every cell, the proved ones too (the certificate changes);
+        # without a certificate yet (every enclosure too wide) they are inf: all are split
+        ok = margins < -MARGIN
+        proved = [e for e, good in zip(everything, ok, strict=True) if good]
+        failing = [e for e, good in zip(everything, ok, strict=True) if not good]
+        singular = [e for e in failing if e.singular]
+        log.add(
+            round=round_index, cells=len(everything), proved=len(proved), failing=len(failing),
+            singular=len(singular), depth=max((e.cell.depth for e in everything), default=0),
+            elapsed_s=round(time.perf_counter() - start, 2),
+        )  # fmt: skip
+        if not quiet:
+            print(f"covering {name} {region}: round {round_index}, {len(proved)} of "
+                  f"{len(everything)} cells proved", flush=True)  # fmt: skip
+        if not failing:
+            pending = []
+            break
+        # the counterexample search looks at the worst failing cells (reachable ones)
+        searched = sorted(
+            (k for k, e in enumerate(everything) if not ok[k] and not e.singular),
+            key=lambda k: -margins[k],
+        )[:SEARCHED_CELLS]
+        counterexample = frozen_counterexample(
+            family, source, [everything[k].cell for k in searched], scales
+        )
+        if counterexample is not None:
+            pending = failing
+            break
+        splittable = [e.cell for e in failing if e.cell.depth < max_depth]
+        out_of_time = time.perf_counter() - start > time_budget_s
+        if not splittable or out_of_time or n_enclosed + 2 * len(splittable) > max_cells:
+            pending = failing
+            break
+        kept = [e for e in failing if e.cell.depth >= max_depth]
+        children = _split_all(splittable, widths)
+        pending = kept + source.enclose(children)
+        n_enclosed += len(children)
+    open_cells = [e for e in pending if not e.singular] if pending else []
+    singular_cells = [e for e in pending if e.singular] if pending else []
+    for e in singular_cells[:3]:
+        singular_examples.append({
+            "lower_deg": np.degrees(e.cell.lower).round(3).tolist(),
+            "upper_deg": np.degrees(e.cell.upper).round(3).tolist(),
+            "kinematic_scale": [e.cell.scale_lower, e.cell.scale_upper],
+            "reason": e.reason,
+        })  # fmt: skip
+    proved_volume = sum(_volume(e.cell, extent) for e in proved)
+    largest = max((e.largest_radius for e in proved), default=np.nan)
+    return CoveringResult(
+        name, region, radius, source.method,
+        proved=not open_cells and not singular_cells and counterexample is None,
+        n_proved=len(proved), n_open=len(open_cells), n_singular=len(singular_cells),
+        max_depth=max((e.cell.depth for e in proved + (pending or [])), default=0),
+        largest_radius=float(largest), proved_volume=float(proved_volume),
+        counterexample=counterexample, singular_examples=singular_examples,
+        time_s=time.perf_counter() - start, records=records, log=log.rows, P=p_final,
+    )  # fmt: skip
