@@ -119,7 +119,7 @@ class ContinuumConfig:
     # r = 1 (proved above), ``radius_steps`` coverings
     radius_max: float = 2.0
     radius_steps: int = 2
-    radius_budget_s: float = 45.0
+    radius_budget_s: float = 30.0
     radius_families: tuple = ("ctc", "pc")
 
     @classmethod

@@ -19,6 +19,10 @@ exactly, so sums of large terms (the bodies' shares of J^T M J) keep tight bound
 overestimation shrinks with the cube of the cell. The numbers are numpy arrays over the
 cells, so one pass through the kernels encloses a thousand cells.
 
+Two enclosures of D are intersected per entry: the direct one, D(X, S) in Taylor numbers, and
+the slope form I + [s - 1] K with K = H⁻¹ ∂Ĥ/∂s over X × hull(1, S) (``ScaleDual`` carries
+the derivative by s through the kernels), whose error vanishes at the nominal model.
+
 The inertia scale s_I needs no cells: every mass and inertia of the controller's model is
 multiplied by s_I (``perturbed``) and H is linear in them, so Ĥ(x, s_I, s_k) =
 s_I Ĥ(x, 1, s_k) and Δ = s_I D(x, s_k), D = H⁻¹ Ĥ(x, 1, s_k). Over s_I in [a, b] the set of Δ
@@ -503,9 +507,12 @@ def _inverse(m) -> np.ndarray:
 def _mismatch_slope(params: RobotParams, x, scale) -> np.ndarray:
     """K = H(x)⁻¹ ∂Ĥ/∂s (x, 1, s) (3, 3) of Taylor numbers, ``scale`` the Taylor number s.
 
-    D(x, s) = H⁻¹Ĥ(x, 1, s) = I + (s - 1) K(x, ŝ) for some ŝ between 1 and s (mean value
-    theorem per entry; Ĥ(x, 1, 1) = H(x)), so D's enclosure is I + [s - 1] K: its error
-    shrinks with |s - 1| and vanishes at the nominal model.
+    With Ĥ(x, 1, 1) = H(x) and the integral form of the mean value theorem,
+    D(x, s) = I + (s - 1) H⁻¹ ∫₀¹ ∂Ĥ/∂s (x, 1 + t (s - 1)) dt = I + (s - 1) K̄ with K̄ an
+    average of the matrices K(x, ŝ), ŝ between 1 and s, one common ŝ per matrix (what the
+    Taylor numbers bound): K̄ lies in the elementwise enclosure of K over X × hull(1, S), so
+    D lies in I + [s - 1] K. Its error shrinks with |s - 1| and vanishes at the nominal
+    model.
     """
     flags = x[0].flags
     h = _h_matrix(_packed(params, None, flags), x)

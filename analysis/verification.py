@@ -480,17 +480,18 @@ def _run_stages(config: VerifyConfig, quiet: bool) -> VerificationResults:
                 radii=False,
             )  # fmt: skip
             timings["(d) coverings of the second tube"] = time.perf_counter() - start
-            worker = coverings.result()
-            lyapunov_coverings = continuum.merged(worker, here)
             start = time.perf_counter()
             checks = continuum.check_ellipsoids(
                 params, ellipsoid_checks(bounds), config.continuum, quiet
             )
-            continuum_results = continuum.ContinuumResults(
-                lyapunov_coverings, checks, continuum.METHOD
-            )
-            timings["(d) coverings on the second core (beside the stages above)"] = worker.time_s
             timings["(d) ellipsoid re-checks on the continuum"] = time.perf_counter() - start
+            start = time.perf_counter()
+            worker = coverings.result()
+            timings["(d) waiting for the second core"] = time.perf_counter() - start
+            timings["(d) coverings on the second core (beside the stages above)"] = worker.time_s
+            continuum_results = continuum.ContinuumResults(
+                continuum.merged(worker, here), checks, continuum.METHOD
+            )
     return VerificationResults(
         config,
         equations,
