@@ -89,7 +89,7 @@ class CachedMismatch:
         return [self.cache[c] for c in cells]
 
     METHOD = (
-        "second-order Taylor models with rounding bounds (sin/cos centres in arb balls) "
+        "second-order Taylor models with rounding bounds, sin/cos centres in arb balls, "
         "through the compiled kernels' own source, intersected with the mean-value form "
         "in the kinematic scale"
     )
@@ -114,7 +114,8 @@ class ContinuumConfig:
     scale_slice: float = 0.01875
     max_cells: int = 40000
     max_depth: int = 6
-    tube_budget_s: float = 60.0
+    tube_budget_s: float = 90.0
+    ellipsoid_budget_s: float = 30.0
     # the covered certified radius on the first tube: bisection on r in [1, radius_max] from
     # r = 1 (proved above), ``radius_steps`` coverings
     radius_max: float = 2.0
@@ -127,7 +128,8 @@ class ContinuumConfig:
         """One family on the tubes, the ellipsoid re-check, no box and no larger radius (the
         tests' quick configuration)."""
         return cls(tube_families=("ctc",), box_families=(), boxes=(), radius_families=(),
-                   ellipsoid_families=("ctc",), tube_budget_s=5.0, max_depth=1)  # fmt: skip
+                   ellipsoid_families=("ctc",), tube_budget_s=5.0,
+                   ellipsoid_budget_s=5.0, max_depth=1)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -288,7 +290,7 @@ def check_ellipsoids(
 
         cells = region.cells(1.0, config.scale_slice, kinematic_scale=check.kinematic_scale)
         out[(check.scenario, check.family)] = _run(
-            region, check.family, cells, source, scales, 1.0, config.tube_budget_s, config,
+            region, check.family, cells, source, scales, 1.0, config.ellipsoid_budget_s, config,
             quiet, certificate=fixed, name=f"ellipsoid {check.family} ({check.scenario})",
         )  # fmt: skip
     return out

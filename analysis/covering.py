@@ -4,18 +4,20 @@ The sampled certificates of :mod:`~rspm_drake.analysis.cqlf` and
 :mod:`~rspm_drake.analysis.ellipsoid` hold at the sampled Δ only. Here the operating region ×
 the uncertainty box is cut into cells (orientation × kinematic scale; the inertia scale is
 exact through its two end points, see :mod:`~rspm_drake.analysis.enclosure`), Δ is enclosed
-rigorously on each cell, and each LMI, affine in Δ, is proved on the whole enclosure:
+rigorously on each cell (|Δ - C| <= R elementwise), and each LMI, affine in Δ with rank-two
+slopes F(Δ) = F_0 + Σ_ij Δ_ij (U_ij V_ijᵀ + V_ij U_ijᵀ), is proved on the whole box by the
+S-procedure with one multiplier s_ij > 0 per entry (the robust LMI lemma for a norm-bounded,
+entrywise uncertainty; :class:`AffineLmi`):
 
-    F(Δ) = F_0 + Σ_ij Δ_ij F_ij  ≺ 0   for all |Δ - C| <= R (elementwise)
-    ⇐  λ_max(F(C)) + Σ_ij R_ij ‖F_ij‖₂ < 0                       (Weyl's inequality)
+    F(C) + Σ_ij (s_ij R_ij² V_ij V_ijᵀ + U_ij U_ijᵀ / s_ij) ≺ 0   ⇒   F(Δ) ≺ 0 on the box.
 
-(the robust LMI lemma for a norm-bounded, entrywise uncertainty). For a Lyapunov function
-the norms are SDP variables: ‖F_ij(P)‖₂ <= τ_ij is the LMI [[τ I, F_ij], [F_ij, τ I]] ⪰ 0, so
-one common P and τ are found by an SDP over the cells' conditions (cutting planes: solve on
-the worst cells, check every cell in numpy, add the violators). Cells that fail at the final
-P are split (branch and bound) until every cell is proved, a budget is hit, or a point of a
-cell is found where the frozen closed loop is unstable (a counterexample). Cells whose
-enclosure cannot exclude an unreachable or singular pose are reported, never certified.
+For a Lyapunov function U is linear in P, so by a Schur complement the condition is an LMI in
+(P, s): one common P is found by an SDP over the cells (:func:`robust_lyapunov`; cutting
+planes: solve on the widest cells, check every cell in numpy, add the violators). Cells that
+fail at the final P are split (branch and bound, :func:`cover`) until every cell is proved, a
+budget is hit, or a point of a cell is found where the frozen closed loop is unstable (a
+counterexample). Cells whose enclosure cannot exclude an unreachable or singular pose are
+reported, never certified.
 
 Every check is re-done in numpy after the solve; a cell is proved when its bound is below
 -``MARGIN`` times the size of F(C), far above the rounding of the eigenvalue computation.
@@ -507,6 +509,7 @@ def cover(
     round_index = 0
     while pending:
         round_index += 1
+        round_start = time.perf_counter()
         everything = proved + pending
         if certificate is None:
             found = robust_lyapunov(family, everything, scales)
@@ -546,7 +549,9 @@ def cover(
             pending = failing
             break
         splittable = [e.cell for e in failing if e.cell.depth < max_depth]
-        out_of_time = time.perf_counter() - start > time_budget_s
+        # stop if one more round as long as the last one would not fit in the budget
+        now = time.perf_counter()
+        out_of_time = now - start + (now - round_start) > time_budget_s
         if not splittable or out_of_time or n_enclosed + 2 * len(splittable) > max_cells:
             pending = failing
             break

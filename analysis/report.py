@@ -573,8 +573,8 @@ CONTINUUM_TEXT = (
     "planes), every cell is re-checked in numpy, and failing cells are split (branch and "
     "bound) until all are proved, a budget is hit, or a frozen counterexample is found. "
     "Cells whose enclosure cannot exclude an unreachable or singular pose are reported, "
-    "never certified. Regions: the tube about each shipped trajectory that ν̄ assumes, "
-    "and the operating box. {cost}"
+    "never certified. Regions (the tube about each shipped trajectory is the one ν̄ "
+    "assumes): {regions}. {cost}"
 )
 CELLS = "cells proved / open / pose not excluded"
 CONTINUUM_HEADER = ["family", "region", "verdict", CELLS, "depth", "largest enclosure radius",
@@ -620,7 +620,8 @@ def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
     ]  # fmt: skip
     parts = [
         "## 3b. Certificates on the continuum (sound covering)\n",
-        CONTINUUM_TEXT.format(method=c.method, cost=cost) + "\n",
+        CONTINUUM_TEXT.format(method=c.method, regions=", ".join(c.lyapunov.regions), cost=cost)
+        + "\n",
         _table(CONTINUUM_HEADER, rows),
     ]
     radius_rows = [
@@ -645,6 +646,25 @@ def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
             "budget is not a refutation). " + "; ".join(summary) + ".\n",
             _table(CONTINUUM_RADIUS_HEADER, radius_rows),
         ]
+    unresolved = [
+        (region, result) for (region, _), result in c.lyapunov.coverings.items()
+        if not result.proved and result.counterexample is None
+    ]  # fmt: skip
+    settings = r.config.continuum
+    for region, result in unresolved:
+        bounds = np.asarray(c.lyapunov.regions[region].bounds_deg)
+        fine_cells = np.prod((bounds[:, 1] - bounds[:, 0]) / settings.tube_cell_deg) * (
+            2 * setups.paper_box()[1] / settings.scale_slice
+        )
+        parts.append(
+            f"\n{region}: not proved within its budget ({result.time_s:.0f} s): "
+            f"{result.n_proved} cells proved, {result.n_open} open and {result.n_singular} "
+            "whose bounds, at the depth reached, cannot yet exclude an unreachable or singular "
+            "pose; no frozen counterexample at the points searched in the open cells. Cells "
+            f"as fine as the tubes' ({settings.tube_cell_deg:g}° x {settings.scale_slice:g}) "
+            f"would number about {fine_cells:.2g} there, beyond the 10-minute budget of this "
+            "report on 2 cores.\n"
+        )
     ellipsoid_rows = [
         [scenario, family, result.region, _covering_verdict(result), _cells(result),
          result.max_depth, f"{result.time_s:.0f}"]
@@ -653,7 +673,9 @@ def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
     if ellipsoid_rows:
         parts += [
             "\nThe invariant ellipsoids of section 4 (their Y and α fixed) re-checked on every "
-            "orientation of their tube at their scenario's model:\n",
+            "orientation of their tube at their scenario's model (the LMI's dependence on Δ; "
+            "the input bound ν̄, which also depends on the C and G mismatch and the "
+            "disturbance, is still its maximum over the sampled tube):\n",
             _table(CONTINUUM_ELLIPSOID_HEADER, ellipsoid_rows),
         ]
     return parts

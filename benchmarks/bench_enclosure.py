@@ -61,7 +61,7 @@ def run_benchmark(repeats: int = 3) -> list[tuple[str, int, float]]:
         ],
         repeats,
     )
-    rows.append(("J^T M J, bias, gravity (Drake tree + complement)", m, seconds / m))
+    rows.append(("J^T M J, bias, gravity (Drake tree, complement, state)", m, seconds / m))
     return rows
 
 
