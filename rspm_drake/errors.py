@@ -27,6 +27,10 @@ class ScenarioError(ValueError):
     """A scenario file field that is missing, unknown or outside its valid range."""
 
 
+class ProtocolError(ValueError):
+    """An exercise protocol that would leave the patient's or the robot's limits."""
+
+
 class SimulationError(RuntimeError):
     """A simulation that had to stop (loop closure lost, non-finite state)."""
 
