@@ -1,8 +1,9 @@
 """Benchmark of the supervisor's per-tick logic against a control law's tick.
 
 Prints one table (median of repeats, microseconds per tick): ``TorqueShaper.shape`` and
-``SensorMonitor.check`` (``rspm_drake.control.safety``), their sum (target <= 20 us per tick),
-beside the PC law's tick (``rspm_drake.control.laws``) on the same machine.
+``SensorMonitor.check`` (``rspm_drake.control.safety``), their sum, and the ``Supervisor``
+LeafSystem's tick in a Simulator (target <= 20 us per tick), beside the PC law's tick
+(``rspm_drake.control.laws``) on the same machine.
 
 Usage: python benchmarks/bench_safety.py [--calls 20000] [--repeats 5]
 """
@@ -13,12 +14,16 @@ import argparse
 import time
 
 import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 
 from rspm_drake.control import safety
 from rspm_drake.control.common import Desired
 from rspm_drake.control.laws import LAWS
 from rspm_drake.model.limits import RobotLimits
 from rspm_drake.model.params import RobotParams
+from rspm_drake.systems.supervisor import Supervisor
 
 TARGET_US = 20.0
 
@@ -61,10 +66,32 @@ def run_benchmark(calls: int, repeats: int) -> dict[str, float]:
         "sensor check": _per_call(check, calls, repeats),
     }
     costs["supervisor (both)"] = costs["torque shaping"] + costs["sensor check"]
+    costs["Supervisor LeafSystem tick"] = leaf_system_tick(repeats)
     costs["PC law tick (for scale)"] = _per_call(
         lambda: law(model, gains, x, xdot, desired, state, 1e-3), calls // 10, repeats
     )
     return costs
+
+
+def leaf_system_tick(repeats: int, duration_s: float = 5.0) -> float:
+    """Seconds per tick of the Supervisor LeafSystem in a Simulator (1 kHz, constant inputs),
+    the Drake event overhead included."""
+    samples = []
+    for _ in range(repeats):
+        builder = DiagramBuilder()
+        supervisor = builder.AddSystem(Supervisor())
+        inputs = (
+            (np.array([1.0, 0.5, 0.2]), supervisor.get_commanded_torque_input_port()),
+            (np.zeros(6), supervisor.get_measured_state_input_port()),
+            (np.zeros(9), supervisor.get_desired_input_port()),
+        )
+        for value, port in inputs:
+            builder.Connect(builder.AddSystem(ConstantVectorSource(value)).get_output_port(), port)
+        simulator = Simulator(builder.Build())
+        start = time.perf_counter()
+        simulator.AdvanceTo(duration_s)
+        samples.append((time.perf_counter() - start) / (duration_s * 1000))
+    return float(np.median(samples))
 
 
 def main() -> None:
@@ -76,7 +103,7 @@ def main() -> None:
     print(f"{'per tick (median)':28s} {'us':>8s}")
     for name, seconds in costs.items():
         print(f"{name:28s} {seconds * 1e6:8.2f}")
-    total = costs["supervisor (both)"] * 1e6
+    total = costs["Supervisor LeafSystem tick"] * 1e6
     print(f"supervisor target <= {TARGET_US:g} us: {'ok' if total <= TARGET_US else 'MISSED'}")
 
 

@@ -62,7 +62,7 @@ def test_sensor_faults_are_detected_and_plain_motion_is_not():
     jumped = _monitor()
     jumped.check([0.1, 0.0, 0.0], speed, 0.0)
     event = jumped.check([0.1 + math.radians(5.0), 0.0, 0.0], speed, PERIOD)
-    assert event.cause == safety.SENSOR_JUMP and "5.000°" in event.values[0]
+    assert event.cause == safety.SENSOR_JUMP and event.values[0] == pytest.approx(5.0)
 
 
 def test_a_stuck_sensor_is_found_after_the_stated_time_only_while_the_mp_should_move():

@@ -25,11 +25,18 @@ CONTINUOUS_TORQUE = "continuous (RMS) torque above its limit"
 SENSOR_NON_FINITE = "sensor: non-finite reading"
 SENSOR_STUCK = "sensor: stuck reading"
 SENSOR_JUMP = "sensor: jump no motion can make in one period"
+# every cause, in a fixed order (the supervisor's state keeps one slot per cause)
+CAUSES = (
+    NON_FINITE_COMMAND, SATURATED, SLEW_LIMITED, CONTINUOUS_TORQUE,
+    SENSOR_NON_FINITE, SENSOR_STUCK, SENSOR_JUMP,
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
 class Event:
-    """One supervisor event: time (s), cause, and the values that tripped it."""
+    """One supervisor event: time (s), cause, and the values that tripped it (numbers: the
+    command or reading, the RMS torques, the jump in degrees, or the count of identical
+    readings)."""
 
     time_s: float
     cause: str
@@ -62,47 +69,61 @@ class TorqueShaper:
     Non-finite commands become zero torque (motors off: nothing can be trusted); otherwise the
     command is clipped to ±peak, its change to ±slew·T, and the RMS of the applied torque over
     the continuous window (an exponential mean of τ² with that time constant) is tracked.
+
+    ``apply`` is the pure step (state in, state out: what a LeafSystem keeps in its context);
+    ``shape`` keeps that state here, for scripts and tests.
     """
 
     def __init__(self, limits: RobotLimits, period_s: float):
         self.limits = limits
         self.period_s = positive_number("period_s", period_s, "s")
-        self.previous = [0.0, 0.0, 0.0]
-        self.mean_square = [0.0, 0.0, 0.0]
         self.step = limits.torque_slew_nm_per_s * self.period_s
         self.forget = self.period_s / limits.continuous_window_s
+        self.previous = (0.0, 0.0, 0.0)
+        self.mean_square = (0.0, 0.0, 0.0)
 
-    def shape(self, command, time_s: float) -> tuple[np.ndarray, list[Event]]:
-        """(applied torque (3,), events of this tick).
+    def apply(self, command, previous, mean_square, time_s: float):
+        """(applied torque, new mean square, events) for ``command`` after ``previous`` (the
+        torque applied over the last tick) with the running ``mean_square`` (3-tuples).
 
-        Plain floats per motor: numpy's per-call overhead on 3-vectors would cost more than
-        the arithmetic (the supervisor runs every tick)."""
+        Plain floats, unrolled over the three motors: numpy's per-call overhead on 3-vectors
+        would cost more than the arithmetic (the supervisor runs every tick)."""
         values = np.asarray(command, dtype=float).ravel().tolist()
         events = []
-        if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        finite = math.isfinite
+        if len(values) != 3 or not (finite(values[0]) and finite(values[1]) and finite(values[2])):
             events.append(Event(time_s, NON_FINITE_COMMAND, tuple(values)))
-            applied = [0.0, 0.0, 0.0]
+            applied = (0.0, 0.0, 0.0)
         else:
             peak, step = self.limits.peak_torque_nm, self.step
-            applied, saturated, slewed = [], False, False
-            for value, previous in zip(values, self.previous, strict=True):
-                clipped = min(max(value, -peak), peak)
-                saturated |= clipped != value
-                torque = previous + min(max(clipped - previous, -step), step)
-                slewed |= torque != clipped
-                applied.append(torque)
-            if saturated:
-                events.append(Event(time_s, SATURATED, tuple(round(v, 4) for v in values)))
-            if slewed:
-                events.append(Event(time_s, SLEW_LIMITED, tuple(round(v, 4) for v in values)))
-        self.previous = applied
-        forget, square = self.forget, self.mean_square
-        for k in range(3):
-            square[k] += forget * (applied[k] * applied[k] - square[k])
+            c0, c1, c2 = values
+            p0, p1, p2 = previous
+            k0, k1, k2 = (min(max(c, -peak), peak) for c in (c0, c1, c2))
+            a0 = p0 + min(max(k0 - p0, -step), step)
+            a1 = p1 + min(max(k1 - p1, -step), step)
+            a2 = p2 + min(max(k2 - p2, -step), step)
+            applied = (a0, a1, a2)
+            if k0 != c0 or k1 != c1 or k2 != c2:
+                events.append(Event(time_s, SATURATED, (c0, c1, c2)))
+            if a0 != k0 or a1 != k1 or a2 != k2:
+                events.append(Event(time_s, SLEW_LIMITED, (c0, c1, c2)))
+        forget = self.forget
+        m0, m1, m2 = mean_square
+        a0, a1, a2 = applied
+        square = (m0 + forget * (a0 * a0 - m0), m1 + forget * (a1 * a1 - m1),
+                  m2 + forget * (a2 * a2 - m2))  # fmt: skip
         limit = self.limits.continuous_torque_nm**2
         if square[0] > limit or square[1] > limit or square[2] > limit:
-            rms = tuple(round(math.sqrt(v), 4) for v in square)
+            rms = tuple(math.sqrt(v) for v in square)
             events.append(Event(time_s, CONTINUOUS_TORQUE, rms))
+        return applied, square, events
+
+    def shape(self, command, time_s: float) -> tuple[np.ndarray, list[Event]]:
+        """(applied torque (3,), events of this tick), the state kept here."""
+        applied, self.mean_square, events = self.apply(
+            command, self.previous, self.mean_square, time_s
+        )
+        self.previous = applied
         return np.array(applied), events
 
 
@@ -111,7 +132,8 @@ class SensorMonitor:
 
     Non-finite; stuck (bit-identical for ``stuck_s`` while the desired speed exceeds
     ``moving_speed_deg_s``); a jump (a change in one period larger than ``jump_speed_factor``
-    × the fastest motion the robot can make, its operating speed limit).
+    × the fastest motion the robot can make, its operating speed limit). ``inspect`` is the
+    pure step, ``check`` keeps the state here.
     """
 
     def __init__(
@@ -125,19 +147,26 @@ class SensorMonitor:
         self.last = None
         self.same = 0
 
-    def check(self, x, desired_speed_rad_s: float, time_s: float) -> Event | None:
-        """The fault of this reading, or None (plain floats, as ``TorqueShaper.shape``)."""
-        values = np.asarray(x, dtype=float).ravel().tolist()
+    def inspect(self, x, last, same: int, desired_speed_rad_s: float, time_s: float):
+        """(the fault of this reading or None, the reading to compare with next, the count of
+        identical readings while moving), after ``last`` (None at the start) and ``same``."""
+        values = tuple(np.asarray(x, dtype=float).ravel().tolist())
         if not all(math.isfinite(v) for v in values):
-            return Event(time_s, SENSOR_NON_FINITE, tuple(values))
-        last, self.last = self.last, values
+            return Event(time_s, SENSOR_NON_FINITE, values), last, same
         if last is None:
-            return None
+            return None, values, 0
         step = max(abs(a - b) for a, b in zip(values, last, strict=True))
         if step > self.max_step:
-            return Event(time_s, SENSOR_JUMP, (f"{math.degrees(step):.3f}° in one period",))
-        moving = desired_speed_rad_s > self.moving
-        self.same = self.same + 1 if (step == 0.0 and moving) else 0
-        if self.same >= self.stuck_ticks:
-            return Event(time_s, SENSOR_STUCK, (f"{self.same} identical readings",))
-        return None
+            event = Event(time_s, SENSOR_JUMP, (math.degrees(step),))  # degrees in one period
+            return event, values, 0
+        same = same + 1 if (step == 0.0 and desired_speed_rad_s > self.moving) else 0
+        if same >= self.stuck_ticks:
+            return Event(time_s, SENSOR_STUCK, (float(same),)), values, same  # identical readings
+        return None, values, same
+
+    def check(self, x, desired_speed_rad_s: float, time_s: float) -> Event | None:
+        """The fault of this reading, or None, the state kept here."""
+        event, self.last, self.same = self.inspect(
+            x, self.last, self.same, desired_speed_rad_s, time_s
+        )
+        return event
