@@ -10,8 +10,16 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
 from rspm_drake.control import safety
+from rspm_drake.errors import ScenarioError
 from rspm_drake.model.params import RobotParams
 from rspm_drake.model.trajectory import SmoothSinusoid
+from rspm_drake.simulation.run import simulate
+from rspm_drake.simulation.scenario import (
+    SupervisorConfig,
+    load_scenario,
+    paper_scenario_path,
+    scenarios_from_dict,
+)
 from rspm_drake.systems.controllers import DigitalController
 from rspm_drake.systems.explicit_plant import ExplicitRspmPlant
 from rspm_drake.systems.signals import DesiredTrajectorySource
@@ -132,3 +140,31 @@ def test_in_a_closed_loop_the_supervisor_keeps_ctc_tracking_and_the_torque_in_it
     assert error == pytest.approx(plain_error, abs=0.05)
     assert np.abs(torques).max() <= 12.0
     assert not supervisor.tripped(context)
+
+
+def _supervised_scenario(tmp_path, peak_nm: float):
+    limits = tmp_path / "limits.yaml"
+    limits.write_text(f"robot_limits:\n  peak_torque_nm: {peak_nm}\n  continuous_torque_nm: 0.5\n")
+    scenario = load_scenario(paper_scenario_path("ideal"), "ctc")
+    return scenario.replace(supervisor=SupervisorConfig(enabled=True, limits_file=str(limits)))
+
+
+def test_a_scenario_with_its_supervisor_enforces_the_peak_torque_of_its_limits_file(tmp_path):
+    """The ideal CTC run (explicit plant, 1.5 s) with a 0.7 N·m peak (it commands up to about
+    0.9 N·m): the commanded torque passes it, the applied torque never does, the motors stay
+    on; the scenario's YAML keeps the section (round trip)."""
+    scenario = _supervised_scenario(tmp_path, 0.7)
+    result = simulate(scenario, duration_s=1.5, plant="explicit", progress=False)
+    commanded = result.signals["commanded_tau"]
+    assert np.abs(commanded).max() > 0.7
+    assert np.abs(result.tau).max() <= 0.7 + 1e-12
+    assert (result.signals["motors_on"] == 1.0).all()
+    again = scenarios_from_dict(scenario.to_dict())[0]
+    assert again.supervisor == scenario.supervisor
+
+
+def test_a_bad_supervisor_section_is_refused():
+    with pytest.raises(ScenarioError, match=r"enabled.*'yes' is not true or false"):
+        SupervisorConfig.from_dict({"enabled": "yes"}, "supervisor")
+    with pytest.raises(ScenarioError, match=r"unknown key\(s\) \['peak'\]"):
+        SupervisorConfig.from_dict({"peak": 3}, "supervisor")

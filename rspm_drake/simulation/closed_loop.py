@@ -50,9 +50,12 @@ from rspm_drake.systems.ankle import AnkleResistance, ResistanceCompensator
 from rspm_drake.systems.controllers import DigitalController
 from rspm_drake.systems.explicit_plant import ExplicitRspmPlant
 from rspm_drake.systems.signals import DesiredTrajectorySource, JointDisturbance, MeasurementNoise
+from rspm_drake.systems.supervisor import Supervisor
 
 # A scenario run logs these (when present) and every port its extensions ask for.
-SCENARIO_LOGS = ("state", "tau", "joint_disturbance", "internal_state")
+SCENARIO_LOGS = (
+    "state", "tau", "joint_disturbance", "internal_state", "commanded_tau", "motors_on",
+)  # fmt: skip
 
 
 @dataclass
@@ -90,6 +93,8 @@ class ClosedLoop:
     model: RobotParams | None = None
     ankle: AnkleResistance | None = None
     compensator: ResistanceCompensator | None = None
+    supervisor: Supervisor | None = None
+    commanded_torque: OutputPort | None = None  # before the supervisor (None without one)
     motor_torque: OutputPort | None = None
     joint_disturbance: OutputPort | None = None
     platform_moment: OutputPort | None = None
@@ -112,6 +117,8 @@ class ClosedLoop:
             "loop_error": _optional_port(self.plant, "get_loop_error_output_port"),
             "joint_disturbance": self.joint_disturbance,
             "internal_state": _optional_port(self.controller, "get_internal_state_output_port"),
+            "commanded_tau": self.commanded_torque,
+            "motors_on": _optional_port(self.supervisor, "get_motors_on_output_port"),
         }
         ports.update({name: port for name, port in optional.items() if port is not None})
         ports.update(self.extension_logs)
@@ -242,6 +249,7 @@ def add_closed_loop(
     scenario: Scenario | None = None,
     robot: RobotParams | None = None,
     model: RobotParams | None = None,
+    supervisor: Supervisor | None = None,
 ) -> ClosedLoop:
     """Add plant, controller and their signals to ``builder``, wired; returns the handles.
 
@@ -264,6 +272,9 @@ def add_closed_loop(
         is wired and before the plant's inputs are summed.
     scenario, robot, model : optional
         Recorded on the handles for the extensions (the ankle's needs all three).
+    supervisor : Supervisor, optional
+        Put between the summed motor torque and the plant; it reads the measured state and
+        the desired trajectory.
 
     Returns
     -------
@@ -297,6 +308,7 @@ def add_closed_loop(
         scenario=scenario,
         robot=robot,
         model=model,
+        supervisor=supervisor,
     )
     torque_ports, moment_ports = [controller.get_tau_output_port()], []
     for extension in extensions:
@@ -312,6 +324,17 @@ def add_closed_loop(
 def _connect_plant_inputs(builder, loop: ClosedLoop, torques, disturbances, moments) -> None:
     plant = loop.plant
     loop.motor_torque = _summed(builder, torques, "motor_torque")
+    if loop.supervisor is not None:
+        supervisor = builder.AddSystem(loop.supervisor)
+        builder.Connect(loop.motor_torque, supervisor.get_commanded_torque_input_port())
+        builder.Connect(loop.measured_state, supervisor.get_measured_state_input_port())
+        if loop.trajectory_source is None:
+            raise ValueError("a supervisor needs the desired trajectory; pass trajectory=")
+        builder.Connect(
+            loop.trajectory_source.get_desired_output_port(), supervisor.get_desired_input_port()
+        )
+        loop.commanded_torque = loop.motor_torque
+        loop.motor_torque = supervisor.get_torque_output_port()
     builder.Connect(loop.motor_torque, plant.get_tau_input_port())
     if disturbances:
         loop.joint_disturbance = _summed(builder, disturbances, "joint_disturbance_sum")
@@ -360,6 +383,9 @@ def add_scenario_closed_loop(
         disturbance = JointDisturbance(scenario.disturbance.build())
     if scenario.ankle is not None:
         extensions = (ankle_extension, *extensions)
+    supervisor = None
+    if scenario.supervisor.enabled:
+        supervisor = Supervisor(scenario.supervisor.robot_limits(), period)
     return add_closed_loop(
         builder,
         plant=plant,
@@ -371,6 +397,7 @@ def add_scenario_closed_loop(
         scenario=scenario,
         robot=robot,
         model=model,
+        supervisor=supervisor,
     )
 
 

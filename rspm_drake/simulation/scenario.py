@@ -37,6 +37,7 @@ from rspm_drake.control.laws import CONTROLLER_KINDS, get_law
 from rspm_drake.errors import ParameterError, ScenarioError
 from rspm_drake.io import write_text_atomic
 from rspm_drake.model.ankle import TABLE_V_CASES, AnkleParams, LinearPredictiveModel
+from rspm_drake.model.limits import ROBOT_LIMITS_FILE, RobotLimits
 from rspm_drake.model.params import RobotParams, perturbed
 from rspm_drake.model.signals import DisturbanceProfile
 from rspm_drake.model.trajectory import AXIS_NAMES, SmoothSinusoid
@@ -256,6 +257,31 @@ class LimitsConfig(_Section):
         return _number(value, where, minimum=0.0)
 
 
+@dataclass(frozen=True)
+class SupervisorConfig(_Section):
+    """The ``supervisor`` section: the safety supervisor between controller and plant
+    (``rspm_drake.systems.supervisor``): torque shaping and sensor checks every tick."""
+
+    enabled: bool = False  # put the supervisor between the controller and the plant
+    # the robot limits it enforces (a YAML file with a robot_limits mapping); None: the
+    # shipped rspm_drake/limits/robot_limits.yaml
+    limits_file: str | None = None
+
+    @classmethod
+    def _parse(cls, key, value, where):
+        if key == "enabled":
+            if not isinstance(value, bool):
+                _fail(where, f"{value!r} is not true or false")
+            return value
+        if value is not None and not isinstance(value, str):
+            _fail(where, f"{value!r} is not a file path")
+        return value
+
+    def robot_limits(self) -> RobotLimits:
+        """The limits of ``limits_file`` (the shipped defaults without one)."""
+        return RobotLimits.from_yaml(self.limits_file or ROBOT_LIMITS_FILE)
+
+
 _ANKLE_VECTORS = ("foot_com_m", "foot_size_m")  # AnkleParams fields that are 3-vectors
 
 
@@ -472,6 +498,7 @@ class Scenario:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     ankle: AnkleConfig | None = None  # the patient's ankle (Section 7); None: no ankle
 
     @property
@@ -519,6 +546,7 @@ class Scenario:
             "noise": self.noise.to_dict(),
             "disturbance": self.disturbance.to_dict(),
             "limits": self.limits.to_dict(),
+            "supervisor": self.supervisor.to_dict(),
             "ankle": None if self.ankle is None else self.ankle.to_dict(),
             "controllers": [self.controller.to_dict()],
         }
@@ -549,6 +577,7 @@ _TOP_LEVEL = {
     "noise": NoiseConfig,
     "disturbance": DisturbanceConfig,
     "limits": LimitsConfig,
+    "supervisor": SupervisorConfig,
     "ankle": None,  # optional section: absent or null means no ankle
     "controllers": None,
 }
@@ -621,6 +650,7 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
                 noise=sections["noise"],
                 disturbance=sections["disturbance"],
                 limits=sections["limits"],
+                supervisor=sections["supervisor"],
                 ankle=ankle,
             )
         )
