@@ -1,6 +1,7 @@
 """The supervisor LeafSystem: its shaping and checks in a diagram, and in a closed loop with
 the explicit plant and CTC."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -168,3 +169,16 @@ def test_a_bad_supervisor_section_is_refused():
         SupervisorConfig.from_dict({"enabled": "yes"}, "supervisor")
     with pytest.raises(ScenarioError, match=r"unknown key\(s\) \['peak'\]"):
         SupervisorConfig.from_dict({"peak": 3}, "supervisor")
+
+
+def test_the_plant_motor_torque_limit_holds_without_a_supervisor():
+    """plant.motor_torque_limit_nm clips what reaches the plant (the motors' own limit)."""
+    scenario = load_scenario(paper_scenario_path("ideal"), "ctc")
+    plant = dataclasses.replace(scenario.plant, kind="explicit", motor_torque_limit_nm=0.7)
+    free = simulate(scenario.replace(plant=dataclasses.replace(plant, motor_torque_limit_nm=None)),
+                    duration_s=1.0, progress=False)  # fmt: skip
+    limited = simulate(scenario.replace(plant=plant), duration_s=1.0, progress=False)
+    assert np.abs(free.tau).max() > 0.7
+    assert np.abs(limited.tau).max() <= 0.7 + 1e-12
+    again = scenarios_from_dict(scenario.replace(plant=plant).to_dict())[0]
+    assert again.plant.motor_torque_limit_nm == 0.7

@@ -39,8 +39,9 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import Adder, LogVectorOutput
+from pydrake.systems.primitives import Adder, LogVectorOutput, Saturation
 
 from rspm_drake.errors import ScenarioError
 from rspm_drake.model.params import RobotParams, with_payload
@@ -75,7 +76,8 @@ Extension = Callable[[DiagramBuilder, "ClosedLoop"], ExtensionPorts | None]
 class ClosedLoop:
     """The systems and ports of one closed loop added to a DiagramBuilder.
 
-    ``motor_torque`` is the plant's tau (the controller's plus the extensions' torques),
+    ``motor_torque`` is the plant's tau (the controller's plus the extensions' torques,
+    through the supervisor and the motors' torque limit when the scenario has them),
     ``joint_disturbance`` and ``platform_moment`` the summed terms into the plant (None when
     nothing drives them). ``scenario``, ``robot`` (the plant's nominal description) and
     ``model`` (the controller's) are set for a scenario's loop. ``loggers`` holds the
@@ -335,6 +337,12 @@ def _connect_plant_inputs(builder, loop: ClosedLoop, torques, disturbances, mome
         )
         loop.commanded_torque = loop.motor_torque
         loop.motor_torque = supervisor.get_torque_output_port()
+    limit = None if loop.scenario is None else loop.scenario.plant.motor_torque_limit_nm
+    if limit is not None:  # the motors cannot give more, whatever they are told
+        motors = builder.AddSystem(Saturation(np.full(3, -limit), np.full(3, limit)))
+        motors.set_name("motor_torque_limit")
+        builder.Connect(loop.motor_torque, motors.get_input_port())
+        loop.motor_torque = motors.get_output_port()
     builder.Connect(loop.motor_torque, plant.get_tau_input_port())
     if disturbances:
         loop.joint_disturbance = _summed(builder, disturbances, "joint_disturbance_sum")

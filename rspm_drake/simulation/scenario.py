@@ -127,9 +127,13 @@ class PlantConfig(_Section):
     integrator_accuracy: float = 1e-6
     # MuJoCo plant only: its integrator, one of MUJOCO_INTEGRATORS.
     mujoco_integrator: str = "rk4"
+    # Every plant: the motors' torque limit, N·m per motor (null: unlimited, as the paper)
+    motor_torque_limit_nm: float | None = None
 
     @classmethod
     def _parse(cls, key, value, where):
+        if key == "motor_torque_limit_nm" and value is None:
+            return None
         if key == "kind":
             if value not in PLANT_KINDS:
                 _fail(where, f"{value!r} is not a plant; expected one of {list(PLANT_KINDS)}")
