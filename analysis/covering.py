@@ -219,16 +219,22 @@ def inertia_vertices(radius: float, half_width: float) -> np.ndarray:
     return np.array([1.0 - radius * half_width, 1.0 + radius * half_width])
 
 
-def box_margins(lmi: AffineLmi, enclosures: list[Enclosure], scales: np.ndarray) -> np.ndarray:
-    """Worst margin over the inertia end points ``scales`` per enclosure (inf if singular)."""
+def box_margins(
+    lmi: AffineLmi, enclosures: list[Enclosure], scales: np.ndarray, multipliers=None
+) -> np.ndarray:
+    """Worst margin over the inertia end points ``scales`` per enclosure (inf if singular).
+
+    ``multipliers``: optional s_ij per end point, enclosure and vertex (len(scales), N, V, 3,
+    3), NaN where the balanced ones of ``AffineLmi.margins`` are to be used."""
     ok = np.array([not e.singular for e in enclosures], dtype=bool)
     out = np.full(len(enclosures), np.inf)
     if ok.any():
         centres = np.array([e.centre for e, good in zip(enclosures, ok, strict=True) if good])
         radii = np.array([e.radius for e, good in zip(enclosures, ok, strict=True) if good])
         worst = np.full(len(centres), -np.inf)
-        for s in scales:
-            worst = np.maximum(worst, lmi.margins(s * centres, s * radii))
+        for k, s in enumerate(scales):
+            given = None if multipliers is None else multipliers[k][ok]
+            worst = np.maximum(worst, lmi.margins(s * centres, s * radii, given))
         out[ok] = worst
     return out
 
@@ -237,13 +243,11 @@ def box_margins(lmi: AffineLmi, enclosures: list[Enclosure], scales: np.ndarray)
 @dataclass(frozen=True)
 class RobustLyapunov:
     """A common P for every cell (or the failure to find one): ``t_opt`` < 0 and every cell's
-    bound re-checked; ``margins`` per cell at the returned P; ``multipliers`` (N, V, 3, 3)
-    the SDP's s_ij of the cells it was given (NaN elsewhere)."""
+    bound re-checked; ``margins`` per cell at the returned P."""
 
     P: np.ndarray | None
     t_opt: float
     margins: np.ndarray
-    multipliers: np.ndarray
     records: list
 
 
@@ -305,7 +309,9 @@ def robust_lyapunov(
     the cells: solve on the worst, re-check all in numpy (the SDP's multipliers for its cells,
     balanced ones elsewhere), add the violators.
 
-    Solved in balanced coordinates (ξ = T ξ', P = T⁻ᵀ P' T⁻¹); re-checked in the original.
+    Solved and re-checked in balanced coordinates (ξ = T ξ', P = T⁻ᵀ P' T⁻¹): the LMI there
+    is a congruence of the original, so its sign proves the original; P is returned in the
+    original coordinates.
     """
     t_scale = _scaling(family)
     scaled = _scaled_family(family, t_scale)
@@ -313,10 +319,9 @@ def robust_lyapunov(
     n_vertices = family.base.shape[0]
     good = [k for k, e in enumerate(enclosures) if not e.singular and e.largest_radius < RADIUS_CAP]
     margins_all = np.full(len(enclosures), np.inf)
-    multipliers = np.full((len(enclosures), n_vertices, 3, 3), np.nan)
     records: list[SdpRecord] = []
     if not good:
-        return RobustLyapunov(None, np.inf, margins_all, multipliers, records)
+        return RobustLyapunov(None, np.inf, margins_all, records)
     radii_good = np.array([enclosures[k].largest_radius for k in good])
     order = list(np.argsort(-radii_good))
     active = set(order[: initial // 2]) | set(order[:: max(1, len(order) // (initial // 2))])
@@ -339,15 +344,18 @@ def robust_lyapunov(
         problem = cp.Problem(cp.Minimize(t_var), constraints)
 
         def recheck(p_var=p_var, s_vars=s_vars, active=frozenset(active)):
-            nonlocal margins_all, p_original, multipliers
+            nonlocal margins_all, p_original
             if p_var.value is None:
                 return np.inf
             inv = 1.0 / t_scale
             p_original = inv[:, None] * p_var.value * inv[None, :]
             p_original = 0.5 * (p_original + p_original.T)
-            margins_all, multipliers = _sdp_margins(
-                scaled, 0.5 * (p_var.value + p_var.value.T), enclosures, scales, good, s_vars
-            )
+            given = np.full((len(scales), len(enclosures), n_vertices, 3, 3), np.nan)
+            for (k, s_index, vertex), var in s_vars.items():
+                if var.value is not None:
+                    given[s_index, good[k], vertex] = np.asarray(var.value).reshape(3, 3)
+            lmi = lyapunov_lmi(scaled, 0.5 * (p_var.value + p_var.value.T))
+            margins_all = box_margins(lmi, enclosures, scales, given)
             return float(np.max(margins_all[[good[k] for k in active]]))
 
         record = solve_recorded(
@@ -363,32 +371,7 @@ def robust_lyapunov(
         if not new:
             break
         active |= set(sorted(new, key=lambda k: -margins_all[good[k]])[:batch])
-    return RobustLyapunov(p_original, t_opt, margins_all, multipliers, records)
-
-
-def _sdp_margins(family, p, enclosures, scales, good, s_vars):
-    """Margins of every cell at P, worst over the inertia end points, in the SDP's (balanced)
-    coordinates and with its multipliers where it had the cell (balanced ones elsewhere): the
-    LMI there is a congruence of the original, so its sign proves the original."""
-    lmi = lyapunov_lmi(family, p)
-    n_vertices = family.base.shape[0]
-    worst = np.full(len(enclosures), np.inf)
-    multipliers = np.full((len(enclosures), n_vertices, 3, 3), np.nan)
-    ok = [k for k, e in enumerate(enclosures) if not e.singular]
-    if not ok:
-        return worst, multipliers
-    centres = np.array([enclosures[k].centre for k in ok])
-    radii = np.array([enclosures[k].radius for k in ok])
-    position = {cell: row for row, cell in enumerate(ok)}
-    result = np.full(len(ok), -np.inf)
-    for s_index, s in enumerate(scales):
-        given = np.full((len(ok), n_vertices, 3, 3), np.nan)
-        for (k, si, vertex), var in s_vars.items():
-            if si == s_index and var.value is not None:
-                given[position[good[k]], vertex] = np.asarray(var.value).reshape(3, 3)
-        result = np.maximum(result, lmi.margins(s * centres, s * radii, given))
-    worst[ok] = result
-    return worst, multipliers
+    return RobustLyapunov(p_original, t_opt, margins_all, records)
 
 
 # -- branch and bound -----------------------------------------------------------------------------

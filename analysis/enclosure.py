@@ -35,6 +35,7 @@ det J_sigma, det H) is reported as such and never given an enclosure.
 
 from __future__ import annotations
 
+import functools
 import math
 import types
 from dataclasses import dataclass
@@ -464,14 +465,10 @@ def rebound_kernels(math_module=_TaylorMath, numpy_module=_ObjectNumpy) -> types
     return types.SimpleNamespace(**namespace)
 
 
-_TAYLOR_KERNELS = []
-
-
+@functools.cache
 def taylor_kernels() -> types.SimpleNamespace:
     """``rebound_kernels()``, built once."""
-    if not _TAYLOR_KERNELS:
-        _TAYLOR_KERNELS.append(rebound_kernels())
-    return _TAYLOR_KERNELS[0]
+    return rebound_kernels()
 
 
 # -- H, Ĥ and D over Taylor numbers ---------------------------------------------------------------

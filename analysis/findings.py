@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rspm_drake.analysis import lyapunov, margins, setups
+from rspm_drake.analysis.covering import CoveringResult
 from rspm_drake.analysis.verification_results import (
     FAMILY_RUNS,
     MarginResults,
@@ -309,22 +310,13 @@ def robust_stability(r: VerificationResults) -> list[RobustStabilityFinding]:
 
 @dataclass(frozen=True)
 class ContinuumFinding:
-    """A certificate on the continuum of a region × the box (``covering.CoveringResult``),
-    beside the sampled one of the same family."""
+    """A certificate on the continuum of a region × the box, beside the sampled one of the
+    same family."""
 
     claim: str
     verdict: str
     family: str
-    region: str
-    radius: float
-    n_proved: int
-    n_open: int
-    n_singular: int
-    max_depth: int
-    largest_radius: float
-    proved_volume: float
-    counterexample: dict | None
-    time_s: float
+    covering: CoveringResult  # cells proved, open, singular, depth, radius, time, ...
     sampled: str  # the sampled certificate of the same family, in words
 
 
@@ -363,16 +355,7 @@ def continuum(r: VerificationResults) -> list[ContinuumFinding]:
                 f"{region} and every model of the {box_text(short=True)} box",
                 verdict,
                 family,
-                region,
-                result.radius,
-                result.n_proved,
-                result.n_open,
-                result.n_singular,
-                result.max_depth,
-                result.largest_radius,
-                result.proved_volume,
-                result.counterexample,
-                result.time_s,
+                result,
                 sampled,
             )
         )

@@ -355,14 +355,14 @@ def _(finding: RobustStabilityFinding) -> str:
 
 @evidence.register
 def _(finding: ContinuumFinding) -> str:
+    c = finding.covering
     where = (
-        f"{finding.n_proved} cells proved, {finding.n_open} open, {finding.n_singular} with a "
-        f"possibly unreachable or singular pose; refinement depth {finding.max_depth}; "
-        f"largest enclosure radius {_num(finding.largest_radius)}; "
-        f"{100 * finding.proved_volume:.1f} % of the region × box proved; "
-        f"{finding.time_s:.0f} s"
+        f"{c.n_proved} cells proved, {c.n_open} open, {c.n_singular} with a possibly "
+        f"unreachable or singular pose; refinement depth {c.max_depth}; largest enclosure "
+        f"radius {_num(c.largest_radius)}; {100 * c.proved_volume:.1f} % of the region × box "
+        f"proved; {c.time_s:.0f} s"
     )
-    found = finding.counterexample
+    found = c.counterexample
     if found is not None:
         where += (
             f"; frozen counterexample at x = {found['x_deg']}°, s_k = "
@@ -612,10 +612,9 @@ def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
         "covering_log.csv, each SDP in sdp_log.csv."
     )
     rows = [
-        [f.family, f.region, f.verdict,
-         f"{f.n_proved} / {f.n_open} / {f.n_singular}", f.max_depth,
-         _num(f.largest_radius), f"{100 * f.proved_volume:.1f} %", f"{f.time_s:.0f}",
-         f.sampled]
+        [f.family, f.covering.region, f.verdict, _cells(f.covering), f.covering.max_depth,
+         _num(f.covering.largest_radius), f"{100 * f.covering.proved_volume:.1f} %",
+         f"{f.covering.time_s:.0f}", f.sampled]
         for f in findings.continuum
     ]  # fmt: skip
     parts = [

@@ -24,11 +24,11 @@ import argparse
 import dataclasses
 import json
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from timing import time_call
 
 from rspm_drake import allocator
 from rspm_drake.control.laws import LAWS, Desired
@@ -48,18 +48,6 @@ def _law_inputs():
         np.radians([12.3, 0.0, 0.0]), np.array([0.34, 0.0, 0.0]), np.array([-1.2, 0, 0])
     )
     return model, x, xdot, desired
-
-
-def time_call(fn, calls: int, repeats: int) -> float:
-    """Median over ``repeats`` of the mean time per call of ``fn()`` (s)."""
-    fn()  # warm-up (compiled kernels, caches)
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        samples.append((time.perf_counter() - start) / calls)
-    return float(np.median(samples))
 
 
 def _started_tde_state(model, x, xdot, desired):

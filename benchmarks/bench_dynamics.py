@@ -12,22 +12,13 @@ Usage: python benchmarks/bench_dynamics.py [--repeats 7]
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from timing import median_seconds
 
 from rspm_drake.model import dynamics, kinematics
 from rspm_drake.model.multibody import make_tree_model
 from rspm_drake.model.params import RobotParams
-
-
-def _median_seconds(function, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
 
 
 def run_benchmark(repeats: int = 7, seed: int = 0) -> list[tuple[str, int, float]]:
@@ -46,7 +37,7 @@ def run_benchmark(repeats: int = 7, seed: int = 0) -> list[tuple[str, int, float
             dynamics.task_space_dynamics(params, xs[s], xds[s])
 
     rows.append(
-        ("task_space_dynamics, one call", 1, _median_seconds(single_calls, repeats) / n_single)
+        ("task_space_dynamics, one call", 1, median_seconds(single_calls, repeats) / n_single)
     )
 
     for n in (1, 100, 10_000):
@@ -60,7 +51,7 @@ def run_benchmark(repeats: int = 7, seed: int = 0) -> list[tuple[str, int, float
             (
                 f"task_space_dynamics_batch, N = {n}",
                 n,
-                _median_seconds(batch, repeats) / (n * loops),
+                median_seconds(batch, repeats) / (n * loops),
             )
         )
 
@@ -86,9 +77,9 @@ def run_benchmark(repeats: int = 7, seed: int = 0) -> list[tuple[str, int, float
             model.projected_dynamics(kinematics.kinematic_state(params, xs[s], xds[s]))
 
     rows.append(("Drake tree M, bias, gravity + NOC (S given) = baseline", 1,
-                 _median_seconds(drake_calls_only, repeats) / n_drake))  # fmt: skip
+                 median_seconds(drake_calls_only, repeats) / n_drake))  # fmt: skip
     rows.append(("Drake tree M, bias, gravity + NOC (S computed)", 1,
-                 _median_seconds(drake_with_noc, repeats) / n_drake))  # fmt: skip
+                 median_seconds(drake_with_noc, repeats) / n_drake))  # fmt: skip
     return rows
 
 

@@ -13,24 +13,15 @@ Usage: python benchmarks/bench_enclosure.py [--repeats 3]
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from timing import median_seconds
 
 from rspm_drake.analysis import continuum, enclosure
 from rspm_drake.analysis.error_model import scenario_trajectories
 from rspm_drake.model import dynamics, kinematics
 from rspm_drake.model.multibody import make_tree_model
 from rspm_drake.model.params import RobotParams
-
-
-def _median_seconds(function, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
 
 
 def run_benchmark(repeats: int = 3) -> list[tuple[str, int, float]]:
@@ -43,18 +34,18 @@ def run_benchmark(repeats: int = 3) -> list[tuple[str, int, float]]:
     rows = []
     for n in (256, 2048, len(cells)):
         part = cells[:n]
-        seconds = _median_seconds(lambda part=part: enclosure.enclose_cells(params, part), repeats)
+        seconds = median_seconds(lambda part=part: enclosure.enclose_cells(params, part), repeats)
         rows.append(("enclosure of D over a cell (Taylor models)", n, seconds / n))
     n = 2048
-    seconds = _median_seconds(lambda: enclosure.mismatch_at(params, centres[:n]), repeats)
+    seconds = median_seconds(lambda: enclosure.mismatch_at(params, centres[:n]), repeats)
     rows.append(("D at a point (compiled kernels, floats)", n, seconds / n))
     x = np.ascontiguousarray(centres[:n, :3])
     zero = np.zeros_like(x)
     dynamics.task_space_dynamics_batch(params, x[:2], zero[:2])
-    seconds = _median_seconds(lambda: dynamics.task_space_dynamics_batch(params, x, zero), repeats)
+    seconds = median_seconds(lambda: dynamics.task_space_dynamics_batch(params, x, zero), repeats)
     rows.append(("H, C, G at a state (compiled kernel)", n, seconds / n))
     m = 256
-    seconds = _median_seconds(
+    seconds = median_seconds(
         lambda: [
             tree.projected_dynamics(kinematics.kinematic_state(params, x[k], zero[k]))
             for k in range(m)

@@ -17,6 +17,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
+from timing import time_call
 
 from rspm_drake.control import safety
 from rspm_drake.control.common import Desired
@@ -26,17 +27,6 @@ from rspm_drake.model.params import RobotParams
 from rspm_drake.systems.supervisor import Supervisor
 
 TARGET_US = 20.0
-
-
-def _per_call(function, calls: int, repeats: int) -> float:
-    function()
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(calls):
-            function()
-        samples.append((time.perf_counter() - start) / calls)
-    return float(np.median(samples))
 
 
 def run_benchmark(calls: int, repeats: int) -> dict[str, float]:
@@ -62,12 +52,12 @@ def run_benchmark(calls: int, repeats: int) -> dict[str, float]:
     desired = Desired(x + 1e-3, xdot, np.zeros(3))
     state, gains = law.initial_state(), law.gains_type()
     costs = {
-        "torque shaping": _per_call(shape, calls, repeats),
-        "sensor check": _per_call(check, calls, repeats),
+        "torque shaping": time_call(shape, calls, repeats),
+        "sensor check": time_call(check, calls, repeats),
     }
     costs["supervisor (both)"] = costs["torque shaping"] + costs["sensor check"]
     costs["Supervisor LeafSystem tick"] = leaf_system_tick(repeats)
-    costs["PC law tick (for scale)"] = _per_call(
+    costs["PC law tick (for scale)"] = time_call(
         lambda: law(model, gains, x, xdot, desired, state, 1e-3), calls // 10, repeats
     )
     return costs

@@ -147,11 +147,12 @@ def test_the_worst_corner_is_the_corner_with_the_smallest_multiloop_margin(resul
 def test_ctc_is_proved_on_the_continuum_of_both_tubes_and_every_verdict_is_known(findings):
     """The quick run covers both trajectory tubes × the paper's box for CTC (section 3b)."""
     ctc = [f for f in findings.continuum if f.family == "ctc"]
-    assert {f.region for f in ctc} == {"tube phi 20° ± 3°", "tube theta 15° ± 3°"}
+    assert {f.covering.region for f in ctc} == {"tube phi 20° ± 3°", "tube theta 15° ± 3°"}
     for f in ctc:
         assert f.verdict == F.PROVED_CONTINUUM
-        assert f.n_proved > 0 and f.n_open == 0 and f.n_singular == 0
-        assert f.proved_volume == pytest.approx(1.0)
-        assert 0 < f.largest_radius < 1
+        c = f.covering
+        assert c.n_proved > 0 and c.n_open == 0 and c.n_singular == 0
+        assert c.proved_volume == pytest.approx(1.0)
+        assert 0 < c.largest_radius < 1
     allowed = (F.PROVED_CONTINUUM, F.NOT_PROVED, F.REFUTED)
     assert all(f.verdict in allowed for f in findings.continuum)

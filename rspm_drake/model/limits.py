@@ -18,6 +18,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import yaml
@@ -84,9 +85,26 @@ def _positive(where: str, value: float, unit: str) -> None:
         )
 
 
+class _YamlSection:
+    """Read from the mapping ``KEY`` of a YAML file, strictly (``_read_fields``)."""
+
+    KEY: ClassVar[str] = ""
+
+    @classmethod
+    def from_dict(cls, data, where: str | None = None):
+        return cls(**_read_fields(cls, data, where or cls.KEY))
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike):
+        """The ``KEY:`` mapping of a YAML file."""
+        return cls.from_dict(_load_mapping(path, cls.KEY), f"{path}: {cls.KEY}")
+
+
 @dataclass(frozen=True)
-class RobotLimits:
+class RobotLimits(_YamlSection):
     """The robot's actuator and workspace limits (defaults: scenarios.md)."""
+
+    KEY: ClassVar[str] = "robot_limits"
 
     peak_torque_nm: float = 12.0  # per motor, N·m
     continuous_torque_nm: float = 5.0  # per motor, RMS over continuous_window_s, N·m
@@ -119,19 +137,12 @@ class RobotLimits:
                 f"robot limits: cond_limit = {self.cond_limit:g} is not valid; expected >= 1"
             )
 
-    @classmethod
-    def from_dict(cls, data, where: str = "robot_limits") -> RobotLimits:
-        return cls(**_read_fields(cls, data, where))
-
-    @classmethod
-    def from_yaml(cls, path: str | os.PathLike) -> RobotLimits:
-        """The ``robot_limits:`` mapping of a YAML file."""
-        return cls.from_dict(_load_mapping(path, "robot_limits"), f"{path}: robot_limits")
-
 
 @dataclass(frozen=True)
-class PatientProfile:
+class PatientProfile(_YamlSection):
     """A patient's limits (defaults: the impaired ankle of scenarios.md)."""
+
+    KEY: ClassVar[str] = "patient"
 
     dorsiflexion_deg: float = 15.0  # ROM, +phi, degrees
     plantarflexion_deg: float = 25.0  # ROM, -phi, degrees
@@ -167,15 +178,6 @@ class PatientProfile:
                 f"interaction_torque_limit_nm = {self.interaction_torque_limit_nm:g} N·m; "
                 "expected spasm threshold >= interaction limit"
             )
-
-    @classmethod
-    def from_dict(cls, data, where: str = "patient") -> PatientProfile:
-        return cls(**_read_fields(cls, data, where))
-
-    @classmethod
-    def from_yaml(cls, path: str | os.PathLike) -> PatientProfile:
-        """The ``patient:`` mapping of a YAML file."""
-        return cls.from_dict(_load_mapping(path, "patient"), f"{path}: patient")
 
     def rom_deg(self, direction: str) -> float:
         """The ROM in one anatomical direction (degrees)."""

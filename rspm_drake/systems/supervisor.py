@@ -202,23 +202,18 @@ class Supervisor(LeafSystem):
         )
         if fault is not None:
             events.append(fault)
-        if events:
-            new = current.copy()
-            _record(new, events, tripped)
-        else:
-            new = current
-        vector = discrete_state.get_mutable_vector(self._state_index)
-        if events:
-            vector.SetFromVector(new)
-        head[0:3], head[3:6] = applied, square
+        head[0:3], head[3:6], head[9] = applied, square, same
         if reading is not None:
             head[6:9] = reading
-        head[9] = same
-        if events:
-            head[10] = new[LAYOUT.tripped]
-        for k in range(10):
-            vector.SetAtIndex(k, head[k])
-        vector.SetAtIndex(10, head[10])
+        vector = discrete_state.get_mutable_vector(self._state_index)
+        if events:  # a tick with events: the whole state, the events recorded
+            new = current.copy()
+            new[:10] = head[:10]
+            _record(new, events, tripped)
+            vector.SetFromVector(new)
+        else:  # every tick: only the first ten entries change (the rest is pre-initialized)
+            for k in range(10):
+                vector.SetAtIndex(k, head[k])
         return EventStatus.Succeeded()
 
 
