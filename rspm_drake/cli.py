@@ -33,6 +33,10 @@ SCRIPTS = {
         "rspm_drake.reports.prototype_validation",
         "validate the Drake prototype against the explicit model (table + figure)",
     ),
+    "faults": (
+        "rspm_drake.reports.faults",
+        "fault-injection matrix of the safety layer (table, report, figure): rspm faults --out DIR",
+    ),
     "animate": ("rspm_drake.reports.animation", "Meshcat HTML animations of the Fig. 18 motions"),
     "workspace": ("rspm_drake.reports.workspace", "workspace map figure and table"),
     "export": (

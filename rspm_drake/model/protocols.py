@@ -20,6 +20,7 @@ from rspm_drake.model.limits import DIRECTIONS, PatientProfile, RobotLimits, dir
 from rspm_drake.model.trajectory import AXIS_NAMES, smooth_step
 
 QUINTIC_PEAK_RATE = 1.875  # max of d/dτ (10τ³ - 15τ⁴ + 6τ⁵), at τ = 1/2
+STOP_PEAK_RATE = 1.5  # max of |d/dτ (1 - 3τ² + 2τ³)|, at τ = 1/2
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,63 @@ class SegmentedTrajectory:
         n = max(int(np.ceil(duration * samples_per_s)), 2) + 1
         x, xd, _ = self.evaluate(np.linspace(0.0, duration, n))
         return float(np.linalg.norm(x, axis=1).max()), float(np.linalg.norm(xd, axis=1).max())
+
+
+@dataclass(frozen=True)
+class SoftStop:
+    """x_d after a stop requested at ``start_s`` from the desired (x0, v0, a0) (rad, rad/s,
+    rad/s²; (3,) each): the velocity falls to zero over ``duration_s`` along
+
+        v(τ) = v0 (1 - 3τ² + 2τ³) + a0 T τ (1 - τ)²,   τ = (t - start) / T,
+
+    so position, velocity and acceleration are continuous at the stop and at rest; then the
+    pose x0 + T (v0 / 2 + a0 T / 12) is held. ``from_desired`` picks T for a deceleration
+    limit."""
+
+    start_s: float
+    x0: np.ndarray
+    v0: np.ndarray
+    a0: np.ndarray
+    duration_s: float
+
+    @classmethod
+    def from_desired(
+        cls, start_s: float, desired, deceleration_rad_s2: float, min_duration_s: float = 0.05
+    ) -> SoftStop:
+        """The stop from the stacked (x_d, xdot_d, xddot_d) (9,) at ``start_s``: T = max(
+        ``min_duration_s``, 1.5 max|v0| / deceleration) (the v0 term's peak deceleration is
+        1.5 |v0| / T)."""
+        desired = np.asarray(desired, dtype=float)
+        v0 = desired[3:6]
+        duration = max(
+            min_duration_s, STOP_PEAK_RATE * float(np.abs(v0).max()) / deceleration_rad_s2
+        )
+        return cls(float(start_s), desired[:3].copy(), v0.copy(), desired[6:9].copy(), duration)
+
+    @property
+    def rest_pose(self) -> np.ndarray:
+        T = self.duration_s
+        return self.x0 + T * (0.5 * self.v0 + self.a0 * T / 12.0)
+
+    def evaluate(self, t: float):
+        """x_d, xdot_d, xddot_d (3,) at time ``t`` >= ``start_s``."""
+        T = self.duration_s
+        tau = min(max((t - self.start_s) / T, 0.0), 1.0)
+        position = self.x0 + T * (
+            self.v0 * (tau - tau**3 + 0.5 * tau**4)
+            + self.a0 * T * (0.5 * tau**2 - 2.0 * tau**3 / 3.0 + 0.25 * tau**4)
+        )
+        velocity = (
+            self.v0 * (1.0 - 3.0 * tau**2 + 2.0 * tau**3) + self.a0 * T * tau * (1 - tau) ** 2
+        )
+        acceleration = self.v0 * (6.0 * tau**2 - 6.0 * tau) / T + self.a0 * (1 - tau) * (
+            1 - 3 * tau
+        )
+        return position, velocity, acceleration
+
+    def desired_vector(self, t: float) -> np.ndarray:
+        """(x_d, xdot_d, xddot_d) stacked (9,) at ``t``."""
+        return np.concatenate(self.evaluate(t))
 
 
 def _segment_time(start: np.ndarray, end: np.ndarray, speed_rad_s: float) -> float:

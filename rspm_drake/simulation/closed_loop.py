@@ -50,12 +50,19 @@ from rspm_drake.simulation.scenario import PLANT_KINDS, Scenario
 from rspm_drake.systems.ankle import AnkleResistance, ResistanceCompensator
 from rspm_drake.systems.controllers import DigitalController
 from rspm_drake.systems.explicit_plant import ExplicitRspmPlant
-from rspm_drake.systems.signals import DesiredTrajectorySource, JointDisturbance, MeasurementNoise
-from rspm_drake.systems.supervisor import Supervisor
+from rspm_drake.systems.faults import FaultInjector
+from rspm_drake.systems.signals import (
+    DesiredTrajectorySource,
+    JointDisturbance,
+    MeasurementNoise,
+    ProtocolPlayer,
+)
+from rspm_drake.systems.supervisor import MotorBrakes, Supervisor
 
 # A scenario run logs these (when present) and every port its extensions ask for.
 SCENARIO_LOGS = (
-    "state", "tau", "joint_disturbance", "internal_state", "commanded_tau", "motors_on",
+    "state", "tau", "joint_disturbance", "internal_state", "commanded_tau", "supervised_tau",
+    "motors_on",
 )  # fmt: skip
 
 
@@ -87,7 +94,7 @@ class ClosedLoop:
     plant: object  # ExplicitRspmPlant, RspmPrototype or MujocoRspmPlant
     controller: LeafSystem  # DigitalController or any system with state in, tau out
     measured_state: OutputPort  # what the controller sees (with noise, if any)
-    trajectory_source: DesiredTrajectorySource | None = None
+    trajectory_source: DesiredTrajectorySource | ProtocolPlayer | None = None
     noise: MeasurementNoise | None = None
     disturbance: JointDisturbance | None = None
     scenario: Scenario | None = None
@@ -96,7 +103,9 @@ class ClosedLoop:
     ankle: AnkleResistance | None = None
     compensator: ResistanceCompensator | None = None
     supervisor: Supervisor | None = None
+    faults: FaultInjector | None = None
     commanded_torque: OutputPort | None = None  # before the supervisor (None without one)
+    supervised_torque: OutputPort | None = None  # the supervisor's output (None without one)
     motor_torque: OutputPort | None = None
     joint_disturbance: OutputPort | None = None
     platform_moment: OutputPort | None = None
@@ -120,6 +129,12 @@ class ClosedLoop:
             "joint_disturbance": self.joint_disturbance,
             "internal_state": _optional_port(self.controller, "get_internal_state_output_port"),
             "commanded_tau": self.commanded_torque,
+            "supervised_tau": self.supervised_torque,
+            "desired": (
+                self.trajectory_source.get_desired_output_port()
+                if isinstance(self.trajectory_source, ProtocolPlayer)
+                else None
+            ),
             "motors_on": _optional_port(self.supervisor, "get_motors_on_output_port"),
         }
         ports.update({name: port for name, port in optional.items() if port is not None})
@@ -252,6 +267,7 @@ def add_closed_loop(
     robot: RobotParams | None = None,
     model: RobotParams | None = None,
     supervisor: Supervisor | None = None,
+    faults: FaultInjector | None = None,
 ) -> ClosedLoop:
     """Add plant, controller and their signals to ``builder``, wired; returns the handles.
 
@@ -275,8 +291,14 @@ def add_closed_loop(
     scenario, robot, model : optional
         Recorded on the handles for the extensions (the ankle's needs all three).
     supervisor : Supervisor, optional
-        Put between the summed motor torque and the plant; it reads the measured state and
-        the desired trajectory.
+        Put between the summed motor torque and the plant; it reads the measured state, the
+        desired trajectory, the RLPM compensator's resistance estimate (if there is one) and,
+        with ``faults``, the motors' torque and the controller's deadline. The trajectory is
+        then played by a ``ProtocolPlayer`` that the supervisor's ``stop`` freezes.
+    faults : FaultInjector, optional
+        Put on the measured state (after the noise), on the controller's torque and on the
+        motors' torque (after the supervisor and the torque limit); its moment is added to
+        the plant's ``platform_moment``.
 
     Returns
     -------
@@ -285,7 +307,11 @@ def add_closed_loop(
     """
     builder.AddSystem(plant)
     source = None
-    if trajectory is not None:
+    if trajectory is not None and supervisor is not None:
+        deceleration = np.radians(supervisor.motion.thresholds.deceleration_deg_s2)
+        source = ProtocolPlayer(trajectory, supervisor.shaper.period_s, deceleration)
+        builder.AddSystem(source)
+    elif trajectory is not None:
         source = builder.AddSystem(DesiredTrajectorySource(trajectory))
     builder.AddSystem(controller)
     measured = plant.get_state_output_port()
@@ -293,6 +319,13 @@ def add_closed_loop(
         builder.AddSystem(noise)
         builder.Connect(plant.get_state_output_port(), noise.get_state_input_port())
         measured = noise.get_measured_state_output_port()
+    controller_tau = controller.get_tau_output_port()
+    if faults is not None:
+        builder.AddSystem(faults)
+        builder.Connect(measured, faults.get_measured_state_input_port())
+        measured = faults.get_measured_state_output_port()
+        builder.Connect(controller_tau, faults.get_controller_tau_input_port())
+        controller_tau = faults.get_controller_tau_output_port()
     builder.Connect(measured, controller.get_state_input_port())
     if source is not None:
         builder.Connect(source.get_desired_output_port(), controller.get_desired_input_port())
@@ -311,8 +344,11 @@ def add_closed_loop(
         robot=robot,
         model=model,
         supervisor=supervisor,
+        faults=faults,
     )
-    torque_ports, moment_ports = [controller.get_tau_output_port()], []
+    torque_ports, moment_ports = [controller_tau], []
+    if faults is not None:
+        moment_ports.append(faults.get_platform_moment_output_port())
     for extension in extensions:
         ports = extension(builder, loop) or ExtensionPorts()
         torque_ports += ports.torque
@@ -332,17 +368,41 @@ def _connect_plant_inputs(builder, loop: ClosedLoop, torques, disturbances, mome
         builder.Connect(loop.measured_state, supervisor.get_measured_state_input_port())
         if loop.trajectory_source is None:
             raise ValueError("a supervisor needs the desired trajectory; pass trajectory=")
-        builder.Connect(
-            loop.trajectory_source.get_desired_output_port(), supervisor.get_desired_input_port()
-        )
+        source = loop.trajectory_source
+        builder.Connect(source.get_desired_output_port(), supervisor.get_desired_input_port())
+        builder.Connect(supervisor.get_stop_output_port(), source.get_stop_input_port())
+        if loop.compensator is not None and loop.compensator.mode == "rlpm":
+            builder.Connect(
+                loop.compensator.get_resistance_estimate_output_port(),
+                supervisor.get_interaction_input_port(),
+            )
         loop.commanded_torque = loop.motor_torque
-        loop.motor_torque = supervisor.get_torque_output_port()
+        loop.motor_torque = loop.supervised_torque = supervisor.get_torque_output_port()
     limit = None if loop.scenario is None else loop.scenario.plant.motor_torque_limit_nm
     if limit is not None:  # the motors cannot give more, whatever they are told
         motors = builder.AddSystem(Saturation(np.full(3, -limit), np.full(3, limit)))
         motors.set_name("motor_torque_limit")
         builder.Connect(loop.motor_torque, motors.get_input_port())
         loop.motor_torque = motors.get_output_port()
+    if loop.faults is not None:
+        builder.Connect(loop.motor_torque, loop.faults.get_motor_command_input_port())
+        loop.motor_torque = loop.faults.get_motor_torque_output_port()
+        if loop.supervisor is not None:
+            builder.Connect(
+                loop.motor_torque, loop.supervisor.get_motor_torque_measured_input_port()
+            )
+            builder.Connect(
+                loop.faults.get_deadline_met_output_port(),
+                loop.supervisor.get_deadline_met_input_port(),
+            )
+    if loop.supervisor is not None:  # the fail-safe brakes, engaged as the supervisor says
+        brakes = builder.AddSystem(MotorBrakes(loop.supervisor.shaper.period_s))
+        builder.Connect(loop.motor_torque, brakes.get_torque_input_port())
+        builder.Connect(loop.supervisor.get_brakes_output_port(), brakes.get_engaged_input_port())
+        builder.Connect(
+            plant.get_actuated_state_output_port(), brakes.get_actuated_state_input_port()
+        )
+        loop.motor_torque = brakes.get_torque_output_port()
     builder.Connect(loop.motor_torque, plant.get_tau_input_port())
     if disturbances:
         loop.joint_disturbance = _summed(builder, disturbances, "joint_disturbance_sum")
@@ -368,14 +428,17 @@ def add_scenario_closed_loop(
     *,
     extensions: Sequence[Extension] = (),
     meshcat=None,
+    fault=None,
 ) -> ClosedLoop:
     """Add the closed loop of ``scenario`` to ``builder`` (no loggers); returns the handles.
 
     The plant is the scenario's nominal robot (with the foot, if an ankle); the controller
     the scenario's law with its gains and period on ``scenario.controller_model``; noise
     and disturbance as the scenario says; an ankle section adds ``ankle_extension`` before
-    ``extensions``.
+    ``extensions``. A protocol is checked first (``Scenario.check_protocol``). ``fault``
+    (a ``model.faults.Fault``, optional) is injected by a ``FaultInjector``.
     """
+    scenario.check_protocol()
     robot = scenario.robot()
     model = scenario.controller_model(robot)
     period = scenario.controller.period_s
@@ -393,7 +456,9 @@ def add_scenario_closed_loop(
         extensions = (ankle_extension, *extensions)
     supervisor = None
     if scenario.supervisor.enabled:
-        supervisor = Supervisor(scenario.supervisor.robot_limits(), period)
+        supervisor = Supervisor(
+            scenario.supervisor.robot_limits(), period, patient=scenario.patient()
+        )
     return add_closed_loop(
         builder,
         plant=plant,
@@ -406,6 +471,7 @@ def add_scenario_closed_loop(
         robot=robot,
         model=model,
         supervisor=supervisor,
+        faults=None if fault is None else FaultInjector(fault, period),
     )
 
 
@@ -452,16 +518,24 @@ def ankle_extension(builder: DiagramBuilder, loop: ClosedLoop) -> ExtensionPorts
 
 
 def build_diagram(
-    scenario: Scenario, *, extensions: Sequence[Extension] = (), meshcat=None
+    scenario: Scenario,
+    *,
+    extensions: Sequence[Extension] = (),
+    meshcat=None,
+    fault=None,
+    logs: Sequence[str] | None = None,
 ) -> tuple[object, ClosedLoop]:
-    """The closed loop of ``scenario`` with a scenario run's loggers at the control period.
+    """The closed loop of ``scenario`` with a scenario run's loggers at the control period
+    (``logs``: other names of ``ClosedLoop.loggable_ports``), ``fault`` injected (optional).
 
     Returns the built Diagram and the loop's handles (``loop.loggers`` by name:
     ``ClosedLoop.add_loggers``).
     """
     builder = DiagramBuilder()
-    loop = add_scenario_closed_loop(builder, scenario, extensions=extensions, meshcat=meshcat)
-    loop.add_loggers(builder, scenario.controller.period_s)
+    loop = add_scenario_closed_loop(
+        builder, scenario, extensions=extensions, meshcat=meshcat, fault=fault
+    )
+    loop.add_loggers(builder, scenario.controller.period_s, logs)
     diagram = builder.Build()
     diagram.set_name(f"rspm_{scenario.name}_{scenario.controller.name}")
     return diagram, loop

@@ -102,7 +102,7 @@ def simulate(
     loop.set_initial_state(simulator.get_mutable_context(), x0, xdot0)
     integrator = None
     if scenario.plant.kind == "explicit":
-        integrator = _explicit_integrator(
+        integrator = explicit_integrator(
             simulator, scenario.plant.time_step_s, scenario.plant.integrator_accuracy
         )
 
@@ -132,7 +132,7 @@ def _with_overrides(scenario: Scenario, duration_s, plant) -> Scenario:
     return scenario
 
 
-def _explicit_integrator(simulator: Simulator, max_step_s: float, accuracy: float):
+def explicit_integrator(simulator: Simulator, max_step_s: float, accuracy: float):
     """RK3 with error control, its maximum step the plant's time step, throwing below 1e-7 s."""
     integrator = ResetIntegratorFromFlags(simulator, "runge_kutta3", max_step_s)
     integrator.set_target_accuracy(accuracy)
@@ -330,7 +330,7 @@ def time_plant_alone(
     simulator = Simulator(system, context)
     integrator = None
     if plant == "explicit":
-        integrator = _explicit_integrator(simulator, time_step_s, integrator_accuracy)
+        integrator = explicit_integrator(simulator, time_step_s, integrator_accuracy)
     simulator.Initialize()
     wall, cpu = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(duration_s)

@@ -36,8 +36,10 @@ import yaml
 from rspm_drake.control.laws import CONTROLLER_KINDS, get_law
 from rspm_drake.errors import ParameterError, ScenarioError
 from rspm_drake.io import write_text_atomic
+from rspm_drake.model import protocols
 from rspm_drake.model.ankle import TABLE_V_CASES, AnkleParams, LinearPredictiveModel
-from rspm_drake.model.limits import ROBOT_LIMITS_FILE, RobotLimits
+from rspm_drake.model.dynamics import jacobian_sigma_batch
+from rspm_drake.model.limits import DIRECTIONS, ROBOT_LIMITS_FILE, PatientProfile, RobotLimits
 from rspm_drake.model.params import RobotParams, perturbed
 from rspm_drake.model.signals import DisturbanceProfile
 from rspm_drake.model.trajectory import AXIS_NAMES, SmoothSinusoid
@@ -270,6 +272,9 @@ class SupervisorConfig(_Section):
     # the robot limits it enforces (a YAML file with a robot_limits mapping); None: the
     # shipped rspm_drake/limits/robot_limits.yaml
     limits_file: str | None = None
+    # the patient whose ROM, speed and interaction limits it enforces (a YAML file with a
+    # patient mapping); None: the protocol's patient, else the default patient
+    patient_file: str | None = None
 
     @classmethod
     def _parse(cls, key, value, where):
@@ -284,6 +289,88 @@ class SupervisorConfig(_Section):
     def robot_limits(self) -> RobotLimits:
         """The limits of ``limits_file`` (the shipped defaults without one)."""
         return RobotLimits.from_yaml(self.limits_file or ROBOT_LIMITS_FILE)
+
+
+PROTOCOL_KINDS = ("rom_exercise", "continuous_passive_motion", "stepwise_rom")
+
+
+@dataclass(frozen=True)
+class ProtocolConfig(_Section):
+    """The ``protocol`` section: an exercise protocol as the desired trajectory, in place of
+    the ``trajectory`` section's sinusoid (``rspm_drake.model.protocols``). Checked against
+    the patient's ROM and speed and the robot's limits before the run starts."""
+
+    kind: str  # rom_exercise | continuous_passive_motion | stepwise_rom
+    # anatomical directions, in order (rom_exercise, stepwise_rom): dorsiflexion,
+    # plantarflexion, inversion, eversion, adduction, abduction
+    directions: tuple = ("dorsiflexion", "plantarflexion")
+    axis: str = "phi"  # continuous_passive_motion: its axis (phi, theta or psi)
+    repetitions: int = 2  # repetitions (cycles of continuous passive motion)
+    speed_deg_s: float | None = None  # peak speed, deg/s; None: 3/4 of the patient's limit
+    hold_s: float = 0.5  # hold at each end, s
+    start_fraction: float | None = None  # of the range at the first repetition; None: 1
+    # (stepwise_rom: 0.4)
+    patient_file: str | None = None  # YAML with a patient mapping; None: the default patient
+
+    @classmethod
+    def _parse(cls, key, value, where):
+        if key == "kind":
+            if value not in PROTOCOL_KINDS:
+                _fail(where, f"{value!r} is not a protocol; expected one of {list(PROTOCOL_KINDS)}")
+            return value
+        if key == "directions":
+            if not isinstance(value, list) or not value:
+                _fail(where, f"{value!r} is not a non-empty list of directions")
+            for item in value:
+                if item not in DIRECTIONS:
+                    _fail(
+                        where, f"{item!r} is not a direction; expected some of {list(DIRECTIONS)}"
+                    )
+            return tuple(value)
+        if key == "axis":
+            if value not in AXIS_NAMES:
+                _fail(where, f"{value!r} is not an axis; expected one of {list(AXIS_NAMES)}")
+            return value
+        if key == "repetitions":
+            return int(_number(value, where, minimum=1, exclusive=False, integer=True))
+        if key == "patient_file":
+            if value is not None and not isinstance(value, str):
+                _fail(where, f"{value!r} is not a file path")
+            return value
+        if value is None and key in ("speed_deg_s", "start_fraction"):
+            return None
+        if key == "start_fraction":
+            value = _number(value, where, minimum=0.0)
+            if value > 1.0:
+                _fail(where, f"{value!r} is out of range; expected 0 < start_fraction <= 1")
+            return value
+        return _number(value, where, minimum=0.0, exclusive=key != "hold_s")
+
+    def patient(self) -> PatientProfile:
+        """The patient of ``patient_file`` (the default patient without one)."""
+        return (
+            PatientProfile()
+            if self.patient_file is None
+            else PatientProfile.from_yaml(self.patient_file)
+        )
+
+    def build(self) -> protocols.SegmentedTrajectory:
+        patient = self.patient()
+        options = {"speed_deg_s": self.speed_deg_s, "hold_s": self.hold_s}
+        if self.kind == "continuous_passive_motion":
+            speed = 20.0 if self.speed_deg_s is None else self.speed_deg_s
+            return protocols.continuous_passive_motion(
+                patient, self.axis, self.repetitions, speed_deg_s=speed, hold_s=self.hold_s
+            )
+        if self.kind == "stepwise_rom":
+            start = 0.4 if self.start_fraction is None else self.start_fraction
+            return protocols.stepwise_rom(
+                patient, self.directions, self.repetitions, start_fraction=start, **options
+            )
+        start = 1.0 if self.start_fraction is None else self.start_fraction
+        return protocols.rom_exercise(
+            patient, self.directions, self.repetitions, start_fraction=start, **options
+        )
 
 
 _ANKLE_VECTORS = ("foot_com_m", "foot_size_m")  # AnkleParams fields that are 3-vectors
@@ -493,7 +580,7 @@ class Scenario:
     name: str
     seed: int  # seeds the measurement noise (np.random.default_rng)
     duration_s: float  # simulated time, s
-    trajectory: TrajectoryConfig
+    trajectory: TrajectoryConfig | None  # None: the protocol's
     controller: ControllerConfig
     description: str = ""
     robot_file: str | None = None  # robot YAML (None: RobotParams.paper())
@@ -504,6 +591,7 @@ class Scenario:
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     ankle: AnkleConfig | None = None  # the patient's ankle (Section 7); None: no ankle
+    protocol: ProtocolConfig | None = None  # an exercise protocol in place of the trajectory
 
     @property
     def run_name(self) -> str:
@@ -526,8 +614,43 @@ class Scenario:
     def gains(self):
         return self.controller.build_gains(f"controller ({self.controller.name})")
 
-    def desired_trajectory(self) -> SmoothSinusoid:
+    def desired_trajectory(self):
+        """The protocol's SegmentedTrajectory, or the trajectory section's SmoothSinusoid."""
+        if self.protocol is not None:
+            return self.protocol.build()
         return self.trajectory.build()
+
+    def patient(self) -> PatientProfile:
+        """The patient of the run: the supervisor's patient file, else the protocol's, else
+        the default patient."""
+        if self.supervisor.patient_file is not None:
+            return PatientProfile.from_yaml(self.supervisor.patient_file)
+        if self.protocol is not None:
+            return self.protocol.patient()
+        return PatientProfile()
+
+    def check_protocol(self) -> None:
+        """Refuse a protocol that would leave the patient's ROM, exceed their speed or the
+        robot's limits (``protocols.check_protocol``); nothing to check without one.
+
+        Raises
+        ------
+        ProtocolError
+        """
+        if self.protocol is None:
+            return
+        robot = self.robot()
+
+        def jacobian(x):
+            return jacobian_sigma_batch(robot, x)
+
+        protocols.check_protocol(
+            self.desired_trajectory(),
+            self.patient(),
+            self.supervisor.robot_limits(),
+            duration_s=self.duration_s,
+            jacobian=jacobian,
+        )
 
     def replace(self, **changes) -> Scenario:
         return dataclasses.replace(self, **changes)
@@ -546,12 +669,13 @@ class Scenario:
             "robot_file": self.robot_file,
             "plant": self.plant.to_dict(),
             "model": self.model.to_dict(),
-            "trajectory": self.trajectory.to_dict(),
+            "trajectory": None if self.trajectory is None else self.trajectory.to_dict(),
             "noise": self.noise.to_dict(),
             "disturbance": self.disturbance.to_dict(),
             "limits": self.limits.to_dict(),
             "supervisor": self.supervisor.to_dict(),
             "ankle": None if self.ankle is None else self.ankle.to_dict(),
+            "protocol": None if self.protocol is None else self.protocol.to_dict(),
             "controllers": [self.controller.to_dict()],
         }
 
@@ -583,9 +707,10 @@ _TOP_LEVEL = {
     "limits": LimitsConfig,
     "supervisor": SupervisorConfig,
     "ankle": None,  # optional section: absent or null means no ankle
+    "protocol": None,  # optional section: in place of the trajectory
     "controllers": None,
 }
-_REQUIRED = ("name", "seed", "duration_s", "trajectory", "controllers")
+_REQUIRED = ("name", "seed", "duration_s", "controllers")
 
 
 def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
@@ -615,11 +740,19 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
     robot_file = data.get("robot_file")
     if robot_file is not None and not isinstance(robot_file, str):
         _fail(f"{source}: robot_file", f"{robot_file!r} is not a path")
+    protocol = None
+    if data.get("protocol") is not None:
+        protocol = ProtocolConfig.from_dict(data["protocol"], f"{source}: protocol")
+        if data.get("trajectory") is not None:
+            _fail(f"{source}: trajectory", "give a trajectory or a protocol, not both")
+    elif data.get("trajectory") is None:
+        _fail(f"{source}: trajectory", "missing required key (or a protocol section)")
     sections = {
         key: cls.from_dict(data.get(key), f"{source}: {key}")
         for key, cls in _TOP_LEVEL.items()
-        if cls is not None
+        if cls is not None and not (key == "trajectory" and protocol is not None)
     }
+    sections.setdefault("trajectory", None)
     ankle = None
     if data.get("ankle") is not None:
         ankle = AnkleConfig.from_dict(data["ankle"], f"{source}: ankle")
@@ -656,6 +789,7 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
                 limits=sections["limits"],
                 supervisor=sections["supervisor"],
                 ankle=ankle,
+                protocol=protocol,
             )
         )
     return runs

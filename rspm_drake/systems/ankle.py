@@ -11,7 +11,7 @@ from rspm_drake.model.ankle import (
     LinearPredictiveModel,
     ObserverState,
     bouc_wen_rate,
-    lpm_torque,
+    lpm_moment,
     observer_update,
     resistance_moment,
 )
@@ -85,12 +85,16 @@ class ResistanceCompensator(LeafSystem):
         output_ports:
         - tau
         - xi
+        - resistance_estimate
 
     ``state``: measured (x, xdot); ``tau_controller``: the controller's torque (held).
     ``tau``: the compensation torque, held between ticks (zero-order hold, period
     ``period_s``, ticking like the controllers: ``controllers.declare_sampling``).
     ``xi``: the observer's estimate xi_e of tau_e = tau_rl - tau_r.
-    Discrete state: [tau (3), xi (3), integral (3), momentum0 (3), started (1)].
+    ``resistance_estimate``: the moment F the compensation assumes (3; N·m, world frame):
+    J_a^T (tau_rl - xi_e) = F_rl - J_a^T xi_e for the RLPM (the observer's estimate of the
+    actual resistance, what the supervisor checks), F_rl for the LPM, zero without one.
+    Discrete state: [tau (3), xi (3), integral (3), momentum0 (3), started (1), F (3)].
     The model terms use ``model`` (the controller's, possibly perturbed, description).
     """
 
@@ -116,7 +120,7 @@ class ResistanceCompensator(LeafSystem):
         self.period_s = period_s
         self._state_in = self.DeclareVectorInputPort("state", 6)
         self._tau_in = self.DeclareVectorInputPort("tau_controller", 3)
-        self._discrete = self.DeclareDiscreteState(BasicVector(np.zeros(13)))
+        self._discrete = self.DeclareDiscreteState(BasicVector(np.zeros(16)))
         declare_sampling(self, period_s, self._update)
         ticket = {self.xd_ticket()}
         self._tau_out = self.DeclareVectorOutputPort(
@@ -129,6 +133,12 @@ class ResistanceCompensator(LeafSystem):
             "xi",
             3,
             lambda c, out: out.SetFromVector(c.get_discrete_state(self._discrete).value()[3:6]),
+            prerequisites_of_calc=ticket,
+        )
+        self._estimate_out = self.DeclareVectorOutputPort(
+            "resistance_estimate",
+            3,
+            lambda c, out: out.SetFromVector(c.get_discrete_state(self._discrete).value()[13:16]),
             prerequisites_of_calc=ticket,
         )
 
@@ -144,15 +154,22 @@ class ResistanceCompensator(LeafSystem):
     def get_xi_output_port(self):
         return self._xi_out
 
+    def get_resistance_estimate_output_port(self):
+        return self._estimate_out
+
     def _update(self, context, discrete_state):
         old = context.get_discrete_state(self._discrete).value()
         measured = self._state_in.Eval(context)
         x, xdot = measured[:3], measured[3:]
+        if not np.isfinite(measured).all():  # a faulty reading: nothing new to estimate
+            return
         if self.mode == "none":
-            discrete_state.get_mutable_vector(self._discrete).SetFromVector(np.zeros(13))
+            discrete_state.get_mutable_vector(self._discrete).SetFromVector(np.zeros(16))
             return
         terms = dynamics_terms(self.model, x, xdot)
-        tau = lpm_torque(terms.moment_map, x, self.lpm)
+        predicted = lpm_moment(x, self.lpm)
+        tau = terms.moment_map @ predicted  # tau_rl (Eq. (59))
+        estimate = predicted
         xi = old[3:6]
         integral, momentum0 = old[6:9], old[9:12]
         if self.mode == "rlpm":
@@ -166,6 +183,7 @@ class ResistanceCompensator(LeafSystem):
                 observer = observer_update(observer, self.gain, self.period_s, terms, applied)
                 xi, integral = observer.xi, observer.integral
             tau = tau - xi
+            estimate = predicted - np.linalg.solve(terms.moment_map, xi)
         discrete_state.get_mutable_vector(self._discrete).SetFromVector(
-            np.concatenate([tau, xi, integral, momentum0, [1.0]])
+            np.concatenate([tau, xi, integral, momentum0, [1.0], estimate])
         )

@@ -18,6 +18,8 @@ initialization event at t = 0. On a continuous plant the lead is a 1 us shift of
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
@@ -149,6 +151,10 @@ class DigitalController(LeafSystem):
 
     def _tick(self, context, discrete_state):
         measured = self._state.Eval(context)
+        if not math.isfinite(measured.sum()):  # nothing to compute from: a NaN command, the
+            # law's state kept (the supervisor turns the motors off on it)
+            discrete_state.get_mutable_vector(self._tau_index).SetFromVector(np.full(3, np.nan))
+            return
         desired = Desired.from_vector(self._desired.Eval(context))
         if self._internal_index is None:
             internal = np.zeros(0)

@@ -1,14 +1,17 @@
-"""Signal sources of the tracking experiments as thin LeafSystems: desired trajectory,
-measurement noise and the joint-space disturbance (their math: ``rspm_drake.model.signals``).
+"""Signal sources of the tracking experiments as thin LeafSystems: desired trajectory (and
+the protocol player that stops it on the supervisor's request), measurement noise and the
+joint-space disturbance (their math: ``rspm_drake.model.signals`` and ``.protocols``).
 """
 
 from __future__ import annotations
 
 import math
 
-from pydrake.systems.framework import LeafSystem
+import numpy as np
+from pydrake.systems.framework import EventStatus, LeafSystem
 
-from rspm_drake.errors import ParameterError
+from rspm_drake.errors import ParameterError, positive_number
+from rspm_drake.model.protocols import SoftStop
 from rspm_drake.model.signals import DisturbanceProfile, UniformNoiseSequence
 from rspm_drake.systems.controllers import SAMPLE_LEAD_S
 
@@ -115,3 +118,73 @@ class DesiredTrajectorySource(LeafSystem):
 
     def _calc(self, context, output):
         output.SetFromVector(self.trajectory.desired_vector(context.get_time()))
+
+
+class ProtocolPlayer(LeafSystem):
+    """A trajectory's (x_d, xdot_d, xddot_d) until its ``stop`` input reads 1; then the phase
+    is frozen and x_d brought to rest along a :class:`~rspm_drake.model.protocols.SoftStop`
+    (deceleration ``deceleration_rad_s2``), then held.
+
+    .. pydrake_system::
+
+        name: ProtocolPlayer
+        input_ports:
+        - stop
+        output_ports:
+        - desired
+
+    ``stop``: the supervisor's (1: stop), read every ``period_s`` with the controllers' ticks;
+    the stop starts at the first tick that reads it. ``desired``: (9,) as
+    :class:`DesiredTrajectorySource`'s, continuous through the stop. Discrete state: the
+    stop's start time (NaN before it), x0, v0, a0 (3 each) and duration.
+    """
+
+    def __init__(self, trajectory, period_s: float, deceleration_rad_s2: float):
+        super().__init__()
+        self.trajectory = trajectory
+        self.deceleration = positive_number("deceleration_rad_s2", deceleration_rad_s2, "rad/s²")
+        self.set_name("protocol_player")
+        self._stop = self.DeclareVectorInputPort("stop", 1)
+        initial = np.full(11, np.nan)
+        self._index = self.DeclareDiscreteState(initial)
+        self._output = self.DeclareVectorOutputPort(
+            "desired", 9, self._calc,
+            prerequisites_of_calc={self.time_ticket(), self.discrete_state_ticket(self._index)},
+        )  # fmt: skip
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, period_s - SAMPLE_LEAD_S, self._tick)
+
+    def get_stop_input_port(self):
+        return self._stop
+
+    def get_desired_output_port(self):
+        return self._output
+
+    def soft_stop(self, root_context) -> SoftStop | None:
+        """The stop in the context of the diagram holding this player (None before one)."""
+        state = self.GetMyContextFromRoot(root_context).get_discrete_state(self._index).value()
+        return None if math.isnan(state[0]) else _stop_of(state)
+
+    def _calc(self, context, output):
+        state = context.get_discrete_state(self._index).value()
+        t = context.get_time()
+        if math.isnan(state[0]):
+            output.SetFromVector(self.trajectory.desired_vector(t))
+        else:
+            output.SetFromVector(_stop_of(state).desired_vector(t))
+
+    def _tick(self, context, discrete_state):
+        state = context.get_discrete_state(self._index).value()
+        if not math.isnan(state[0]) or not self._stop.HasValue(context):
+            return EventStatus.DidNothing()
+        if self._stop.Eval(context)[0] < 0.5:
+            return EventStatus.DidNothing()
+        t = context.get_time()
+        stop = SoftStop.from_desired(t, self.trajectory.desired_vector(t), self.deceleration)
+        discrete_state.get_mutable_vector(self._index).SetFromVector(
+            np.concatenate([[t], stop.x0, stop.v0, stop.a0, [stop.duration_s]])
+        )
+        return EventStatus.Succeeded()
+
+
+def _stop_of(state) -> SoftStop:
+    return SoftStop(float(state[0]), state[1:4], state[4:7], state[7:10], float(state[10]))
