@@ -279,9 +279,9 @@ class Supervisor(LeafSystem):
         )
         applied = _without(applied, int(head[12]))
         last = None if math.isnan(head[6]) else head[6:9]
-        desired = self._desired.Eval(context)
+        desired = self._desired.Eval(context).tolist()
         speed = max(abs(desired[3]), abs(desired[4]), abs(desired[5]))
-        measured = self._measured.Eval(context)
+        measured = self._measured.Eval(context).tolist()
         fault, reading, same = self.monitor.inspect(measured[:3], last, int(head[9]), speed, t)
         if fault is not None:
             events.append(fault)
@@ -292,24 +292,23 @@ class Supervisor(LeafSystem):
             has_interaction, has_motors, has_deadline = self._optional(context)
             interaction = math.nan
             if has_interaction:
-                estimate = self._interaction.Eval(context)
-                interaction = max(estimate, key=abs)
+                interaction = max(self._interaction.Eval(context).tolist(), key=abs)
             events += self.motion.inspect(measured[:3], measured[3:6], desired, interaction, t)
-            motors = self._motor_torque.Eval(context) if has_motors else None
-            met = self._deadline.Eval(context)[0] > 0.5 if has_deadline else True
-            found, head[13:19], head[19] = self.actuators.inspect(
-                applied, motors, head[13:19], met, int(head[19]), t
-            )
-            events += found
+            if has_motors or has_deadline:
+                motors = self._motor_torque.Eval(context).tolist() if has_motors else None
+                met = self._deadline.Eval(context)[0] > 0.5 if has_deadline else True
+                found, head[13:19], head[19] = self.actuators.inspect(
+                    applied, motors, head[13:19], met, int(head[19]), t
+                )
+                events += found
         vector = discrete_state.get_mutable_vector(self._state_index)
         if events:  # a tick with events: the whole state, the events recorded
             new = current.copy()
             new[:HEAD] = head
             _record(new, events)
             vector.SetFromVector(new)
-        else:  # the head only (the event record is unchanged)
-            for k in (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 13, 14, 15, 16, 17, 18, 19):
-                vector.SetAtIndex(k, head[k])
+        else:  # the head only (the event record is unchanged; latches change only on events)
+            vector.get_mutable_value()[:HEAD] = head
         return EventStatus.Succeeded()
 
 
