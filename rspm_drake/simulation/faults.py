@@ -90,7 +90,7 @@ class FaultOutcome:
     reaction: str
     worst_rom_excess_deg: float  # worst excursion beyond the patient's ROM (< 0: stayed inside)
     peak_torque_nm: float  # largest |torque command| to the motors
-    time_to_rest_s: float  # from detection to rest (NaN: no stop, or never at rest)
+    time_to_rest_s: float  # from detection to rest (NaN: no stopping reaction, or never)
     max_error_deg: float  # largest ‖x - x_d‖ of the true state
     max_interaction_nm: float  # largest true |F| (ankle + spasm)
     finite: bool  # every torque command finite
@@ -163,7 +163,10 @@ def judge(scenario: Scenario, model: str, fault, t, data, events, supervisor) ->
             (t >= fault.time_s) & (interaction > patient.interaction_torque_limit_nm)
         )[0]
         onset = float(t[crossing[0]]) if crossing.size else math.nan
-    rest = _time_to_rest(t, xdot, detected, math.radians(thresholds.rest_speed_deg_s))
+    stops = reaction in (safety.SOFT_STOP, safety.HOLD, safety.MOTORS_OFF)
+    rest = math.nan
+    if stops:  # a reaction that brings the MP to rest
+        rest = _time_to_rest(t, xdot, detected, math.radians(thresholds.rest_speed_deg_s))
     window = t >= (0.0 if fault is None else fault.time_s)
     max_error = float(error[window].max())
     max_interaction = float(interaction[window].max())
@@ -181,7 +184,6 @@ def judge(scenario: Scenario, model: str, fault, t, data, events, supervisor) ->
             why.append("not detected, and it did harm")
         elif not math.isnan(detected) and detected - onset > stated + 1e-9:
             why.append(f"detected {1e3 * (detected - onset):.0f} ms after the onset > stated")
-        stops = reaction in (safety.SOFT_STOP, safety.HOLD, safety.MOTORS_OFF)
         if stops and not rest <= thresholds.time_to_rest_s:
             why.append("not at rest within the stated time")
     if peak > supervisor.limits.peak_torque_nm + 1e-9:
