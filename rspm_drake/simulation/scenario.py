@@ -79,6 +79,13 @@ def _number(value, where: str, *, minimum=None, exclusive=True, integer=False) -
     return int(value) if integer else float(value)
 
 
+def _choice(value, choices, what: str, where: str):
+    """``value`` if it is one of ``choices``, else a ScenarioError naming ``what`` it is not."""
+    if value not in choices:
+        _fail(where, f"{value!r} is not {what}; expected one of {list(choices)}")
+    return value
+
+
 @dataclass(frozen=True)
 class _Section:
     """A scenario section: dataclass fields are the YAML keys (one comment each, with unit)."""
@@ -175,9 +182,7 @@ class TrajectoryConfig(_Section):
     @classmethod
     def _parse(cls, key, value, where):
         if key == "axis":
-            if value not in AXIS_NAMES:
-                _fail(where, f"{value!r} is not an axis; expected one of {list(AXIS_NAMES)}")
-            return value
+            return _choice(value, AXIS_NAMES, "an axis", where)
         if key == "amplitude_deg":
             value = _number(value, where)
             if not 0.0 < abs(value) <= 30.0:
@@ -315,9 +320,7 @@ class ProtocolConfig(_Section):
     @classmethod
     def _parse(cls, key, value, where):
         if key == "kind":
-            if value not in PROTOCOL_KINDS:
-                _fail(where, f"{value!r} is not a protocol; expected one of {list(PROTOCOL_KINDS)}")
-            return value
+            return _choice(value, PROTOCOL_KINDS, "a protocol", where)
         if key == "directions":
             if not isinstance(value, list) or not value:
                 _fail(where, f"{value!r} is not a non-empty list of directions")
@@ -328,9 +331,7 @@ class ProtocolConfig(_Section):
                     )
             return tuple(value)
         if key == "axis":
-            if value not in AXIS_NAMES:
-                _fail(where, f"{value!r} is not an axis; expected one of {list(AXIS_NAMES)}")
-            return value
+            return _choice(value, AXIS_NAMES, "an axis", where)
         if key == "repetitions":
             return int(_number(value, where, minimum=1, exclusive=False, integer=True))
         if key == "patient_file":
