@@ -23,6 +23,7 @@ import numpy as np
 
 from rspm_drake.analysis import lyapunov, margins, setups
 from rspm_drake.analysis.covering import CoveringResult
+from rspm_drake.analysis.saturation import BoundaryRun, Region, SpeedSearch
 from rspm_drake.analysis.verification_results import (
     FAMILY_RUNS,
     MarginResults,
@@ -362,6 +363,76 @@ def continuum(r: VerificationResults) -> list[ContinuumFinding]:
     return found
 
 
+@dataclass(frozen=True)
+class SaturationFinding:
+    """One controller under the robot's torque limit: its certified region of attraction, the
+    closed-loop runs from the region's boundary and just outside, and the largest protocol
+    speed whose certified region still holds the supervisor's tracking limit.
+
+    ``contradictions``: runs started on the boundary (inside the certificate) that did not
+    converge; ``speed`` None without the speed search.
+    """
+
+    claim: str
+    verdict: str
+    controller: str
+    region: Region
+    boundary_runs: tuple[BoundaryRun, ...]
+    outside_runs: tuple[BoundaryRun, ...]
+    contradictions: tuple[BoundaryRun, ...]
+    speed: SpeedSearch | None
+    patient_speed_deg_s: float
+
+    @property
+    def outside_converged(self) -> int:
+        return sum(run.converged for run in self.outside_runs)
+
+
+SATURATION_TITLES = {"ctc": "CTC", "pc": "PC (proof variant)"}
+
+
+def saturation(r: VerificationResults) -> list[SaturationFinding]:
+    """Per controller: proved on the sampled states when the region is certified (re-checked),
+    holds the required ball and every run from its boundary converged; not supported by
+    simulation when one of those runs did not (a contradiction of the certificate); not
+    proved without such a region."""
+    if r.saturation is None:
+        return []
+    config = r.saturation.config
+    found = []
+    for controller, region in r.saturation.regions.items():
+        runs = r.saturation.runs.get(controller, [])
+        boundary = tuple(run for run in runs if run.scale == 1.0)
+        outside = tuple(run for run in runs if run.scale > 1.0)
+        contradictions = tuple(run for run in boundary if not run.converged)
+        if not region.certified or region.ball_deg < config.required_error():
+            verdict = NOT_PROVED
+        elif contradictions:
+            verdict = NOT_SUPPORTED_SIMULATION
+        else:
+            verdict = PROVED_SAMPLED
+        problem = region.problem
+        title = SATURATION_TITLES.get(controller, controller)
+        found.append(
+            SaturationFinding(
+                f"{title} with the motors saturating at {problem.torque_limit_nm:g} N·m and the "
+                f"patient resisting up to {config.resistance():g} N·m (beyond the paper): the "
+                f"tracking error converges from every start in the certified region, which "
+                f"holds every position error up to {config.required_error():g}° (the "
+                f"supervisor's tracking limit) on the {problem.speed_deg_s:g} °/s ROM exercise",
+                verdict,
+                controller,
+                region,
+                boundary,
+                outside,
+                contradictions,
+                r.saturation.speeds.get(controller),
+                config.patient().max_speed_deg_s,
+            )
+        )
+    return found
+
+
 def sampled_radius(r: VerificationResults, controller: str, model: str) -> float:
     """max |z| of the sampled loops of ``controller`` with ``model`` over the margin points
     (nan if none was linearized)."""
@@ -682,6 +753,12 @@ def certificates(r: VerificationResults) -> list[Certificate]:
         for (scenario, family), c in r.bounds.comparisons.items()
         if np.isfinite(c.ellipsoid.bound)
     ]
+    if r.saturation is not None:
+        found += [
+            Certificate(f"saturation region of attraction, {controller}", region.recheck)
+            for controller, region in r.saturation.regions.items()
+            if region.certified
+        ]
     return found
 
 
@@ -697,6 +774,7 @@ class Findings:
     assumption_1: DecreaseFinding
     robust_stability: tuple[RobustStabilityFinding, ...]
     continuum: tuple[ContinuumFinding, ...]
+    saturation: tuple[SaturationFinding, ...]
     smc_tde: TdeFinding | None
     disturbance_bound: DisturbanceBoundFinding | None
     reduction: ReductionFinding | None
@@ -718,6 +796,7 @@ class Findings:
             self.assumption_1,
             *self.robust_stability,
             *self.continuum,
+            *self.saturation,
             self.smc_tde,
             self.disturbance_bound,
             self.reduction,
@@ -746,6 +825,7 @@ def judge(results: VerificationResults) -> Findings:
         assumption_1=assumption_1(results),
         robust_stability=tuple(robust_stability(results)),
         continuum=tuple(continuum(results)),
+        saturation=tuple(saturation(results)),
         smc_tde=smc_tde(results),
         disturbance_bound=disturbance_bound(results),
         reduction=reduction(results, REDUCTION_CLAIMS[0]),

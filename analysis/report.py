@@ -15,7 +15,7 @@ import json
 
 import numpy as np
 
-from rspm_drake.analysis import error_simulation, margins, setups
+from rspm_drake.analysis import error_simulation, margins, saturation, setups
 from rspm_drake.analysis.findings import (
     OVERSTATEMENT,
     ContinuumFinding,
@@ -31,6 +31,7 @@ from rspm_drake.analysis.findings import (
     ReductionFinding,
     RlpmFinding,
     RobustStabilityFinding,
+    SaturationFinding,
     TdeFinding,
     judge,
     torque_steps,
@@ -370,6 +371,30 @@ def _(finding: ContinuumFinding) -> str:
             f"{found['growth']:.3g} 1/s)"
         )
     return f"covering: {where}. Sampled CQLF: {finding.sampled}"
+
+
+@evidence.register
+def _(finding: SaturationFinding) -> str:
+    region = finding.region
+    if not region.certified:
+        headroom = _vector(region.problem.headroom, 3)
+        return f"no certified region ({region.status}); headroom {headroom} N·m"
+    converged = sum(run.converged for run in finding.boundary_runs)
+    text = (
+        f"certified ball of position errors {region.ball_deg:.2f}° (re-check "
+        f"{region.recheck:.2g}); {converged}/{len(finding.boundary_runs)} closed-loop runs from "
+        f"its boundary converged, {finding.outside_converged}/{len(finding.outside_runs)} from "
+        "outside it"
+    )
+    if finding.contradictions:
+        text += " — **contradiction: a run from inside the certified region did not converge**"
+    speed = finding.speed
+    if speed is not None and np.isfinite(speed.largest_deg_s):
+        text += (
+            f"; certified up to {speed.largest_deg_s:.0f} °/s (the patient's limit "
+            f"{finding.patient_speed_deg_s:g} °/s)"
+        )
+    return text
 
 
 @evidence.register
@@ -730,6 +755,148 @@ def _continuum_json(results: VerificationResults) -> dict | None:
     }
 
 
+SATURATION_TEXT = (
+    "Beyond the paper: the motors saturate at the robot's peak torque τ̄ and the patient "
+    "resists. With the exact model and the resistance compensated in the feed-forward, the "
+    "command is τ_cmd = c + H K ξ (c the torque of exact tracking, K the law's feedback at "
+    "zero error) and ξdot = A ξ + B(x) ψ with ψ the dead zone of the feedback torque about c. "
+    "A generalized sector condition on ψ (Tarbouriech et al. 2011, Lemma 1.6, with the "
+    "offset: the headroom ū_i = τ̄ - max|c_i|) gives LMIs in W = P⁻¹, Y = ΓW and a diagonal "
+    "S at every sampled state; their solution makes E = {{ξᵀPξ <= 1}} a region of attraction "
+    "(V decreases at least at 2λ = {rate:g}/s inside it). The SDP maximises the ball of "
+    "position errors (edot = 0, etâ = 0) in E, with E inside the room the protocol leaves in "
+    "the ±{box:g}° operating box (at most {cap:g}° per axis) and within ±{rate_room:g} °/s "
+    "in edot, where the samples were taken. c is bounded over {n_headroom} states of that "
+    "set, the resistance by the patient's interaction-torque limit (the supervisor stops "
+    "above it) through the largest row norm of J_a⁻ᵀ. The LMIs were solved at {n_lmi} "
+    "states and re-checked at {n_check} fresh ones (failing states added, the sector LMIs "
+    "met by shrinking E). Assumed: the model exact, the resistance compensated (with model "
+    "error the origin is no equilibrium: section 4's invariant ellipsoids bound that case), "
+    "the sampled states standing for the set, the continuous law for the 1 kHz digital one. "
+    "The runs are the toolkit's closed loop (explicit plant, the digital controller, the "
+    "motors limited to τ̄ - r̄, the worst the resistance can leave), started at the boundary "
+    "point and at multiples of it, followed by {settle:g} s at rest; converged: no failure "
+    "and ‖e‖ <= {converged:g}° at the end."
+)
+SATURATION_HEADER = ["controller", "verdict", "τ̄ (N·m)", "r̄ (N·m)",
+                     "max abs(H xddot_d + C xdot + G) (N·m)", "headroom ū (N·m)", "ball β (°)",
+                     "extent e (°)", "extent edot (°/s)", "SDPs (states)",
+                     "re-check"]  # fmt: skip
+SPEED_HEADER = ["controller", "largest certified speed (°/s)", "patient's limit (°/s)",
+                "speeds solved"]  # fmt: skip
+SATURATION_RUN_HEADER = ["controller", "start", "× boundary", "‖e(0)‖ (°)", "‖edot(0)‖ (°/s)",
+                         "saturated (ms)", "final ‖e‖ (°)", "converged"]  # fmt: skip
+
+
+def _saturation_row(finding: SaturationFinding) -> list:
+    region, problem = finding.region, finding.region.problem
+    records = region.records
+    states = records[-1].name.rsplit("(", 1)[-1].rstrip(")") if records else "-"
+    extent = np.degrees(region.extent)
+    return [
+        finding.controller, finding.verdict, f"{problem.torque_limit_nm:g}",
+        f"{problem.resistance:.2f}", _vector(problem.feedforward, 3), _vector(problem.headroom, 3),
+        f"{region.ball_deg:.2f}" if region.certified else "-",
+        _vector(extent[:3], 3), _vector(extent[3:6], 3),
+        f"{len(records)} ({states})", f"{region.recheck:.2g}",
+    ]  # fmt: skip
+
+
+def _saturation_run_row(run) -> list:
+    converged = "yes" if run.converged else f"**no** {run.failure}".strip()
+    return [
+        run.controller, run.direction, f"{run.scale:g}", f"{run.start_deg:.2f}",
+        f"{run.start_rate_deg_s:.1f}", f"{1e3 * run.saturated_s:.0f}",
+        f"{run.final_error_deg:.4f}", converged,
+    ]  # fmt: skip
+
+
+def _speed_parts(findings: Findings) -> list[str]:
+    rows = []
+    for f in findings.saturation:
+        speed = f.speed
+        if speed is None:
+            continue
+        tried = "; ".join(
+            f"{v:g} °/s: β {ball:.2f}°, ū_min {head:.2f} N·m" for v, ball, head in speed.tried
+        )
+        largest = "none" if not np.isfinite(speed.largest_deg_s) else (
+            f"{speed.largest_deg_s:.0f}" + (" (search limit)" if speed.at_limit else "")
+        )  # fmt: skip
+        rows.append([f.controller, largest, f"{f.patient_speed_deg_s:g}", tried])
+    if not rows:
+        return []
+    required = findings.saturation[0].speed.required_deg if findings.saturation else np.nan
+    return [
+        f"\nThe largest protocol speed (the same ROM exercise, faster) whose certified ball "
+        f"still holds {required:g}°, by doubling from the protocol's speed and bisecting to "
+        f"{findings.saturation[0].speed.tolerance_deg_s:g} °/s: the feed-forward torque H "
+        "xddot_d + C xdot grows with the speed and eats the headroom.\n",
+        _table(SPEED_HEADER, rows),
+    ]
+
+
+def saturation_section(r: VerificationResults, findings: Findings) -> list[str]:
+    """Section 3c: the region of attraction under torque saturation."""
+    if r.saturation is None:
+        return ["## 3c. Region of attraction under torque saturation\n", "Not run.\n"]
+    config = r.saturation.config
+    text = SATURATION_TEXT.format(
+        rate=2 * config.decay_rate, box=config.robot_limits().operating_box_deg,
+        cap=saturation.ERROR_ROOM_CAP_DEG, rate_room=config.rate_margin_deg_s,
+        n_headroom=config.n_headroom, n_lmi=config.n_lmi, n_check=config.n_check,
+        settle=saturation.SETTLE_S, converged=saturation.CONVERGED_DEG,
+    )  # fmt: skip
+    runs = [_saturation_run_row(run) for f in findings.saturation
+            for run in (*f.boundary_runs, *f.outside_runs)]  # fmt: skip
+    contradictions = [run for f in findings.saturation for run in f.contradictions]
+    summary = (
+        "**Contradiction**: " + "; ".join(
+            f"{run.controller} from {run.direction} did not converge ({run.failure or 'error'})"
+            for run in contradictions
+        ) if contradictions else
+        "Every run from the certified boundary converged. Runs from outside converging too "
+        "show how conservative the region is (the sector condition is sufficient, not "
+        "necessary)."
+    )  # fmt: skip
+    return [
+        "## 3c. Region of attraction under torque saturation\n",
+        text + "\n",
+        _table(SATURATION_HEADER, [_saturation_row(f) for f in findings.saturation]),
+        "\n" + summary + "\n",
+        _table(SATURATION_RUN_HEADER, runs),
+        *_speed_parts(findings),
+    ]
+
+
+def _saturation_run_json(run) -> dict:
+    return {
+        "start": run.direction,
+        "scale": run.scale,
+        "converged": run.converged,
+        "final_error_deg": _number(run.final_error_deg),
+    }
+
+
+def _saturation_json(r: VerificationResults, findings: Findings) -> dict | None:
+    if r.saturation is None:
+        return None
+    out = {}
+    for f in findings.saturation:
+        region = f.region
+        out[f.controller] = {
+            "verdict": f.verdict,
+            "certified": region.certified,
+            "ball_deg": _number(region.ball_deg),
+            "extent": [_number(x) for x in region.extent],
+            "headroom_nm": region.problem.headroom.tolist(),
+            "recheck": _number(region.recheck),
+            "runs": [_saturation_run_json(run) for run in (*f.boundary_runs, *f.outside_runs)],
+            "largest_speed_deg_s": None if f.speed is None else _number(f.speed.largest_deg_s),
+        }
+    return out
+
+
 def _bound_row(r: VerificationResults, findings: Findings, key: tuple) -> list:
     scenario, family = key
     comparison, tube = r.bounds.comparisons[key], r.bounds.tubes[key]
@@ -960,6 +1127,7 @@ def render_markdown(results: VerificationResults) -> str:
         *vc_section(results),
         *robustness_section(results),
         *continuum_section(results, findings),
+        *saturation_section(results, findings),
         *bounds_section(results, findings),
         *runs_section(results),
         *validation_section(results),
@@ -1101,6 +1269,7 @@ def results_json(results: VerificationResults) -> str:
             {"claim": c, "verdict": v, "evidence": e} for c, v, e in verdict_rows(findings)
         ],
         "continuum": _continuum_json(r),
+        "saturation": _saturation_json(r, findings),
         "timings_s": r.timings,
     }
     return json.dumps(data, indent=2)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import multiprocessing
 import os
 import sys
@@ -43,6 +44,7 @@ from rspm_drake.analysis import (
     margins,
     model_validation,
     report,
+    saturation,
     setups,
 )
 from rspm_drake.analysis.verification_results import (
@@ -472,6 +474,13 @@ def _run_stages(config: VerifyConfig, quiet: bool) -> VerificationResults:
             analyse_bounds, config, ops, mismatch, model_runs.inputs, tubes, quiet,
         )  # fmt: skip
         margin_results = timed("margins", analyse_margins, config, params, quiet)
+        saturation_results = None
+        if config.saturation is not None:
+            saturation_results = timed(
+                "saturation: regions, runs from the boundary, largest speed",
+                saturation.analyse_saturation, params, config.saturation,
+                None if quiet else functools.partial(_progress, quiet=False),
+            )  # fmt: skip
         continuum_results = None
         if coverings is not None:
             start = time.perf_counter()
@@ -502,6 +511,7 @@ def _run_stages(config: VerifyConfig, quiet: bool) -> VerificationResults:
         margin_results,
         timings,
         continuum=continuum_results,
+        saturation=saturation_results,
     )
 
 

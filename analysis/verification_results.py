@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from rspm_drake.analysis import continuum, lyapunov, margins, setups
+from rspm_drake.analysis import continuum, lyapunov, margins, saturation, setups
 from rspm_drake.control.laws import PcGains
 from rspm_drake.simulation.scenario import Scenario
 
@@ -86,6 +86,7 @@ def box_text(short: bool = False) -> str:
 
 
 DEFAULT_CONTINUUM = continuum.ContinuumConfig()
+DEFAULT_SATURATION = saturation.SaturationConfig()
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,8 @@ class VerifyConfig:
     vc_runs: tuple = (("upper", True), ("upper", False), ("ideal", False))
     # (d) certificates on the continuum (None: the sampled analyses only, ``--quick``)
     continuum: continuum.ContinuumConfig | None = DEFAULT_CONTINUUM
+    # the region of attraction under torque saturation (None: not run)
+    saturation: saturation.SaturationConfig | None = DEFAULT_SATURATION
 
     @classmethod
     def quick(cls) -> VerifyConfig:
@@ -148,6 +151,7 @@ class VerifyConfig:
             validation_scenarios=("upper",),
             vc_runs=(("upper", True),),
             continuum=continuum.ContinuumConfig.smoke(),
+            saturation=saturation.SaturationConfig.quick(),
         )
 
 
@@ -240,6 +244,7 @@ class VerificationResults:
     margins: MarginResults
     timings: dict  # stage -> wall time, s
     continuum: continuum.ContinuumResults | None = None  # (d); None without the covering
+    saturation: saturation.SaturationResults | None = None  # None: not run
 
     def sdp_records(self) -> list[tuple[str, object]]:
         """(group, sdp.SdpRecord) for every SDP solved, in the order of the report."""
@@ -254,4 +259,7 @@ class VerificationResults:
             records.append(("printed Eq. (50)", self.equations.printed.sdp))
         if self.continuum is not None:
             records += [("covering (continuum)", r) for r in self.continuum.records()]
+        if self.saturation is not None:
+            for region in self.saturation.regions.values():
+                records += [("saturation region", r) for r in region.records]
         return records

@@ -156,3 +156,16 @@ def test_ctc_is_proved_on_the_continuum_of_both_tubes_and_every_verdict_is_known
         assert 0 < c.largest_radius < 1
     allowed = (F.PROVED_CONTINUUM, F.NOT_PROVED, F.REFUTED)
     assert all(f.verdict in allowed for f in findings.continuum)
+
+
+@pytest.mark.parametrize("controller", ["ctc", "pc"])
+def test_saturation_region_is_judged_from_its_certificate_and_runs(results, findings, controller):
+    found = next(f for f in findings.saturation if f.controller == controller)
+    region = results.saturation.regions[controller]
+    assert region.certified and region.recheck < 0.0
+    assert found.boundary_runs and all(run.converged for run in found.boundary_runs)
+    assert not found.contradictions
+    assert found.verdict == F.PROVED_SAMPLED
+    certificate = next(c for c in findings.certificates if c.what.endswith(controller)
+                       and c.what.startswith("saturation"))  # fmt: skip
+    assert certificate.recheck == region.recheck < 0.0

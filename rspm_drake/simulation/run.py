@@ -58,6 +58,7 @@ def simulate(
     extensions: Sequence[Extension] = (),
     progress: bool | None = None,
     meshcat=None,
+    initial_error=None,
 ) -> RunResult:
     """Run ``scenario`` (a Scenario or a one-controller scenario file) and measure it.
 
@@ -76,6 +77,9 @@ def simulate(
         terminal.
     meshcat : pydrake.geometry.Meshcat, optional
         Draw the prototype there.
+    initial_error : (6,) array, optional
+        Start off the desired trajectory: the tracking error (e, edot) = (x_d - x,
+        xdot_d - xdot) at t = 0, rad and rad/s (default: on it).
 
     Returns
     -------
@@ -95,6 +99,14 @@ def simulate(
     diagram, loop = build_diagram(scenario, extensions=extensions, meshcat=meshcat)
     trajectory = scenario.desired_trajectory()
     x0, xdot0, _ = trajectory.evaluate(0.0)
+    if initial_error is not None:
+        error = np.asarray(initial_error, dtype=float)
+        if error.shape != (6,) or not np.all(np.isfinite(error)):
+            raise ValueError(
+                f"initial_error = {np.asarray(initial_error).tolist()}; expected 6 finite "
+                "values (e, edot) in rad and rad/s"
+            )
+        x0, xdot0 = x0 - error[:3], xdot0 - error[3:]
     kinematics.check_operating_pose(
         loop.robot, x0, scenario.limits.operating_box_deg, scenario.limits.cond_limit
     )
