@@ -158,3 +158,41 @@ def test_the_fault_matrix_refuses_a_non_empty_out(quick_matrix):
     _, out, _ = quick_matrix
     with pytest.raises(FileExistsError, match="not empty"):
         fault_report.main(["--quick", "--out", str(out), "--no-progress"])
+
+
+# -- the interaction estimate without the RLPM: the torque residual ---------------------------
+def test_the_torque_residual_estimates_an_external_moment():
+    """With the exact model and no ankle, the residual observer's estimate of a spasm-like
+    moment (3 N·m about x, below the patient's limit) is the moment, after its 1/K lag."""
+    from pydrake.systems.analysis import Simulator
+
+    from rspm_drake.analysis import setups
+    from rspm_drake.simulation.run import explicit_integrator
+    from rspm_drake.simulation.scenario import ProtocolConfig, SupervisorConfig
+
+    base = setups.paper_scenario("ideal", "pc").with_plant("explicit")
+    protocol = ProtocolConfig(kind="rom_exercise", repetitions=1, start_fraction=0.7)
+    scenario = base.replace(trajectory=None, protocol=protocol, duration_s=0.6,
+                            supervisor=SupervisorConfig(enabled=True))  # fmt: skip
+    fault = faults.Fault("spasm", 0.3, magnitude=3.0, rise_s=0.05)
+    diagram, loop = build_diagram(scenario, fault=fault, logs=("state", "interaction_estimate"))
+    simulator = Simulator(diagram)
+    x0, xdot0, _ = scenario.desired_trajectory().evaluate(0.0)
+    loop.set_initial_state(simulator.get_mutable_context(), x0, xdot0)
+    explicit_integrator(simulator, scenario.plant.time_step_s, scenario.plant.integrator_accuracy)
+    simulator.AdvanceTo(scenario.duration_s)
+    log = loop.loggers["interaction_estimate"].FindLog(simulator.get_context())
+    t, estimate = log.sample_times(), log.data().T
+    truth = -np.array([faults.added_moment(fault, ti) for ti in t])  # F = -m
+    before, settled = t < 0.3, t > 0.3 + 0.05 + 10 * 0.02  # ten time constants past the rise
+    np.testing.assert_allclose(estimate[before], 0.0, atol=1e-3)
+    np.testing.assert_allclose(estimate[settled], truth[settled], atol=2e-3)
+    assert not loop.supervisor.events(simulator.get_context())  # below the limit: no stop
+
+
+def test_a_spasm_is_detected_from_the_torque_residual_without_the_rlpm():
+    spasm = faults.Fault("spasm", 0.3, magnitude=6.0, rise_s=0.05)
+    outcome = matrix_runs.run_fault("nominal", spasm, after_fault_s=0.3, controller="pc_none")
+    assert outcome.first_cause == safety.INTERACTION
+    assert outcome.detection_delay_ms <= 1e3 * matrix_runs.STATED_DETECTION_S["spasm"]
+    assert outcome.peak_torque_nm <= 12.0 and outcome.finite

@@ -47,7 +47,7 @@ from rspm_drake.errors import ScenarioError
 from rspm_drake.model.params import RobotParams, with_payload
 from rspm_drake.model.signals import noise_amplitudes
 from rspm_drake.simulation.scenario import PLANT_KINDS, Scenario
-from rspm_drake.systems.ankle import AnkleResistance, ResistanceCompensator
+from rspm_drake.systems.ankle import AnkleResistance, InteractionObserver, ResistanceCompensator
 from rspm_drake.systems.controllers import DigitalController
 from rspm_drake.systems.explicit_plant import ExplicitRspmPlant
 from rspm_drake.systems.faults import FaultInjector
@@ -292,7 +292,8 @@ def add_closed_loop(
         Recorded on the handles for the extensions (the ankle's needs all three).
     supervisor : Supervisor, optional
         Put between the summed motor torque and the plant; it reads the measured state, the
-        desired trajectory, the RLPM compensator's resistance estimate (if there is one) and,
+        desired trajectory, the RLPM compensator's resistance estimate (if there is one; else
+        the torque residual of an ``InteractionObserver``) and,
         with ``faults``, the motors' torque and the controller's deadline. The trajectory is
         then played by a ``ProtocolPlayer`` that the supervisor's ``stop`` freezes.
     faults : FaultInjector, optional
@@ -361,6 +362,7 @@ def add_closed_loop(
 
 def _connect_plant_inputs(builder, loop: ClosedLoop, torques, disturbances, moments) -> None:
     plant = loop.plant
+    rlpm = loop.compensator is not None and loop.compensator.mode == "rlpm"
     loop.motor_torque = _summed(builder, torques, "motor_torque")
     if loop.supervisor is not None:
         supervisor = builder.AddSystem(loop.supervisor)
@@ -371,7 +373,7 @@ def _connect_plant_inputs(builder, loop: ClosedLoop, torques, disturbances, mome
         source = loop.trajectory_source
         builder.Connect(source.get_desired_output_port(), supervisor.get_desired_input_port())
         builder.Connect(supervisor.get_stop_output_port(), source.get_stop_input_port())
-        if loop.compensator is not None and loop.compensator.mode == "rlpm":
+        if rlpm:
             builder.Connect(
                 loop.compensator.get_resistance_estimate_output_port(),
                 supervisor.get_interaction_input_port(),
@@ -395,6 +397,8 @@ def _connect_plant_inputs(builder, loop: ClosedLoop, torques, disturbances, mome
                 loop.faults.get_deadline_met_output_port(),
                 loop.supervisor.get_deadline_met_input_port(),
             )
+    if loop.supervisor is not None and not rlpm:
+        _add_interaction_observer(builder, loop)
     if loop.supervisor is not None:  # the fail-safe brakes, engaged as the supervisor says
         brakes = builder.AddSystem(MotorBrakes(loop.supervisor.shaper.period_s))
         builder.Connect(loop.motor_torque, brakes.get_torque_input_port())
@@ -410,6 +414,27 @@ def _connect_plant_inputs(builder, loop: ClosedLoop, torques, disturbances, mome
     if moments:
         loop.platform_moment = _summed(builder, moments, "platform_moment_sum")
         builder.Connect(loop.platform_moment, plant.get_platform_moment_input_port())
+
+
+def _add_interaction_observer(builder: DiagramBuilder, loop: ClosedLoop) -> None:
+    """Without the RLPM's estimate, the supervisor's interaction check reads the torque
+    residual: an ``InteractionObserver`` on the measured state and the motors' torque (after
+    the limit and any motor fault: what the drives' current sensing reports), with the
+    controller's model and the scenario's observer gain (the ankle's, else 50/s)."""
+    scenario = loop.scenario
+    gain = 50.0 if scenario is None or scenario.ankle is None else scenario.ankle.observer_gain
+    model = loop.model if loop.model is not None else loop.robot
+    if model is None:
+        return  # a loop without a description of the robot: no residual to compute
+    observer = builder.AddSystem(InteractionObserver(model, gain, loop.supervisor.shaper.period_s))
+    observer.set_name("interaction_observer")
+    builder.Connect(loop.measured_state, observer.get_state_input_port())
+    builder.Connect(loop.motor_torque, observer.get_tau_applied_input_port())
+    builder.Connect(
+        observer.get_resistance_estimate_output_port(),
+        loop.supervisor.get_interaction_input_port(),
+    )
+    loop.extension_logs["interaction_estimate"] = observer.get_resistance_estimate_output_port()
 
 
 def _summed(builder: DiagramBuilder, ports: Sequence[OutputPort], name: str) -> OutputPort:

@@ -60,13 +60,16 @@ NOT_IN_CSV = {"csv": False}
 LOGS = ("state", "supervised_tau", "desired", "ankle_resistance")
 
 
-def protocol_scenario(model: str, protocol: ProtocolConfig | None = None) -> Scenario:
+def protocol_scenario(
+    model: str, protocol: ProtocolConfig | None = None, controller: str = "pc_rlpm"
+) -> Scenario:
     """The matrix's closed loop for ``model`` ("nominal" or "upper_bound"): Table V case 1's
-    PC + RLPM on the explicit plant, the exercise ``protocol`` (default: the matrix's), the
-    supervisor on."""
+    ``controller`` (default PC + RLPM; "pc_none" leaves the supervisor the torque residual
+    for the interaction check) on the explicit plant, the exercise ``protocol`` (default: the
+    matrix's), the supervisor on."""
     if model not in MODELS:
         raise ValueError(f"model = {model!r} is not valid; expected one of {list(MODELS)}")
-    base = load_scenario(paper_scenario_path(MODELS[model]), "pc_rlpm").with_plant("explicit")
+    base = load_scenario(paper_scenario_path(MODELS[model]), controller).with_plant("explicit")
     protocol = protocol or ProtocolConfig(kind="rom_exercise", repetitions=1, start_fraction=0.7)
     return base.replace(
         trajectory=None,
@@ -107,9 +110,11 @@ def run_fault(
     fault: faults.Fault | None,
     after_fault_s: float = AFTER_FAULT_S,
     protocol: ProtocolConfig | None = None,
+    controller: str = "pc_rlpm",
 ) -> FaultOutcome:
-    """Simulate one run of the matrix and judge it."""
-    scenario = protocol_scenario(model, protocol)
+    """Simulate one run of the matrix (``controller`` of ``protocol_scenario``) and judge
+    it."""
+    scenario = protocol_scenario(model, protocol, controller)
     if fault is not None:
         scenario = scenario.replace(duration_s=fault.time_s + after_fault_s)
     diagram, loop = build_diagram(scenario, fault=fault, logs=LOGS)

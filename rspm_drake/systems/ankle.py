@@ -1,4 +1,5 @@
-"""LeafSystems of the ankle: the actual resistance (hysteresis) and the LPM/RLPM compensator."""
+"""LeafSystems of the ankle: the actual resistance (hysteresis), the LPM/RLPM compensator and
+the interaction observer (the torque residual)."""
 
 from __future__ import annotations
 
@@ -186,4 +187,83 @@ class ResistanceCompensator(LeafSystem):
             estimate = predicted - np.linalg.solve(terms.moment_map, xi)
         discrete_state.get_mutable_vector(self._discrete).SetFromVector(
             np.concatenate([tau, xi, integral, momentum0, [1.0], estimate])
+        )
+
+
+class InteractionObserver(LeafSystem):
+    """The resistance the patient puts up, from the torque residual alone (no ankle model).
+
+    .. pydrake_system::
+
+        name: InteractionObserver
+        input_ports:
+        - state
+        - tau_applied
+        output_ports:
+        - resistance_estimate
+
+    The generalized-momentum observer of Eq. (60) (``observer_update``) on the plant's
+    H xddot + C xdot + G = tau + J_a^-T m with no predicted term: its xi_e tracks the
+    external torque J_a^-T m with the time constant 1/K, so the moment the robot must supply
+    against is F = -m ≈ -J_a^T xi_e (model error shows up in it too). ``state``: the
+    measured (x, xdot); ``tau_applied``: the motors' torque over the last tick (3; N·m).
+    ``resistance_estimate``: F (3; N·m, world frame), the quantity of the RLPM
+    compensator's output of that name, held between ticks. Discrete state: [integral (3),
+    momentum0 (3), xi (3), started (1), F (3)].
+
+    Parameters
+    ----------
+    model : RobotParams
+        The controller's description of the robot.
+    gain : float
+        K (times I), 1/s.
+    period_s : float
+        The tick, s.
+    """
+
+    def __init__(self, model: RobotParams, gain: float = 50.0, period_s: float = 1e-3):
+        super().__init__()
+        if not (np.isfinite(gain) and gain > 0.0):
+            raise ParameterError(f"observer gain K = {gain} is not valid; expected > 0")
+        if not (np.isfinite(period_s) and period_s > 0.0):
+            raise ParameterError(f"period_s = {period_s} is not valid; expected > 0")
+        self.model, self.gain, self.period_s = model, gain * np.eye(3), period_s
+        self._state_in = self.DeclareVectorInputPort("state", 6)
+        self._tau_in = self.DeclareVectorInputPort("tau_applied", 3)
+        self._discrete = self.DeclareDiscreteState(BasicVector(np.zeros(13)))
+        declare_sampling(self, period_s, self._update)
+        self._estimate_out = self.DeclareVectorOutputPort(
+            "resistance_estimate",
+            3,
+            lambda c, out: out.SetFromVector(c.get_discrete_state(self._discrete).value()[10:13]),
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+
+    def get_state_input_port(self):
+        return self._state_in
+
+    def get_tau_applied_input_port(self):
+        return self._tau_in
+
+    def get_resistance_estimate_output_port(self):
+        return self._estimate_out
+
+    def _update(self, context, discrete_state):
+        old = context.get_discrete_state(self._discrete).value()
+        measured = self._state_in.Eval(context)
+        tau = self._tau_in.Eval(context)
+        if not (np.isfinite(measured).all() and np.isfinite(tau).all()):
+            return  # a faulty reading: nothing new to estimate
+        terms = dynamics_terms(self.model, measured[:3], measured[3:])
+        integral, momentum0, xi = old[0:3], old[3:6], old[6:9]
+        if not old[9]:  # first tick: no torque history yet, only the initial momentum
+            momentum0 = terms.H @ measured[3:]
+        else:
+            observer = observer_update(
+                ObserverState(integral, momentum0, xi), self.gain, self.period_s, terms, tau
+            )
+            integral, xi = observer.integral, observer.xi
+        estimate = -np.linalg.solve(terms.moment_map, xi)
+        discrete_state.get_mutable_vector(self._discrete).SetFromVector(
+            np.concatenate([integral, momentum0, xi, [1.0], estimate])
         )

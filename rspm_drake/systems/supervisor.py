@@ -98,7 +98,8 @@ class Supervisor(LeafSystem):
     ``commanded_torque``: the controller's (3; N·m). ``measured_state``: the measured
     (x, xdot) (6; rad, rad/s). ``desired``: (x_d, xdot_d, xddot_d) (9), whose speed tells a
     stuck sensor from a hold. ``interaction``: the estimated moment the ankle resists with (3;
-    N·m, the RLPM observer's), its largest component checked against the patient's limits.
+    N·m, the RLPM observer's, else the torque residual's ``InteractionObserver``), its largest
+    component checked against the patient's limits.
     ``motor_torque_measured``: what the motors gave over the last tick (3; N·m, the drives'
     current sensing). ``deadline_met``: 1 if the controller's last tick met its deadline, else
     0. An optional port left unconnected is not checked. ``torque``: the shaped torque for the
