@@ -27,6 +27,11 @@ class ScenarioError(ValueError):
     """A scenario file field that is missing, unknown or outside its valid range."""
 
 
+class CampaignError(ScenarioError):
+    """A campaign file field that is missing, unknown or outside its valid range (a campaign
+    is a family of scenarios, so this is also a ScenarioError)."""
+
+
 class ProtocolError(ValueError):
     """An exercise protocol that would leave the patient's or the robot's limits."""
 

@@ -290,6 +290,73 @@ class RobotParams:
         return dataclasses.replace(self, **changes)
 
 
+# The controller-model parameters that vary on their own (scenarios.md, per-parameter
+# uncertainty): each body's mass and inertia together, and each kinematic angle but eta_1
+# (the limb placement reference, 0 by definition).
+MODEL_SCALES = (
+    "proximal_inertia",
+    "distal_inertia",
+    "platform_inertia",
+    "alpha1",
+    "alpha2",
+    "gamma",
+    "eta_2",
+    "eta_3",
+)
+INERTIA_SCALES = MODEL_SCALES[:3]
+KINEMATIC_SCALES = MODEL_SCALES[3:]
+
+
+def scaled_parameters(params: RobotParams, **scales: float) -> RobotParams:
+    """``params`` with each body's inertia and each kinematic angle scaled on its own.
+
+    The per-parameter generalisation of :func:`perturbed`: ``perturbed(params, i, k)`` is
+    ``scaled_parameters(params, proximal_inertia=i, distal_inertia=i, platform_inertia=i,
+    alpha1=k, alpha2=k, gamma=k, eta_2=k, eta_3=k)``, to the last bit. Centre-of-mass
+    distances, eta_1 and gravity are kept.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The description to scale (usually the nominal robot).
+    **scales : float
+        Factors by name, each finite and > 0; absent names keep their value (factor 1).
+        ``proximal_inertia``, ``distal_inertia``, ``platform_inertia``: that body's mass and
+        rotational inertia together. ``alpha1``, ``alpha2``, ``gamma`` (Table II) and
+        ``eta_2``, ``eta_3`` (Eq. (1)): that angle.
+
+    Returns
+    -------
+    RobotParams
+        The scaled description (validated).
+
+    Raises
+    ------
+    ParameterError
+        An unknown name, a factor that is not finite and > 0, or a scaled description that
+        is not physical (e.g. an angle at or beyond 180°).
+    """
+    unknown = sorted(set(scales) - set(MODEL_SCALES))
+    if unknown:
+        raise ParameterError(f"unknown scale(s) {unknown}; expected some of {list(MODEL_SCALES)}")
+    for name, value in scales.items():
+        if not (np.isfinite(value) and value > 0.0):
+            raise ParameterError(f"{name} = {value} is not valid; expected a finite value > 0")
+    factor = {name: scales.get(name, 1.0) for name in MODEL_SCALES}
+    eta = np.array(params.eta, dtype=float)
+    eta[1] *= factor["eta_2"]
+    eta[2] *= factor["eta_3"]
+    return params.replace(
+        alpha1=params.alpha1 * factor["alpha1"],
+        alpha2=params.alpha2 * factor["alpha2"],
+        gamma=params.gamma * factor["gamma"],
+        eta=eta,
+        proximal=params.proximal.scaled(factor["proximal_inertia"]),
+        distal=params.distal.scaled(factor["distal_inertia"]),
+        platform=params.platform.scaled(factor["platform_inertia"]),
+    )
+
+
 def perturbed(
     params: RobotParams, inertia_scale: float = 1.0, kinematic_scale: float = 1.0
 ) -> RobotParams:
@@ -297,21 +364,16 @@ def perturbed(
 
     Every mass and inertia is multiplied by ``inertia_scale``; alpha1, alpha2, gamma, eta_2 and
     eta_3 by ``kinematic_scale`` (eta_1 = 0 stays 0). Centre-of-mass distances are kept.
-    Upper bound: (1.30, 1.15); lower bound: (0.70, 0.85).
+    Upper bound: (1.30, 1.15); lower bound: (0.70, 0.85). :func:`scaled_parameters` scales
+    each of them on its own.
     """
     for name, value in (("inertia_scale", inertia_scale), ("kinematic_scale", kinematic_scale)):
         if not (np.isfinite(value) and value > 0.0):
             raise ParameterError(f"{name} = {value} is not valid; expected a finite value > 0")
-    eta = np.array(params.eta, dtype=float)
-    eta[1:] *= kinematic_scale
-    return params.replace(
-        alpha1=params.alpha1 * kinematic_scale,
-        alpha2=params.alpha2 * kinematic_scale,
-        gamma=params.gamma * kinematic_scale,
-        eta=eta,
-        proximal=params.proximal.scaled(inertia_scale),
-        distal=params.distal.scaled(inertia_scale),
-        platform=params.platform.scaled(inertia_scale),
+    return scaled_parameters(
+        params,
+        **dict.fromkeys(INERTIA_SCALES, inertia_scale),
+        **dict.fromkeys(KINEMATIC_SCALES, kinematic_scale),
     )
 
 

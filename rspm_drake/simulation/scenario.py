@@ -40,7 +40,13 @@ from rspm_drake.model import protocols
 from rspm_drake.model.ankle import TABLE_V_CASES, AnkleParams, LinearPredictiveModel
 from rspm_drake.model.dynamics import jacobian_sigma_batch
 from rspm_drake.model.limits import DIRECTIONS, ROBOT_LIMITS_FILE, PatientProfile, RobotLimits
-from rspm_drake.model.params import RobotParams, perturbed
+from rspm_drake.model.params import (
+    INERTIA_SCALES,
+    MODEL_SCALES,
+    RobotParams,
+    perturbed,
+    scaled_parameters,
+)
 from rspm_drake.model.signals import DisturbanceProfile
 from rspm_drake.model.trajectory import AXIS_NAMES, SmoothSinusoid
 
@@ -160,14 +166,52 @@ class PlantConfig(_Section):
 
 @dataclass(frozen=True)
 class ModelConfig(_Section):
-    """The controller's model: ``perturbed(robot, inertia_scale, kinematic_scale)``."""
+    """The controller's model: ``perturbed(robot, inertia_scale, kinematic_scale)``, each
+    body and each kinematic angle then scaled on its own by its ``*_scale`` field
+    (``scaled_parameters``; Monte Carlo campaigns vary them one by one)."""
 
     inertia_scale: float = 1.0  # every mass and inertia x this (upper 1.30, lower 0.70)
     kinematic_scale: float = 1.0  # alpha1, alpha2, gamma, eta_2, eta_3 x this (1.15 / 0.85)
+    # Per parameter, on top of the two above (1: as they say): a body's mass and inertia x
+    # <body>_inertia_scale, an angle x <angle>_scale.
+    proximal_inertia_scale: float = 1.0
+    distal_inertia_scale: float = 1.0
+    platform_inertia_scale: float = 1.0
+    alpha1_scale: float = 1.0
+    alpha2_scale: float = 1.0
+    gamma_scale: float = 1.0
+    eta_2_scale: float = 1.0
+    eta_3_scale: float = 1.0
 
     @classmethod
     def _parse(cls, key, value, where):
         return _number(value, where, minimum=0.0)
+
+    def scales(self) -> dict[str, float]:
+        """The factor of each parameter of ``MODEL_SCALES`` on the plant's robot.
+
+        Returns
+        -------
+        dict
+            ``scaled_parameters`` keyword -> factor: the common scale times the parameter's.
+        """
+        return {
+            name: (self.inertia_scale if name in INERTIA_SCALES else self.kinematic_scale)
+            * getattr(self, f"{name}_scale")
+            for name in MODEL_SCALES
+        }
+
+    def is_uniform(self) -> bool:
+        """True when every per-parameter scale is 1 (the model is ``perturbed``'s)."""
+        return all(getattr(self, f"{name}_scale") == 1.0 for name in MODEL_SCALES)
+
+    def to_dict(self) -> dict:
+        """The section as a mapping; per-parameter scales of 1 are left out."""
+        out = super().to_dict()
+        for name in MODEL_SCALES:
+            if out[f"{name}_scale"] == 1.0:
+                del out[f"{name}_scale"]
+        return out
 
 
 @dataclass(frozen=True)
@@ -608,9 +652,12 @@ class Scenario:
         )
 
     def controller_model(self, robot: RobotParams | None = None) -> RobotParams:
-        """The controller's model: perturbed(robot, inertia_scale, kinematic_scale)."""
+        """The controller's model: perturbed(robot, inertia_scale, kinematic_scale), with the
+        model section's per-parameter scales (``scaled_parameters``) when it has any."""
         robot = self.robot() if robot is None else robot
-        return perturbed(robot, self.model.inertia_scale, self.model.kinematic_scale)
+        if self.model.is_uniform():
+            return perturbed(robot, self.model.inertia_scale, self.model.kinematic_scale)
+        return scaled_parameters(robot, **self.model.scales())
 
     def gains(self):
         return self.controller.build_gains(f"controller ({self.controller.name})")
