@@ -9,10 +9,9 @@ import numpy as np
 from rspm_drake.control.common import (
     Desired,
     GainLike,
-    computed_torque,
+    compiled_acceleration,
+    compiled_tick,
     gain_matrix,
-    model_terms,
-    tracking_errors,
 )
 from rspm_drake.control.feedback import LinearFeedback, feedback_by_differences
 from rspm_drake.control.state import NoState, StateLayout
@@ -40,17 +39,16 @@ def ctc_acceleration(gains, x, xdot, desired: Desired, state=None) -> np.ndarray
     ``state`` is unused (CTC is stateless); every law's acceleration takes it, so that the
     registry can call them alike.
     """
-    e, edot = tracking_errors(x, xdot, desired)
-    return desired.xddot + gains.kd @ edot + gains.kp @ e
+    return compiled_acceleration("ctc", gains, x, xdot, desired, state)
 
 
 def ctc_law(model, gains: CtcGains, x, xdot, desired: Desired, state, period_s):
     """Computed-torque control: tau = Ĥ (xddot_d + Kd edot + Kp e) + Ĉ xdot + Ĝ.
 
-    Stateless: ``state`` is empty and returned as is.
+    Stateless: ``state`` is empty and returned as is (the compiled tick,
+    ``kernels.law_tick``).
     """
-    terms = model_terms(model, x, xdot)
-    return computed_torque(terms, ctc_acceleration(gains, x, xdot, desired)), state
+    return compiled_tick("ctc", model, gains, x, xdot, desired, state, period_s)
 
 
 def ctc_feedback(gains: CtcGains) -> LinearFeedback:

@@ -17,12 +17,12 @@ from scipy.linalg import solve_continuous_lyapunov
 from rspm_drake.control.common import (
     Desired,
     GainLike,
-    computed_torque,
+    compiled_acceleration,
+    compiled_adaptation,
+    compiled_tick,
     gain_matrix,
-    model_terms,
     tracking_errors,
 )
-from rspm_drake.control.ctc import ctc_acceleration
 from rspm_drake.control.feedback import LinearFeedback, feedback_by_differences
 from rspm_drake.control.state import StateLayout, motor_field
 from rspm_drake.errors import ParameterError, positive_number
@@ -186,14 +186,14 @@ def pc_adaptation_rate(gains: PcGains, h) -> np.ndarray:
 def pc_acceleration_and_rate(
     gains: PcGains, x, xdot, desired: Desired, state
 ) -> tuple[np.ndarray, np.ndarray]:
-    """a_r of Eq. (37) and etâdot of Eq. (54) at one measured state, from one evaluation of
-    the backstepping errors: a_r = xddot_d + Kd edot + Kp e + delta_a, with the estimate etâ
-    of ``state`` (:data:`PC_STATE`) and delta_a of ``gains.variant`` (:func:`pc_delta_a`);
-    etâdot = 2 G_a h (rad/s², rad/s³)."""
-    h = backstepping_errors(gains, x, xdot, desired).h
-    eta_hat = PC_STATE.unpack(state).eta_hat
-    acceleration = ctc_acceleration(gains, x, xdot, desired) + pc_delta_a(gains, h, eta_hat)
-    return acceleration, pc_adaptation_rate(gains, h)
+    """a_r of Eq. (37) and etâdot of Eq. (54) at one measured state: a_r = xddot_d
+    + Kd edot + Kp e + delta_a, with the estimate etâ of ``state`` (:data:`PC_STATE`) and
+    delta_a of ``gains.variant`` (:func:`pc_delta_a`); etâdot = 2 G_a h (rad/s², rad/s³)
+    (compiled: ``kernels.law_acceleration`` and ``kernels.law_adaptation``)."""
+    return (
+        compiled_acceleration("pc", gains, x, xdot, desired, state),
+        compiled_adaptation(gains, x, xdot, desired, state),
+    )
 
 
 def pc_acceleration(gains: PcGains, x, xdot, desired: Desired, state) -> np.ndarray:
@@ -211,10 +211,8 @@ def pc_adaptation(gains: PcGains, x, xdot, desired: Desired, state) -> np.ndarra
 def pc_law(model, gains: PcGains, x, xdot, desired: Desired, state, period_s):
     """The proposed controller (the module docstring): tau = Ĥ a_r + Ĉ xdot + Ĝ, and etâ
     (``state``) integrated by forward Euler over one period: etâ_{k+1} = etâ_k + T · 2 G_a h_k
-    (both from :func:`pc_acceleration_and_rate`)."""
-    terms = model_terms(model, x, xdot)
-    acceleration, rate = pc_acceleration_and_rate(gains, x, xdot, desired, state)
-    return computed_torque(terms, acceleration), state + period_s * rate
+    (the compiled tick, ``kernels.law_tick``)."""
+    return compiled_tick("pc", model, gains, x, xdot, desired, state, period_s)
 
 
 def pc_feedback(gains: PcGains) -> LinearFeedback:

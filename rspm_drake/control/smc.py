@@ -11,11 +11,9 @@ import numpy as np
 from rspm_drake.control.common import (
     Desired,
     GainLike,
-    computed_torque,
+    compiled_acceleration,
+    compiled_tick,
     gain_matrix,
-    model_terms,
-    saturation,
-    tracking_errors,
 )
 from rspm_drake.control.feedback import LinearFeedback, feedback_by_differences
 from rspm_drake.control.state import NoState, StateLayout
@@ -72,23 +70,16 @@ def smc_acceleration(gains: SmcGains, x, xdot, desired: Desired, state=None) -> 
 
     ``state`` is unused (SMC is stateless; SMC + TDE has a history, which its u ignores).
     """
-    e, edot = tracking_errors(x, xdot, desired)
-    sigma = gains.surface @ e + edot
-    return (
-        desired.xddot
-        + gains.kd @ edot
-        + gains.kp @ e
-        + gains.switching @ saturation(sigma / gains.boundary_layer)
-    )
+    return compiled_acceleration("smc", gains, x, xdot, desired, None)
 
 
 def smc_law(model, gains: SmcGains, x, xdot, desired: Desired, state, period_s):
     """Sliding-mode control: the CTC law with a boundary-layer switching term in the bracket.
 
-    Stateless: ``state`` is empty and returned as is.
+    Stateless: ``state`` is empty and returned as is (the compiled tick,
+    ``kernels.law_tick``).
     """
-    terms = model_terms(model, x, xdot)
-    return computed_torque(terms, smc_acceleration(gains, x, xdot, desired)), state
+    return compiled_tick("smc", model, gains, x, xdot, desired, state, period_s)
 
 
 def smc_feedback(gains: SmcGains) -> LinearFeedback:

@@ -14,8 +14,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rspm_drake.control.common import Desired, GainLike, model_terms
-from rspm_drake.control.smc import SmcGains, smc_acceleration
+from rspm_drake.control.common import Desired, GainLike, compiled_tick
+from rspm_drake.control.smc import SmcGains
 from rspm_drake.control.state import (
     StateLayout,
     matrix_field,
@@ -83,20 +83,10 @@ def smc_tde_law(model, gains: SmcTdeGains, x, xdot, desired: Desired, state, per
 
     xddot(t-L) is :func:`backward_difference` of the measured rate. On the first tick there
     is no history and the delayed term is the model's own Ĉ xdot + Ĝ. ``state`` is the flat
-    vector of :data:`TDE_STATE` (:class:`TdeState`).
+    vector of :data:`TDE_STATE` (:class:`TdeState`); the compiled tick,
+    ``kernels.law_tick``, keeps (tau, xdot, x, 1, Ĥ(x)) in it for the next.
     """
-    x = np.asarray(x, dtype=float)
-    xdot = np.asarray(xdot, dtype=float)
-    terms = model_terms(model, x, xdot)
-    u = smc_acceleration(gains, x, xdot, desired)
-    previous = TDE_STATE.unpack(state)
-    if previous.started > 0.5:
-        xddot_prev = backward_difference(xdot, previous.xdot_prev, period_s)
-        delayed = previous.tau_prev - previous.H_prev @ xddot_prev
-    else:
-        delayed = terms.C_xdot + terms.G
-    tau = terms.H @ u + delayed
-    return tau, TDE_STATE.pack(TdeState(tau, xdot, x, 1.0, terms.H))
+    return compiled_tick("smc_tde", model, gains, x, xdot, desired, state, period_s)
 
 
 def held_model_acceleration(u, a_prev, xdot, xdot_prev, period_s: float) -> np.ndarray:
