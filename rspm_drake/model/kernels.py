@@ -459,14 +459,20 @@ def accelerations(p, x, xd, tau, moment, xdd_out):
     J_a^-T = J_sigma^-T E^T. Returns (status, limb) like ``dynamics_into``; NaN where H is
     singular.
     """
+    return accelerations_jacobian(p, x, xd, tau, moment, xdd_out, np.empty((3, 3)))
+
+
+@_jit
+def accelerations_jacobian(p, x, xd, tau, moment, xdd_out, js_out):
+    """``accelerations``, and J_sigma at x into ``js_out`` (for a conditioning check)."""
     h, c, g = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
-    js, jsd = np.empty((3, 3)), np.empty((3, 3))
-    status, limb_index = dynamics_into(p, x, xd, h, c, g, js, jsd)
+    jsd = np.empty((3, 3))
+    status, limb_index = dynamics_into(p, x, xd, h, c, g, js_out, jsd)
     if status != OK:
         return status, limb_index
     _, e_cols, _, _ = euler_terms(x, xd)
     e_t_moment = (dot(e_cols[0], moment), dot(e_cols[1], moment), dot(e_cols[2], moment))
-    js_inv_cols = inverse_columns(js)  # row r of J_sigma^-T is column r of J_sigma^-1
+    js_inv_cols = inverse_columns(js_out)  # row r of J_sigma^-T is column r of J_sigma^-1
     h_inv_cols = inverse_columns(h)
     rhs = np.empty(3)
     for r in range(3):

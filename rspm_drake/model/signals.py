@@ -36,13 +36,23 @@ class UniformNoiseSequence:
     def sample(self, index: int) -> np.ndarray:
         """The noise vector of sample ``index`` (>= 0)."""
         block, offset = divmod(int(index), NOISE_BLOCK)
+        return self._block(block)[offset]
+
+    def samples(self, count: int) -> np.ndarray:
+        """The noise vectors of samples 0 .. count - 1, (count, n): ``sample(k)`` for each k,
+        from the same blocks."""
+        blocks = -(-int(count) // NOISE_BLOCK)
+        stacked = np.concatenate([self._block(b) for b in range(blocks)]) if blocks else None
+        return np.zeros((0, self.amplitude.size)) if stacked is None else stacked[:count]
+
+    def _block(self, block: int) -> np.ndarray:
         values = self._blocks.get(block)
         if values is None:
             rng = np.random.default_rng([self.seed, block])
             values = rng.uniform(-1.0, 1.0, size=(NOISE_BLOCK, self.amplitude.size))
             values *= self.amplitude
             self._blocks[block] = values
-        return values[offset]
+        return values
 
 
 def noise_amplitudes(trajectory: SmoothSinusoid, percent_of_peak: float) -> np.ndarray:

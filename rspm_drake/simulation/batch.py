@@ -1,0 +1,244 @@
+"""The batch engine: a scenario's closed loop compiled (numba), many samples in one process.
+
+The explicit plant H xddot + C xdot + G = tau + d (Eq. (35), rspm-model.md §5) integrated by
+classical Runge-Kutta with ``substeps`` fixed steps per control period, the digital
+controller ticking every period with a zero-order hold (the law's compiled tick,
+``rspm_drake.control.kernels.law_tick``, the same kernel the Drake LeafSystem runs), the
+measured state with the scenario's seeded noise (``UniformNoiseSequence``, sample k at tick
+k, as ``MeasurementNoise``), the joint-space disturbance (``DisturbanceProfile.evaluate`` at
+the Runge-Kutta stage times) and the motors' torque limit. Nothing is re-implemented: the
+signals are evaluated by their own numpy code into arrays before the compiled loop runs.
+
+The run stops like a diagram run (``simulation.run``): at the first sample outside the
+operating box, past the error limit, non-finite, unreachable for the plant or the
+controller's model, or with cond(J_sigma) above the limit; the stopping sample is kept and the
+verdict says why, in the same words.
+
+Differences from the diagram engine, by design: the ticks are at t_k = k T (the diagram's
+run 1 us before, ``controllers.SAMPLE_LEAD_S``), and the integrator is fixed-step RK4 (the
+diagram's is error-controlled); ``benchmarks/bench_batch.py`` measures both differences.
+Not supported yet: the ankle (resistance, LPM/RLPM), the supervisor, faults, protocols with a
+supervisor, and the prototype plant: :func:`check_batchable` names what a scenario needs.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+
+from rspm_drake.control import kernels as law_kernels
+from rspm_drake.control.common import packed_gains
+from rspm_drake.control.laws import get_law
+from rspm_drake.errors import ScenarioError
+from rspm_drake.model import kernels as model_kernels
+from rspm_drake.model.signals import UniformNoiseSequence, noise_amplitudes
+from rspm_drake.simulation.metrics import StabilityVerdict, first_violation, tracking_metrics
+from rspm_drake.simulation.result import RunResult
+from rspm_drake.simulation.scenario import Scenario
+
+__all__ = ["DEFAULT_SUBSTEPS", "check_batchable", "simulate_batch"]
+
+DEFAULT_SUBSTEPS = 1  # RK4 steps per control period (the error is measured by the benchmark)
+
+# why the compiled loop stopped
+RAN_TO_END, OUT_OF_LIMITS, PLANT_UNREACHABLE, MODEL_UNREACHABLE, BAD_CONDITIONING = range(5)
+
+_jit = njit(cache=True, error_model="numpy", nogil=True)
+
+
+@_jit
+def _stage(p, x, v, tau, disturbance, moment, acceleration, jacobian):
+    total = np.empty(3)
+    for k in range(3):
+        total[k] = tau[k] + disturbance[k]
+    status, _ = model_kernels.accelerations_jacobian(p, x, v, total, moment, acceleration, jacobian)
+    return status
+
+
+@_jit
+def _condition(jacobian) -> float:
+    """cond_2(J) = sqrt(λ_max / λ_min) of JᵀJ (what ``np.linalg.cond`` gives)."""
+    squares = np.linalg.eigvalsh(jacobian.T @ jacobian)
+    return math.sqrt(squares[2] / squares[0]) if squares[0] > 0.0 else np.inf
+
+
+@_jit
+def _run(kind, p_plant, p_model, gains, desired, noise, disturbance, period_s, substeps,
+         torque_limit, box_rad, max_error_rad, cond_limit, x0, xdot0, state0,
+         x_out, xdot_out, tau_out):  # fmt: skip
+    """The compiled loop (module docstring). Returns (samples written, why it stopped)."""
+    n = desired.shape[0]  # samples at t_k = k T, k = 0 .. n - 1
+    h = period_s / substeps
+    x, v = x0.copy(), xdot0.copy()
+    state, new_state = state0.copy(), state0.copy()
+    tau = np.zeros(3)
+    moment = np.zeros(3)
+    measured_x, measured_v = np.empty(3), np.empty(3)
+    k1x, k1v, k2x, k2v = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    k3x, k3v, k4x, k4v = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    xs, vs = np.empty(3), np.empty(3)
+    jacobian, scratch = np.empty((3, 3)), np.empty((3, 3))
+    for k in range(n):
+        x_out[k], xdot_out[k] = x, v
+        error = 0.0
+        for i in range(3):
+            if not (math.isfinite(x[i]) and math.isfinite(v[i])) or abs(x[i]) > box_rad:
+                tau_out[k] = tau
+                return k + 1, OUT_OF_LIMITS
+            error += (desired[k, i] - x[i]) ** 2
+        if math.sqrt(error) > max_error_rad:
+            tau_out[k] = tau
+            return k + 1, OUT_OF_LIMITS
+        for i in range(3):
+            measured_x[i] = x[i] + noise[k, i]
+            measured_v[i] = v[i] + noise[k, 3 + i]
+        status, _ = law_kernels.law_tick(
+            kind,
+            p_model,
+            gains,
+            measured_x,
+            measured_v,
+            desired[k],
+            state,
+            period_s,
+            tau,
+            new_state,
+        )
+        if status != model_kernels.OK:
+            tau_out[k] = tau
+            return k + 1, MODEL_UNREACHABLE
+        for i in range(3):
+            tau[i] = min(max(tau[i], -torque_limit), torque_limit)
+        state[:] = new_state
+        tau_out[k] = tau
+        if k == n - 1:
+            break
+        for step in range(substeps):
+            j = 2 * (k * substeps + step)  # the disturbance at t, t + h/2, t + h
+            status = _stage(p_plant, x, v, tau, disturbance[j], moment, k1v, jacobian)
+            if status != model_kernels.OK:
+                return k + 1, PLANT_UNREACHABLE
+            if step == 0 and _condition(jacobian) > cond_limit:
+                return k + 1, BAD_CONDITIONING
+            for i in range(3):
+                k1x[i] = v[i]
+                xs[i] = x[i] + 0.5 * h * k1x[i]
+                vs[i] = v[i] + 0.5 * h * k1v[i]
+            status = _stage(p_plant, xs, vs, tau, disturbance[j + 1], moment, k2v, scratch)
+            for i in range(3):
+                k2x[i] = vs[i]
+                xs[i] = x[i] + 0.5 * h * k2x[i]
+                vs[i] = v[i] + 0.5 * h * k2v[i]
+            status |= _stage(p_plant, xs, vs, tau, disturbance[j + 1], moment, k3v, scratch)
+            for i in range(3):
+                k3x[i] = vs[i]
+                xs[i] = x[i] + h * k3x[i]
+                vs[i] = v[i] + h * k3v[i]
+            status |= _stage(p_plant, xs, vs, tau, disturbance[j + 2], moment, k4v, scratch)
+            if status != model_kernels.OK:
+                return k + 1, PLANT_UNREACHABLE
+            for i in range(3):
+                k4x[i] = vs[i]
+                x[i] += h / 6.0 * (k1x[i] + 2.0 * k2x[i] + 2.0 * k3x[i] + k4x[i])
+                v[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+    return n, RAN_TO_END
+
+
+def check_batchable(scenario: Scenario) -> None:
+    """Raise ScenarioError naming what of ``scenario`` the batch engine does not run."""
+    unsupported = []
+    if scenario.ankle is not None:
+        unsupported.append("an ankle section (resistance, LPM/RLPM)")
+    if scenario.supervisor.enabled:
+        unsupported.append("the supervisor")
+    if unsupported:
+        raise ScenarioError(
+            f"scenario {scenario.run_name}: the batch engine does not run "
+            f"{' or '.join(unsupported)} yet; use the diagram engine"
+        )
+
+
+def simulate_batch(
+    scenario: Scenario, *, duration_s: float | None = None, substeps: int = DEFAULT_SUBSTEPS
+) -> RunResult:
+    """Run ``scenario`` (explicit plant; see the module docstring) on the batch engine.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        One controller's run; its plant section's kind is ignored (the explicit plant).
+    duration_s : float, optional
+        Override the scenario's duration.
+    substeps : int
+        RK4 steps per control period (>= 1).
+
+    Returns
+    -------
+    RunResult
+        Like ``simulation.run.simulate``'s (``signals`` empty), ``verdict.stable`` False with
+        the reason when the run stopped early.
+
+    Raises
+    ------
+    ScenarioError
+        What the batch engine does not run (:func:`check_batchable`), or a bad ``substeps``.
+    """
+    check_batchable(scenario)
+    if int(substeps) != substeps or substeps < 1:
+        raise ScenarioError(f"substeps = {substeps!r} is not valid; expected an integer >= 1")
+    if duration_s is not None:
+        scenario = scenario.replace(duration_s=float(duration_s))
+    start = time.perf_counter()
+    robot = scenario.robot()
+    model = scenario.controller_model(robot)
+    period = scenario.controller.period_s
+    n = round(scenario.duration_s / period) + 1
+    t = period * np.arange(n)
+    trajectory = scenario.desired_trajectory()
+    x_d, xdot_d, xddot_d = trajectory.evaluate(t)
+    desired = np.ascontiguousarray(np.hstack([x_d, xdot_d, xddot_d]))
+    noise = np.zeros((n, 6))
+    if scenario.noise.percent_of_peak > 0.0:
+        amplitude = noise_amplitudes(trajectory, scenario.noise.percent_of_peak)
+        noise = np.ascontiguousarray(UniformNoiseSequence(amplitude, scenario.seed).samples(n))
+    stage_times = 0.5 * period / substeps * np.arange(2 * substeps * (n - 1) + 1)
+    disturbance = np.zeros((stage_times.size, 3))
+    if scenario.disturbance.enabled:
+        disturbance = np.ascontiguousarray(scenario.disturbance.build().evaluate(stage_times))
+    limit = scenario.plant.motor_torque_limit_nm
+    limits = scenario.limits
+    kind = scenario.controller.kind
+    x_out, xdot_out, tau_out = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    written, why = _run(
+        law_kernels.KINDS[kind], robot.packed, model.packed,
+        packed_gains(kind, scenario.gains()), desired, noise, disturbance, period,
+        int(substeps), math.inf if limit is None else float(limit),
+        math.radians(limits.operating_box_deg), math.radians(limits.max_error_deg),
+        float(limits.cond_limit), x_d[0].copy(), xdot_d[0].copy(),
+        np.asarray(get_law(kind).initial_state(), dtype=float), x_out, xdot_out, tau_out,
+    )  # fmt: skip
+    t, x, xdot, tau = t[:written], x_out[:written], xdot_out[:written], tau_out[:written]
+    x_d, xdot_d = x_d[:written], xdot_d[:written]
+    reason = _reason(why, t, x, x_d, limits)
+    stable = why == RAN_TO_END
+    metrics = tracking_metrics(t, x, x_d, tau) if t.size >= 2 else None
+    verdict = StabilityVerdict(stable, float(t[-1]) if t.size else 0.0, reason)
+    wall = time.perf_counter() - start
+    return RunResult(scenario, t, x, xdot, x_d, xdot_d, tau, verdict, metrics, {}, wall)
+
+
+def _reason(why: int, t, x, x_d, limits) -> str:
+    """The diagram engine's words for why a run stopped ("" when it ran to its end)."""
+    if why == RAN_TO_END:
+        return ""
+    time_s = float(t[-1])
+    if why == OUT_OF_LIMITS:
+        found = first_violation(t, x, x_d, limits.operating_box_deg, limits.max_error_deg)
+        return found[1] if found is not None else f"stopped at t = {time_s:.3f} s"
+    if why == BAD_CONDITIONING:
+        return f"near a singularity at t = {time_s:.3f} s: cond(J_sigma) > {limits.cond_limit:g}"
+    which = "the plant" if why == PLANT_UNREACHABLE else "the controller's model"
+    return f"stopped at t = {time_s:.3f} s: the orientation is unreachable for {which}"

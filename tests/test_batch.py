@@ -1,0 +1,66 @@
+"""The batch engine (simulation/batch.py) against the diagram engine: the same runs, the same
+verdicts, max ‖e‖ within 1e-3 deg; its inputs are the diagram's own signals."""
+
+import numpy as np
+import pytest
+
+from rspm_drake.errors import ScenarioError
+from rspm_drake.model.signals import UniformNoiseSequence
+from rspm_drake.simulation.batch import simulate_batch
+from rspm_drake.simulation.run import simulate
+from rspm_drake.simulation.scenario import load_scenario, paper_scenario_path
+
+AGREEMENT_DEG = 1e-3  # the engines' largest allowed difference in max ‖e‖
+
+
+def _error_deg(result) -> np.ndarray:
+    return np.degrees(np.linalg.norm(result.x_d - result.x, axis=1))
+
+
+@pytest.mark.parametrize(
+    ("file", "controller", "duration_s"),
+    [
+        ("upper_bound", "ctc", 2.0),
+        ("upper_bound", "smc", 2.0),
+        ("upper_bound", "smc_tde", 2.0),
+        ("upper_bound", "pc", 2.0),
+        ("upper_bound", "pc_literal", 1.0),  # diverges at 0.59 s
+        ("disturbance", "pc", 3.5),  # through the first disturbance pulse at 3 s
+    ],
+)
+def test_batch_engine_agrees_with_the_diagram(file, controller, duration_s):
+    scenario = load_scenario(paper_scenario_path(file), controller)
+    diagram = simulate(scenario, duration_s=duration_s, plant="explicit", progress=False)
+    batch = simulate_batch(scenario, duration_s=duration_s)
+    assert batch.stable == diagram.stable
+    assert batch.verdict.reason == diagram.verdict.reason
+    np.testing.assert_allclose(batch.t, diagram.t, atol=1e-12)
+    assert abs(_error_deg(batch).max() - _error_deg(diagram).max()) <= AGREEMENT_DEG
+    np.testing.assert_allclose(batch.x, diagram.x, atol=np.radians(AGREEMENT_DEG))
+    if diagram.stable:  # the metrics of scenarios.md, computed by the same function
+        assert batch.metrics.max_error_deg == pytest.approx(
+            diagram.metrics.max_error_deg, abs=AGREEMENT_DEG
+        )
+
+
+def test_more_substeps_change_the_run_by_less_than_the_agreement():
+    scenario = load_scenario(paper_scenario_path("upper_bound"), "pc")
+    coarse = simulate_batch(scenario, duration_s=2.0, substeps=1)
+    fine = simulate_batch(scenario, duration_s=2.0, substeps=8)
+    assert np.degrees(np.abs(coarse.x - fine.x).max()) < 1e-5
+
+
+def test_noise_samples_are_the_sequence_of_single_samples():
+    noise = UniformNoiseSequence(np.arange(1.0, 7.0), seed=3)
+    block = noise.samples(5000)  # across a block boundary
+    for k in (0, 1, 4095, 4096, 4999):
+        np.testing.assert_array_equal(block[k], UniformNoiseSequence(noise.amplitude, 3).sample(k))
+
+
+def test_what_the_batch_engine_cannot_run_is_named():
+    ankle = load_scenario(paper_scenario_path("ankle_case1"), "pc_rlpm")
+    with pytest.raises(ScenarioError, match=r"ankle_case1/pc_rlpm.*ankle section"):
+        simulate_batch(ankle, duration_s=0.1)
+    scenario = load_scenario(paper_scenario_path("ideal"), "ctc")
+    with pytest.raises(ScenarioError, match="substeps = 0"):
+        simulate_batch(scenario, duration_s=0.1, substeps=0)
