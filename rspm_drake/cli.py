@@ -37,6 +37,11 @@ SCRIPTS = {
         "rspm_drake.reports.faults",
         "fault-injection matrix of the safety layer (table, report, figure): rspm faults --out DIR",
     ),
+    "campaign": (
+        "rspm_drake.reports.campaign",
+        "Monte Carlo campaign (batch or diagram engine, Dask) and its report: "
+        "rspm campaign FILE --out DIR",
+    ),
     "animate": ("rspm_drake.reports.animation", "Meshcat HTML animations of the Fig. 18 motions"),
     "workspace": ("rspm_drake.reports.workspace", "workspace map figure and table"),
     "export": (

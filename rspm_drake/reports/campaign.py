@@ -1,0 +1,425 @@
+"""``rspm campaign FILE --out DIR``: run a Monte Carlo campaign and write its report.
+
+The campaign (``rspm_drake.simulation.campaign``) runs on the batch or the diagram engine
+(``rspm_drake.simulation.campaign_run``: Dask, one Parquet file per chunk, resumable); then a
+random subset of its samples (``--check-fraction``, at least ``--check-minimum`` per
+controller) runs again on the diagram engine (explicit plant) and the largest differences are
+reported: the engines must agree to ``AGREEMENT_DEG`` on max ‖e‖ and on the verdict. The
+report (``DIR/report.md``, findings first) gives per controller the distribution of max and
+mean ‖e‖ (p50, p95, p99, max; the empirical CDF in ``DIR/cdf.png``), the probability of
+instability with its 95 % Clopper-Pearson interval, the worst sample (its factors, re-run on
+the Drake prototype to confirm), which factors drive the error (Spearman rank correlations,
+and first-order Sobol indices by SALib's moment-independent delta estimator, valid for any
+design; ``DIR/importance.png``), and the table as ``DIR/samples/*.parquet`` (read with
+``rspm_drake.simulation.campaign_run.load_results``, a pandas DataFrame).
+
+Data flows one way: the run → :func:`cross_check` and :func:`rerun_worst` → :func:`judge`
+(the findings, computed before any prose) → :func:`render_markdown` and the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rspm_drake.io import write_text_atomic
+from rspm_drake.reports.formatting import pyplot, save_png
+from rspm_drake.simulation.batch import simulate_batch
+from rspm_drake.simulation.campaign import CampaignSpec, load_campaign, sample_scenario
+from rspm_drake.simulation.campaign_run import ENGINES, run_campaign
+from rspm_drake.simulation.run import simulate
+
+__all__ = [
+    "AGREEMENT_DEG",
+    "CampaignFindings",
+    "CrossCheck",
+    "Distribution",
+    "Importance",
+    "Instability",
+    "WorstSample",
+    "cross_check",
+    "judge",
+    "main",
+    "render_markdown",
+    "rerun_worst",
+]
+
+AGREEMENT_DEG = 1e-3  # the engines must agree this well on max ‖e‖ (stable runs)
+PERCENTILES = (50, 95, 99)
+
+
+# -- findings -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Distribution:
+    """One metric of one controller over its stable samples (deg)."""
+
+    controller: str
+    metric: str
+    percentiles: tuple[float, ...]  # at PERCENTILES
+    maximum: float
+    stable_samples: int
+
+
+@dataclass(frozen=True)
+class Instability:
+    """Unstable samples of one controller and the 95 % Clopper-Pearson interval."""
+
+    controller: str
+    unstable: int
+    total: int
+    low: float
+    high: float
+
+    @property
+    def probability(self) -> float:
+        return self.unstable / self.total if self.total else math.nan
+
+
+@dataclass(frozen=True)
+class WorstSample:
+    """The sample with the largest max ‖e‖ (an unstable one first), and its prototype run."""
+
+    controller: str
+    sample: int
+    factors: dict
+    max_error_deg: float
+    stable: bool
+    reason: str
+    prototype_max_error_deg: float | None = None
+    prototype_stable: bool | None = None
+
+
+@dataclass(frozen=True)
+class Importance:
+    """How one factor drives one controller's max ‖e‖."""
+
+    controller: str
+    factor: str
+    spearman: float
+    s1: float  # first-order Sobol index (SALib delta estimator), nan if not computed
+    s1_confidence: float
+
+
+@dataclass(frozen=True)
+class CrossCheck:
+    """One sample run on both engines."""
+
+    controller: str
+    sample: int
+    batch_max_deg: float
+    diagram_max_deg: float
+    batch_stable: bool
+    diagram_stable: bool
+
+    @property
+    def difference_deg(self) -> float:
+        return abs(self.batch_max_deg - self.diagram_max_deg)
+
+    @property
+    def agrees(self) -> bool:
+        if self.batch_stable != self.diagram_stable:
+            return False
+        return not self.batch_stable or self.difference_deg <= AGREEMENT_DEG
+
+
+@dataclass(frozen=True)
+class CampaignFindings:
+    """Everything the report says, computed from the table before any words."""
+
+    name: str
+    engine: str
+    rows: int
+    factors: tuple[str, ...]
+    distributions: tuple[Distribution, ...]
+    instability: tuple[Instability, ...]
+    worst: tuple[WorstSample, ...]
+    importance: tuple[Importance, ...]
+    checks: tuple[CrossCheck, ...]
+    wall_s: float
+
+    @property
+    def engines_agree(self) -> bool:
+        return all(check.agrees for check in self.checks)
+
+
+def _distribution(table, controller: str, metric: str) -> Distribution:
+    values = table.loc[(table.controller == controller) & table.stable, metric].to_numpy()
+    if values.size == 0:
+        return Distribution(controller, metric, (math.nan,) * len(PERCENTILES), math.nan, 0)
+    return Distribution(controller, metric,
+                        tuple(float(np.percentile(values, q)) for q in PERCENTILES),
+                        float(values.max()), int(values.size))  # fmt: skip
+
+
+def _instability(table, controller: str) -> Instability:
+    from scipy.stats import binomtest
+
+    rows = table[table.controller == controller]
+    unstable, total = int((~rows.stable).sum()), len(rows)
+    interval = binomtest(unstable, total).proportion_ci(0.95, method="exact")
+    return Instability(controller, unstable, total, float(interval.low), float(interval.high))
+
+
+def _worst(table, controller: str, factors) -> WorstSample:
+    rows = table[table.controller == controller]
+    unstable = rows[~rows.stable]
+    pick = unstable.iloc[0] if len(unstable) else rows.loc[rows.max_error_deg.idxmax()]
+    return WorstSample(controller, int(pick["sample"]),
+                       {name: float(pick[name]) for name in factors},
+                       float(pick.max_error_deg), bool(pick.stable), str(pick.reason))  # fmt: skip
+
+
+def _importance(table, controller: str, factors, seed: int) -> list[Importance]:
+    from scipy.stats import spearmanr
+
+    rows = table[(table.controller == controller) & table.stable]
+    y = rows.max_error_deg.to_numpy()
+    x = rows[list(factors)].to_numpy()
+    found = []
+    s1, confidence = np.full(len(factors), math.nan), np.full(len(factors), math.nan)
+    varying = [j for j in range(len(factors)) if np.ptp(x[:, j]) > 0] if len(y) else []
+    if len(y) >= 20 and varying:
+        from SALib.analyze import delta
+
+        problem = {"num_vars": len(varying), "names": [factors[j] for j in varying],
+                   "bounds": [[x[:, j].min(), x[:, j].max()] for j in varying]}  # fmt: skip
+        result = delta.analyze(problem, x[:, varying], y, seed=seed, num_resamples=20)
+        s1[varying], confidence[varying] = result["S1"], result["S1_conf"]
+    for j, name in enumerate(factors):
+        rho = spearmanr(x[:, j], y).statistic if j in varying and len(y) > 2 else math.nan
+        found.append(Importance(controller, name, float(rho), float(s1[j]), float(confidence[j])))
+    return found
+
+
+def judge(spec: CampaignSpec, table, engine: str, checks=(), worst=None, wall_s=math.nan):
+    """The findings of a campaign's ``table`` (and its cross-checks and worst-sample reruns)."""
+    factors = spec.factor_names
+    controllers = list(spec.controllers)
+    worst = worst if worst is not None else [_worst(table, c, factors) for c in controllers]
+    return CampaignFindings(
+        spec.name, engine, len(table), factors,
+        tuple(_distribution(table, c, m) for c in controllers
+              for m in ("max_error_deg", "mean_error_deg")),
+        tuple(_instability(table, c) for c in controllers),
+        tuple(worst),
+        tuple(i for c in controllers for i in _importance(table, c, factors, spec.seed)),
+        tuple(checks), wall_s,
+    )  # fmt: skip
+
+
+# -- the runs beside the campaign -----------------------------------------------------------------
+def cross_check(
+    spec: CampaignSpec, table, fraction: float, minimum: int, seed: int = 0, workers: int = 1
+):
+    """Re-run a random subset (``fraction`` of each controller's samples, at least
+    ``minimum``) on the diagram engine (explicit plant) and the batch engine, on ``workers``
+    processes."""
+    rng = np.random.default_rng(seed)
+    picked = []
+    for controller in spec.controllers:
+        samples = table.loc[table.controller == controller, "sample"].to_numpy()
+        count = min(samples.size, max(minimum, math.ceil(fraction * samples.size)))
+        chosen = sorted(rng.choice(samples, size=count, replace=False).tolist())
+        picked += [(spec, controller, int(index)) for index in chosen]
+    return _parallel_map(_check_one, picked, workers)
+
+
+def _check_one(item) -> CrossCheck:
+    spec, controller, index = item
+    scenario = sample_scenario(spec, index, controller)
+    batch = simulate_batch(scenario)
+    diagram = simulate(scenario, plant="explicit", progress=False)
+    return CrossCheck(controller, index, _max_error(batch), _max_error(diagram), batch.stable,
+                      diagram.stable)  # fmt: skip
+
+
+def _parallel_map(function, items: list, workers: int) -> list:
+    """``[function(item) for item in items]`` on ``workers`` forked processes (in order)."""
+    if workers <= 1 or len(items) <= 1:
+        return [function(item) for item in items]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    methods = multiprocessing.get_all_start_methods()
+    context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    with ProcessPoolExecutor(min(workers, len(items)), mp_context=context) as pool:
+        return list(pool.map(function, items))
+
+
+def _max_error(result) -> float:
+    return float(np.degrees(np.linalg.norm(result.x_d - result.x, axis=1)).max())
+
+
+def rerun_worst(spec: CampaignSpec, worst: WorstSample) -> WorstSample:
+    """The worst sample re-run on the Drake prototype (closed chains)."""
+    result = simulate(sample_scenario(spec, worst.sample, worst.controller), plant="prototype",
+                      progress=False)  # fmt: skip
+    return dataclasses.replace(worst, prototype_max_error_deg=_max_error(result),
+                               prototype_stable=result.stable)  # fmt: skip
+
+
+def _rerun_one(item) -> WorstSample:
+    return rerun_worst(*item)
+
+
+# -- words and figures ----------------------------------------------------------------------------
+def _f(value, digits: int = 4) -> str:
+    return "–" if value is None or not np.isfinite(value) else f"{value:.{digits}g}"
+
+
+def render_markdown(found: CampaignFindings) -> str:
+    """The report (Markdown), findings first."""
+    agree = "agree" if found.engines_agree else "**DISAGREE**"
+    same = all(c.batch_stable == c.diagram_stable for c in found.checks)
+    worst_check = max((c.difference_deg for c in found.checks if c.batch_stable
+                       and c.diagram_stable), default=math.nan)  # fmt: skip
+    lines = [
+        f"# Campaign {found.name}\n",
+        f"{found.rows} runs on the {found.engine} engine in {found.wall_s:.0f} s; factors: "
+        f"{', '.join(found.factors)}. Cross-check on the diagram engine: {len(found.checks)} "
+        f"samples, the engines {agree} (largest difference in max ‖e‖ {_f(worst_check, 3)}°, "
+        f"required <= {AGREEMENT_DEG:g}°; verdicts "
+        f"{'identical' if same else '**DIFFER**'}).\n",
+        "## Findings\n",
+        "| controller | P(unstable) | 95 % interval | max ‖e‖ p50 / p95 / p99 / max (°) | "
+        "mean ‖e‖ p50 / p95 / p99 / max (°) | worst sample |",
+        "|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    by_metric = {(d.controller, d.metric): d for d in found.distributions}
+    for inst, worst in zip(found.instability, found.worst, strict=True):
+        cells = []
+        for metric in ("max_error_deg", "mean_error_deg"):
+            d = by_metric[(inst.controller, metric)]
+            cells.append(" / ".join(_f(v) for v in (*d.percentiles, d.maximum)))
+        worst_text = f"#{worst.sample}: {_f(worst.max_error_deg)}°" + (
+            "" if worst.stable else f" (unstable: {worst.reason})"
+        )
+        if worst.prototype_max_error_deg is not None:
+            worst_text += (f"; prototype {_f(worst.prototype_max_error_deg)}°"
+                           f"{'' if worst.prototype_stable else ' (unstable)'}")  # fmt: skip
+        lines.append(
+            f"| {inst.controller} | {inst.unstable}/{inst.total} ({100 * inst.probability:.2f} %)"
+            f" | [{100 * inst.low:.2f}, {100 * inst.high:.2f}] % | {cells[0]} | {cells[1]} | "
+            f"{worst_text} |"
+        )
+    lines += ["\n![empirical CDF of max ‖e‖](cdf.png)\n", "## What drives the error\n",
+              "Spearman rank correlation of each factor with max ‖e‖ (stable samples), and "
+              "the first-order Sobol index S1 by SALib's delta estimator (± its 95 % "
+              "bootstrap half-width):\n",
+              "| controller | " + " | ".join(found.factors) + " |",
+              "|---|" + "---|" * len(found.factors)]  # fmt: skip
+    for controller in dict.fromkeys(i.controller for i in found.importance):
+        cells = [f"ρ {_f(i.spearman, 2)}, S1 {_f(i.s1, 2)} ± {_f(i.s1_confidence, 2)}"
+                 for i in found.importance if i.controller == controller]  # fmt: skip
+        lines.append(f"| {controller} | " + " | ".join(cells) + " |")
+    lines += ["\n![factor importance](importance.png)\n", "## Worst samples\n"]
+    for worst in found.worst:
+        factors = ", ".join(f"{k} = {v:.4g}" for k, v in worst.factors.items())
+        lines.append(f"- {worst.controller}, sample {worst.sample}: {factors}")
+    lines += ["\n## Cross-check on the diagram engine\n",
+              "| controller | sample | batch max ‖e‖ (°) | diagram max ‖e‖ (°) | difference (°) | "
+              "verdicts | agree |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for c in found.checks:
+        verdicts = f"{'stable' if c.batch_stable else 'unstable'} / " + (
+            "stable" if c.diagram_stable else "unstable"
+        )
+        lines.append(f"| {c.controller} | {c.sample} | {c.batch_max_deg:.6f} | "
+                     f"{c.diagram_max_deg:.6f} | {c.difference_deg:.2e} | {verdicts} | "
+                     f"{'yes' if c.agrees else '**no**'} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def figures(table, found: CampaignFindings, directory: Path) -> None:
+    """cdf.png (empirical CDF of max ‖e‖ per controller) and importance.png (|ρ| per
+    factor and controller)."""
+    plt = pyplot()
+    figure, ax = plt.subplots(figsize=(6.4, 4.0))
+    for controller in dict.fromkeys(table.controller):
+        values = np.sort(table.loc[(table.controller == controller) & table.stable,
+                                   "max_error_deg"].to_numpy())  # fmt: skip
+        if values.size:
+            ax.step(values, np.arange(1, values.size + 1) / values.size, where="post",
+                    label=controller)  # fmt: skip
+    ax.set_xscale("log")
+    ax.set_xlabel("max ‖e‖ (°)")
+    ax.set_ylabel("share of stable samples")
+    ax.legend()
+    save_png(figure, directory / "cdf.png")
+    figure, ax = plt.subplots(figsize=(6.4, 4.0))
+    controllers = list(dict.fromkeys(i.controller for i in found.importance))
+    width = 0.8 / max(len(controllers), 1)
+    positions = np.arange(len(found.factors))
+    for k, controller in enumerate(controllers):
+        rho = [abs(i.spearman) for i in found.importance if i.controller == controller]
+        ax.bar(positions + k * width, np.nan_to_num(rho), width, label=controller)
+    ax.set_xticks(positions + 0.4 - width / 2, found.factors, rotation=30, ha="right")
+    ax.set_ylabel("|Spearman ρ| with max ‖e‖")
+    ax.legend()
+    save_png(figure, directory / "importance.png")
+
+
+# -- command line ---------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    """The options of ``rspm campaign``."""
+    parser = argparse.ArgumentParser(prog="rspm campaign", description=__doc__.splitlines()[0])
+    parser.add_argument("file", help="campaign YAML (or a shipped campaign's name)")
+    parser.add_argument("--out", required=True, help="the campaign's directory (resumed if it "
+                        "holds this campaign)")  # fmt: skip
+    parser.add_argument("--engine", choices=ENGINES, default="batch")
+    parser.add_argument("--scheduler", default=None,
+                        help="a Dask scheduler's address, or 'inprocess' (default: a local "
+                        "cluster, one worker per core)")  # fmt: skip
+    parser.add_argument("--workers", type=int, default=None, help="local cluster's workers")
+    parser.add_argument("--chunk-size", type=int, default=32)
+    parser.add_argument("--check-fraction", type=float, default=0.01)
+    parser.add_argument("--check-minimum", type=int, default=3)
+    parser.add_argument("--no-prototype", action="store_true",
+                        help="do not re-run the worst samples on the prototype")  # fmt: skip
+    parser.add_argument("--no-progress", action="store_true")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``rspm campaign FILE --out DIR`` (0 on success, 2 on bad input)."""
+    args = build_parser().parse_args(argv)
+    from rspm_drake.simulation.campaign import SHIPPED_CAMPAIGNS, shipped_campaign_path
+
+    try:
+        path = shipped_campaign_path(args.file) if args.file in SHIPPED_CAMPAIGNS else args.file
+        spec = load_campaign(path)
+        start = time.perf_counter()
+        table = run_campaign(spec, args.out, engine=args.engine, scheduler=args.scheduler,
+                             workers=args.workers, chunk_size=args.chunk_size,
+                             progress=not args.no_progress)  # fmt: skip
+        wall = time.perf_counter() - start
+    except (ValueError, FileExistsError) as error:
+        print(f"rspm campaign: error: {error}", file=sys.stderr)
+        return 2
+    workers = args.workers or os.cpu_count() or 1
+    checks = []
+    if args.engine == "batch":
+        checks = cross_check(spec, table, args.check_fraction, args.check_minimum, spec.seed,
+                             workers)  # fmt: skip
+    worst = [_worst(table, c, spec.factor_names) for c in spec.controllers]
+    if not args.no_prototype:
+        worst = _parallel_map(_rerun_one, [(spec, w) for w in worst], workers)
+    found = judge(spec, table, args.engine, checks, worst, wall)
+    out = Path(args.out)
+    write_text_atomic(out / "report.md", render_markdown(found))
+    figures(table, found, out)
+    total = time.perf_counter() - start
+    print(f"campaign {spec.name}: {found.rows} runs in {wall:.0f} s, {total:.0f} s with the "
+          f"cross-check and the prototype reruns; report {out / 'report.md'}")  # fmt: skip
+    return 0 if found.engines_agree else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,100 @@
+"""The campaign report's findings (reports/campaign.py), from tables whose answers are known,
+and ``rspm campaign`` end to end on a small campaign with its diagram cross-check."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rspm_drake.reports import campaign as report
+from rspm_drake.simulation.campaign import campaign_from_dict
+
+SPEC = campaign_from_dict({
+    "name": "known",
+    "description": "a table with known answers",
+    "base": "ideal",
+    "controllers": ["ctc"],
+    "seed": 0,
+    "design": {"kind": "random", "samples": 400},
+    "factors": [
+        {"name": "platform_inertia", "range": [0.7, 1.3], "units": "relative"},
+        {"name": "alpha1", "range": [0.85, 1.15], "units": "relative"},
+    ],
+})  # fmt: skip
+
+
+def _table(unstable: int = 0):
+    rng = np.random.default_rng(0)
+    n = SPEC.sample_count
+    inertia, alpha = rng.uniform(0, 1, n), rng.uniform(0, 1, n)
+    error = 0.1 + inertia**2 + 0.01 * rng.standard_normal(n)  # driven by the inertia only
+    stable = np.ones(n, dtype=bool)
+    stable[:unstable] = False
+    return pd.DataFrame({
+        "sample": np.arange(n), "controller": "ctc", "seed": 0, "platform_inertia": inertia,
+        "alpha1": alpha, "max_error_deg": error, "mean_error_deg": 0.5 * error,
+        "stable": stable, "reason": np.where(stable, "", "diverged"),
+    })  # fmt: skip
+
+
+def test_percentiles_and_worst_sample_are_those_of_the_stable_rows():
+    table = _table(unstable=0)
+    found = report.judge(SPEC, table, "batch")
+    dist = next(d for d in found.distributions if d.metric == "max_error_deg")
+    np.testing.assert_allclose(dist.percentiles,
+                               np.percentile(table.max_error_deg, report.PERCENTILES))  # fmt: skip
+    assert dist.maximum == table.max_error_deg.max()
+    assert found.worst[0].sample == int(table.max_error_deg.idxmax())
+
+
+def test_instability_has_an_exact_interval_and_the_worst_sample_is_an_unstable_one():
+    found = report.judge(SPEC, _table(unstable=4), "batch")
+    inst = found.instability[0]
+    assert (inst.unstable, inst.total) == (4, 400)
+    assert inst.low < 0.01 < inst.high  # Clopper-Pearson holds the observed share
+    assert not found.worst[0].stable and found.worst[0].reason == "diverged"
+
+
+def test_the_driving_factor_is_found():
+    found = report.judge(SPEC, _table(), "batch")
+    by_factor = {i.factor: i for i in found.importance}
+    assert by_factor["platform_inertia"].spearman > 0.95
+    assert abs(by_factor["alpha1"].spearman) < 0.15
+    assert by_factor["platform_inertia"].s1 > 0.8 > by_factor["alpha1"].s1
+
+
+def test_a_disagreeing_cross_check_fails_the_report():
+    agree = report.CrossCheck("ctc", 1, 0.5, 0.5 + 1e-4, True, True)
+    late = report.CrossCheck("ctc", 2, 0.5, 0.5 + 2e-3, True, True)
+    verdict = report.CrossCheck("ctc", 3, 11.0, 11.0, False, True)
+    assert agree.agrees and not late.agrees and not verdict.agrees
+    found = report.judge(SPEC, _table(), "batch", checks=[agree, late])
+    assert not found.engines_agree
+    assert "DISAGREE" in report.render_markdown(found)
+
+
+def test_rspm_campaign_writes_its_report(tmp_path):
+    from pathlib import Path
+
+    import yaml
+
+    data = {
+        "name": "tiny", "description": "tiny", "base": "ideal", "controllers": ["ctc", "pc"],
+        "seed": 1, "duration_s": 0.5, "noise": True,
+        "design": {"kind": "latin_hypercube", "samples": 4},
+        "factors": [{"name": "distal_inertia", "range": [0.7, 1.3], "units": "relative"}],
+    }  # fmt: skip
+    path = Path(tmp_path / "tiny.yaml")
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    code = report.main([str(path), "--out", str(out), "--scheduler", "inprocess",
+                        "--no-prototype", "--no-progress", "--check-minimum", "2"])  # fmt: skip
+    assert code == 0
+    text = (out / "report.md").read_text()
+    assert "the engines agree" in text and (out / "cdf.png").exists()
+    assert text.count("| yes |") == 4  # two cross-checked samples per controller
+
+
+@pytest.mark.parametrize("bad", ["nonexistent.yaml"])
+def test_a_bad_campaign_file_is_an_error_before_anything_runs(tmp_path, bad, capsys):
+    assert report.main([bad, "--out", str(tmp_path / "x"), "--scheduler", "inprocess"]) == 2
+    assert "rspm campaign: error" in capsys.readouterr().err
