@@ -1,5 +1,6 @@
-"""The batch engine (simulation/batch.py) against the diagram engine: the same runs, the same
-verdicts, max ‖e‖ within 1e-3 deg; its inputs are the diagram's own signals."""
+"""The batch engine (simulation/batch.py) against the diagram engine: the same runs (Table IV
+rows, Table V cases with the ankle and its compensation), the same verdicts, max ‖e‖ within
+1e-3 deg; its inputs are the diagram's own signals."""
 
 import numpy as np
 import pytest
@@ -26,6 +27,10 @@ def _error_deg(result) -> np.ndarray:
         ("upper_bound", "pc", 2.0),
         ("upper_bound", "pc_literal", 1.0),  # diverges at 0.59 s
         ("disturbance", "pc", 3.5),  # through the first disturbance pulse at 3 s
+        ("ankle_case1", "pc_none", 2.0),  # the ankle resisting, the foot on the MP
+        ("ankle_case1", "pc_lpm", 2.0),
+        ("ankle_case1", "pc_rlpm", 2.0),
+        ("ankle_case3_uncertain", "pc_rlpm", 2.0),  # the observer with model error and noise
     ],
 )
 def test_batch_engine_agrees_with_the_diagram(file, controller, duration_s):
@@ -58,9 +63,11 @@ def test_noise_samples_are_the_sequence_of_single_samples():
 
 
 def test_what_the_batch_engine_cannot_run_is_named():
-    ankle = load_scenario(paper_scenario_path("ankle_case1"), "pc_rlpm")
-    with pytest.raises(ScenarioError, match=r"ankle_case1/pc_rlpm.*ankle section"):
-        simulate_batch(ankle, duration_s=0.1)
+    from rspm_drake.simulation.scenario import SupervisorConfig
+
     scenario = load_scenario(paper_scenario_path("ideal"), "ctc")
+    supervised = scenario.replace(supervisor=SupervisorConfig(enabled=True))
+    with pytest.raises(ScenarioError, match=r"ideal/ctc.*the supervisor"):
+        simulate_batch(supervised, duration_s=0.1)
     with pytest.raises(ScenarioError, match="substeps = 0"):
         simulate_batch(scenario, duration_s=0.1, substeps=0)

@@ -11,17 +11,19 @@ Sign conventions of the compensation (the paper's are inconsistent, see ``Observ
   the torque that cancels it is -xi_e, so the RLPM adds tau_rl - xi_e (Eq. (69) prints
   +xi_e, which is right only for tau_e defined as tau_r - tau_rl).
 
-Numpy only (layer 1).
+The arithmetic is compiled once in :mod:`rspm_drake.model.ankle_kernels`; the functions
+here validate, pack and call it (layer 1).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from rspm_drake.errors import ParameterError, positive_number
+from rspm_drake.model import ankle_kernels
 from rspm_drake.model.params import box_inertia
 
 
@@ -65,6 +67,16 @@ class AnkleParams:
         for size in self.foot_size_m:
             positive_number("foot_size_m", size)
 
+    @cached_property
+    def packed(self) -> np.ndarray:
+        """The flat parameters of ``ankle_kernels`` (f0 .. damping_other)."""
+        return np.array([
+            self.f0_nm, self.k_dorsi_nm_per_deg, self.k_plantar_nm_per_deg,
+            self.damping_nms_per_deg, self.hysteresis_nm, self.yield_angle_deg,
+            self.bouc_wen_beta, self.k_inversion_nm_per_deg, self.k_axial_nm_per_deg,
+            self.damping_other_nms_per_deg,
+        ])  # fmt: skip
+
     @property
     def foot_payload(self):
         """(mass, com in the MP frame, inertia about the com) of the foot, for the plant."""
@@ -86,6 +98,11 @@ class LinearPredictiveModel:
         positive_number("LPM k_dorsi_nm_per_deg", self.k_dorsi_nm_per_deg, allow_zero=True)
         positive_number("LPM k_plantar_nm_per_deg", self.k_plantar_nm_per_deg, allow_zero=True)
 
+    @cached_property
+    def packed(self) -> np.ndarray:
+        """(F0, Kdf, Kpf) for ``ankle_kernels``."""
+        return np.array([self.f0_nm, self.k_dorsi_nm_per_deg, self.k_plantar_nm_per_deg])
+
 
 # Table V: the four LPM cases (F0 N·m, Kdf, Kpf N·m/deg).
 TABLE_V_CASES = {
@@ -104,9 +121,7 @@ def elastic_sagittal(theta_a_deg, f0: float, k_dorsi: float, k_plantar: float):
 
 def bouc_wen_rate(z: float, theta_a_dot_deg: float, ankle: AnkleParams) -> float:
     """zdot = (thetadot / theta_y) (1 - |z| (beta sgn(thetadot z) + 1 - beta)), 1/s."""
-    beta = ankle.bouc_wen_beta
-    sign = math.copysign(1.0, theta_a_dot_deg * z) if theta_a_dot_deg * z != 0.0 else 0.0
-    return (theta_a_dot_deg / ankle.yield_angle_deg) * (1.0 - abs(z) * (beta * sign + 1.0 - beta))
+    return ankle_kernels.bouc_wen_rate(ankle.packed, float(z), float(theta_a_dot_deg))
 
 
 def resistance_moment(x, xdot, z: float, ankle: AnkleParams) -> np.ndarray:
@@ -115,23 +130,18 @@ def resistance_moment(x, xdot, z: float, ankle: AnkleParams) -> np.ndarray:
     Sagittal: F0* + elastic + b thetadot_a + k_h z about the world x axis; inversion/eversion
     and axial: stiffness and damping about y and z.
     """
-    deg = np.degrees(np.asarray(x, dtype=float))
-    deg_dot = np.degrees(np.asarray(xdot, dtype=float))
-    sagittal = (
-        elastic_sagittal(deg[0], ankle.f0_nm, ankle.k_dorsi_nm_per_deg, ankle.k_plantar_nm_per_deg)
-        + ankle.damping_nms_per_deg * deg_dot[0]
-        + ankle.hysteresis_nm * z
+    out = np.empty(3)
+    ankle_kernels.resistance_into(
+        ankle.packed, np.asarray(x, dtype=float), np.asarray(xdot, dtype=float), float(z), out
     )
-    inversion = ankle.k_inversion_nm_per_deg * deg[1] + ankle.damping_other_nms_per_deg * deg_dot[1]
-    axial = ankle.k_axial_nm_per_deg * deg[2] + ankle.damping_other_nms_per_deg * deg_dot[2]
-    return np.array([float(sagittal), inversion, axial])
+    return out
 
 
 def lpm_moment(x, lpm: LinearPredictiveModel) -> np.ndarray:
     """(F_rl, 0, 0) of Eq. (59), N·m (theta_a = 0 uses the dorsiflexion branch's F0)."""
-    theta_a = math.degrees(float(x[0]))
-    k = lpm.k_dorsi_nm_per_deg if theta_a > 0.0 else lpm.k_plantar_nm_per_deg
-    return np.array([lpm.f0_nm + k * theta_a, 0.0, 0.0])
+    out = np.empty(3)
+    ankle_kernels.lpm_into(lpm.packed, np.asarray(x, dtype=float), out)
+    return out
 
 
 def lpm_torque(moment_map: np.ndarray, x, lpm: LinearPredictiveModel) -> np.ndarray:
@@ -154,6 +164,22 @@ class ObserverState:
     xi: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
+def scalar_gain(gain) -> float:
+    """K of an observer gain given as K or K I (the observer's gain is isotropic).
+
+    Raises
+    ------
+    ParameterError
+        A matrix that is not a multiple of the identity.
+    """
+    matrix = np.asarray(gain, dtype=float)
+    if matrix.ndim == 0:
+        return float(matrix)
+    if matrix.shape != (3, 3) or not np.array_equal(matrix, matrix[0, 0] * np.eye(3)):
+        raise ParameterError(f"observer gain = {matrix.tolist()}; expected K or K I")
+    return float(matrix[0, 0])
+
+
 def observer_update(
     state: ObserverState,
     gain: np.ndarray,
@@ -166,9 +192,10 @@ def observer_update(
     ``terms`` is the controller model's ``DynamicsTerms`` at the measured (x, xdot);
     ``tau_applied`` the torque applied during the last period besides the LPM term.
     """
-    momentum = terms.H @ terms.xdot
-    momentum0 = momentum if state.momentum0 is None else state.momentum0
-    integrand = tau_applied - terms.C @ terms.xdot - terms.G + terms.H_dot @ terms.xdot + state.xi
-    integral = state.integral + period_s * integrand
-    xi = np.asarray(gain) @ (momentum - momentum0 - integral)
+    momentum0 = terms.H @ terms.xdot if state.momentum0 is None else state.momentum0
+    xi, integral = ankle_kernels.observer_step(
+        terms.H, terms.C, terms.G, terms.J_sigma, terms.J_sigma_dot, terms.xdot,
+        np.asarray(tau_applied, dtype=float), scalar_gain(gain), period_s,
+        np.asarray(state.xi, dtype=float), np.asarray(state.integral, dtype=float), momentum0,
+    )  # fmt: skip
     return ObserverState(integral=integral, momentum0=momentum0, xi=xi)

@@ -72,8 +72,7 @@ class DynamicsTerms:
         Eq. (35b) (the angular blocks of dM/dt are Omega I - I Omega), hence
         dH/dt = J_sigma^-T (C_x + C_x^T - J_sigma_dot^T H).
         """
-        c_x = self.J_sigma.T @ self.C
-        return np.linalg.solve(self.J_sigma.T, c_x + c_x.T - self.J_sigma_dot.T @ self.H)
+        return kern.inertia_rate(self.H, self.C, self.J_sigma, self.J_sigma_dot)
 
 
 def dynamics_terms(params: RobotParams, x, xdot) -> DynamicsTerms:

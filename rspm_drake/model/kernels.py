@@ -490,6 +490,15 @@ def accelerations_jacobian(p, x, xd, tau, moment, xdd_out, js_out):
 
 
 @_jit
+def inertia_rate(h, c, js, jsd):
+    """dH/dt along xdot: J_sigma^-T (C_x + C_x^T - J_sigma_dot^T H), C_x = J_sigma^T C (with
+    M_x = J_sigma^T H = J^T M J, dM_x/dt = C_x + C_x^T, the angular blocks of dM/dt being
+    Omega I - I Omega)."""
+    c_x = js.T @ c
+    return np.linalg.solve(js.T, c_x + c_x.T - jsd.T @ h)
+
+
+@_jit
 def dynamics_batch(p, xs, xds, h_out, c_out, g_out, js_out, jsd_out, status_out, limb_out):
     """``dynamics_into`` for each state; ``status_out[s]`` (a ``Status`` value) and
     ``limb_out[s]`` (the failing limb, -1 when OK) per state. Returns the first failing

@@ -11,7 +11,7 @@ import numpy as np
 
 from rspm_drake.model.dynamics import jacobian_sigma_batch, task_space_dynamics_batch
 from rspm_drake.model.params import RobotParams, with_payload
-from rspm_drake.simulation.closed_loop import ClosedLoop
+from rspm_drake.simulation.closed_loop import ClosedLoop, foot_payload
 
 
 def moment_map_batch(robot: RobotParams, x) -> np.ndarray:
@@ -68,10 +68,8 @@ def model_mismatch_torque(loop: ClosedLoop, t, x, xdot) -> np.ndarray:
     difference of the logged xdot. The observer of Eq. (60), with the controller's model,
     sees tau_e - d: its xi_e converges to that, not to tau_e alone (unless the model is exact).
     """
-    plant_robot = loop.robot
-    payload = loop.scenario.ankle.ankle_params().foot_payload
-    if payload[0] > 0.0:
-        plant_robot = with_payload(plant_robot, *payload)
+    payload = foot_payload(loop.scenario)
+    plant_robot = loop.robot if payload is None else with_payload(loop.robot, *payload)
     xddot = np.gradient(xdot, t, axis=0)
     torques = []
     for params in (plant_robot, loop.model):

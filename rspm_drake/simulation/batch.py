@@ -7,7 +7,11 @@ controller ticking every period with a zero-order hold (the law's compiled tick,
 measured state with the scenario's seeded noise (``UniformNoiseSequence``, sample k at tick
 k, as ``MeasurementNoise``), the joint-space disturbance (``DisturbanceProfile.evaluate`` at
 the Runge-Kutta stage times) and the motors' torque limit. Nothing is re-implemented: the
-signals are evaluated by their own numpy code into arrays before the compiled loop runs.
+signals are evaluated by their own numpy code into arrays before the compiled loop runs. With
+an ankle section: the foot on the MP, the ankle's resistance with its Bouc-Wen state
+integrated with the plant (``ankle_kernels``), and the LPM / RLPM compensator ticking with
+the law on the controller's torque of the last period (``ankle_kernels.compensator_tick``,
+the ResistanceCompensator's kernel).
 
 The run stops like a diagram run (``simulation.run``): at the first sample outside the
 operating box, past the error limit, non-finite, unreachable for the plant or the
@@ -17,8 +21,8 @@ verdict says why, in the same words.
 Differences from the diagram engine, by design: the ticks are at t_k = k T (the diagram's
 run 1 us before, ``controllers.SAMPLE_LEAD_S``), and the integrator is fixed-step RK4 (the
 diagram's is error-controlled); ``benchmarks/bench_batch.py`` measures both differences.
-Not supported yet: the ankle (resistance, LPM/RLPM), the supervisor, faults, protocols with a
-supervisor, and the prototype plant: :func:`check_batchable` names what a scenario needs.
+Not supported yet: the supervisor and faults (and the prototype plant, which is the diagram
+engine's): :func:`check_batchable` names what a scenario needs.
 """
 
 from __future__ import annotations
@@ -33,8 +37,11 @@ from rspm_drake.control import kernels as law_kernels
 from rspm_drake.control.common import packed_gains
 from rspm_drake.control.laws import get_law
 from rspm_drake.errors import ScenarioError
+from rspm_drake.model import ankle_kernels
 from rspm_drake.model import kernels as model_kernels
+from rspm_drake.model.params import with_payload
 from rspm_drake.model.signals import UniformNoiseSequence, noise_amplitudes
+from rspm_drake.simulation.closed_loop import foot_payload
 from rspm_drake.simulation.metrics import StabilityVerdict, first_violation, tracking_metrics
 from rspm_drake.simulation.result import RunResult
 from rspm_drake.simulation.scenario import Scenario
@@ -50,12 +57,21 @@ _jit = njit(cache=True, error_model="numpy", nogil=True)
 
 
 @_jit
-def _stage(p, x, v, tau, disturbance, moment, acceleration, jacobian):
+def _stage(p, ankle, x, v, z, tau, disturbance, acceleration, jacobian):
+    """xddot into ``acceleration`` (J_sigma into ``jacobian``) and zdot of the Bouc-Wen state;
+    the ankle's moment on the MP is -F(x, xdot, z) (no ankle: ``ankle`` is empty)."""
     total = np.empty(3)
     for k in range(3):
         total[k] = tau[k] + disturbance[k]
+    moment = np.zeros(3)
+    z_rate = 0.0
+    if ankle.size:
+        ankle_kernels.resistance_into(ankle, x, v, z, moment)
+        for k in range(3):
+            moment[k] = -moment[k]
+        z_rate = ankle_kernels.bouc_wen_rate(ankle, z, v[0] * ankle_kernels.DEG)
     status, _ = model_kernels.accelerations_jacobian(p, x, v, total, moment, acceleration, jacobian)
-    return status
+    return status, z_rate
 
 
 @_jit
@@ -67,18 +83,17 @@ def _condition(jacobian) -> float:
 
 @_jit
 def _run(kind, p_plant, p_model, gains, desired, noise, disturbance, period_s, substeps,
-         torque_limit, box_rad, max_error_rad, cond_limit, x0, xdot0, state0,
-         x_out, xdot_out, tau_out):  # fmt: skip
+         torque_limit, box_rad, max_error_rad, cond_limit, x0, xdot0, state0, ankle,
+         compensation, lpm, observer_gain, x_out, xdot_out, tau_out):  # fmt: skip
     """The compiled loop (module docstring). Returns (samples written, why it stopped)."""
     n = desired.shape[0]  # samples at t_k = k T, k = 0 .. n - 1
     h = period_s / substeps
-    x, v = x0.copy(), xdot0.copy()
+    x, v, z = x0.copy(), xdot0.copy(), 0.0
     state, new_state = state0.copy(), state0.copy()
-    tau = np.zeros(3)
-    moment = np.zeros(3)
+    compensator, new_compensator = np.zeros(16), np.zeros(16)
+    tau, tau_law, tau_law_held = np.zeros(3), np.zeros(3), np.zeros(3)
     measured_x, measured_v = np.empty(3), np.empty(3)
-    k1x, k1v, k2x, k2v = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-    k3x, k3v, k4x, k4v = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    k1v, k2v, k3v, k4v = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     xs, vs = np.empty(3), np.empty(3)
     jacobian, scratch = np.empty((3, 3)), np.empty((3, 3))
     for k in range(n):
@@ -104,54 +119,74 @@ def _run(kind, p_plant, p_model, gains, desired, noise, disturbance, period_s, s
             desired[k],
             state,
             period_s,
-            tau,
+            tau_law,
             new_state,
         )
         if status != model_kernels.OK:
             tau_out[k] = tau
             return k + 1, MODEL_UNREACHABLE
+        if compensation > 0:  # ticks with the law, reading its torque of the last period
+            status, _ = ankle_kernels.compensator_tick(
+                p_model,
+                compensation,
+                lpm,
+                observer_gain,
+                period_s,
+                measured_x,
+                measured_v,
+                tau_law_held,
+                compensator,
+                new_compensator,
+            )
+            if status != model_kernels.OK:
+                tau_out[k] = tau
+                return k + 1, MODEL_UNREACHABLE
+            compensator[:] = new_compensator
         for i in range(3):
-            tau[i] = min(max(tau[i], -torque_limit), torque_limit)
+            total = tau_law[i] + compensator[i]
+            tau[i] = min(max(total, -torque_limit), torque_limit)
+        tau_law_held[:] = tau_law
         state[:] = new_state
         tau_out[k] = tau
         if k == n - 1:
             break
         for step in range(substeps):
             j = 2 * (k * substeps + step)  # the disturbance at t, t + h/2, t + h
-            status = _stage(p_plant, x, v, tau, disturbance[j], moment, k1v, jacobian)
+            status, z1 = _stage(p_plant, ankle, x, v, z, tau, disturbance[j], k1v, jacobian)
             if status != model_kernels.OK:
                 return k + 1, PLANT_UNREACHABLE
             if step == 0 and _condition(jacobian) > cond_limit:
                 return k + 1, BAD_CONDITIONING
             for i in range(3):
-                k1x[i] = v[i]
-                xs[i] = x[i] + 0.5 * h * k1x[i]
+                xs[i] = x[i] + 0.5 * h * v[i]
                 vs[i] = v[i] + 0.5 * h * k1v[i]
-            status = _stage(p_plant, xs, vs, tau, disturbance[j + 1], moment, k2v, scratch)
+            k2x = vs.copy()
+            status, z2 = _stage(p_plant, ankle, xs, vs, z + 0.5 * h * z1, tau,
+                                disturbance[j + 1], k2v, scratch)  # fmt: skip
             for i in range(3):
-                k2x[i] = vs[i]
                 xs[i] = x[i] + 0.5 * h * k2x[i]
                 vs[i] = v[i] + 0.5 * h * k2v[i]
-            status |= _stage(p_plant, xs, vs, tau, disturbance[j + 1], moment, k3v, scratch)
+            k3x = vs.copy()
+            s3, z3 = _stage(p_plant, ankle, xs, vs, z + 0.5 * h * z2, tau, disturbance[j + 1],
+                            k3v, scratch)  # fmt: skip
             for i in range(3):
-                k3x[i] = vs[i]
                 xs[i] = x[i] + h * k3x[i]
                 vs[i] = v[i] + h * k3v[i]
-            status |= _stage(p_plant, xs, vs, tau, disturbance[j + 2], moment, k4v, scratch)
-            if status != model_kernels.OK:
+            k4x = vs.copy()
+            s4, z4 = _stage(p_plant, ankle, xs, vs, z + h * z3, tau, disturbance[j + 2], k4v,
+                            scratch)  # fmt: skip
+            if status != model_kernels.OK or s3 != model_kernels.OK or s4 != model_kernels.OK:
                 return k + 1, PLANT_UNREACHABLE
             for i in range(3):
-                k4x[i] = vs[i]
-                x[i] += h / 6.0 * (k1x[i] + 2.0 * k2x[i] + 2.0 * k3x[i] + k4x[i])
+                x[i] += h / 6.0 * (v[i] + 2.0 * k2x[i] + 2.0 * k3x[i] + k4x[i])
                 v[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+            z += h / 6.0 * (z1 + 2.0 * z2 + 2.0 * z3 + z4)
     return n, RAN_TO_END
 
 
 def check_batchable(scenario: Scenario) -> None:
     """Raise ScenarioError naming what of ``scenario`` the batch engine does not run."""
     unsupported = []
-    if scenario.ankle is not None:
-        unsupported.append("an ankle section (resistance, LPM/RLPM)")
     if scenario.supervisor.enabled:
         unsupported.append("the supervisor")
     if unsupported:
@@ -194,6 +229,14 @@ def simulate_batch(
     start = time.perf_counter()
     robot = scenario.robot()
     model = scenario.controller_model(robot)
+    payload = foot_payload(scenario)
+    plant = robot if payload is None else with_payload(robot, *payload)
+    ankle, compensation, lpm, gain = np.zeros(0), 0, np.zeros(3), 0.0
+    if scenario.ankle is not None:
+        ankle = scenario.ankle.ankle_params().packed
+        compensation = ankle_kernels.MODES[scenario.controller.compensation]
+        lpm = scenario.ankle.linear_predictive_model().packed
+        gain = float(scenario.ankle.observer_gain)
     period = scenario.controller.period_s
     n = round(scenario.duration_s / period) + 1
     t = period * np.arange(n)
@@ -213,12 +256,13 @@ def simulate_batch(
     kind = scenario.controller.kind
     x_out, xdot_out, tau_out = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     written, why = _run(
-        law_kernels.KINDS[kind], robot.packed, model.packed,
+        law_kernels.KINDS[kind], plant.packed, model.packed,
         packed_gains(kind, scenario.gains()), desired, noise, disturbance, period,
         int(substeps), math.inf if limit is None else float(limit),
         math.radians(limits.operating_box_deg), math.radians(limits.max_error_deg),
         float(limits.cond_limit), x_d[0].copy(), xdot_d[0].copy(),
-        np.asarray(get_law(kind).initial_state(), dtype=float), x_out, xdot_out, tau_out,
+        np.asarray(get_law(kind).initial_state(), dtype=float), ankle, compensation, lpm, gain,
+        x_out, xdot_out, tau_out,
     )  # fmt: skip
     t, x, xdot, tau = t[:written], x_out[:written], xdot_out[:written], tau_out[:written]
     x_d, xdot_d = x_d[:written], xdot_d[:written]

@@ -237,13 +237,18 @@ def make_plant(
     return make_prototype(robot, time_step=time_step_s, payload=payload, meshcat=meshcat)
 
 
+def foot_payload(scenario: Scenario):
+    """The foot riding on the MP (mass, com, inertia) with an ankle section, else None (a
+    massless foot is no foot)."""
+    if scenario.ankle is None:
+        return None
+    payload = scenario.ankle.ankle_params().foot_payload
+    return None if payload[0] == 0.0 else payload
+
+
 def scenario_plant(scenario: Scenario, robot: RobotParams, meshcat=None):
     """``make_plant`` of the scenario's plant section; with an ankle, the foot rides on the MP."""
-    payload = None
-    if scenario.ankle is not None:
-        payload = scenario.ankle.ankle_params().foot_payload
-        if payload[0] == 0.0:  # a massless foot is no foot
-            payload = None
+    payload = foot_payload(scenario)
     return make_plant(
         scenario.plant.kind,
         robot,

@@ -7,16 +7,19 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from rspm_drake.errors import ParameterError
+from rspm_drake.model import ankle_kernels
 from rspm_drake.model.ankle import (
     AnkleParams,
     LinearPredictiveModel,
     ObserverState,
     bouc_wen_rate,
-    lpm_moment,
     observer_update,
     resistance_moment,
+    scalar_gain,
 )
 from rspm_drake.model.dynamics import dynamics_terms
+from rspm_drake.model.kernels import OK
+from rspm_drake.model.kinematics import raise_for_status
 from rspm_drake.model.params import RobotParams
 from rspm_drake.systems.controllers import declare_sampling
 
@@ -159,35 +162,21 @@ class ResistanceCompensator(LeafSystem):
         return self._estimate_out
 
     def _update(self, context, discrete_state):
-        old = context.get_discrete_state(self._discrete).value()
+        old = context.get_discrete_state(self._discrete).CopyToVector()
         measured = self._state_in.Eval(context)
         x, xdot = measured[:3], measured[3:]
         if not np.isfinite(measured).all():  # a faulty reading: nothing new to estimate
             return
-        if self.mode == "none":
-            discrete_state.get_mutable_vector(self._discrete).SetFromVector(np.zeros(16))
-            return
-        terms = dynamics_terms(self.model, x, xdot)
-        predicted = lpm_moment(x, self.lpm)
-        tau = terms.moment_map @ predicted  # tau_rl (Eq. (59))
-        estimate = predicted
-        xi = old[3:6]
-        integral, momentum0 = old[6:9], old[9:12]
-        if self.mode == "rlpm":
-            if not old[12]:  # first tick: no torque history yet, only the initial momentum
-                momentum0 = terms.H @ xdot
-            else:
-                observer = ObserverState(integral, momentum0, xi)
-                # The torque applied last period besides the LPM term: the controller's plus
-                # the observer's own compensation -xi.
-                applied = self._tau_in.Eval(context) - xi
-                observer = observer_update(observer, self.gain, self.period_s, terms, applied)
-                xi, integral = observer.xi, observer.integral
-            tau = tau - xi
-            estimate = predicted - np.linalg.solve(terms.moment_map, xi)
-        discrete_state.get_mutable_vector(self._discrete).SetFromVector(
-            np.concatenate([tau, xi, integral, momentum0, [1.0], estimate])
-        )
+        new = np.empty(16)
+        status, limb = ankle_kernels.compensator_tick(
+            self.model.packed, ankle_kernels.MODES[self.mode], self.lpm.packed,
+            scalar_gain(self.gain), self.period_s, np.array(x, dtype=float),
+            np.array(xdot, dtype=float), np.array(self._tau_in.Eval(context), dtype=float), old,
+            new,
+        )  # fmt: skip
+        if status != OK:
+            raise_for_status(status, limb, x)
+        discrete_state.get_mutable_vector(self._discrete).SetFromVector(new)
 
 
 class InteractionObserver(LeafSystem):
