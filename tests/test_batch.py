@@ -71,3 +71,15 @@ def test_what_the_batch_engine_cannot_run_is_named():
         simulate_batch(supervised, duration_s=0.1)
     with pytest.raises(ScenarioError, match="substeps = 0"):
         simulate_batch(scenario, duration_s=0.1, substeps=0)
+
+
+def test_the_compiled_condition_number_is_numpys():
+    from rspm_drake.simulation.batch import condition_number
+
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        u, _, vt = np.linalg.svd(rng.standard_normal((3, 3)))
+        singular = np.sort(rng.uniform(0.05, 1.0, 3))[::-1]  # cond up to 20 and beyond
+        matrix = u @ np.diag(singular) @ vt
+        assert condition_number(matrix) == pytest.approx(np.linalg.cond(matrix), rel=1e-9)
+    assert condition_number(2.0 * np.eye(3)) == 1.0

@@ -7,6 +7,7 @@ degrees and g·mm² only in YAML files, in fields whose names say so.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from dataclasses import dataclass, field
@@ -131,8 +132,9 @@ class RobotParams:
     # -- construction -------------------------------------------------------------------
     @classmethod
     def paper(cls) -> RobotParams:
-        """The paper's robot (Tables I and II, rspm-model.md §3)."""
-        return cls.from_yaml(PAPER_YAML)
+        """The paper's robot (Tables I and II, rspm-model.md §3); read once (the description
+        is immutable), so a campaign's thousands of runs do not parse the file each."""
+        return _paper_robot() if cls is RobotParams else cls.from_yaml(PAPER_YAML)
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> RobotParams:
@@ -355,6 +357,11 @@ def scaled_parameters(params: RobotParams, **scales: float) -> RobotParams:
         distal=params.distal.scaled(factor["distal_inertia"]),
         platform=params.platform.scaled(factor["platform_inertia"]),
     )
+
+
+@functools.lru_cache(maxsize=1)
+def _paper_robot() -> RobotParams:
+    return RobotParams.from_yaml(PAPER_YAML)
 
 
 def perturbed(

@@ -76,9 +76,24 @@ def _stage(p, ankle, x, v, z, tau, disturbance, acceleration, jacobian):
 
 @_jit
 def _condition(jacobian) -> float:
-    """cond_2(J) = sqrt(λ_max / λ_min) of JᵀJ (what ``np.linalg.cond`` gives)."""
-    squares = np.linalg.eigvalsh(jacobian.T @ jacobian)
-    return math.sqrt(squares[2] / squares[0]) if squares[0] > 0.0 else np.inf
+    """cond_2(J) = sqrt(λ_max / λ_min) of A = JᵀJ (what ``np.linalg.cond`` gives), the
+    eigenvalues of the symmetric 3 x 3 A in closed form (the trigonometric solution of its
+    characteristic cubic)."""
+    a = jacobian.T @ jacobian
+    off = a[0, 1] ** 2 + a[0, 2] ** 2 + a[1, 2] ** 2
+    q = (a[0, 0] + a[1, 1] + a[2, 2]) / 3.0
+    spread = (a[0, 0] - q) ** 2 + (a[1, 1] - q) ** 2 + (a[2, 2] - q) ** 2 + 2.0 * off
+    if spread <= 1e-30 * q * q:  # a multiple of the identity
+        return 1.0
+    p = math.sqrt(spread / 6.0)
+    b00, b11, b22 = (a[0, 0] - q) / p, (a[1, 1] - q) / p, (a[2, 2] - q) / p
+    b01, b02, b12 = a[0, 1] / p, a[0, 2] / p, a[1, 2] / p
+    r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
+               + b02 * (b01 * b12 - b11 * b02))  # fmt: skip
+    phi = math.acos(min(max(r, -1.0), 1.0)) / 3.0
+    largest = q + 2.0 * p * math.cos(phi)
+    smallest = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    return math.sqrt(largest / smallest) if smallest > 0.0 else np.inf
 
 
 @_jit
@@ -286,3 +301,8 @@ def _reason(why: int, t, x, x_d, limits) -> str:
         return f"near a singularity at t = {time_s:.3f} s: cond(J_sigma) > {limits.cond_limit:g}"
     which = "the plant" if why == PLANT_UNREACHABLE else "the controller's model"
     return f"stopped at t = {time_s:.3f} s: the orientation is unreachable for {which}"
+
+
+def condition_number(jacobian: np.ndarray) -> float:
+    """cond_2 of a 3 x 3 matrix as the compiled loop computes it (for tests)."""
+    return float(_condition(np.ascontiguousarray(jacobian, dtype=float)))
