@@ -91,10 +91,41 @@ def test_rspm_campaign_writes_its_report(tmp_path):
     assert code == 0
     text = (out / "report.md").read_text()
     assert "the engines agree" in text and (out / "cdf.png").exists()
-    assert text.count("| yes |") == 4  # two cross-checked samples per controller
+    cross_checks = text[text.index("## Cross-check") :]
+    assert cross_checks.count("| yes |") == 4  # two cross-checked samples per controller
+    assert "## The Table IV corners in the distribution" in text
 
 
 @pytest.mark.parametrize("bad", ["nonexistent.yaml"])
 def test_a_bad_campaign_file_is_an_error_before_anything_runs(tmp_path, bad, capsys):
     assert report.main([bad, "--out", str(tmp_path / "x"), "--scheduler", "inprocess"]) == 2
     assert "rspm campaign: error" in capsys.readouterr().err
+
+
+def test_certificate_checks_flag_unstable_samples_inside_the_certified_radius(tmp_path):
+    import json
+
+    table = _table(unstable=3)
+    radius = {i: report.sample_radius(SPEC, i, "ctc") for i in range(3)}
+    certified = sorted(radius.values())[1]  # two of the three unstable ones inside it
+    (tmp_path / "results.json").write_text(json.dumps({
+        "certified_radius": {"ctc": certified},
+        "ellipsoid_bound_deg": {"upper/ctc": 0.5, "lower/ctc": 1.0},
+    }))  # fmt: skip
+    check = report.certificate_checks(SPEC, table, tmp_path)[0]
+    assert set(check.unstable_inside) == {i for i, r in radius.items() if r <= certified}
+    assert len(check.unstable_inside) == 2 and check.contradicted
+    above = table[table.stable & (table.max_error_deg > 1.0)]["sample"]
+    assert set(check.above_bound) == set(above)  # every sample of this box has radius <= 1
+    text = report.render_markdown(report.judge(SPEC, table, "batch", certificates=[check]))
+    assert "color:red" in text
+
+
+def test_the_table_iv_corners_are_placed_in_the_distribution():
+    table = _table()
+    corners = report.corner_placements(SPEC, table)
+    assert [c.corner for c in corners] == list(report.CORNER_FILES)
+    for corner in corners:
+        share = 100.0 * (table.max_error_deg <= corner.max_error_deg).mean()
+        assert corner.percentile == pytest.approx(share)
+        assert corner.stable

@@ -40,16 +40,21 @@ from rspm_drake.simulation.run import simulate
 __all__ = [
     "AGREEMENT_DEG",
     "CampaignFindings",
+    "CertificateCheck",
+    "CornerPlacement",
     "CrossCheck",
     "Distribution",
     "Importance",
     "Instability",
     "WorstSample",
+    "certificate_checks",
+    "corner_placements",
     "cross_check",
     "judge",
     "main",
     "render_markdown",
     "rerun_worst",
+    "sample_radius",
 ]
 
 AGREEMENT_DEG = 1e-3  # the engines must agree this well on max ‖e‖ (stable runs)
@@ -131,6 +136,42 @@ class CrossCheck:
 
 
 @dataclass(frozen=True)
+class CornerPlacement:
+    """A shipped Table IV corner model run like the campaign's samples, placed in its
+    controller's distribution of max ‖e‖."""
+
+    controller: str
+    corner: str  # the shipped scenario file, e.g. "upper_bound"
+    max_error_deg: float
+    stable: bool
+    percentile: float  # share of the stable samples at or below it, %
+
+
+@dataclass(frozen=True)
+class CertificateCheck:
+    """The samples of one controller against ``rspm verify``'s certificates.
+
+    A sample's radius is its largest per-parameter deviation over the Table IV half-widths
+    (±30 % inertia, ±15 % kinematics). ``unstable_inside``: unstable samples within the
+    certified radius; ``above_bound``: samples inside the box whose max ‖e‖ exceeds the
+    largest certified ultimate bound at the box's corners. Either is a contradiction of the
+    certificates read on the per-parameter box (they are proved for uniform scalings).
+    """
+
+    controller: str
+    family: str
+    certified_radius: float
+    corner_bound_deg: float
+    inside: int
+    unstable_inside: tuple[int, ...]
+    above_bound: tuple[int, ...]
+
+    @property
+    def contradicted(self) -> bool:
+        return bool(self.unstable_inside or self.above_bound)
+
+
+@dataclass(frozen=True)
 class CampaignFindings:
     """Everything the report says, computed from the table before any words."""
 
@@ -144,6 +185,8 @@ class CampaignFindings:
     importance: tuple[Importance, ...]
     checks: tuple[CrossCheck, ...]
     wall_s: float
+    corners: tuple[CornerPlacement, ...] = ()
+    certificates: tuple[CertificateCheck, ...] = ()
 
     @property
     def engines_agree(self) -> bool:
@@ -199,8 +242,10 @@ def _importance(table, controller: str, factors, seed: int) -> list[Importance]:
     return found
 
 
-def judge(spec: CampaignSpec, table, engine: str, checks=(), worst=None, wall_s=math.nan):
-    """The findings of a campaign's ``table`` (and its cross-checks and worst-sample reruns)."""
+def judge(spec: CampaignSpec, table, engine: str, checks=(), worst=None, wall_s=math.nan,
+          corners=(), certificates=()):  # fmt: skip
+    """The findings of a campaign's ``table`` (and its cross-checks, worst-sample reruns,
+    corner runs and certificate checks)."""
     factors = spec.factor_names
     controllers = list(spec.controllers)
     worst = worst if worst is not None else [_worst(table, c, factors) for c in controllers]
@@ -211,7 +256,7 @@ def judge(spec: CampaignSpec, table, engine: str, checks=(), worst=None, wall_s=
         tuple(_instability(table, c) for c in controllers),
         tuple(worst),
         tuple(i for c in controllers for i in _importance(table, c, factors, spec.seed)),
-        tuple(checks), wall_s,
+        tuple(checks), wall_s, tuple(corners), tuple(certificates),
     )  # fmt: skip
 
 
@@ -270,6 +315,87 @@ def _rerun_one(item) -> WorstSample:
     return rerun_worst(*item)
 
 
+CORNER_FILES = ("upper_bound", "lower_bound")
+# the verification's family of each campaign controller, and the family of its ultimate bound
+CERTIFIED_FAMILIES = {"ctc": "ctc", "smc": "smc_sector", "smc_tde": "smc_tde", "pc": "pc"}
+BOUND_FAMILIES = {"ctc": "ctc", "smc": "smc_sector", "pc": "pc"}
+
+
+def _model_campaign(spec: CampaignSpec) -> bool:
+    """Whether the campaign varies the controller's model only (so the Table IV corners and
+    the certificates speak to it)."""
+    from rspm_drake.model.params import MODEL_SCALES
+
+    return bool(spec.factor_names) and set(spec.factor_names) <= set(MODEL_SCALES)
+
+
+def corner_placements(spec: CampaignSpec, table) -> list[CornerPlacement]:
+    """The shipped upper- and lower-bound Table IV models (noise as shipped, the campaign's
+    duration) on the batch engine, each placed in its controller's distribution."""
+    from rspm_drake.simulation.scenario import load_scenario, paper_scenario_path
+
+    if not _model_campaign(spec):
+        return []
+    found = []
+    for controller in spec.controllers:
+        values = table.loc[(table.controller == controller) & table.stable, "max_error_deg"]
+        for file in CORNER_FILES:
+            try:
+                scenario = load_scenario(paper_scenario_path(file), controller)
+            except ValueError:  # a controller the corner files do not list
+                continue
+            result = simulate_batch(scenario, duration_s=spec.duration_s)
+            error = _max_error(result)
+            share = 100.0 * float((values <= error).mean()) if len(values) else math.nan
+            found.append(CornerPlacement(controller, file, error, result.stable, share))
+    return found
+
+
+def sample_radius(spec: CampaignSpec, index: int, controller: str) -> float:
+    """The sample's largest per-parameter deviation over the Table IV half-widths."""
+    from rspm_drake.analysis.setups import paper_box
+    from rspm_drake.model.params import INERTIA_SCALES
+
+    inertia, kinematic = paper_box()
+    scales = sample_scenario(spec, index, controller).model.scales()
+    return max(abs(value - 1.0) / (inertia if name in INERTIA_SCALES else kinematic)
+               for name, value in scales.items())  # fmt: skip
+
+
+def certificate_checks(spec: CampaignSpec, table, verification: Path) -> list[CertificateCheck]:
+    """Each controller's samples against the certified radius and the corner bounds of a
+    ``rspm verify`` directory's results.json."""
+    import json
+
+    if not _model_campaign(spec):
+        return []
+    results = json.loads((Path(verification) / "results.json").read_text())
+    radii, bounds = results["certified_radius"], results["ellipsoid_bound_deg"]
+    found = []
+    for controller in spec.controllers:
+        family = CERTIFIED_FAMILIES.get(controller)
+        if family is None or family not in radii:
+            continue
+        radius = float(radii[family])
+        bound_family = BOUND_FAMILIES.get(controller)
+        corner_keys = [f"{corner}/{bound_family}" for corner in ("upper", "lower")]
+        corner_bound = max((float(bounds[k]) for k in corner_keys if k in bounds),
+                           default=math.inf)  # fmt: skip
+        rows = table[table.controller == controller]
+        reach = {int(i): sample_radius(spec, int(i), controller) for i in rows["sample"]}
+        inside = [i for i, r in reach.items() if r <= radius]
+        stable = dict(zip(rows["sample"].astype(int), rows["stable"], strict=True))
+        error = dict(zip(rows["sample"].astype(int), rows["max_error_deg"], strict=True))
+        above = tuple(
+            i for i, r in reach.items() if r <= 1.0 and stable[i] and error[i] > corner_bound
+        )
+        unstable = tuple(i for i in inside if not stable[i])
+        check = CertificateCheck(controller, family, radius, corner_bound, len(inside),
+                                 unstable, above)  # fmt: skip
+        found.append(check)
+    return found
+
+
 # -- words and figures ----------------------------------------------------------------------------
 def _f(value, digits: int = 4) -> str:
     return "–" if value is None or not np.isfinite(value) else f"{value:.{digits}g}"
@@ -310,7 +436,8 @@ def render_markdown(found: CampaignFindings) -> str:
             f" | [{100 * inst.low:.2f}, {100 * inst.high:.2f}] % | {cells[0]} | {cells[1]} | "
             f"{worst_text} |"
         )
-    lines += ["\n![empirical CDF of max ‖e‖](cdf.png)\n", "## What drives the error\n",
+    lines += ["\n![empirical CDF of max ‖e‖](cdf.png)\n", *_corner_lines(found),
+              *_certificate_lines(found), "## What drives the error\n",
               "Spearman rank correlation of each factor with max ‖e‖ (stable samples), and "
               "the first-order Sobol index S1 by SALib's delta estimator (± its 95 % "
               "bootstrap half-width):\n",
@@ -335,6 +462,45 @@ def render_markdown(found: CampaignFindings) -> str:
                      f"{c.diagram_max_deg:.6f} | {c.difference_deg:.2e} | {verdicts} | "
                      f"{'yes' if c.agrees else '**no**'} |")  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+RED = '<span style="color:red">**contradiction**</span>'
+
+
+def _corner_lines(found: CampaignFindings) -> list[str]:
+    if not found.corners:
+        return []
+    lines = ["## The Table IV corners in the distribution\n",
+             "The shipped upper- and lower-bound models (uniform scalings, noise as shipped), "
+             "run like the samples on the batch engine; percentile: the share of the "
+             "controller's stable samples at or below the corner's max ‖e‖.\n",
+             "| controller | corner | max ‖e‖ (°) | stable | percentile |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    for c in found.corners:
+        lines.append(f"| {c.controller} | {c.corner} | {c.max_error_deg:.4f} | "
+                     f"{'yes' if c.stable else 'no'} | {c.percentile:.1f} % |")  # fmt: skip
+    return [*lines, ""]
+
+
+def _certificate_lines(found: CampaignFindings) -> list[str]:
+    if not found.certificates:
+        return []
+    lines = ["## Against the verification\n",
+             "A sample's radius: its largest per-parameter deviation over the Table IV "
+             "half-widths. The certificates of `rspm verify` are proved for uniform scalings "
+             "of the inertias and of the kinematics; an unstable sample inside the certified "
+             "radius, or one inside the box above the largest certified ultimate bound at the "
+             "box's corners, contradicts them read on the per-parameter box.\n",
+             "| controller | family | certified radius | samples inside | unstable inside | "
+             "corner bound (°) | above it | verdict |",
+             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for c in found.certificates:
+        verdict = RED if c.contradicted else "consistent"
+        unstable = ", ".join(map(str, c.unstable_inside[:8])) or "none"
+        above = ", ".join(map(str, c.above_bound[:8])) or "none"
+        lines.append(f"| {c.controller} | {c.family} | {c.certified_radius:.3f} | {c.inside} | "
+                     f"{unstable} | {_f(c.corner_bound_deg)} | {above} | {verdict} |")  # fmt: skip
+    return [*lines, ""]
 
 
 def figures(table, found: CampaignFindings, directory: Path) -> None:
@@ -381,6 +547,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--chunk-size", type=int, default=32)
     parser.add_argument("--check-fraction", type=float, default=0.01)
     parser.add_argument("--check-minimum", type=int, default=3)
+    parser.add_argument("--verification", default=None,
+                        help="an rspm verify directory: set the samples against its "
+                        "certified radius and ultimate bounds")  # fmt: skip
     parser.add_argument("--no-prototype", action="store_true",
                         help="do not re-run the worst samples on the prototype")  # fmt: skip
     parser.add_argument("--no-progress", action="store_true")
@@ -411,7 +580,11 @@ def main(argv: list[str] | None = None) -> int:
     worst = [_worst(table, c, spec.factor_names) for c in spec.controllers]
     if not args.no_prototype:
         worst = _parallel_map(_rerun_one, [(spec, w) for w in worst], workers)
-    found = judge(spec, table, args.engine, checks, worst, wall)
+    corners = corner_placements(spec, table)
+    certificates = []
+    if args.verification is not None:
+        certificates = certificate_checks(spec, table, Path(args.verification))
+    found = judge(spec, table, args.engine, checks, worst, wall, corners, certificates)
     out = Path(args.out)
     write_text_atomic(out / "report.md", render_markdown(found))
     figures(table, found, out)
