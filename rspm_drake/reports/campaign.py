@@ -20,7 +20,9 @@ Data flows one way: the run → :func:`cross_check` and :func:`rerun_worst` → 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import io
 import math
 import os
 import sys
@@ -234,7 +236,8 @@ def _importance(table, controller: str, factors, seed: int) -> list[Importance]:
 
         problem = {"num_vars": len(varying), "names": [factors[j] for j in varying],
                    "bounds": [[x[:, j].min(), x[:, j].max()] for j in varying]}  # fmt: skip
-        result = delta.analyze(problem, x[:, varying], y, seed=seed, num_resamples=20)
+        with contextlib.redirect_stdout(io.StringIO()):  # its notices go to stdout
+            result = delta.analyze(problem, x[:, varying], y, seed=seed, num_resamples=20)
         s1[varying], confidence[varying] = result["S1"], result["S1_conf"]
     for j, name in enumerate(factors):
         rho = spearmanr(x[:, j], y).statistic if j in varying and len(y) > 2 else math.nan
