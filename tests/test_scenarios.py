@@ -482,3 +482,9 @@ def test_reproduce_writes_the_report_from_its_runs(tmp_path):
     (tmp_path / "verification" / "report.md").write_text("# verification\n")
     assert reproduce_main(["--out", str(tmp_path), "--report-only"]) == 0
     assert "[verification/report.md](verification/report.md)" in report.read_text()
+    # ... and each campaign run into OUT/campaigns, with its report's summary line.
+    assert "No campaign has been run" in report.read_text()
+    (tmp_path / "campaigns" / "box").mkdir(parents=True)
+    (tmp_path / "campaigns" / "box" / "report.md").write_text("# Campaign box\n\n8 runs.\n")
+    assert reproduce_main(["--out", str(tmp_path), "--report-only"]) == 0
+    assert "- [box](campaigns/box/report.md): 8 runs." in report.read_text()

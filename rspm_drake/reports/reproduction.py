@@ -248,6 +248,23 @@ def _verification_lines(out: Path) -> list[str]:
     return [*lines, ""]
 
 
+def _campaign_lines(out: Path) -> list[str]:
+    """Links to the Monte Carlo campaigns run into ``out / "campaigns"`` (``rspm campaign
+    NAME --out OUT/campaigns/NAME``), each with its report's summary line."""
+    reports = sorted((out / "campaigns").glob("*/report.md"))
+    lines = ["## Robustness at scale (Monte Carlo campaigns)", ""]
+    if not reports:
+        return [*lines, "No campaign has been run into this directory (`rspm campaign "
+                f"table_iv_box --out {out / 'campaigns' / 'table_iv_box'}`, then `rspm "
+                "reproduce --out ... --report-only` links it here).", ""]  # fmt: skip
+    for report in reports:
+        paragraphs = [p for p in report.read_text().split("\n\n") if p.strip()]
+        summary = paragraphs[1].strip() if len(paragraphs) > 1 else ""
+        name = report.parent.name
+        lines.append(f"- [{name}](campaigns/{name}/report.md): {summary}")
+    return [*lines, ""]
+
+
 def _overview_lines(results: Mapping, tracking_runs: int, wall_time_s: float | None) -> list[str]:
     """The report's title, what was run (plant, durations, wall times) and the set-up."""
     plants = sorted({r.scenario.plant.kind for r in results.values()})
@@ -314,6 +331,7 @@ def write_report(out: Path, results: Mapping, wall_time_s: float | None = None) 
         *table_iv.lines,
         *table_v.lines,
         *_verification_lines(out),
+        *_campaign_lines(out),
         *_figure_lines([*table_iv.figures, *table_v.figures]),
     ]
     report = out / "report.md"
