@@ -95,3 +95,22 @@ def test_a_directory_of_something_else_is_refused(tmp_path):
     with pytest.raises(CampaignError, match="engine = 'gpu'"):
         run_campaign(spec, tmp_path / "c", engine="gpu", scheduler="inprocess")
     assert len(load_results(tmp_path / "a")) == 16
+
+
+def test_the_diagram_engines_run_the_same_samples(tmp_path):
+    data = dict(SMALL, controllers=["pc"], duration_s=0.5)
+    data["design"] = {"kind": "sobol", "samples": 2}
+    spec = campaign_from_dict(data)
+    tables = {}
+    for engine in ("batch", "diagram", "prototype"):
+        out = tmp_path / engine
+        tables[engine] = run_campaign(spec, out, engine=engine, scheduler="inprocess",
+                                      progress=False)  # fmt: skip
+    for engine, table in tables.items():
+        assert table["stable"].all(), engine
+        assert (table["seed"] == tables["batch"]["seed"]).all()
+    difference = (tables["batch"].max_error_deg - tables["diagram"].max_error_deg).abs().max()
+    assert difference <= 1e-3
+    # the closed chains (SAP, ball constraints) track the explicit model's error closely
+    prototype = (tables["prototype"].max_error_deg - tables["diagram"].max_error_deg).abs().max()
+    assert prototype <= 0.05 * tables["diagram"].max_error_deg.max()

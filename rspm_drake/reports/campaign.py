@@ -1,6 +1,7 @@
 """``rspm campaign FILE --out DIR``: run a Monte Carlo campaign and write its report.
 
-The campaign (``rspm_drake.simulation.campaign``) runs on the batch or the diagram engine
+The campaign (``rspm_drake.simulation.campaign``) runs on the batch engine, or through the
+Drake diagram on the explicit plant (``diagram``) or on the prototype (``prototype``)
 (``rspm_drake.simulation.campaign_run``: Dask, one Parquet file per chunk, resumable); then a
 random subset of its samples (``--check-fraction``, at least ``--check-minimum`` per
 controller) runs again on the diagram engine (explicit plant) and the largest differences are

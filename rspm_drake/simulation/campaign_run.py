@@ -43,7 +43,10 @@ __all__ = [
     "run_chunk",
 ]
 
-ENGINES = ("batch", "diagram")
+# batch: the compiled engine; diagram: the Drake diagram on the explicit plant; prototype: the
+# Drake diagram on the closed-chain prototype (MultibodyPlant, SAP)
+ENGINES = ("batch", "diagram", "prototype")
+DIAGRAM_PLANTS = {"diagram": "explicit", "prototype": "prototype"}
 DEFAULT_CHUNK_SIZE = 32
 RETRIES = 2
 METRICS = ("max_error_deg", "mean_error_deg", "rms_error_deg", "peak_torque_nm",
@@ -84,7 +87,7 @@ def _row(spec: CampaignSpec, index: int, controller: str, seed: int, values, eng
         if engine == "batch":
             result = simulate_batch(scenario)
         else:
-            result = simulate(scenario, plant="explicit", progress=False)
+            result = simulate(scenario, plant=DIAGRAM_PLANTS[engine], progress=False)
         stable, reason = result.stable, result.verdict.reason
         metrics = result.metrics.as_dict() if result.metrics is not None else {}
     except ValueError as error:  # unreachable start, singular pose, bad values: this sample
@@ -159,7 +162,7 @@ def run_campaign(
     spec : CampaignSpec
     out : path
         The campaign's directory (created; resumed when it holds this campaign).
-    engine : "batch" or "diagram"
+    engine : one of ``ENGINES``
     scheduler : str, optional
         None: a local Dask cluster (``workers`` processes, default one per core);
         "inprocess": no Dask, this process; else the address of a Dask scheduler.
