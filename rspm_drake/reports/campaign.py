@@ -486,6 +486,14 @@ def _corner_lines(found: CampaignFindings) -> list[str]:
     return [*lines, ""]
 
 
+def _samples_cell(samples: tuple[int, ...]) -> str:
+    """ "none", or the count and the first sample numbers."""
+    if not samples:
+        return "none"
+    shown = ", ".join(f"#{i}" for i in samples[:8])
+    return f"{len(samples)} ({shown}{', ...' if len(samples) > 8 else ''})"
+
+
 def _certificate_lines(found: CampaignFindings) -> list[str]:
     if not found.certificates:
         return []
@@ -500,8 +508,7 @@ def _certificate_lines(found: CampaignFindings) -> list[str]:
              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for c in found.certificates:
         verdict = RED if c.contradicted else "consistent"
-        unstable = ", ".join(map(str, c.unstable_inside[:8])) or "none"
-        above = ", ".join(map(str, c.above_bound[:8])) or "none"
+        unstable, above = _samples_cell(c.unstable_inside), _samples_cell(c.above_bound)
         lines.append(f"| {c.controller} | {c.family} | {c.certified_radius:.3f} | {c.inside} | "
                      f"{unstable} | {_f(c.corner_bound_deg)} | {above} | {verdict} |")  # fmt: skip
     return [*lines, ""]
