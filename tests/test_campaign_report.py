@@ -94,6 +94,10 @@ def test_rspm_campaign_writes_its_report(tmp_path):
     cross_checks = text[text.index("## Cross-check") :]
     assert cross_checks.count("| yes |") == 4  # two cross-checked samples per controller
     assert "## The Table IV corners in the distribution" in text
+    line = next(x for x in text.splitlines() if x.startswith("Largest difference between"))
+    for name in ("max_error_deg", "mean_error_deg", "rms_error_deg", "peak_torque_nm"):
+        value = float(line.split(f"{name} ")[1].split(",")[0].split(" ")[0])
+        assert value <= report.AGREEMENT_DEG  # every metric agrees, not only max ‖e‖
 
 
 @pytest.mark.parametrize("bad", ["nonexistent.yaml"])

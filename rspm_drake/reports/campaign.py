@@ -37,7 +37,7 @@ from rspm_drake.io import write_text_atomic
 from rspm_drake.reports.formatting import pyplot, save_png
 from rspm_drake.simulation.batch import simulate_batch
 from rspm_drake.simulation.campaign import CampaignSpec, load_campaign, sample_scenario
-from rspm_drake.simulation.campaign_run import ENGINES, run_campaign
+from rspm_drake.simulation.campaign_run import ENGINES, METRICS, run_campaign
 from rspm_drake.simulation.run import simulate
 
 __all__ = [
@@ -126,6 +126,8 @@ class CrossCheck:
     diagram_max_deg: float
     batch_stable: bool
     diagram_stable: bool
+    # |batch - diagram| of each metric of ``campaign_run.METRICS`` (both runs stable)
+    metric_differences: dict = dataclasses.field(default_factory=dict)
 
     @property
     def difference_deg(self) -> float:
@@ -286,8 +288,12 @@ def _check_one(item) -> CrossCheck:
     scenario = sample_scenario(spec, index, controller)
     batch = simulate_batch(scenario)
     diagram = simulate(scenario, plant="explicit", progress=False)
+    differences = {}
+    if batch.metrics is not None and diagram.metrics is not None:
+        ours, theirs = batch.metrics.as_dict(), diagram.metrics.as_dict()
+        differences = {name: abs(ours[name] - theirs[name]) for name in METRICS}
     return CrossCheck(controller, index, _max_error(batch), _max_error(diagram), batch.stable,
-                      diagram.stable)  # fmt: skip
+                      diagram.stable, differences)  # fmt: skip
 
 
 def _parallel_map(function, items: list, workers: int) -> list:
@@ -455,7 +461,12 @@ def render_markdown(found: CampaignFindings) -> str:
     for worst in found.worst:
         factors = ", ".join(f"{k} = {v:.4g}" for k, v in worst.factors.items())
         lines.append(f"- {worst.controller}, sample {worst.sample}: {factors}")
+    largest = {name: max((c.metric_differences.get(name, 0.0) for c in found.checks),
+                         default=math.nan) for name in METRICS}  # fmt: skip
     lines += ["\n## Cross-check on the diagram engine\n",
+              "Largest difference between the engines in each metric over the cross-checked "
+              "samples: " + ", ".join(f"{name} {value:.2e}" for name, value in largest.items())
+              + " (degrees, N·m, N·m/s).\n",
               "| controller | sample | batch max ‖e‖ (°) | diagram max ‖e‖ (°) | difference (°) | "
               "verdicts | agree |", "|---|---|---|---|---|---|---|"]  # fmt: skip
     for c in found.checks:
@@ -555,7 +566,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="a Dask scheduler's address, or 'inprocess' (default: a local "
                         "cluster, one worker per core)")  # fmt: skip
     parser.add_argument("--workers", type=int, default=None, help="local cluster's workers")
-    parser.add_argument("--chunk-size", type=int, default=32)
+    parser.add_argument("--chunk-size", type=int, default=None,
+                        help="samples per task (default: 32 on the batch engine, 1 on the "
+                        "diagram engines)")  # fmt: skip
     parser.add_argument("--check-fraction", type=float, default=0.01)
     parser.add_argument("--check-minimum", type=int, default=3)
     parser.add_argument("--verification", default=None,

@@ -47,7 +47,7 @@ __all__ = [
 # Drake diagram on the closed-chain prototype (MultibodyPlant, SAP)
 ENGINES = ("batch", "diagram", "prototype")
 DIAGRAM_PLANTS = {"diagram": "explicit", "prototype": "prototype"}
-DEFAULT_CHUNK_SIZE = 32
+DEFAULT_CHUNK_SIZE = 32  # samples per task on the batch engine; the diagram's: one per task
 RETRIES = 2
 METRICS = ("max_error_deg", "mean_error_deg", "rms_error_deg", "peak_torque_nm",
            "torque_variation_nm_per_s")  # fmt: skip
@@ -152,7 +152,7 @@ def run_campaign(
     engine: str = "batch",
     scheduler: str | None = None,
     workers: int | None = None,
-    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    chunk_size: int | None = None,
     progress: bool = True,
 ):
     """Run every chunk not yet in ``out`` and return the whole table (pandas DataFrame).
@@ -168,8 +168,9 @@ def run_campaign(
         "inprocess": no Dask, this process; else the address of a Dask scheduler.
     workers : int, optional
         Worker processes of the local cluster.
-    chunk_size : int
-        Samples per task.
+    chunk_size : int, optional
+        Samples per task (default ``DEFAULT_CHUNK_SIZE`` on the batch engine, 1 on the
+        diagram engines, whose runs take seconds each).
     progress : bool
         A tqdm bar with samples/s on stderr.
 
@@ -180,6 +181,8 @@ def run_campaign(
     """
     if engine not in ENGINES:
         raise CampaignError(f"engine = {engine!r} is not valid; expected one of {list(ENGINES)}")
+    if chunk_size is None:
+        chunk_size = DEFAULT_CHUNK_SIZE if engine == "batch" else 1
     out = Path(out)
     folder = _prepare(spec, out, engine)
     pending = [c for c in campaign_chunks(spec, chunk_size) if not (folder / c.file_name).exists()]
