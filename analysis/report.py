@@ -773,8 +773,9 @@ SATURATION_TEXT = (
     "met by shrinking E). Assumed: the model exact, the resistance compensated (with model "
     "error the origin is no equilibrium: section 4's invariant ellipsoids bound that case), "
     "the sampled states standing for the set, the continuous law for the 1 kHz digital one. "
-    "The runs are the toolkit's closed loop (explicit plant, the digital controller, the "
-    "motors limited to τ̄ - r̄, the worst the resistance can leave), started at the boundary "
+    "The runs are the toolkit's closed loop on the batch engine (explicit plant, the law's "
+    "compiled digital tick, equal to the Drake diagram's to 1e-3°; the motors limited to "
+    "τ̄ - r̄, the worst the resistance can leave), started at the boundary "
     "point and at multiples of it, followed by {settle:g} s at rest; converged: no failure "
     "and ‖e‖ <= {converged:g}° at the end."
 )

@@ -41,10 +41,12 @@ sample of the set, re-checked in numpy on a fresh, denser sample; states that fa
 and the SDP solved again); the continuous-time law stands for the 1 kHz digital one (the
 simulations run the digital one).
 
-Evidence: simulations of the toolkit's own closed loop (explicit plant, the digital
-controller, the motors limited to τ̄ - r̄, which is the worst case of the resistance for the
-headroom) started on E's boundary and just outside it; and the largest protocol speed whose
-certified ball still contains every error the supervisor lets pass (its tracking limit).
+Evidence: simulations of the toolkit's own closed loop on the batch engine (the explicit
+plant, the law's compiled digital tick, which agree with the Drake diagram to 1e-3°; the
+motors limited to τ̄ - r̄, which is the worst case of the resistance for the headroom)
+started on E's boundary and just outside it; and the largest protocol speed whose certified
+ball still contains every error the supervisor lets pass (its tracking limit), searched with
+lighter sample sets (``SPEED_SEARCH_SAMPLES``).
 """
 
 from __future__ import annotations
@@ -69,7 +71,7 @@ from rspm_drake.model.limits import (
     RobotLimits,
 )
 from rspm_drake.model.params import RobotParams
-from rspm_drake.simulation.run import simulate
+from rspm_drake.simulation.batch import simulate_batch
 from rspm_drake.simulation.scenario import ProtocolConfig, Scenario
 
 __all__ = [
@@ -137,6 +139,12 @@ class SaturationConfig:
             raise ParameterError(
                 f"sim_scales = {self.sim_scales!r}; expected multiples >= 1 of the boundary"
             )
+
+    @classmethod
+    def brief(cls) -> SaturationConfig:
+        """The regions and the runs from the torque-worst boundary points and just outside
+        them, without the speed search (``rspm verify --quick``)."""
+        return cls(sim_random_directions=0, sim_scales=(1.0, 1.1), speed_search=False)
 
     @classmethod
     def quick(cls) -> SaturationConfig:
@@ -556,7 +564,7 @@ def run_from_boundary(
     scenario = boundary_scenario(problem, config)
     xi0 = scale * np.asarray(start, dtype=float)
     try:
-        result = simulate(scenario, initial_error=xi0, progress=False)
+        result = simulate_batch(scenario, initial_error=xi0)
     except ValueError as e:  # a start outside the workspace is a failed run, said so
         return BoundaryRun(
             problem.controller, label, scale, float(np.degrees(np.linalg.norm(xi0[:3]))),
@@ -593,10 +601,18 @@ class SpeedSearch:
     at_limit: bool
 
 
+# the speed search's sample sets (states of the first SDP, fresh states of the re-check)
+SPEED_SEARCH_SAMPLES = {"n_lmi": 16, "n_check": 500}
+
+
 def largest_speed(controller: str, params: RobotParams, config: SaturationConfig) -> SpeedSearch:
     """Double the speed from the protocol's until the certified ball shrinks below the
-    required error, then bisect."""
+    required error, then bisect (each speed certified with ``SPEED_SEARCH_SAMPLES``, at most
+    ``config``'s)."""
     required = config.required_error()
+    config = dataclasses.replace(
+        config, **{k: min(v, getattr(config, k)) for k, v in SPEED_SEARCH_SAMPLES.items()}
+    )
     tried = []
 
     def certified(speed: float) -> bool:

@@ -583,7 +583,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     parser.add_argument(
         "--quick", action="store_true",
-        help="the sampled analyses only, without the covering of the continuum (<= 3 min)",
+        help="the sampled analyses only: no covering of the continuum, no saturation speed "
+        "search (<= 3 min)",
     )  # fmt: skip
     parser.add_argument(
         "--smoke", action="store_true", help="small sample sets and one covering (a smoke test)"
@@ -598,7 +599,9 @@ def run_from_args(args: argparse.Namespace) -> int:
     check_writable(out, args.overwrite)  # fail before minutes of work, not after
     config = VerifyConfig.quick() if args.smoke else VerifyConfig()
     if args.quick:
-        config = dataclasses.replace(config, continuum=None)
+        config = dataclasses.replace(
+            config, continuum=None, saturation=saturation.SaturationConfig.brief()
+        )
     config = dataclasses.replace(config, seed=args.seed)
     start = time.perf_counter()
     results = run_verification(config, quiet=args.quiet)

@@ -2,6 +2,8 @@
 rows, Table V cases with the ankle and its compensation), the same verdicts, max ‖e‖ within
 1e-3 deg; its inputs are the diagram's own signals."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -83,3 +85,18 @@ def test_the_compiled_condition_number_is_numpys():
         matrix = u @ np.diag(singular) @ vt
         assert condition_number(matrix) == pytest.approx(np.linalg.cond(matrix), rel=1e-9)
     assert condition_number(2.0 * np.eye(3)) == 1.0
+
+
+def test_a_run_from_an_initial_error_is_the_diagrams():
+    scenario = load_scenario(paper_scenario_path("ideal"), "ctc")
+    limited = dataclasses.replace(scenario.plant, motor_torque_limit_nm=3.0)
+    scenario = scenario.replace(plant=limited)
+    error = np.radians([2.0, -1.0, 0.5, 40.0, 0.0, -20.0])  # saturates the motors at first
+    batch = simulate_batch(scenario, duration_s=1.0, initial_error=error)
+    diagram = simulate(scenario, duration_s=1.0, plant="explicit", initial_error=error,
+                       progress=False)  # fmt: skip
+    np.testing.assert_allclose(batch.x[0], diagram.x[0], atol=1e-15)
+    assert np.abs(batch.tau).max() == pytest.approx(3.0)  # the limit was reached
+    np.testing.assert_allclose(batch.x, diagram.x, atol=np.radians(AGREEMENT_DEG))
+    with pytest.raises(ScenarioError, match="initial_error"):
+        simulate_batch(scenario, duration_s=0.1, initial_error=[0.0] * 5)

@@ -212,7 +212,11 @@ def check_batchable(scenario: Scenario) -> None:
 
 
 def simulate_batch(
-    scenario: Scenario, *, duration_s: float | None = None, substeps: int = DEFAULT_SUBSTEPS
+    scenario: Scenario,
+    *,
+    duration_s: float | None = None,
+    substeps: int = DEFAULT_SUBSTEPS,
+    initial_error=None,
 ) -> RunResult:
     """Run ``scenario`` (explicit plant; see the module docstring) on the batch engine.
 
@@ -224,6 +228,9 @@ def simulate_batch(
         Override the scenario's duration.
     substeps : int
         RK4 steps per control period (>= 1).
+    initial_error : (6,) array, optional
+        Start off the desired trajectory by (e, edot) (rad, rad/s), as
+        ``simulation.run.simulate``'s.
 
     Returns
     -------
@@ -237,6 +244,12 @@ def simulate_batch(
         What the batch engine does not run (:func:`check_batchable`), or a bad ``substeps``.
     """
     check_batchable(scenario)
+    start_error = np.zeros(6) if initial_error is None else np.asarray(initial_error, float)
+    if start_error.shape != (6,) or not np.all(np.isfinite(start_error)):
+        raise ScenarioError(
+            f"initial_error = {np.asarray(initial_error).tolist()}; expected 6 finite values "
+            "(e, edot) in rad and rad/s"
+        )
     if int(substeps) != substeps or substeps < 1:
         raise ScenarioError(f"substeps = {substeps!r} is not valid; expected an integer >= 1")
     if duration_s is not None:
@@ -275,7 +288,7 @@ def simulate_batch(
         packed_gains(kind, scenario.gains()), desired, noise, disturbance, period,
         int(substeps), math.inf if limit is None else float(limit),
         math.radians(limits.operating_box_deg), math.radians(limits.max_error_deg),
-        float(limits.cond_limit), x_d[0].copy(), xdot_d[0].copy(),
+        float(limits.cond_limit), x_d[0] - start_error[:3], xdot_d[0] - start_error[3:],
         np.asarray(get_law(kind).initial_state(), dtype=float), ankle, compensation, lpm, gain,
         x_out, xdot_out, tau_out,
     )  # fmt: skip
