@@ -189,9 +189,10 @@ class CampaignFindings:
     worst: tuple[WorstSample, ...]
     importance: tuple[Importance, ...]
     checks: tuple[CrossCheck, ...]
-    wall_s: float
+    wall_s: float  # this invocation's campaign time (a resumed campaign's is the rest's only)
     corners: tuple[CornerPlacement, ...] = ()
     certificates: tuple[CertificateCheck, ...] = ()
+    run_s: float = math.nan  # the sum of every run's own wall time in the table
 
     @property
     def engines_agree(self) -> bool:
@@ -263,6 +264,7 @@ def judge(spec: CampaignSpec, table, engine: str, checks=(), worst=None, wall_s=
         tuple(worst),
         tuple(i for c in controllers for i in _importance(table, c, factors, spec.seed)),
         tuple(checks), wall_s, tuple(corners), tuple(certificates),
+        float(table["wall_time_s"].sum()) if "wall_time_s" in table else math.nan,
     )  # fmt: skip
 
 
@@ -419,7 +421,8 @@ def render_markdown(found: CampaignFindings) -> str:
                        and c.diagram_stable), default=math.nan)  # fmt: skip
     lines = [
         f"# Campaign {found.name}\n",
-        f"{found.rows} runs on the {found.engine} engine in {found.wall_s:.0f} s; factors: "
+        f"{found.rows} runs on the {found.engine} engine ({found.run_s:.0f} s of run time; "
+        f"this invocation {found.wall_s:.0f} s); factors: "
         f"{', '.join(found.factors)}. Cross-check on the diagram engine: {len(found.checks)} "
         f"samples, the engines {agree} (largest difference in max ‖e‖ {_f(worst_check, 3)}°, "
         f"required <= {AGREEMENT_DEG:g}°; verdicts "
