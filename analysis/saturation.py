@@ -72,6 +72,7 @@ from rspm_drake.model.limits import (
 )
 from rspm_drake.model.params import RobotParams
 from rspm_drake.simulation.batch import simulate_batch
+from rspm_drake.simulation.metrics import error_norm_deg
 from rspm_drake.simulation.scenario import ProtocolConfig, Scenario
 
 __all__ = [
@@ -570,13 +571,13 @@ def run_from_boundary(
             problem.controller, label, scale, float(np.degrees(np.linalg.norm(xi0[:3]))),
             float(np.degrees(np.linalg.norm(xi0[3:]))), np.inf, 0.0, 0.0, str(e),
         )  # fmt: skip
-    error = np.linalg.norm(result.x_d - result.x, axis=1)
+    error = error_norm_deg(result.x, result.x_d)
     limit = scenario.plant.motor_torque_limit_nm
     period = scenario.controller.period_s
     failure = "" if result.stable else result.verdict.reason
     return BoundaryRun(
         problem.controller, label, scale, float(np.degrees(np.linalg.norm(xi0[:3]))),
-        float(np.degrees(np.linalg.norm(xi0[3:]))), float(np.degrees(error[-1])),
+        float(np.degrees(np.linalg.norm(xi0[3:]))), float(error[-1]),
         float(period * np.any(np.abs(result.tau) >= limit * (1.0 - 1e-9), axis=1).sum()),
         float(np.abs(result.tau).max()), failure,
     )  # fmt: skip

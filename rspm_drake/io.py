@@ -13,11 +13,26 @@ from pathlib import Path
 __all__ = [
     "check_writable",
     "prepare_out_dir",
+    "read_yaml",
     "save_figure",
     "staged_directory",
     "write_json",
     "write_text_atomic",
 ]
+
+
+def read_yaml(path: str | os.PathLike, error: type[Exception], kind: str):
+    """The parsed YAML of ``path``; ``error`` (e.g. ScenarioError) names the file when it is
+    missing ("no such ``kind`` file") or malformed."""
+    import yaml
+
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text())
+    except FileNotFoundError as e:
+        raise error(f"{path}: no such {kind} file") from e
+    except yaml.YAMLError as e:
+        raise error(f"{path}: malformed YAML: {e}") from e
 
 
 def write_text_atomic(path: Path, text: str) -> None:

@@ -35,6 +35,7 @@ import numpy as np
 
 from rspm_drake.io import write_text_atomic
 from rspm_drake.reports.formatting import pyplot, save_png
+from rspm_drake.reports.measures import error_norm_deg
 from rspm_drake.simulation.batch import simulate_batch
 from rspm_drake.simulation.campaign import CampaignSpec, load_campaign, sample_scenario
 from rspm_drake.simulation.campaign_run import ENGINES, METRICS, run_campaign
@@ -312,7 +313,7 @@ def _parallel_map(function, items: list, workers: int) -> list:
 
 
 def _max_error(result) -> float:
-    return float(np.degrees(np.linalg.norm(result.x_d - result.x, axis=1)).max())
+    return float(error_norm_deg(result).max())
 
 
 def rerun_worst(spec: CampaignSpec, worst: WorstSample) -> WorstSample:

@@ -38,7 +38,6 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-import yaml
 from scipy.stats import qmc
 
 from rspm_drake.errors import (
@@ -48,6 +47,7 @@ from rspm_drake.errors import (
     SingularityError,
     WorkspaceError,
 )
+from rspm_drake.io import read_yaml
 from rspm_drake.model.kinematics import check_operating_pose
 from rspm_drake.model.params import INERTIA_SCALES, KINEMATIC_SCALES, RobotParams
 from rspm_drake.simulation.scenario import (
@@ -569,12 +569,7 @@ def load_campaign(path: str | os.PathLike) -> CampaignSpec:
         A missing or malformed file, or any field :func:`campaign_from_dict` refuses.
     """
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError as e:
-        raise CampaignError(f"{path}: no such campaign file") from e
-    except yaml.YAMLError as e:
-        raise CampaignError(f"{path}: malformed YAML: {e}") from e
+    data = read_yaml(path, CampaignError, "campaign")
     return campaign_from_dict(data, source=str(path), folder=path.parent)
 
 

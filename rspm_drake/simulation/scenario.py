@@ -35,7 +35,7 @@ import yaml
 
 from rspm_drake.control.laws import CONTROLLER_KINDS, get_law
 from rspm_drake.errors import ParameterError, ScenarioError
-from rspm_drake.io import write_text_atomic
+from rspm_drake.io import read_yaml, write_text_atomic
 from rspm_drake.model import protocols
 from rspm_drake.model.ankle import TABLE_V_CASES, AnkleParams, LinearPredictiveModel
 from rspm_drake.model.dynamics import jacobian_sigma_batch
@@ -845,14 +845,7 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
 
 def load_scenario_file(path: str | os.PathLike) -> list[Scenario]:
     """Every run of a scenario file (one per controller), in file order."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError as e:
-        raise ScenarioError(f"{path}: no such scenario file") from e
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{path}: malformed YAML: {e}") from e
-    return scenarios_from_dict(data, str(path))
+    return scenarios_from_dict(read_yaml(path, ScenarioError, "scenario"), str(Path(path)))
 
 
 def load_scenario(path: str | os.PathLike, controller: str | None = None) -> Scenario:
