@@ -9,29 +9,21 @@ tau = Ĥ a + Ĉ xdot + Ĝ, with a law-specific commanded acceleration a.
 
 from __future__ import annotations
 
-import weakref
 from typing import NamedTuple
 
 import numpy as np
 
-from rspm_drake.control import kernels
 from rspm_drake.errors import ParameterError
-from rspm_drake.model import kernels as model_kernels
 from rspm_drake.model.dynamics import task_space_dynamics
-from rspm_drake.model.kinematics import as_vector3, raise_for_status
 from rspm_drake.model.params import RobotParams
 
 __all__ = [
     "Desired",
     "GainLike",
     "ModelTerms",
-    "compiled_acceleration",
-    "compiled_adaptation",
-    "compiled_tick",
     "computed_torque",
     "gain_matrix",
     "model_terms",
-    "packed_gains",
     "saturation",
     "tracking_errors",
 ]
@@ -74,71 +66,6 @@ def model_terms(model: RobotParams, x, xdot) -> ModelTerms:
     """
     h, c, g = task_space_dynamics(model, x, xdot)
     return ModelTerms(h, c @ np.asarray(xdot, dtype=float), g)
-
-
-# the packed gains of each gains object, computed once (gains are frozen)
-_PACKED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def packed_gains(kind: str, gains) -> np.ndarray:
-    """``kernels.pack_gains(kind, gains)``, computed once per gains object."""
-    packed = _PACKED.get(gains)
-    if packed is None:
-        packed = _PACKED[gains] = kernels.pack_gains(kind, gains)
-    return packed
-
-
-def _desired_vector(desired: Desired) -> np.ndarray:
-    return np.concatenate([desired.x, desired.xdot, desired.xddot]).astype(float, copy=False)
-
-
-def compiled_acceleration(kind: str, gains, x, xdot, desired: Desired, state) -> np.ndarray:
-    """The commanded acceleration of law ``kind`` (``kernels.law_acceleration``), rad/s²."""
-    out = np.empty(3)
-    kernels.law_acceleration(
-        kernels.KINDS[kind], packed_gains(kind, gains), as_vector3(x, "x"),
-        as_vector3(xdot, "xdot"), _desired_vector(desired), _state_vector(state), out,
-    )  # fmt: skip
-    return out
-
-
-def compiled_adaptation(gains, x, xdot, desired: Desired, state) -> np.ndarray:
-    """The PC's etâdot (``kernels.law_adaptation``), rad/s³."""
-    out = np.empty(3)
-    kernels.law_adaptation(
-        packed_gains("pc", gains), as_vector3(x, "x"), as_vector3(xdot, "xdot"),
-        _desired_vector(desired), _state_vector(state), out,
-    )  # fmt: skip
-    return out
-
-
-def _state_vector(state) -> np.ndarray:
-    if state is None:
-        return np.zeros(0)
-    return np.ascontiguousarray(state, dtype=float)
-
-
-def compiled_tick(kind: str, model: RobotParams, gains, x, xdot, desired: Desired, state,
-                  period_s: float) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """One tick of law ``kind`` (``kernels.law_tick``): (tau, new internal state).
-
-    Raises
-    ------
-    ValueError
-        NaN/inf or wrong shape of x or xdot.
-    WorkspaceError
-        The measured orientation is unreachable for ``model``.
-    """
-    x, xdot = as_vector3(x, "x"), as_vector3(xdot, "xdot")
-    state = _state_vector(state)
-    tau, new_state = np.empty(3), np.empty_like(state)
-    status, limb = kernels.law_tick(
-        kernels.KINDS[kind], model.packed, packed_gains(kind, gains), x, xdot,
-        _desired_vector(desired), state, float(period_s), tau, new_state,
-    )  # fmt: skip
-    if status != model_kernels.OK:
-        raise_for_status(status, limb, x)
-    return tau, new_state
 
 
 def computed_torque(terms: ModelTerms, acceleration) -> np.ndarray:

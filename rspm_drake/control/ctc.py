@@ -3,22 +3,23 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from rspm_drake.control.common import (
-    Desired,
-    GainLike,
-    compiled_acceleration,
-    compiled_tick,
-    gain_matrix,
+from rspm_drake.control.common import Desired, GainLike, gain_matrix
+from rspm_drake.control.kernels import (
+    law_acceleration_kernel,
+    law_tick_kernel,
+    model_torque,
+    pd_acceleration,
 )
-from rspm_drake.control.feedback import LinearFeedback, feedback_by_differences
-from rspm_drake.control.state import NoState, StateLayout
+from rspm_drake.control.law import STATELESS, ControlLaw, call_compiled
+from rspm_drake.control.state import StateLayout, matrix_field
 
-__all__ = ["CTC_STATE", "CtcGains", "ctc_acceleration", "ctc_feedback", "ctc_law"]
+__all__ = ["CTC", "CTC_GAINS", "CTC_STATE", "CtcGains", "ctc_acceleration", "ctc_law"]
 
-CTC_STATE = StateLayout(NoState)  # stateless
+CTC_STATE = STATELESS
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,24 +34,51 @@ class CtcGains:
         object.__setattr__(self, "kd", gain_matrix(self.kd, "kd"))
 
 
+class CtcPacked(NamedTuple):
+    """The compiled tick's gains (row-major matrices)."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+
+
+CTC_GAINS = StateLayout(CtcPacked, (matrix_field("kp"), matrix_field("kd")))
+KP, KD = CTC_GAINS.slice("kp").start, CTC_GAINS.slice("kd").start
+
+
+@law_acceleration_kernel
+def _acceleration(g, x, xd, desired, state, out):
+    pd_acceleration(g, KP, KD, x, xd, desired, out)
+
+
+@law_tick_kernel
+def _tick(p_model, g, x, xd, desired, state, period_s, tau_out, state_out):
+    a = np.empty(3)
+    pd_acceleration(g, KP, KD, x, xd, desired, a)
+    return model_torque(p_model, x, xd, a, tau_out)
+
+
 def ctc_acceleration(gains, x, xdot, desired: Desired, state=None) -> np.ndarray:
     """a = xddot_d + Kd edot + Kp e (rad/s²).
 
     ``state`` is unused (CTC is stateless); every law's acceleration takes it, so that the
     registry can call them alike.
     """
-    return compiled_acceleration("ctc", gains, x, xdot, desired, state)
+    return call_compiled(_acceleration, CTC.packed_gains(gains), x, xdot, desired, state)
 
 
 def ctc_law(model, gains: CtcGains, x, xdot, desired: Desired, state, period_s):
     """Computed-torque control: tau = Ĥ (xddot_d + Kd edot + Kp e) + Ĉ xdot + Ĝ.
 
-    Stateless: ``state`` is empty and returned as is (the compiled tick,
-    ``kernels.law_tick``).
+    Stateless: ``state`` is empty and returned as is (the compiled tick).
     """
-    return compiled_tick("ctc", model, gains, x, xdot, desired, state, period_s)
+    return CTC.compiled_tick(model, gains, x, xdot, desired, state, period_s)
 
 
-def ctc_feedback(gains: CtcGains) -> LinearFeedback:
-    """K = [Kp, Kd] of :func:`ctc_acceleration` at zero error (linear everywhere)."""
-    return feedback_by_differences(ctc_acceleration, gains, step=1e-3)
+CTC = ControlLaw(
+    kind="ctc",
+    title="CTC",
+    gains_type=CtcGains,
+    acceleration=ctc_acceleration,
+    kernel=_tick,
+    pack_gains=lambda gains: CTC_GAINS.pack(CtcPacked(gains.kp, gains.kd)),
+)

@@ -1,8 +1,8 @@
-"""The four task-space tracking laws of the paper (Table III, Eqs. (36)-(56)) and their
-registry ``LAWS``, numpy only.
+"""The registry of the tracking laws: the four of the paper (Table III, Eqs. (36)-(56)) and
+any law a user declares, found by name.
 
-Every law is tau = Ĥ a + Ĉ xdot + Ĝ (Eq. (36), :mod:`rspm_drake.control.common`) with a
-law-specific commanded acceleration a:
+Every built-in law is tau = Ĥ a + Ĉ xdot + Ĝ (Eq. (36), :mod:`rspm_drake.control.common`)
+with a law-specific commanded acceleration a:
 
 | law | a (task space) | module |
 |---|---|---|
@@ -11,16 +11,18 @@ law-specific commanded acceleration a:
 | SMC + TDE | u = the SMC a; tau adds [tau(t-L) - Ĥ(x(t-L)) xddot(t-L)] | ``tde`` |
 | PC (STBC) | xddot_d + Kd edot + Kp e + delta_a (Eqs. (36)-(37), (53)-(54)) | ``pc`` |
 
-Each law lives once, in its module; its registry entry (:class:`ControlLaw`) is the one
-place the rest of the toolkit gets it from: the tick the digital controllers run, the
-commanded acceleration and the adaptation rate the analyses evaluate, the linear feedback
-at zero error (derived from the acceleration, :mod:`rspm_drake.control.feedback`) and the
-named layout of the internal state (:mod:`rspm_drake.control.state`).
+Each law is declared once, in its module, as a :class:`~rspm_drake.control.law.ControlLaw`
+(gains, named state, compiled tick, structure); this registry is the one place the rest of
+the toolkit gets a law from. A law of one's own is found, without editing the toolkit, by
+
+- an entry point in the group ``rspm_drake.laws`` (``[project.entry-points."rspm_drake.laws"]
+  my_law = "my_package.laws:MY_LAW"`` in the package's pyproject.toml; the entry point's
+  name is the law's kind), or
+- a reference ``package.module:NAME`` in a scenario or campaign file (``kind:`` of a
+  controller), or :func:`register_law` from Python.
 
 Every tick has the signature ``law(model, gains, x, xdot, desired, state, period_s)
--> (tau, new_state)``: a pure function of the controller's model, its gains, the measured
-state, the desired state, its internal state (the flat vector of its layout, empty for CTC
-and SMC) and the control period. Every acceleration and adaptation rate has the signature
+-> (tau, new_state)``; every acceleration and adaptation rate
 ``(gains, x, xdot, desired, state) -> (3,)``.
 
 The names of the law modules are re-exported here, so ``rspm_drake.control.laws`` is the
@@ -29,10 +31,8 @@ package's front door.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-
-import numpy as np
+import importlib
+from importlib.metadata import entry_points
 
 from rspm_drake.control.common import (
     Desired,
@@ -44,9 +44,11 @@ from rspm_drake.control.common import (
     saturation,
     tracking_errors,
 )
-from rspm_drake.control.ctc import CTC_STATE, CtcGains, ctc_acceleration, ctc_feedback, ctc_law
+from rspm_drake.control.ctc import CTC, CTC_STATE, CtcGains, ctc_acceleration, ctc_law
 from rspm_drake.control.feedback import LinearFeedback, feedback_by_differences
+from rspm_drake.control.law import ControlLaw
 from rspm_drake.control.pc import (
+    PC,
     PC_STATE,
     PC_STATE_SIZE,
     PC_VARIANTS,
@@ -58,22 +60,22 @@ from rspm_drake.control.pc import (
     pc_adaptation,
     pc_adaptation_rate,
     pc_delta_a,
-    pc_feedback,
     pc_initial_state,
     pc_law,
     solve_backstepping_lyapunov,
     unit_direction,
 )
 from rspm_drake.control.smc import (
+    SMC,
     SMC_STATE,
     SmcGains,
     outside_boundary_layer,
     smc_acceleration,
-    smc_feedback,
     smc_law,
 )
 from rspm_drake.control.state import StateLayout
 from rspm_drake.control.tde import (
+    SMC_TDE,
     TDE_STATE,
     TDE_STATE_SIZE,
     SmcTdeGains,
@@ -88,6 +90,7 @@ from rspm_drake.errors import ParameterError
 __all__ = [
     "CONTROLLER_KINDS",
     "CTC_STATE",
+    "ENTRY_POINT_GROUP",
     "LAWS",
     "PC_STATE",
     "PC_STATE_SIZE",
@@ -125,6 +128,8 @@ __all__ = [
     "pc_delta_a",
     "pc_initial_state",
     "pc_law",
+    "register_law",
+    "registered_laws",
     "saturation",
     "smc_acceleration",
     "smc_law",
@@ -135,127 +140,100 @@ __all__ = [
     "unit_direction",
 ]
 
-CONTROLLER_KINDS = ("ctc", "smc", "smc_tde", "pc")
+ENTRY_POINT_GROUP = "rspm_drake.laws"
+
+# the registry: the built-in laws, then those registered or found (entry points, references)
+LAWS: dict[str, ControlLaw] = {law.kind: law for law in (CTC, SMC, SMC_TDE, PC)}
+# the built-in laws' kinds, in the paper's order
+CONTROLLER_KINDS = tuple(LAWS)
+_entry_points_loaded = False
 
 
-@dataclass(frozen=True)
-class ControlLaw:
-    """One law: everything the controllers and the analyses need of it.
-
-    Attributes
-    ----------
-    kind, title : str
-        The key in ``LAWS`` ("pc") and the name in tables ("PC").
-    tick : callable
-        ``(model, gains, x, xdot, desired, state, period_s) -> (tau, new_state)``, what the
-        digital controller runs once per period.
-    acceleration : callable
-        ``(gains, x, xdot, desired, state) -> a``: the commanded task-space acceleration of
-        Eq. (36), rad/s² (SMC + TDE: its u, before the delayed estimate).
-    acceleration_feedback : callable
-        ``gains -> LinearFeedback``: K (and R) of ``acceleration`` (and ``adaptation``) at
-        zero error, derived from them (:func:`feedback_by_differences`); raises
-        ParameterError when the acceleration is not linear there (the literal PC).
-    gains_type : type
-        The law's gains dataclass.
-    layout : StateLayout
-        The named fields of the internal state (empty for CTC and SMC).
-    adaptation : callable or None
-        ``(gains, x, xdot, desired, state) -> rate`` of the adapted internal state (the PC's
-        etâdot, Eq. (54)); the tick integrates it by forward Euler. None without adaptation.
-    delayed_acceleration : callable or None
-        ``(u, a_prev, xdot, xdot_prev, period_s) -> a``: the commanded acceleration with the
-        delayed estimate when the model is held over a tick (SMC + TDE); None for the laws
-        without a delayed estimate.
-    """
-
-    kind: str
-    title: str
-    tick: Callable[..., tuple[np.ndarray, np.ndarray]]
-    acceleration: Callable[..., np.ndarray]
-    acceleration_feedback: Callable[..., LinearFeedback]
-    gains_type: type
-    layout: StateLayout
-    adaptation: Callable[..., np.ndarray] | None = None
-    delayed_acceleration: Callable[..., np.ndarray] | None = None
-
-    def __call__(self, model, gains, x, xdot, desired, state, period_s):
-        """The tick (see ``tick``)."""
-        return self.tick(model, gains, x, xdot, desired, state, period_s)
-
-    def initial_state(self) -> np.ndarray:
-        """The internal state before the first tick (the flat vector of ``layout``)."""
-        return self.layout.initial()
-
-    def linear_feedback(self, gains) -> LinearFeedback:
-        """The loop's static linear feedback at zero error: a - xddot_d = K ξ, and for an
-        adapted law cdot = R ξ (ξ = (e, edot[, c]), :mod:`rspm_drake.control.feedback`).
-
-        Raises
-        ------
-        ParameterError
-            The law has a delayed estimate (SMC + TDE: not a static feedback of ξ), or its
-            acceleration is not linear at zero error (the literal PC).
-        """
-        if self.delayed_acceleration is not None:
-            raise ParameterError(f"{self.title} is a delay law: no static feedback matrix")
-        return self.acceleration_feedback(gains)
-
-
-LAWS: dict[str, ControlLaw] = {
-    "ctc": ControlLaw(
-        kind="ctc",
-        title="CTC",
-        tick=ctc_law,
-        acceleration=ctc_acceleration,
-        acceleration_feedback=ctc_feedback,
-        gains_type=CtcGains,
-        layout=CTC_STATE,
-    ),
-    "smc": ControlLaw(
-        kind="smc",
-        title="SMC",
-        tick=smc_law,
-        acceleration=smc_acceleration,
-        acceleration_feedback=smc_feedback,
-        gains_type=SmcGains,
-        layout=SMC_STATE,
-    ),
-    # its a is the SMC's u; the delayed estimate makes it a delay law
-    "smc_tde": ControlLaw(
-        kind="smc_tde",
-        title="SMC + TDE",
-        tick=smc_tde_law,
-        acceleration=smc_acceleration,
-        acceleration_feedback=smc_feedback,
-        gains_type=SmcTdeGains,
-        layout=TDE_STATE,
-        delayed_acceleration=held_model_acceleration,
-    ),
-    "pc": ControlLaw(
-        kind="pc",
-        title="PC",
-        tick=pc_law,
-        acceleration=pc_acceleration,
-        acceleration_feedback=pc_feedback,
-        gains_type=PcGains,
-        layout=PC_STATE,
-        adaptation=pc_adaptation,
-    ),
-}
-
-
-def get_law(kind: str) -> ControlLaw:
-    """The registered law ``kind`` (one of ``CONTROLLER_KINDS``).
+def register_law(law: ControlLaw) -> ControlLaw:
+    """Add ``law`` to the registry under its kind (again: no change) and return it.
 
     Raises
     ------
     ParameterError
-        ``kind`` is not a registered law.
+        ``law`` is not a ControlLaw, or another law is registered under its kind.
     """
+    if not isinstance(law, ControlLaw):
+        raise ParameterError(f"{law!r} is a {type(law).__name__}; expected a ControlLaw")
+    known = LAWS.get(law.kind)
+    if known is not None and known is not law:
+        raise ParameterError(f"law kind {law.kind!r} is already registered ({known.title})")
+    LAWS[law.kind] = law
+    return law
+
+
+def _load_entry_points() -> None:
+    """Register the laws of the ``rspm_drake.laws`` entry points, once."""
+    global _entry_points_loaded
+    if _entry_points_loaded:
+        return
+    _entry_points_loaded = True
+    for point in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            law = point.load()
+        except Exception as e:  # a broken plug-in must name itself, not break the toolkit
+            raise ParameterError(
+                f"entry point {point.name!r} = {point.value!r} ({ENTRY_POINT_GROUP}) does not "
+                f"load: {type(e).__name__}: {e}"
+            ) from e
+        if not isinstance(law, ControlLaw) or law.kind != point.name:
+            raise ParameterError(
+                f"entry point {point.name!r} = {point.value!r} ({ENTRY_POINT_GROUP}) is not a "
+                f"ControlLaw of kind {point.name!r}"
+            )
+        register_law(law)
+
+
+def _law_by_reference(reference: str) -> ControlLaw:
+    """The ControlLaw ``package.module:NAME``, imported and registered."""
+    module_name, _, name = reference.partition(":")
     try:
-        return LAWS[kind]
-    except KeyError:
+        module = importlib.import_module(module_name)
+    except ImportError as e:
         raise ParameterError(
-            f"controller kind = {kind!r} is not valid; expected one of {list(CONTROLLER_KINDS)}"
-        ) from None
+            f"controller kind = {reference!r}: module {module_name!r} cannot be imported ({e})"
+        ) from e
+    law = getattr(module, name, None)
+    if not isinstance(law, ControlLaw):
+        found = "nothing" if law is None else f"a {type(law).__name__}"
+        raise ParameterError(
+            f"controller kind = {reference!r}: {module_name}.{name} is {found}; expected a "
+            "ControlLaw"
+        )
+    return register_law(law)
+
+
+def registered_laws() -> dict[str, ControlLaw]:
+    """Every registered law by kind: the built-in ones, those of the entry points and those
+    registered or referenced so far."""
+    _load_entry_points()
+    return dict(LAWS)
+
+
+def get_law(kind: str) -> ControlLaw:
+    """The law ``kind``: a registered kind ("pc", an entry point's name) or a reference
+    ``package.module:NAME`` to a ControlLaw.
+
+    Raises
+    ------
+    ParameterError
+        ``kind`` names no law (the message lists the registered ones).
+    """
+    if not isinstance(kind, str):
+        raise ParameterError(f"controller kind = {kind!r} is not valid; expected a string")
+    if ":" in kind:
+        return _law_by_reference(kind)
+    law = LAWS.get(kind)
+    if law is None:
+        _load_entry_points()
+        law = LAWS.get(kind)
+    if law is None:
+        raise ParameterError(
+            f"controller kind = {kind!r} is not valid; expected one of {list(LAWS)} or a "
+            "reference package.module:NAME to a ControlLaw"
+        )
+    return law

@@ -8,26 +8,30 @@ law's internal state, integrated by forward Euler of etâdot = 2 G_a h over one 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 from scipy.linalg import solve_continuous_lyapunov
 
-from rspm_drake.control.common import (
-    Desired,
-    GainLike,
-    compiled_acceleration,
-    compiled_adaptation,
-    compiled_tick,
-    gain_matrix,
-    tracking_errors,
+from rspm_drake.control.common import Desired, GainLike, gain_matrix, tracking_errors
+from rspm_drake.control.kernels import (
+    law_acceleration_kernel,
+    law_tick_kernel,
+    matrix_vector,
+    model_torque,
+    pd_acceleration,
 )
-from rspm_drake.control.feedback import LinearFeedback, feedback_by_differences
-from rspm_drake.control.state import StateLayout, motor_field
+from rspm_drake.control.law import ControlLaw, call_compiled
+from rspm_drake.control.state import StateLayout, matrix_field, motor_field, scalar_field
 from rspm_drake.errors import ParameterError, positive_number
+from rspm_drake.model import kernels as model_kernels
 
 __all__ = [
+    "PC",
+    "PC_GAINS",
     "PC_STATE",
     "PC_STATE_SIZE",
     "PC_VARIANTS",
@@ -39,7 +43,6 @@ __all__ = [
     "pc_adaptation",
     "pc_adaptation_rate",
     "pc_delta_a",
-    "pc_feedback",
     "pc_initial_state",
     "pc_law",
     "solve_backstepping_lyapunov",
@@ -183,16 +186,100 @@ def pc_adaptation_rate(gains: PcGains, h) -> np.ndarray:
     return 2.0 * gains.adaptation @ h
 
 
+class PcPacked(NamedTuple):
+    """The compiled tick's gains (row-major matrices; the variant 0 proof, 1 literal)."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    adaptation: np.ndarray
+    backstepping: np.ndarray
+    P: np.ndarray
+    epsilon: float
+    literal: float
+
+
+PC_GAINS = StateLayout(
+    PcPacked,
+    (matrix_field("kp"), matrix_field("kd"), matrix_field("adaptation"),
+     matrix_field("backstepping"), matrix_field("P"), scalar_field("epsilon"),
+     scalar_field("literal")),
+)  # fmt: skip
+KP, KD = PC_GAINS.slice("kp").start, PC_GAINS.slice("kd").start
+ADAPTATION, BACKSTEPPING = PC_GAINS.slice("adaptation").start, PC_GAINS.slice("backstepping").start
+P_AT, EPSILON, LITERAL = (PC_GAINS.slice(n).start for n in ("P", "epsilon", "literal"))
+ETA_HAT = PC_STATE.slice("eta_hat").start
+
+
+def _pack(gains: PcGains) -> np.ndarray:
+    literal = 0.0 if gains.variant == "proof" else 1.0
+    return PC_GAINS.pack(
+        PcPacked(gains.kp, gains.kd, gains.adaptation, gains.backstepping, gains.P,
+                 gains.epsilon, literal)
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _terms(g, x, xd, desired, state, acceleration_out, rate_out):
+    """The PC's a_r (Eq. (37)) and etâdot = 2 G_a h (Eq. (54)), h = Pᵀ z̄, z̄ = z2 + B z1."""
+    pd_acceleration(g, KP, KD, x, xd, desired, acceleration_out)
+    z1 = np.empty(3)
+    for k in range(3):
+        z1[k] = x[k] - desired[k]
+    b_z1 = np.empty(3)
+    matrix_vector(g, BACKSTEPPING, z1, b_z1)
+    z_bar = np.empty(3)
+    for k in range(3):
+        z_bar[k] = xd[k] - desired[3 + k] + b_z1[k]
+    h = np.empty(3)
+    for r in range(3):  # Pᵀ z̄: column r of P
+        h[r] = g[P_AT + r] * z_bar[0] + g[P_AT + 3 + r] * z_bar[1] + g[P_AT + 6 + r] * z_bar[2]
+    if g[LITERAL] > 0.5:
+        norm = math.sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2])
+        divisor = norm if norm > g[EPSILON] else g[EPSILON]
+        for k in range(3):
+            acceleration_out[k] += -h[k] - state[ETA_HAT + k] * (h[k] / divisor)
+    else:
+        for k in range(3):
+            acceleration_out[k] += -h[k] - state[ETA_HAT + k]
+    rate = np.empty(3)
+    matrix_vector(g, ADAPTATION, h, rate)
+    for k in range(3):
+        rate_out[k] = 2.0 * rate[k]
+
+
+@law_acceleration_kernel
+def _acceleration(g, x, xd, desired, state, out):
+    _terms(g, x, xd, desired, state, out, np.empty(3))
+
+
+@law_acceleration_kernel
+def _adaptation(g, x, xd, desired, state, out):
+    _terms(g, x, xd, desired, state, np.empty(3), out)
+
+
+@law_tick_kernel
+def _tick(p_model, g, x, xd, desired, state, period_s, tau_out, state_out):
+    a = np.empty(3)
+    rate = np.empty(3)
+    _terms(g, x, xd, desired, state, a, rate)
+    status, limb = model_torque(p_model, x, xd, a, tau_out)
+    if status == model_kernels.OK:
+        for k in range(3):
+            state_out[ETA_HAT + k] = state[ETA_HAT + k] + period_s * rate[k]
+    return status, limb
+
+
 def pc_acceleration_and_rate(
     gains: PcGains, x, xdot, desired: Desired, state
 ) -> tuple[np.ndarray, np.ndarray]:
     """a_r of Eq. (37) and etâdot of Eq. (54) at one measured state: a_r = xddot_d
     + Kd edot + Kp e + delta_a, with the estimate etâ of ``state`` (:data:`PC_STATE`) and
     delta_a of ``gains.variant`` (:func:`pc_delta_a`); etâdot = 2 G_a h (rad/s², rad/s³)
-    (compiled: ``kernels.law_acceleration`` and ``kernels.law_adaptation``)."""
+    (compiled)."""
+    packed = PC.packed_gains(gains)
     return (
-        compiled_acceleration("pc", gains, x, xdot, desired, state),
-        compiled_adaptation(gains, x, xdot, desired, state),
+        call_compiled(_acceleration, packed, x, xdot, desired, state),
+        call_compiled(_adaptation, packed, x, xdot, desired, state),
     )
 
 
@@ -211,22 +298,27 @@ def pc_adaptation(gains: PcGains, x, xdot, desired: Desired, state) -> np.ndarra
 def pc_law(model, gains: PcGains, x, xdot, desired: Desired, state, period_s):
     """The proposed controller (the module docstring): tau = Ĥ a_r + Ĉ xdot + Ĝ, and etâ
     (``state``) integrated by forward Euler over one period: etâ_{k+1} = etâ_k + T · 2 G_a h_k
-    (the compiled tick, ``kernels.law_tick``)."""
-    return compiled_tick("pc", model, gains, x, xdot, desired, state, period_s)
+    (the compiled tick)."""
+    return PC.compiled_tick(model, gains, x, xdot, desired, state, period_s)
 
 
-def pc_feedback(gains: PcGains) -> LinearFeedback:
-    """K and R of :func:`pc_acceleration` and :func:`pc_adaptation` at zero error, ξ = (e,
-    edot, etâ) (proof variant: linear everywhere; [Kp + PB, Kd + P, -I] and
-    -2 G_a P [B, I, 0]).
-
-    Raises
-    ------
-    ParameterError
-        The literal variant: etâ ⊙ s(h) is not linear at zero error.
-    """
+def _nonlinear_at_zero(gains: PcGains) -> str:
     if gains.variant == "literal":
-        raise ParameterError("the literal PC is not linear at zero error: no feedback matrix")
-    return feedback_by_differences(
-        pc_acceleration, gains, step=1e-3, adaptation=pc_adaptation, adapted_size=PC_STATE.size
-    )
+        return "the literal PC is not linear at zero error: no feedback matrix"
+    return ""
+
+
+# K and R at zero error, ξ = (e, edot, etâ) (proof variant: linear everywhere;
+# [Kp + PB, Kd + P, -I] and -2 G_a P [B, I, 0])
+PC = ControlLaw(
+    kind="pc",
+    title="PC",
+    gains_type=PcGains,
+    acceleration=pc_acceleration,
+    layout=PC_STATE,
+    kernel=_tick,
+    pack_gains=_pack,
+    adaptation=pc_adaptation,
+    adapted_field="eta_hat",
+    nonlinear_at_zero=_nonlinear_at_zero,
+)

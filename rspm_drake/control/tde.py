@@ -14,8 +14,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rspm_drake.control.common import Desired, GainLike, compiled_tick
-from rspm_drake.control.smc import SmcGains
+from rspm_drake.control.common import Desired, GainLike
+from rspm_drake.control.kernels import law_tick_kernel
+from rspm_drake.control.law import ControlLaw
+from rspm_drake.control.smc import (
+    SmcGains,
+    pack_smc_gains,
+    smc_acceleration,
+    smc_acceleration_into,
+)
 from rspm_drake.control.state import (
     StateLayout,
     matrix_field,
@@ -23,8 +30,10 @@ from rspm_drake.control.state import (
     scalar_field,
     task_field,
 )
+from rspm_drake.model import kernels as model_kernels
 
 __all__ = [
+    "SMC_TDE",
     "TDE_STATE",
     "TDE_STATE_SIZE",
     "SmcTdeGains",
@@ -78,15 +87,53 @@ def backward_difference(xdot, xdot_prev, period_s: float) -> np.ndarray:
     return (xdot - xdot_prev) / period_s
 
 
+TAU_PREV, XDOT_PREV = TDE_STATE.slice("tau_prev").start, TDE_STATE.slice("xdot_prev").start
+X_PREV, STARTED = TDE_STATE.slice("x_prev").start, TDE_STATE.slice("started").start
+H_PREV = TDE_STATE.slice("H_prev").start
+
+
+@law_tick_kernel
+def _tick(p_model, g, x, xd, desired, state, period_s, tau_out, state_out):
+    h = np.empty((3, 3))
+    c = np.empty((3, 3))
+    grav = np.empty(3)
+    js = np.empty((3, 3))
+    jsd = np.empty((3, 3))
+    status, limb = model_kernels.dynamics_into(p_model, x, xd, h, c, grav, js, jsd)
+    if status != model_kernels.OK:
+        return status, limb
+    a = np.empty(3)
+    smc_acceleration_into(g, x, xd, desired, state, a)
+    started = state[STARTED] > 0.5
+    for r in range(3):
+        h_a = h[r, 0] * a[0] + h[r, 1] * a[1] + h[r, 2] * a[2]
+        if started:
+            # tau(t-L) - Ĥ(x(t-L)) xddot(t-L), xddot(t-L) the backward difference of xdot
+            delayed = state[TAU_PREV + r]
+            for k in range(3):
+                delayed -= state[H_PREV + 3 * r + k] * ((xd[k] - state[XDOT_PREV + k]) / period_s)
+        else:
+            delayed = c[r, 0] * xd[0] + c[r, 1] * xd[1] + c[r, 2] * xd[2] + grav[r]
+        tau_out[r] = h_a + delayed
+    for k in range(3):
+        state_out[TAU_PREV + k] = tau_out[k]
+        state_out[XDOT_PREV + k] = xd[k]
+        state_out[X_PREV + k] = x[k]
+    state_out[STARTED] = 1.0
+    for k in range(9):
+        state_out[H_PREV + k] = h[k // 3, k % 3]
+    return model_kernels.OK, -1
+
+
 def smc_tde_law(model, gains: SmcTdeGains, x, xdot, desired: Desired, state, period_s):
     """SMC with time-delay estimation (the module docstring), L = ``period_s``.
 
     xddot(t-L) is :func:`backward_difference` of the measured rate. On the first tick there
     is no history and the delayed term is the model's own Ĉ xdot + Ĝ. ``state`` is the flat
-    vector of :data:`TDE_STATE` (:class:`TdeState`); the compiled tick,
-    ``kernels.law_tick``, keeps (tau, xdot, x, 1, Ĥ(x)) in it for the next.
+    vector of :data:`TDE_STATE` (:class:`TdeState`); the compiled tick keeps
+    (tau, xdot, x, 1, Ĥ(x)) in it for the next.
     """
-    return compiled_tick("smc_tde", model, gains, x, xdot, desired, state, period_s)
+    return SMC_TDE.compiled_tick(model, gains, x, xdot, desired, state, period_s)
 
 
 def held_model_acceleration(u, a_prev, xdot, xdot_prev, period_s: float) -> np.ndarray:
@@ -94,3 +141,17 @@ def held_model_acceleration(u, a_prev, xdot, xdot_prev, period_s: float) -> np.n
     error model's form of the law): a_k = u_k + a_{k-1} - xddot_{k-1}, the torque law divided
     through by Ĥ with tau(t-L) = Ĥ a_{k-1} + Ĉ xdot + Ĝ (rad/s²)."""
     return u + a_prev - backward_difference(xdot, xdot_prev, period_s)
+
+
+# its a is the SMC's u; the delayed estimate makes it a delay law
+SMC_TDE = ControlLaw(
+    kind="smc_tde",
+    title="SMC + TDE",
+    gains_type=SmcTdeGains,
+    acceleration=smc_acceleration,
+    layout=TDE_STATE,
+    kernel=_tick,
+    pack_gains=pack_smc_gains,
+    delayed_acceleration=held_model_acceleration,
+    feedback_step=lambda gains: 1e-3 * gains.boundary_layer,
+)

@@ -3,7 +3,8 @@
 The explicit plant H xddot + C xdot + G = tau + d (Eq. (35), rspm-model.md §5) integrated by
 classical Runge-Kutta with ``substeps`` fixed steps per control period, the digital
 controller ticking every period with a zero-order hold (the law's compiled tick,
-``rspm_drake.control.kernels.law_tick``, the same kernel the Drake LeafSystem runs), the
+``ControlLaw.kernel``, the same kernel the Drake LeafSystem runs, handed to the one compiled
+loop as a first-class function), the
 measured state with the scenario's seeded noise (``UniformNoiseSequence``, sample k at tick
 k, as ``MeasurementNoise``), the joint-space disturbance (``DisturbanceProfile.evaluate`` at
 the Runge-Kutta stage times) and the motors' torque limit. Nothing is re-implemented: the
@@ -22,7 +23,8 @@ Differences from the diagram engine, by design: the ticks are at t_k = k T (the 
 run 1 us before, ``controllers.SAMPLE_LEAD_S``), and the integrator is fixed-step RK4 (the
 diagram's is error-controlled); ``benchmarks/bench_batch.py`` measures both differences.
 Not supported yet: the supervisor and faults (and the prototype plant, which is the diagram
-engine's): :func:`check_batchable` names what a scenario needs.
+engine's), and laws without a compiled tick (a law written in plain numpy runs on the diagram
+engines): :func:`check_batchable` names what a scenario needs.
 """
 
 from __future__ import annotations
@@ -31,10 +33,9 @@ import math
 import time
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
-from rspm_drake.control import kernels as law_kernels
-from rspm_drake.control.common import packed_gains
+from rspm_drake.control.kernels import TickFunction
 from rspm_drake.control.laws import get_law
 from rspm_drake.errors import ScenarioError
 from rspm_drake.model import ankle_kernels
@@ -54,6 +55,16 @@ DEFAULT_SUBSTEPS = 1  # RK4 steps per control period (the error is measured by t
 RAN_TO_END, OUT_OF_LIMITS, PLANT_UNREACHABLE, MODEL_UNREACHABLE, BAD_CONDITIONING = range(5)
 
 _jit = njit(cache=True, error_model="numpy", nogil=True)
+
+_READ_ONLY = types.Array(types.float64, 1, "C", readonly=True)
+_VECTOR, _MATRIX = types.float64[::1], types.float64[:, ::1]
+# The loop's exact signature: the law's tick is an argument of function type, so the loop is
+# compiled (and cached) once for every law.
+_RUN_SIGNATURE = types.UniTuple(types.int64, 2)(
+    TickFunction, _READ_ONLY, _READ_ONLY, _READ_ONLY, _MATRIX, _MATRIX, _MATRIX, types.float64,
+    types.int64, types.float64, types.float64, types.float64, types.float64, _VECTOR, _VECTOR,
+    _VECTOR, _VECTOR, types.int64, _VECTOR, types.float64, _MATRIX, _MATRIX, _MATRIX,
+)  # fmt: skip
 
 
 @_jit
@@ -96,8 +107,8 @@ def _condition(jacobian) -> float:
     return math.sqrt(largest / smallest) if smallest > 0.0 else np.inf
 
 
-@_jit
-def _run(kind, p_plant, p_model, gains, desired, noise, disturbance, period_s, substeps,
+@njit(_RUN_SIGNATURE, cache=True, error_model="numpy", nogil=True)
+def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, substeps,
          torque_limit, box_rad, max_error_rad, cond_limit, x0, xdot0, state0, ankle,
          compensation, lpm, observer_gain, x_out, xdot_out, tau_out):  # fmt: skip
     """The compiled loop (module docstring). Returns (samples written, why it stopped)."""
@@ -125,8 +136,7 @@ def _run(kind, p_plant, p_model, gains, desired, noise, disturbance, period_s, s
         for i in range(3):
             measured_x[i] = x[i] + noise[k, i]
             measured_v[i] = v[i] + noise[k, 3 + i]
-        status, _ = law_kernels.law_tick(
-            kind,
+        status, _ = tick(
             p_model,
             gains,
             measured_x,
@@ -204,6 +214,9 @@ def check_batchable(scenario: Scenario) -> None:
     unsupported = []
     if scenario.supervisor.enabled:
         unsupported.append("the supervisor")
+    law = get_law(scenario.controller.kind)
+    if not law.compiled:
+        unsupported.append(f"{law.title}, a law without a compiled tick (ControlLaw.kernel)")
     if unsupported:
         raise ScenarioError(
             f"scenario {scenario.run_name}: the batch engine does not run "
@@ -281,15 +294,15 @@ def simulate_batch(
         disturbance = np.ascontiguousarray(scenario.disturbance.build().evaluate(stage_times))
     limit = scenario.plant.motor_torque_limit_nm
     limits = scenario.limits
-    kind = scenario.controller.kind
+    law = get_law(scenario.controller.kind)
     x_out, xdot_out, tau_out = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     written, why = _run(
-        law_kernels.KINDS[kind], plant.packed, model.packed,
-        packed_gains(kind, scenario.gains()), desired, noise, disturbance, period,
+        law.kernel, plant.packed, model.packed,
+        law.packed_gains(scenario.gains()), desired, noise, disturbance, period,
         int(substeps), math.inf if limit is None else float(limit),
         math.radians(limits.operating_box_deg), math.radians(limits.max_error_deg),
         float(limits.cond_limit), x_d[0] - start_error[:3], xdot_d[0] - start_error[3:],
-        np.asarray(get_law(kind).initial_state(), dtype=float), ankle, compensation, lpm, gain,
+        law.initial_state(), _vector(ankle), int(compensation), _vector(lpm), gain,
         x_out, xdot_out, tau_out,
     )  # fmt: skip
     t, x, xdot, tau = t[:written], x_out[:written], xdot_out[:written], tau_out[:written]
@@ -300,6 +313,11 @@ def simulate_batch(
     verdict = StabilityVerdict(stable, float(t[-1]) if t.size else 0.0, reason)
     wall = time.perf_counter() - start
     return RunResult(scenario, t, x, xdot, x_d, xdot_d, tau, verdict, metrics, {}, wall)
+
+
+def _vector(values) -> np.ndarray:
+    """A writable contiguous float copy (the loop's signature types writability)."""
+    return np.array(values, dtype=float, order="C")
 
 
 def _reason(why: int, t, x, x_d, limits) -> str:

@@ -33,7 +33,7 @@ from typing import Any, ClassVar
 import numpy as np
 import yaml
 
-from rspm_drake.control.laws import CONTROLLER_KINDS, get_law
+from rspm_drake.control.laws import get_law
 from rspm_drake.errors import ParameterError, ScenarioError
 from rspm_drake.io import read_yaml, write_text_atomic
 from rspm_drake.model import protocols
@@ -536,7 +536,9 @@ class ControllerConfig(_Section):
     """One controller of a scenario: a law, its gains and its sampling period."""
 
     name: str  # unique within the file; names the run folder
-    kind: str  # "ctc", "smc", "smc_tde" or "pc"
+    # the law: a registered kind ("ctc", "smc", "smc_tde", "pc", an entry point's name) or a
+    # reference package.module:NAME to a ControlLaw (rspm_drake.control.laws)
+    kind: str
     period_s: float = 1e-3  # control period T (zero-order hold), s
     # Gains of the law (keys = the fields of its gains dataclass in control_laws.py: scalars
     # for c · I or lists of 3 for a diagonal); absent keys take the Table III defaults.
@@ -555,11 +557,10 @@ class ControllerConfig(_Section):
                 _fail(where, f"{value!r} is not a name (letters, digits and _ only)")
             return value
         if key == "kind":
-            if value not in CONTROLLER_KINDS:
-                _fail(
-                    where,
-                    f"{value!r} is not a controller; expected one of {list(CONTROLLER_KINDS)}",
-                )
+            try:
+                get_law(value)
+            except ParameterError as e:
+                _fail(where, str(e))
             return value
         if key == "period_s":
             return _number(value, where, minimum=0.0)

@@ -59,7 +59,8 @@ class DigitalController(LeafSystem):
     Parameters
     ----------
     kind : str
-        "ctc", "smc", "smc_tde" or "pc" (``rspm_drake.control.laws.CONTROLLER_KINDS``).
+        A registered law ("ctc", "smc", "smc_tde", "pc", an entry point's name) or a
+        reference ``package.module:NAME`` (``rspm_drake.control.laws.get_law``).
     model : RobotParams
         The controller's model (possibly ``perturbed``); the plant keeps its own.
     gains : the law's gains dataclass (``CtcGains``, ``SmcGains``, ``SmcTdeGains``,
@@ -160,7 +161,7 @@ class DigitalController(LeafSystem):
             internal = np.zeros(0)
         else:
             internal = context.get_discrete_state(self._internal_index).CopyToVector()
-        tau, new_internal = self._law.tick(
+        tau, new_internal = self._law(
             self.model,
             self.gains,
             measured[:3],
