@@ -24,13 +24,13 @@ from rspm_drake.model.dynamics import (
     task_space_dynamics,
 )
 from rspm_drake.model.params import with_payload
-from rspm_drake.reports.prototype_validation import (
+from rspm_drake.simulation.closed_loop import ExtensionPorts, make_plant
+from rspm_drake.simulation.prototype_validation import (
     FOOT,
     mujoco_stage_law_run,
     orientation_difference,
     simulate_open_loop,
 )
-from rspm_drake.simulation.closed_loop import ExtensionPorts, make_plant
 from rspm_drake.simulation.run import main, simulate
 from rspm_drake.simulation.runs import load_run, run_directory
 from rspm_drake.simulation.scenario import load_scenario, paper_scenario_path

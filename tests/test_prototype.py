@@ -14,14 +14,14 @@ from rspm_drake.model import kinematics
 from rspm_drake.model.dynamics import BODY_NAMES, forward_dynamics, task_space_dynamics
 from rspm_drake.model.params import box_inertia, with_payload
 from rspm_drake.model.visuals import equivalent_box_size, great_circle_points
-from rspm_drake.reports.prototype_validation import (
+from rspm_drake.reports.prototype_validation import format_report
+from rspm_drake.reports.prototype_validation_findings import validation_findings
+from rspm_drake.simulation.prototype_validation import (
     FOOT,
     dynamic_validation,
-    format_report,
     orientation_difference,
     simulate_open_loop,
     static_validation,
-    validation_findings,
 )
 from rspm_drake.systems.prototype import BALL_CONSTRAINT_RADIUS, RspmPrototype, make_prototype
 from rspm_drake.systems.sensors import loop_closure_error
@@ -379,7 +379,7 @@ def test_loop_closure_error_is_the_largest_gap():
 
 
 def test_running_integral_is_third_order():
-    from rspm_drake.reports.prototype_validation import cumulative_integral
+    from rspm_drake.simulation.prototype_validation import cumulative_integral
 
     errors = []
     for n in (21, 41, 81):

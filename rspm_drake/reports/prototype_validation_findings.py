@@ -1,0 +1,139 @@
+"""What ``rspm validate-prototype`` concludes, as data: each target of the validation with
+the number measured against it and its verdict.
+
+:func:`validation_findings` judges the numbers of the experiment
+(:mod:`rspm_drake.simulation.prototype_validation`) against the targets below into
+:class:`ValidationFindings`; :mod:`rspm_drake.reports.prototype_validation` puts them into
+words.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from rspm_drake.simulation.prototype_validation import DynamicValidation, MujocoValidation
+
+# What the prototype has to achieve.
+TARGET_STATIC_RELATIVE = 1e-8
+TARGET_ORIENTATION_DEG = 0.05  # at 0.5 ms
+TARGET_LOOP_ERROR_M = 10e-6
+TARGET_REALTIME_FACTOR = 4.0
+
+
+@dataclass(frozen=True)
+class TargetCheck:
+    """One target of the validation: the number measured, the target and the verdict."""
+
+    claim: str  # what is checked, with its unit
+    measured: float
+    target: float
+    met: bool
+
+
+@dataclass(frozen=True)
+class ValidationFindings:
+    """The numbers of checks 1-4 and their verdicts against the targets.
+
+    ``static_checks`` has one entry per row of ``static_rows``; ``half_step_checks`` the
+    orientation and loop-error targets at the 0.5 ms step (empty when it was not run);
+    ``realtime_checks`` one entry per speed run; ``mujoco_checks`` the same two targets for
+    each MuJoCo integrator and law at 0.5 ms (``mujoco`` None: the check was not run).
+    """
+
+    static_rows: tuple[dict, ...]
+    static_checks: tuple[TargetCheck, ...]
+    dynamic: DynamicValidation
+    half_step_row: dict | None
+    half_step_checks: tuple[TargetCheck, ...]
+    foot_row: dict | None
+    realtime: tuple[dict, ...]
+    realtime_checks: tuple[TargetCheck, ...]
+    mujoco: MujocoValidation | None = None
+    mujoco_checks: tuple[TargetCheck, ...] = ()
+
+    @property
+    def missed_mujoco_claims(self) -> tuple[str, ...]:
+        """The claims of ``mujoco_checks`` whose target was missed."""
+        return tuple(check.claim for check in self.mujoco_checks if not check.met)
+
+
+def _below(claim: str, measured: float, target: float) -> TargetCheck:
+    return TargetCheck(claim, measured, target, measured < target)
+
+
+def validation_findings(
+    static_rows: Sequence[dict],
+    dynamic: DynamicValidation,
+    foot_row: dict | None,
+    realtime: Sequence[dict],
+    mujoco: MujocoValidation | None = None,
+) -> ValidationFindings:
+    """Judge the numbers of ``static_validation``, ``dynamic_validation``, the speed runs and
+    (optionally) ``mujoco_validation``."""
+    static_checks = tuple(
+        _below(
+            f"largest relative error of Eq. (35), {'with foot' if row['payload'] else 'nominal'}",
+            max(row["mass_matrix"], row["coriolis"], row["gravity"]),
+            TARGET_STATIC_RELATIVE,
+        )
+        for row in static_rows
+    )
+    half = next((r for r in dynamic.rows if abs(r["time_step_ms"] - 0.5) < 1e-9), None)
+    half_checks = ()
+    if half is not None:
+        half_checks = (
+            _below(
+                "max Δx at 0.5 ms (deg)",
+                half["max_orientation_difference_deg"],
+                TARGET_ORIENTATION_DEG,
+            ),
+            _below(
+                "max loop error at 0.5 ms (µm)",
+                half["max_loop_error_um"],
+                TARGET_LOOP_ERROR_M * 1e6,
+            ),
+        )
+    realtime_checks = tuple(
+        TargetCheck(
+            "real-time factor (wall)",
+            run["realtime_factor"],
+            TARGET_REALTIME_FACTOR,
+            run["realtime_factor"] >= TARGET_REALTIME_FACTOR,
+        )
+        for run in realtime
+    )
+    return ValidationFindings(
+        tuple(static_rows),
+        static_checks,
+        dynamic,
+        half,
+        half_checks,
+        foot_row,
+        tuple(realtime),
+        realtime_checks,
+        mujoco,
+        _mujoco_checks(mujoco),
+    )
+
+
+def _mujoco_checks(mujoco: MujocoValidation | None) -> tuple[TargetCheck, ...]:
+    """The prototype's 0.5 ms targets for every MuJoCo integrator and law run at 0.5 ms."""
+    checks = []
+    for row in [] if mujoco is None else mujoco.rows:
+        if abs(row["time_step_ms"] - 0.5) > 1e-9:
+            continue
+        name = f"MuJoCo {row['integrator']}, law {row['law']}"
+        checks += [
+            _below(
+                f"{name}: max Δx at 0.5 ms (deg)",
+                row["max_orientation_difference_deg"],
+                TARGET_ORIENTATION_DEG,
+            ),
+            _below(
+                f"{name}: max loop gap at 0.5 ms (µm)",
+                row["max_loop_error_um"],
+                TARGET_LOOP_ERROR_M * 1e6,
+            ),
+        ]
+    return tuple(checks)
