@@ -51,6 +51,7 @@ from rspm_drake.systems.ankle import AnkleResistance, InteractionObserver, Resis
 from rspm_drake.systems.controllers import DigitalController
 from rspm_drake.systems.explicit_plant import ExplicitRspmPlant
 from rspm_drake.systems.faults import FaultInjector
+from rspm_drake.systems.plant import RspmPlant
 from rspm_drake.systems.signals import (
     DesiredTrajectorySource,
     JointDisturbance,
@@ -91,7 +92,7 @@ class ClosedLoop:
     VectorLogSinks of ``add_loggers`` by name.
     """
 
-    plant: object  # ExplicitRspmPlant, RspmPrototype or MujocoRspmPlant
+    plant: RspmPlant  # ExplicitRspmPlant, RspmPrototype or MujocoRspmPlant
     controller: LeafSystem  # DigitalController or any system with state in, tau out
     measured_state: OutputPort  # what the controller sees (with noise, if any)
     trajectory_source: DesiredTrajectorySource | ProtocolPlayer | None = None
@@ -116,16 +117,20 @@ class ClosedLoop:
         """Every output port ``add_loggers`` can log, by name.
 
         ``state`` (the plant's true x, xdot), ``actuated_state`` (Theta, Thetadot), ``tau``
-        (the motor torque), ``loop_error`` (prototype and MuJoCo), ``joint_disturbance`` and
-        ``internal_state`` (the law's state) when present, and the extensions' logs.
+        (the motor torque), ``loop_error`` (a plant that has it: prototype and MuJoCo),
+        ``joint_disturbance`` and ``internal_state`` (the law's state) when present, and the
+        extensions' logs.
         """
+        plant = self.plant
         ports = {
-            "state": self.plant.get_state_output_port(),
-            "actuated_state": self.plant.get_actuated_state_output_port(),
+            "state": plant.get_state_output_port(),
+            "actuated_state": plant.get_actuated_state_output_port(),
             "tau": self.motor_torque,
         }
         optional = {
-            "loop_error": _optional_port(self.plant, "get_loop_error_output_port"),
+            "loop_error": (
+                plant.get_loop_error_output_port() if plant.has_loop_error_output_port() else None
+            ),
             "joint_disturbance": self.joint_disturbance,
             "internal_state": _optional_port(self.controller, "get_internal_state_output_port"),
             "commanded_tau": self.commanded_torque,
@@ -135,7 +140,9 @@ class ClosedLoop:
                 if isinstance(self.trajectory_source, ProtocolPlayer)
                 else None
             ),
-            "motors_on": _optional_port(self.supervisor, "get_motors_on_output_port"),
+            "motors_on": (
+                None if self.supervisor is None else self.supervisor.get_motors_on_output_port()
+            ),
         }
         ports.update({name: port for name, port in optional.items() if port is not None})
         ports.update(self.extension_logs)
@@ -190,7 +197,7 @@ def make_plant(
     payload=None,
     meshcat=None,
     mujoco_integrator: str = "rk4",
-):
+) -> RspmPlant:
     """The plant of a closed loop: the Drake prototype, the explicit model or MuJoCo.
 
     Parameters
@@ -246,7 +253,7 @@ def foot_payload(scenario: Scenario):
     return None if payload[0] == 0.0 else payload
 
 
-def scenario_plant(scenario: Scenario, robot: RobotParams, meshcat=None):
+def scenario_plant(scenario: Scenario, robot: RobotParams, meshcat=None) -> RspmPlant:
     """``make_plant`` of the scenario's plant section; with an ankle, the foot rides on the MP."""
     payload = foot_payload(scenario)
     return make_plant(
@@ -262,7 +269,7 @@ def scenario_plant(scenario: Scenario, robot: RobotParams, meshcat=None):
 def add_closed_loop(
     builder: DiagramBuilder,
     *,
-    plant,
+    plant: RspmPlant,
     controller: LeafSystem,
     trajectory=None,
     noise: MeasurementNoise | None = None,
@@ -279,8 +286,11 @@ def add_closed_loop(
     Parameters
     ----------
     builder : DiagramBuilder
-    plant : ExplicitRspmPlant, RspmPrototype or MujocoRspmPlant
-        Not yet in a builder (``make_plant``).
+    plant : RspmPlant
+        An ExplicitRspmPlant, RspmPrototype or MujocoRspmPlant, not yet in a builder
+        (``make_plant``). Wired by its interface: its ``tau``, ``joint_disturbance`` and
+        ``platform_moment`` inputs (the last two only when something drives them), its
+        ``state`` and ``actuated_state`` outputs.
     controller : LeafSystem
         A system with ``get_state_input_port()`` and ``get_tau_output_port()`` (and
         ``get_desired_input_port()`` when ``trajectory`` is given), not yet in a builder.

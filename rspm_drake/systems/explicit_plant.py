@@ -9,15 +9,16 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from rspm_drake.errors import SimulationError
 from rspm_drake.model import kinematics
-from rspm_drake.model.dynamics import accelerations_unchecked
+from rspm_drake.model.dynamics import accelerations_unchecked, kinetic_energy, potential_energy
 from rspm_drake.model.params import RobotParams
+from rspm_drake.systems.plant import RspmPlant
 
 
 def _input_or_zero(port, context) -> np.ndarray:
     return port.Eval(context) if port.HasValue(context) else np.zeros(port.size())
 
 
-class ExplicitRspmPlant(LeafSystem):
+class ExplicitRspmPlant(RspmPlant, LeafSystem):
     """H xddot + C xdot + G = tau + d + J_a^-T m, integrated in x = (phi, theta, psi).
 
     .. pydrake_system::
@@ -34,14 +35,16 @@ class ExplicitRspmPlant(LeafSystem):
     ``tau``: motor torques (N·m), required. ``joint_disturbance``: joint-space torques added
     to tau. ``platform_moment``: moment on the MP about O, world frame (N·m). These two read
     as zero when unconnected. ``state`` = (x, xdot); ``actuated_state`` = (Theta, Thetadot)
-    from the IK. Continuous state: (x, xdot).
+    from the IK. Continuous state: (x, xdot). An ``RspmPlant`` without optional ports; its
+    own state (``assembled_state``) is (x, xdot) itself, and ``params`` is its
+    ``rigid_body_params``.
 
     Raises SimulationError (during a simulation) when an input is not finite.
     """
 
     def __init__(self, params: RobotParams, x0=None, xdot0=None):
         super().__init__()
-        self.params = params
+        self._hold_description(params)
         x0 = np.zeros(3) if x0 is None else kinematics.as_vector3(x0, "x0")
         xdot0 = np.zeros(3) if xdot0 is None else kinematics.as_vector3(xdot0, "xdot0")
         kinematics.kinematic_state(params, x0)  # fail now for an unreachable start
@@ -49,30 +52,28 @@ class ExplicitRspmPlant(LeafSystem):
         self._tau = self.DeclareVectorInputPort("tau", 3)
         self._disturbance = self.DeclareVectorInputPort("joint_disturbance", 3)
         self._moment = self.DeclareVectorInputPort("platform_moment", 3)
-        self._state = self.DeclareVectorOutputPort(
+        self.DeclareVectorOutputPort(
             "state", 6, self._calc_state, prerequisites_of_calc={self.xc_ticket()}
         )
-        self._actuated = self.DeclareVectorOutputPort(
+        self.DeclareVectorOutputPort(
             "actuated_state", 6, self._calc_actuated, prerequisites_of_calc={self.xc_ticket()}
         )
 
-    def get_tau_input_port(self):
-        return self._tau
-
-    def get_joint_disturbance_input_port(self):
-        return self._disturbance
-
-    def get_platform_moment_input_port(self):
-        return self._moment
-
-    def get_state_output_port(self):
-        return self._state
-
-    def get_actuated_state_output_port(self):
-        return self._actuated
-
     def set_initial_state(self, context, x, xdot) -> None:
-        """Set (x, xdot) in this system's context."""
+        """Set (x, xdot) in this system's context, unchecked: the model integrates x itself,
+        so there is nothing to assemble (a study may start outside the operating box)."""
+        self._set_plant_state(context, x, xdot)
+
+    def mechanical_energy(self, context) -> float:
+        """T + V of the explicit model at the context's (x, xdot) (J; V = 0 at the world
+        origin, as the other plants')."""
+        s = context.get_continuous_state_vector().CopyToVector()
+        return kinetic_energy(self.params, s[:3], s[3:]) + potential_energy(self.params, s[:3])
+
+    def _assembled_plant_state(self, x, xdot):
+        return x, xdot
+
+    def _set_plant_state(self, context, x, xdot) -> None:
         context.get_mutable_continuous_state_vector().SetFromVector(np.concatenate([x, xdot]))
 
     def _calc_state(self, context, output):

@@ -4,8 +4,8 @@
 same 7-body tree as the Drake prototype, limbs 2 and 3 closed by ``connect`` equalities,
 motors whose control is the paper's tau; ``model/files/mjcf.py``) and advances it by one
 ``mj_step`` per plant time step, with the inputs held over the step, as the prototype's SAP
-step does. It has the ports of ``ExplicitRspmPlant`` and ``RspmPrototype``, so every
-scenario runs on it (``plant: {kind: mujoco}``).
+step does. It is an ``RspmPlant`` (``systems.plant``) with the ports of
+``RspmPrototype``, so every scenario runs on it (``plant: {kind: mujoco}``).
 
 What it does with MuJoCo, and why:
 
@@ -48,13 +48,14 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from rspm_drake.errors import ParameterError, SimulationError, positive_number
 from rspm_drake.model import kinematics
 from rspm_drake.model.files import model_text
-from rspm_drake.model.params import RobotParams, with_payload
-from rspm_drake.model.tree import JOINT_NAMES, check_foot, tree_description
-from rspm_drake.systems.prototype import (
-    DEFAULT_LOOP_CHECK_PERIOD,
+from rspm_drake.model.params import RobotParams
+from rspm_drake.model.tree import JOINT_NAMES, tree_description
+from rspm_drake.systems.plant import (
     DEFAULT_LOOP_ERROR_LIMIT,
     DEFAULT_TIME_STEP,
+    RspmPlant,
     check_time_step,
+    watchdog_period,
 )
 from rspm_drake.systems.sensors import PlatformChain
 
@@ -153,7 +154,7 @@ def _wrapped(angle) -> float:
     return float((angle + math.pi) % (2.0 * math.pi) - math.pi)
 
 
-class MujocoRspmPlant(LeafSystem):
+class MujocoRspmPlant(RspmPlant, LeafSystem):
     """The RSPM as MuJoCo steps it: MJCF tree + connect constraints, inputs held per step.
 
     .. pydrake_system::
@@ -169,13 +170,14 @@ class MujocoRspmPlant(LeafSystem):
         - loop_error
         - plant_state
 
-    The ports mean what they mean on ``ExplicitRspmPlant`` and ``RspmPrototype``: ``tau``
-    motor torques (N·m, required), ``joint_disturbance`` added to tau, ``platform_moment``
-    the world-frame moment on the MP about O (N·m; these two read as zero when unconnected);
-    ``state`` = (x, xdot) of the MP, ``actuated_state`` = (Theta, Thetadot), ``loop_error``
-    the largest connect-point gap (m), ``plant_state`` MuJoCo's (qpos, qvel) (its joint
-    order, ``joint_names``). Discrete state: (qpos, qvel, qacc_warmstart), updated every
-    ``time_step`` from t = 0 (module docstring).
+    An ``RspmPlant`` with both optional ports, which mean what they mean on
+    ``RspmPrototype``: ``tau`` motor torques (N·m, required), ``joint_disturbance`` added to
+    tau, ``platform_moment`` the world-frame moment on the MP about O (N·m; these two read
+    as zero when unconnected); ``state`` = (x, xdot) of the MP, ``actuated_state`` = (Theta,
+    Thetadot), ``loop_error`` the largest connect-point gap (m), ``plant_state`` MuJoCo's
+    (qpos, qvel) (its joint order, ``joint_names``), its own state (``assembled_state``:
+    qpos the tree's joint angles of ``tree_joint_state``). Discrete state: (qpos, qvel,
+    qacc_warmstart), updated every ``time_step`` from t = 0 (module docstring).
 
     Parameters
     ----------
@@ -208,6 +210,8 @@ class MujocoRspmPlant(LeafSystem):
         The description cannot be assembled at the home pose.
     """
 
+    optional_output_ports = ("loop_error", "plant_state")
+
     def __init__(
         self,
         params: RobotParams,
@@ -224,16 +228,8 @@ class MujocoRspmPlant(LeafSystem):
         self.integrator = integrator
         self._integrator = mujoco_integrator(mujoco, integrator)
         self.loop_error_limit = positive_number("loop_error_limit", loop_error_limit, "m")
-        check_period = (
-            max(self.time_step, DEFAULT_LOOP_CHECK_PERIOD)
-            if loop_check_period is None
-            else positive_number("loop_check_period", loop_check_period, "s")
-        )
-        self.params = params
-        self.payload = check_foot(payload, "payload")
-        self.rigid_body_params = (
-            params if self.payload is None else with_payload(params, *self.payload)
-        )
+        check_period = watchdog_period(self.time_step, loop_check_period)
+        self._hold_description(params, payload)
         self._description = tree_description(params, self.payload)
         self.home = self._description.home
         self.mjcf = model_text(params, "mjcf", self.payload)
@@ -252,16 +248,16 @@ class MujocoRspmPlant(LeafSystem):
         self._disturbance = self.DeclareVectorInputPort("joint_disturbance", 3)
         self._moment = self.DeclareVectorInputPort("platform_moment", 3)
         state_ticket = {self.xd_ticket()}
-        self._state = self.DeclareVectorOutputPort(
+        self.DeclareVectorOutputPort(
             "state", 6, self._calc_state, prerequisites_of_calc=state_ticket
         )
-        self._actuated = self.DeclareVectorOutputPort(
+        self.DeclareVectorOutputPort(
             "actuated_state", 6, self._calc_actuated, prerequisites_of_calc=state_ticket
         )
-        self._loop_error = self.DeclareVectorOutputPort(
+        self.DeclareVectorOutputPort(
             "loop_error", 1, self._calc_loop_error, prerequisites_of_calc=state_ticket
         )
-        self._plant_state = self.DeclareVectorOutputPort(
+        self.DeclareVectorOutputPort(
             "plant_state", nq + nv, self._calc_plant_state, prerequisites_of_calc=state_ticket
         )
 
@@ -310,55 +306,15 @@ class MujocoRspmPlant(LeafSystem):
         self._state_spec = spec.mjSTATE_QPOS | spec.mjSTATE_QVEL | spec.mjSTATE_WARMSTART
         self._scratch = np.empty(6)
 
-    # -- ports ----------------------------------------------------------------------------------
-    def get_tau_input_port(self):
-        return self._tau
-
-    def get_joint_disturbance_input_port(self):
-        return self._disturbance
-
-    def get_platform_moment_input_port(self):
-        return self._moment
-
-    def get_state_output_port(self):
-        return self._state
-
-    def get_actuated_state_output_port(self):
-        return self._actuated
-
-    def get_loop_error_output_port(self):
-        return self._loop_error
-
-    def get_plant_state_output_port(self):
-        return self._plant_state
-
-    # -- state ----------------------------------------------------------------------------------
-    def assembled_state(self, x, xdot=None, box_deg: float = kinematics.DEFAULT_BOX_DEG):
-        """MuJoCo's (qpos, qvel) of the assembled mechanism at (x, xdot).
-
-        qpos are the tree's joint angles (``tree_joint_state``), qvel = S xdot: the
-        constraints hold exactly, so there is no transient at the start.
-
-        Raises
-        ------
-        ValueError
-            NaN/inf or a wrong shape.
-        WorkspaceError
-            x is unreachable or outside the operating box of ``box_deg`` degrees.
-        SingularityError
-            x is at a serial or parallel singularity.
-        """
-        x = kinematics.as_vector3(x, "x")
-        xdot = np.zeros(3) if xdot is None else kinematics.as_vector3(xdot, "xdot")
-        kinematics.check_operating_pose(self.params, x, box_deg=box_deg)
+    # -- state (RspmPlant) ---------------------------------------------------------------------
+    def _assembled_plant_state(self, x, xdot):
+        """(qpos, qvel): the tree's joint angles and rates (``tree_joint_state``)."""
         angles, rates = tree_joint_state(self.params, self.home, x, xdot)
         qpos = np.array([angles[name] for name in self.joint_names])
         qvel = np.array([rates[name] for name in self.joint_names])
         return qpos, qvel
 
-    def set_initial_state(self, context, x, xdot) -> None:
-        """Assemble the mechanism at (x, xdot) in this system's context (``assembled_state``)."""
-        qpos, qvel = self.assembled_state(x, xdot)
+    def _set_plant_state(self, context, qpos, qvel) -> None:
         values = np.concatenate([qpos, qvel, np.zeros(self.model.nv)])
         context.get_mutable_discrete_state(self._state_index).SetFromVector(values)
 

@@ -28,7 +28,6 @@ shrinks with the square of the time step.
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 
@@ -49,14 +48,21 @@ from rspm_drake.errors import ParameterError, positive_number
 from rspm_drake.model import kinematics
 from rspm_drake.model.files import add_checked_sdf
 from rspm_drake.model.multibody import JOINT_NAMES, RspmTree, add_rspm_tree
-from rspm_drake.model.params import RobotParams, with_payload
+from rspm_drake.model.params import RobotParams
 from rspm_drake.model.tree import (
     BALL_CONSTRAINT_RADIUS,
     WORLD,
     TreeDescription,
     assemble_home,
-    check_foot,
     tree_description,
+)
+from rspm_drake.systems.plant import (
+    DEFAULT_LOOP_CHECK_PERIOD,
+    DEFAULT_LOOP_ERROR_LIMIT,
+    DEFAULT_TIME_STEP,
+    RspmPlant,
+    check_time_step,
+    watchdog_period,
 )
 from rspm_drake.systems.sensors import LoopClosureMonitor, LoopPoint, PlatformChain, RspmSensor
 
@@ -72,33 +78,8 @@ __all__ = [
     "make_prototype",
 ]
 
-DEFAULT_TIME_STEP = 5e-4  # s (scenarios.md)
-DEFAULT_LOOP_ERROR_LIMIT = 1e-3  # m
-# How often the loop-closure watchdog looks (s). The gap drifts slowly; a check costs a
-# Python call (~30 us), so checking every 0.5 ms step would cost ~20 % of a closed-loop run.
-DEFAULT_LOOP_CHECK_PERIOD = 5e-3
 
-
-# -- layer 1: checks (numpy only) -----------------------------------------------------------
-def check_time_step(time_step) -> float:
-    """The plant's time step (s) as a float, else ParameterError naming the valid range."""
-    try:
-        value = float(time_step)
-    except (TypeError, ValueError) as e:
-        raise ParameterError(f"time_step = {time_step!r} is not a number of seconds") from e
-    if not (math.isfinite(value) and value > 0.0):
-        raise ParameterError(
-            f"time_step = {time_step!r} s is not valid; expected a finite value > 0 "
-            "(the SAP solver needs a discrete plant)"
-        )
-    if value > 0.01:
-        raise ParameterError(
-            f"time_step = {value:g} s is too coarse for the closed chains; expected <= 0.01 s"
-        )
-    return value
-
-
-# -- layer 2: the platform-moment input ------------------------------------------------------------
+# -- the platform-moment input ------------------------------------------------------------
 class PlatformMomentInput(LeafSystem):
     """The moment on the MP as the MultibodyPlant's applied spatial force.
 
@@ -136,7 +117,7 @@ class PlatformMomentInput(LeafSystem):
 
 
 # -- the prototype ---------------------------------------------------------------------------
-class RspmPrototype(Diagram):
+class RspmPrototype(RspmPlant, Diagram):
     """The virtual prototype: closed-chain MultibodyPlant + moment input + sensor + watchdog.
 
     .. pydrake_system::
@@ -152,12 +133,14 @@ class RspmPrototype(Diagram):
         - loop_error
         - plant_state
 
-    The ports mean what they mean on ``ExplicitRspmPlant``: ``tau`` motor torques (N·m; the
-    plant's actuation port), ``joint_disturbance`` added to tau (the model instance's
-    actuation port, which the plant sums with the first), ``platform_moment`` the
-    world-frame moment on the MP about O (unconnected inputs are zero); ``state`` = (x, xdot)
-    of the MP, ``actuated_state`` = (Theta, Thetadot), ``loop_error`` the largest
-    ball-constraint gap (m), ``plant_state`` the MultibodyPlant's (q, v).
+    An ``RspmPlant`` with both optional ports, which mean what ``systems.plant`` says:
+    ``tau`` motor torques (N·m; the plant's actuation port), ``joint_disturbance`` added to
+    tau (the model instance's actuation port, which the plant sums with the first),
+    ``platform_moment`` the world-frame moment on the MP about O (unconnected inputs are
+    zero); ``state`` = (x, xdot) of the MP, ``actuated_state`` = (Theta, Thetadot),
+    ``loop_error`` the largest ball-constraint gap (m), ``plant_state`` the MultibodyPlant's
+    (q, v), its own state (``assembled_state``): q the seven joint angles of the tree
+    (Theta, beta, zeta_1 minus their home values).
 
     Use ``make_prototype`` to build one. Attributes: ``plant`` (the MultibodyPlant),
     ``scene_graph``, ``tree`` (RspmTree handles), ``params`` (the robot description it was
@@ -165,6 +148,8 @@ class RspmPrototype(Diagram):
     MP: the explicit model of the same rigid bodies), ``time_step``, ``loop_error_limit``,
     ``loop_points``, ``from_file`` (the SDFormat file the plant was parsed from, or None).
     """
+
+    optional_output_ports = ("loop_error", "plant_state")
 
     def __init__(
         self,
@@ -179,16 +164,8 @@ class RspmPrototype(Diagram):
         super().__init__()
         self.time_step = check_time_step(time_step)
         self.loop_error_limit = positive_number("loop_error_limit", loop_error_limit, "m")
-        check_period = (
-            max(self.time_step, DEFAULT_LOOP_CHECK_PERIOD)
-            if loop_check_period is None
-            else positive_number("loop_check_period", loop_check_period, "s")
-        )
-        self.params = params
-        self.payload = check_foot(payload, "payload")
-        self.rigid_body_params = (
-            params if self.payload is None else with_payload(params, *self.payload)
-        )
+        check_period = watchdog_period(self.time_step, loop_check_period)
+        self._hold_description(params, payload)
         self.from_file = None if from_file is None else Path(from_file)
         description = tree_description(params, self.payload)
         self.home = description.home
@@ -276,78 +253,17 @@ class RspmPrototype(Diagram):
         self.sensor = sensor
         self.loop_points = loop_points
 
-    # -- ports --------------------------------------------------------------------------------
-    def get_tau_input_port(self):
-        return self.GetInputPort("tau")
-
-    def get_joint_disturbance_input_port(self):
-        return self.GetInputPort("joint_disturbance")
-
-    def get_platform_moment_input_port(self):
-        return self.GetInputPort("platform_moment")
-
-    def get_state_output_port(self):
-        return self.GetOutputPort("state")
-
-    def get_actuated_state_output_port(self):
-        return self.GetOutputPort("actuated_state")
-
-    def get_loop_error_output_port(self):
-        return self.GetOutputPort("loop_error")
-
-    def get_plant_state_output_port(self):
-        return self.GetOutputPort("plant_state")
-
-    # -- state ----------------------------------------------------------------------------------
-    def assembled_state(self, x, xdot=None, box_deg: float = kinematics.DEFAULT_BOX_DEG):
-        """Plant (q, v) of the assembled mechanism at (x, xdot), from the analytic kinematics.
-
-        q are the seven joint angles of the tree (Theta, beta, zeta_1 minus their home
-        values), v = S xdot with S = dq/dx (the natural orthogonal complement), so the
-        constraints hold exactly: no transient at the start.
-
-        Raises
-        ------
-        ValueError
-            NaN/inf or a wrong shape.
-        WorkspaceError
-            x is unreachable or outside the operating box of ``box_deg`` degrees.
-        SingularityError
-            x is at a serial or parallel singularity.
-        """
-        x = kinematics.as_vector3(x, "x")
-        xdot = np.zeros(3) if xdot is None else kinematics.as_vector3(xdot, "xdot")
-        kinematics.check_operating_pose(self.params, x, box_deg=box_deg)
+    # -- state (RspmPlant) ---------------------------------------------------------------------
+    def _assembled_plant_state(self, x, xdot):
+        """(q, v) from the analytic kinematics: q the tree's joint angles, v = S xdot."""
         state = kinematics.kinematic_state(self.params, x, xdot)
         s, _ = self.tree.velocity_map(self.plant, state)
         return self.tree.positions(self.plant, state), s @ xdot
 
-    def set_initial_state(self, context, x, xdot) -> None:
-        """Assemble the mechanism at (x, xdot) in this diagram's (sub)context.
-
-        ``context`` is the prototype's own context (e.g. ``prototype.GetMyMutableContextFrom
-        Root(root)``), as for ``ExplicitRspmPlant.set_initial_state``. See ``assembled_state``
-        for what is set and what is raised.
-        """
-        q, v = self.assembled_state(x, xdot)
+    def _set_plant_state(self, context, q, v) -> None:
         plant_context = self.GetMutableSubsystemContext(self.plant, context)
         self.plant.SetPositions(plant_context, q)
         self.plant.SetVelocities(plant_context, v)
-
-    def set_initial_actuated_state(self, context, theta, theta_dot=None) -> None:
-        """Assemble the mechanism from the actuated angles Theta (rad) and rates (rad/s).
-
-        x = forward_kinematics(Theta), xdot = J_sigma(x)^-1 Thetadot (Eq. (11)), then as
-        ``set_initial_state``. Raises ConvergenceError when Theta admits no assembly in the
-        working mode, and what ``assembled_state`` raises.
-        """
-        theta = kinematics.as_vector3(theta, "theta")
-        theta_dot = (
-            np.zeros(3) if theta_dot is None else kinematics.as_vector3(theta_dot, "theta_dot")
-        )
-        x = kinematics.forward_kinematics(self.params, theta)
-        xdot = np.linalg.solve(kinematics.jacobian_sigma(self.params, x), theta_dot)
-        self.set_initial_state(context, x, xdot)
 
     def plant_context(self, context):
         """The MultibodyPlant's subcontext of this diagram's context."""
