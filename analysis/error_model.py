@@ -59,11 +59,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rspm_drake.analysis.families import DELAY, SECTOR, Family, family_of
 from rspm_drake.analysis.setups import (
     CONTROLLER_SCENARIO,
-    FAMILIES,
     ControllerSetup,
-    family_controller,
     law_feedback,
     paper_box,
     paper_scenario,
@@ -100,60 +99,51 @@ class ErrorFamily:
 
 
 def sector_feedbacks(setup: ControllerSetup) -> list[np.ndarray]:
-    """SMC with its sat as the time-varying gain diag(k), k_i in [0, 1/phi_b] (exact):
-    a - xddot_d = ([Kp, Kd] + γ diag(k) [A, I]) ξ at the 8 vertices of the k box. At
-    k = 1/phi_b this is :func:`law_feedback` (the boundary layer's linear region)."""
-    g = setup.gains
-    top = 1.0 / g.boundary_layer
-    pd = np.hstack([g.kp, g.kd])
-    surface = np.hstack([g.surface, np.eye(3)])
-    return [
-        pd + g.switching @ np.diag(np.array([a, b, c]) * top) @ surface
-        for a in (0, 1)
-        for b in (0, 1)
-        for c in (0, 1)
-    ]
+    """The feedback at the vertices of the setup's sector nonlinearity (the law's
+    ``sector_feedbacks``; SMC: its sat as the time-varying gain diag(k), k_i in [0, 1/phi_b],
+    exact, whose vertex k = 1/phi_b is :func:`law_feedback`)."""
+    return setup.law.sector_feedbacks(setup.gains)
 
 
 def error_family(
-    family: str, delta: np.ndarray, setup: ControllerSetup | None = None
+    family: str | Family, delta: np.ndarray, setup: ControllerSetup | None = None
 ) -> ErrorFamily:
-    """The error dynamics of ``family`` (one of ``FAMILIES``) over the mismatch samples.
+    """The error dynamics of ``family`` over the mismatch samples.
 
     Parameters
     ----------
-    family : analysis family; "*_sampled" gives the zero-order-hold discretization at the
-        controller's period.
+    family : a family or its name (``families.family_of``); a sampled family gives the
+        zero-order-hold discretization at the controller's period.
     delta : (K, 3, 3) samples of Δ = H⁻¹Ĥ.
-    setup : the controller (law, gains, period); default: the shipped scenario's controller
-        for ``family`` (:func:`family_controller`).
+    setup : the controller (law, gains, period) for a family given by name; default: the
+        shipped scenario's controller of that family (``families.paper_families``).
     """
-    if family not in FAMILIES:
-        raise ParameterError(f"family = {family!r} is not valid; expected one of {list(FAMILIES)}")
-    setup = setup or family_controller(family)
+    found = family_of(family, setup)
+    setup = found.setup
     delta = np.asarray(delta, dtype=float).reshape(-1, 3, 3)
     n_samples = delta.shape[0]
     eye, zero = np.eye(3), np.zeros((3, 3))
-    base = family.removesuffix("_sampled")
-    if base == "smc_tde":
+    if found.structure == DELAY:
         a = np.broadcast_to(eye, delta.shape) - delta
         return ErrorFamily(
-            family, "discrete", a, np.zeros((n_samples, 3, 3)), eye, ("eps_1", "eps_2", "eps_3")
-        )
-    if base == "smc_sector":
+            found.name, "discrete", a, np.zeros((n_samples, 3, 3)), eye,
+            ("eps_1", "eps_2", "eps_3"),
+        )  # fmt: skip
+    if found.structure == SECTOR:
         feedbacks, adaptation = sector_feedbacks(setup), None
     else:
         feedback, adaptation = law_feedback(setup)
         feedbacks = [feedback]
-    n = 9 if base == "pc" else 6
+    adapted = found.adapted_size
+    n = 6 + adapted
     names = ("e_1", "e_2", "e_3", "edot_1", "edot_2", "edot_3")
-    if base == "pc":
-        names += ("etahat_1", "etahat_2", "etahat_3")
+    adapted_field = setup.law.adapted_field
+    names += tuple(f"{adapted_field.replace('_', '')}_{i}" for i in range(1, adapted + 1))
     # input map of the acceleration channel: ë = -Δ (K ξ) + Δ ν
     a_list, b_list = [], []
     for k in feedbacks:
         delta_k = -delta @ k  # (K, 3, n)
-        if family.endswith("_sampled"):
+        if found.sampled:
             t = setup.period_s
             phi = np.eye(n)
             phi[0:3, 3:6] = t * eye
@@ -162,8 +152,8 @@ def error_family(
             a = np.broadcast_to(phi, (n_samples, n, n)).copy()
             a += gamma[None] @ delta_k
             b = gamma[None] @ delta
-            if adaptation is not None:  # etâ by forward Euler, as the digital law does
-                a[:, 6:9, :] += t * adaptation
+            if adaptation is not None:  # the adapted state by forward Euler, as the digital law
+                a[:, 6:, :] += t * adaptation
         else:
             a = np.zeros((n_samples, n, n))
             a[:, 0:3, 3:6] = eye
@@ -171,12 +161,13 @@ def error_family(
             b = np.zeros((n_samples, n, 3))
             b[:, 3:6, :] = delta
             if adaptation is not None:
-                a[:, 6:9, :] = adaptation
+                a[:, 6:, :] = adaptation
         a_list.append(a)
         b_list.append(b)
-    c = np.hstack([eye, zero] + ([zero] if base == "pc" else []))
-    time_kind = "discrete" if family.endswith("_sampled") else "continuous"
-    return ErrorFamily(family, time_kind, np.concatenate(a_list), np.concatenate(b_list), c, names)
+    c = np.hstack([eye, zero, np.zeros((3, adapted))])
+    return ErrorFamily(
+        found.name, found.time, np.concatenate(a_list), np.concatenate(b_list), c, names
+    )
 
 
 def frozen_instability(family: ErrorFamily) -> np.ndarray:

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from rspm_drake.analysis import lyapunov
+from rspm_drake.analysis.families import family_title
 from rspm_drake.analysis.verification_results import (
-    FAMILY_TITLES,
     RUN_CONTROLLERS,
     VerificationResults,
     box_text,
@@ -82,7 +82,7 @@ def radius_figure(results: VerificationResults, path: Path) -> None:
     upper = [radii[n].destabilizing["radius"] if radii[n].destabilizing else np.nan for n in names]
     ax.plot(upper, y, "kx", ms=9, label="destabilizing (frozen)")
     ax.axvline(1.0, color="tab:red", ls="--", label="paper's box")
-    ax.set_yticks(y, [FAMILY_TITLES.get(n, n) for n in names], fontsize=8)
+    ax.set_yticks(y, [family_title(n) for n in names], fontsize=8)
     ax.set_xlabel(f"uncertainty radius r (1 = the paper's box: {box_text()})")
     ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3)
     _save(fig, path)

@@ -23,9 +23,9 @@ import numpy as np
 
 from rspm_drake.analysis import lyapunov, margins, setups
 from rspm_drake.analysis.covering import CoveringResult
+from rspm_drake.analysis.families import DELAY, bounded_run, family_title, paper_families
 from rspm_drake.analysis.saturation import BoundaryRun, Region, SpeedSearch
 from rspm_drake.analysis.verification_results import (
-    FAMILY_RUNS,
     MarginResults,
     VerificationResults,
     box_text,
@@ -48,7 +48,6 @@ NOT_VERIFIED = "not verified here"
 PROVED_CONTINUUM = "proved on the continuum"
 
 # The families of the robust-stability claims and the controllers they stand for.
-ROBUST_STABILITY_TITLES = {"pc": "PC (proof variant)", "ctc": "CTC", "smc_sector": "SMC"}
 # A torque that steps by more than this from one tick to the next is alternating, N·m ...
 TORQUE_STEP_NM = 1.0
 # ... and a run with such steps on more than this share of its ticks is a sampled-data limit
@@ -287,9 +286,12 @@ def robust_stability(r: VerificationResults) -> list[RobustStabilityFinding]:
     """Each law's stability over the box: proved (sampled set) with a re-checked CQLF at
     r = 1 and a certified radius >= 1."""
     found = []
-    for family, title in ROBUST_STABILITY_TITLES.items():
+    for family, registered in paper_families().items():
+        if not registered.primary or registered.structure == DELAY:
+            continue
         if family not in r.robustness.radii:
             continue
+        title = registered.setup.title
         radius, common = r.robustness.radii[family], r.robustness.cqlf[family]
         certified = bool(common.certified and common.worst_recheck < 0.0)
         found.append(
@@ -321,14 +323,6 @@ class ContinuumFinding:
     sampled: str  # the sampled certificate of the same family, in words
 
 
-CONTINUUM_TITLES = {
-    "ctc": "CTC", "smc_sector": "SMC (sat as a sector)", "smc_linear": "SMC (linear layer)",
-    "smc_tde": "SMC + TDE (I - Δ a contraction)", "pc": "PC (proof variant)",
-    "ctc_sampled": "CTC at 1 kHz", "smc_linear_sampled": "SMC at 1 kHz",
-    "pc_sampled": "PC at 1 kHz",
-}  # fmt: skip
-
-
 def continuum(r: VerificationResults) -> list[ContinuumFinding]:
     """Per family and region at r = 1: proved on the continuum when every cell is proved (no
     cell left open or singular, no counterexample); refuted when a frozen counterexample was
@@ -349,7 +343,7 @@ def continuum(r: VerificationResults) -> list[ContinuumFinding]:
             f"{'certified' if common.certified else 'none found'} over {common.n_matrices} "
             f"samples (t* = {common.t_opt:.3g})"
         )  # fmt: skip
-        title = CONTINUUM_TITLES.get(family, family)
+        title = family_title(family)
         found.append(
             ContinuumFinding(
                 f"{title}: a common quadratic Lyapunov function for every orientation of the "
@@ -388,9 +382,6 @@ class SaturationFinding:
         return sum(run.converged for run in self.outside_runs)
 
 
-SATURATION_TITLES = {"ctc": "CTC", "pc": "PC (proof variant)"}
-
-
 def saturation(r: VerificationResults) -> list[SaturationFinding]:
     """Per controller: proved on the sampled states when the region is certified (re-checked),
     holds the required ball and every run from its boundary converged; not supported by
@@ -412,7 +403,7 @@ def saturation(r: VerificationResults) -> list[SaturationFinding]:
         else:
             verdict = PROVED_SAMPLED
         problem = region.problem
-        title = SATURATION_TITLES.get(controller, controller)
+        title = setups.paper_controller(controller).title
         found.append(
             SaturationFinding(
                 f"{title} with the motors saturating at {problem.torque_limit_nm:g} N·m and the "
@@ -642,7 +633,7 @@ def bound_check(r: VerificationResults, key: tuple) -> BoundCheck:
     comparison = r.bounds.comparisons[key]
     bound = comparison.ellipsoid.bound
     covers = all(value <= bound * (1 + 1e-9) for value in comparison.simulated.values())
-    full = r.explicit.runs.get((scenario, FAMILY_RUNS.get(family, ""), has_noise(scenario)))
+    full = r.explicit.runs.get((scenario, bounded_run(family), has_noise(scenario)))
     within = None
     if full is not None and full.stable:
         within = bool(np.radians(full.metrics.max_error_deg) <= bound)

@@ -16,6 +16,7 @@ import json
 import numpy as np
 
 from rspm_drake.analysis import error_simulation, margins, saturation, setups
+from rspm_drake.analysis.families import family_title
 from rspm_drake.analysis.findings import (
     OVERSTATEMENT,
     ContinuumFinding,
@@ -37,7 +38,6 @@ from rspm_drake.analysis.findings import (
     torque_steps,
 )
 from rspm_drake.analysis.verification_results import (
-    FAMILY_TITLES,
     SCENARIO_FILES,
     VerificationResults,
     box_text,
@@ -571,7 +571,7 @@ def _radius_row(r: VerificationResults, family: str) -> list:
     )
     solve_time = sum(x.solve_time_s for x in radius.records)
     return [
-        FAMILY_TITLES.get(family, family), certificate, f"{radius.radius:.3f}",
+        family_title(family), certificate, f"{radius.radius:.3f}",
         _num(radius.failed_radius, 4), destabilizing, f"{solve_time:.2f}",
     ]  # fmt: skip
 
@@ -917,7 +917,7 @@ def _bound_row(r: VerificationResults, findings: Findings, key: tuple) -> list:
             "" if check.explicit_within else " (**above**)"
         )
     return [
-        scenario, FAMILY_TITLES.get(family, family), f"{comparison.nu_bar:.2f} ({on:.2f})",
+        scenario, family_title(family), f"{comparison.nu_bar:.2f} ({on:.2f})",
         tube_shown, _deg(e.bound), _deg(comparison.rate_bound), _num(e.alpha), f"{e.recheck:.1e}",
         sims, "yes" if check.covers_simulations else "**NO**", explicit,
         "yes" if tube.in_sampled_box else "no",

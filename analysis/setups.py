@@ -18,31 +18,12 @@ from rspm_drake.simulation.scenario import (
 )
 
 BOX_SCENARIOS = ("upper_bound", "lower_bound")
-FAMILIES = (
-    "ctc",
-    "smc_sector",
-    "smc_linear",
-    "smc_tde",
-    "pc",
-    "ctc_sampled",
-    "smc_linear_sampled",
-    "pc_sampled",
-)
-CONTINUOUS_FAMILIES = ("ctc", "smc_sector", "smc_linear", "pc")
 
 
 # -- controllers: rspm_drake.control.laws with the gains of the shipped scenarios ---------------
 # The controllers the certificates are about: those of the Table IV baseline file (every
 # shipped Table IV file lists the same Table III gains; the tests check it).
 CONTROLLER_SCENARIO = "ideal"
-# analysis family (without "_sampled") -> the controller, by its name in the scenario files
-FAMILY_CONTROLLERS = {
-    "ctc": "ctc",
-    "smc_sector": "smc",
-    "smc_linear": "smc",
-    "smc_tde": "smc_tde",
-    "pc": "pc",
-}
 
 
 @dataclass(frozen=True)
@@ -70,12 +51,25 @@ class ControllerSetup:
 
     @property
     def variant(self) -> str:
-        """The PC's delta_a variant ("proof" or "literal"); "" for the other laws."""
-        return getattr(self.gains, "variant", "") if self.kind == "pc" else ""
+        """The gains' variant (the PC's delta_a: "proof" or "literal"); "" for laws whose
+        gains have none."""
+        return str(getattr(self.gains, "variant", ""))
+
+    @property
+    def title(self) -> str:
+        """The controller in words: the law's title and its gains' variant, e.g. "CTC",
+        "PC (proof variant)"."""
+        return f"{self.law.title} ({self.variant} variant)" if self.variant else self.law.title
 
     @property
     def law(self) -> control_laws.ControlLaw:
         return control_laws.get_law(self.kind)
+
+
+@functools.lru_cache(maxsize=16)
+def paper_scenarios(file: str) -> tuple[Scenario, ...]:
+    """Every run of the shipped scenario file ``file``, in the file's order."""
+    return tuple(load_scenario_file(paper_scenario_path(file)))
 
 
 @functools.lru_cache(maxsize=64)
@@ -112,13 +106,6 @@ def paper_box() -> tuple[float, float]:
 def paper_controller(name: str, file: str = CONTROLLER_SCENARIO) -> ControllerSetup:
     """The controller ``name`` of the shipped scenario file ``file`` (Table III gains)."""
     return ControllerSetup.from_scenario(paper_scenario(file, name))
-
-
-def family_controller(family: str) -> ControllerSetup:
-    """The controller behind an analysis family name of ``FAMILIES``."""
-    if family not in FAMILIES:
-        raise ParameterError(f"family = {family!r} is not valid; expected one of {list(FAMILIES)}")
-    return paper_controller(FAMILY_CONTROLLERS[family.removesuffix("_sampled")])
 
 
 def law_feedback(setup: ControllerSetup) -> control_laws.LinearFeedback:

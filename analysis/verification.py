@@ -47,6 +47,7 @@ from rspm_drake.analysis import (
     saturation,
     setups,
 )
+from rspm_drake.analysis.families import family_of
 from rspm_drake.analysis.verification_results import (
     MODEL_FILES,
     PC_CONTROLLERS,
@@ -80,8 +81,6 @@ __all__ = [
 
 TUBE_LIMIT = (10.0, 300.0)  # the largest tube (deg, deg/s) ν̄ is taken over
 SAMPLED_BOX_DEG = 25.0  # half-width of the orientation box Δ is sampled in (operating_set)
-# Families whose error system is linear along the trajectory (simulated there as well).
-TRAJECTORY_FAMILIES = ("ctc", "smc_linear", "pc")
 
 
 def _progress(message: str, quiet: bool) -> None:
@@ -329,7 +328,7 @@ def bound_of_family(
     tube, nu_bar, consistent = grow_tube(unit, context.initial_tube, key, context.tubes)
     scaled = unit.scaled(nu_bar)
     blocks = None
-    if family in TRAJECTORY_FAMILIES:
+    if family_of(family).along_trajectory:
         blocks = error_simulation.trajectory_blocks(family, context.inputs[key])
     simulated = error_simulation.simulate_bound_cases(errors, nu_bar, blocks, seed=config.seed)
     in_box = bool(context.peak_x_deg + np.degrees(scaled.bound) <= SAMPLED_BOX_DEG)

@@ -14,6 +14,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from rspm_drake.analysis import continuum, lyapunov, margins, saturation, setups
+from rspm_drake.analysis.families import paper_families
 from rspm_drake.control.laws import PcGains
 from rspm_drake.simulation.scenario import Scenario
 
@@ -24,18 +25,6 @@ MODEL_FILES = {"nominal": "ideal", "upper": "upper_bound", "lower": "lower_bound
 # Every controller of the shipped Table IV files, by name (the PC twice: both delta_a).
 RUN_CONTROLLERS = ("ctc", "smc", "smc_tde", "pc", "pc_literal")
 PC_CONTROLLERS = ("pc", "pc_literal")
-# The controller (name in the scenario files) whose explicit-plant run each family bounds.
-FAMILY_RUNS = {"ctc": "ctc", "smc_sector": "smc", "smc_linear": "smc", "pc": "pc"}
-FAMILY_TITLES = {
-    "ctc": "CTC",
-    "smc_sector": "SMC (sat as sector [0, 1/phi_b])",
-    "smc_linear": "SMC (boundary-layer linear region)",
-    "smc_tde": "SMC + TDE (delay-estimate contraction, I - Δ)",
-    "pc": "PC, proof variant",
-    "ctc_sampled": "CTC, 1 kHz sampled-data",
-    "smc_linear_sampled": "SMC linear region, 1 kHz sampled-data",
-    "pc_sampled": "PC proof variant, 1 kHz sampled-data",
-}
 
 
 def scenario_key(file: str) -> str:
@@ -98,11 +87,14 @@ class VerifyConfig:
     n_trajectory: int = 24
     n_tube: int = 2
     n_random: int = 4
-    families: tuple = setups.FAMILIES
+    families: tuple = tuple(paper_families())
     radius_max: float = 2.0
     radius_tolerance: float = 0.01
     search_radii: tuple = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0)
-    ellipsoid_families: tuple = setups.CONTINUOUS_FAMILIES
+    # the continuous families but the delay estimate's
+    ellipsoid_families: tuple = tuple(
+        name for name, f in paper_families().items() if f.time == "continuous"
+    )
     ellipsoid_grid: int = 6  # decay rates α on the log grid, then a bounded refinement
     ellipsoid_refine: int = 6
     bound_scenarios: tuple = tuple(SCENARIO_FILES)

@@ -329,9 +329,16 @@ def _rerun_one(item) -> WorstSample:
 
 
 CORNER_FILES = ("upper_bound", "lower_bound")
-# the verification's family of each campaign controller, and the family of its ultimate bound
-CERTIFIED_FAMILIES = {"ctc": "ctc", "smc": "smc_sector", "smc_tde": "smc_tde", "pc": "pc"}
-BOUND_FAMILIES = {"ctc": "ctc", "smc": "smc_sector", "pc": "pc"}
+
+
+def certified_family(controller: str):
+    """The verification's primary family of the paper controller ``controller`` (its
+    certificate valid everywhere), None if it has none."""
+    from rspm_drake.analysis.families import paper_families
+
+    return next(
+        (f for f in paper_families().values() if f.primary and f.controller == controller), None
+    )
 
 
 def _model_campaign(spec: CampaignSpec) -> bool:
@@ -386,12 +393,13 @@ def certificate_checks(spec: CampaignSpec, table, verification: Path) -> list[Ce
     radii, bounds = results["certified_radius"], results["ellipsoid_bound_deg"]
     found = []
     for controller in spec.controllers:
-        family = CERTIFIED_FAMILIES.get(controller)
-        if family is None or family not in radii:
+        found_family = certified_family(controller)
+        if found_family is None or found_family.name not in radii:
             continue
+        family = found_family.name
         radius = float(radii[family])
-        bound_family = BOUND_FAMILIES.get(controller)
-        corner_keys = [f"{corner}/{bound_family}" for corner in ("upper", "lower")]
+        # the corner bounds of the same family (none for a delay estimate's contraction)
+        corner_keys = [f"{corner}/{family}" for corner in ("upper", "lower")]
         corner_bound = max((float(bounds[k]) for k in corner_keys if k in bounds),
                            default=math.inf)  # fmt: skip
         rows = table[table.controller == controller]
