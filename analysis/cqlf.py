@@ -20,6 +20,8 @@ from rspm_drake.analysis.error_model import (
 )
 from rspm_drake.analysis.sdp import SdpRecord, initial_active, normalised_max_eig, solve_recorded
 from rspm_drake.analysis.setups import ControllerSetup, paper_box
+from rspm_drake.model.params import MODEL_SCALES
+from rspm_drake.model.uncertainty import UncertaintySet
 
 
 # -- (a) common quadratic Lyapunov function ---------------------------------------------------
@@ -226,10 +228,14 @@ def destabilizing_search(
         growth = frozen_instability(family)
         k = int(np.argmax(growth))
         index = k % len(samples.delta)  # the family stacks gain vertices over the samples
+        scales = samples.scales[index]
+        if scales.size == 2:
+            model = {"inertia_scale": float(scales[0]), "kinematic_scale": float(scales[1])}
+        else:
+            model = {"factors": dict(zip(MODEL_SCALES, scales.tolist(), strict=True))}
         return float(growth[k]), {
             "radius": r,
-            "inertia_scale": float(samples.scales[index, 0]),
-            "kinematic_scale": float(samples.scales[index, 1]),
+            **model,
             "x_deg": np.degrees(samples.x[index]).round(3).tolist(),
             "growth": float(growth[k]),
         }
@@ -271,14 +277,34 @@ def robustness_margin(
     n_random: int = 4,
     seed: int = 0,
     setup: ControllerSetup | None = None,
+    uncertainty: UncertaintySet | None = None,
+    box=None,
 ) -> RadiusResult:
-    """(b) for one family: the certified radius by bisection (CQLF over the 3 x 3 grid plus
-    ``n_random`` interior points of the box scaled by r, at every operating-set orientation)
-    and the smallest frozen destabilizing radius on a search over the box perimeters."""
+    """(b) for one family: the certified radius by bisection and the smallest frozen
+    destabilizing radius found by search.
+
+    Without ``uncertainty``, on the uniform slice of the paper's box: the CQLF over its
+    3 x 3 grid plus ``n_random`` interior points scaled by r, at every operating-set
+    orientation, and the search over the box perimeters (``box``: the slice's half-widths
+    (inertia, kinematic), default the paper's). With ``uncertainty``, on that
+    per-parameter set scaled by r: the CQLF at its certificate points (the inertia vertices
+    at every kinematic sample, ``UncertaintySet.certificate_points``) and the search over its
+    vertices.
+    """
 
     def samples(r: float) -> MismatchSamples:
-        scales = uncertainty_points(r, n_random, seed) if r > 0 else np.array([[1.0, 1.0]])
-        return mismatch.delta(scales)
+        if uncertainty is not None:
+            if r == 0.0:
+                return mismatch.delta(np.ones((1, len(MODEL_SCALES))))
+            return mismatch.delta(uncertainty.scaled(r).certificate_points(n_random, seed))
+        if r == 0.0:
+            return mismatch.delta(np.array([[1.0, 1.0]]))
+        return mismatch.delta(uncertainty_points(r, n_random, seed, box=box))
+
+    def boundary(r: float) -> np.ndarray:
+        if uncertainty is not None:
+            return uncertainty.scaled(r).vertices()
+        return perimeter_points(r, box=box)
 
     def build(r: float) -> ErrorFamily:
         return error_family(family_name, samples(r).delta, setup)
@@ -286,7 +312,7 @@ def robustness_margin(
     radius, failed, steps, records = certified_radius(build, r_max=r_max, tolerance=tolerance)
 
     def frozen(r: float):
-        found = mismatch.delta(perimeter_points(r))
+        found = mismatch.delta(boundary(r))
         return error_family(family_name, found.delta, setup), found
 
     destabilizing, searched = destabilizing_search(frozen, search_radii)

@@ -73,9 +73,10 @@ from rspm_drake.model.dynamics import (
     task_space_dynamics,
     task_space_dynamics_batch,
 )
-from rspm_drake.model.params import RobotParams, perturbed
+from rspm_drake.model.params import RobotParams
 from rspm_drake.model.signals import DisturbanceProfile
 from rspm_drake.model.trajectory import SmoothSinusoid
+from rspm_drake.model.uncertainty import model_at, uniform_points
 from rspm_drake.simulation.scenario import (
     Scenario,
 )
@@ -209,8 +210,10 @@ TRAJECTORY_SCENARIOS = ("ideal", "inversion_eversion")
 DISTURBANCE_SCENARIO = "disturbance"  # the file whose joint-space disturbance ν includes
 
 
-def trajectory_label(trajectory: SmoothSinusoid) -> str:
-    """e.g. "phi 20°"."""
+def trajectory_label(trajectory) -> str:
+    """e.g. "phi 20°" for a SmoothSinusoid; a protocol's trajectory by its kind."""
+    if not isinstance(trajectory, SmoothSinusoid):
+        return type(trajectory).__name__
     axis = ("phi", "theta", "psi")[trajectory.axis]
     return f"{axis} {np.degrees(trajectory.amplitude):g}°"
 
@@ -297,7 +300,7 @@ def operating_set(
     )
 
 
-def _dynamics_rows(params: RobotParams, X, Xdot):
+def dynamics_rows(params: RobotParams, X, Xdot):
     """H, C, G at each row; rows the model cannot reach come back as NaN (mask False)."""
     try:
         h, c, g = task_space_dynamics_batch(params, X, Xdot)
@@ -328,7 +331,8 @@ def uncertainty_points(radius: float, n_random: int = 4, seed: int = 0, box=None
 
 @dataclass(frozen=True)
 class MismatchSamples:
-    """Δ = H⁻¹Ĥ samples with their origin: scales (K, 2) (inertia, kinematic), x (K, 3)."""
+    """Δ = H⁻¹Ĥ samples with their origin: scales (K, 2) (inertia, kinematic: the uniform
+    slice) or (K, 8) (per parameter, ``MODEL_SCALES``) as asked for, x (K, 3)."""
 
     delta: np.ndarray
     scales: np.ndarray
@@ -341,18 +345,19 @@ class MismatchModel:
 
     def __init__(self, params: RobotParams, ops: OperatingSet):
         self.params, self.ops = params, ops
-        h, _, _, ok = _dynamics_rows(params, ops.X, np.zeros_like(ops.X))
+        h, _, _, ok = dynamics_rows(params, ops.X, np.zeros_like(ops.X))
         if not ok.all():
             raise WorkspaceError("the nominal plant cannot reach every operating-set orientation")
         self.h = h
         self._cache: dict[bytes, MismatchSamples] = {}
-        self.h_tube, self.c_tube, self.g_tube, self.tube_ok = _dynamics_rows(
+        self.h_tube, self.c_tube, self.g_tube, self.tube_ok = dynamics_rows(
             params, ops.X_tube, ops.Xdot_tube
         )
 
     def delta(self, scales: np.ndarray) -> MismatchSamples:
-        """Δ at every operating-set orientation for every (inertia, kinematic) scale pair
-        (cached per scale set)."""
+        """Δ at every operating-set orientation for every controller model of ``scales``:
+        (inertia, kinematic) pairs of the uniform slice, or per-parameter points (multipliers
+        of ``MODEL_SCALES``, ``model.uncertainty``) (cached per scale set)."""
         scales = np.atleast_2d(np.asarray(scales, dtype=float))
         key = scales.tobytes()
         if key not in self._cache:
@@ -361,12 +366,14 @@ class MismatchModel:
 
     def _delta(self, scales: np.ndarray) -> MismatchSamples:
         deltas, origin, xs, dropped = [], [], [], 0
-        for inertia_scale, kinematic_scale in np.atleast_2d(scales):
-            model = perturbed(self.params, inertia_scale, kinematic_scale)
-            h_hat, _, _, ok = _dynamics_rows(model, self.ops.X, np.zeros_like(self.ops.X))
+        scales = np.atleast_2d(scales)
+        points = uniform_points(scales[:, 0], scales[:, 1]) if scales.shape[1] == 2 else scales
+        for given, point in zip(scales, points, strict=True):
+            model = model_at(self.params, point)
+            h_hat, _, _, ok = dynamics_rows(model, self.ops.X, np.zeros_like(self.ops.X))
             dropped += int((~ok).sum())
             deltas.append(inertia_mismatch(self.h[ok], h_hat[ok]))
-            origin.append(np.tile([inertia_scale, kinematic_scale], (ok.sum(), 1)))
+            origin.append(np.tile(given, (ok.sum(), 1)))
             xs.append(self.ops.X[ok])
         return MismatchSamples(
             np.concatenate(deltas), np.concatenate(origin), np.concatenate(xs), dropped
@@ -379,7 +386,7 @@ class MismatchModel:
         left out."""
         ops = self.ops
         model = scenario.controller_model(self.params)
-        h_hat, c_hat, g_hat, ok = _dynamics_rows(model, ops.X_tube, ops.Xdot_tube)
+        h_hat, c_hat, g_hat, ok = dynamics_rows(model, ops.X_tube, ops.Xdot_tube)
         torque = (
             np.einsum("nij,nj->ni", self.h_tube - h_hat, ops.Xddot_tube)
             + np.einsum("nij,nj->ni", self.c_tube - c_hat, ops.Xdot_tube)

@@ -45,6 +45,7 @@ from rspm_drake.analysis import (
     model_validation,
     report,
     saturation,
+    scenario_verification,
     setups,
 )
 from rspm_drake.analysis.families import family_of
@@ -68,6 +69,7 @@ from rspm_drake.analysis.verification_results import (
 from rspm_drake.io import check_writable, staged_directory
 from rspm_drake.model.kinematics import singularity_measures
 from rspm_drake.model.params import RobotParams, perturbed
+from rspm_drake.simulation.scenario import paper_scenario_path
 
 __all__ = [
     "VerificationResults",
@@ -590,12 +592,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of every sample set")
     parser.add_argument("--quiet", action="store_true", help="no progress messages")
+    mine = parser.add_argument_group(
+        "your own controllers, robot and uncertainty (any of these: the sampled certificates "
+        "of every controller of the scenario on the robot and the set, in place of the "
+        "paper's report)"
+    )
+    mine.add_argument(
+        "--scenario", metavar="SCENARIO.yaml",
+        help="controllers (any registered law or plug-in) and trajectory; default: the "
+        "shipped Table IV baseline (ideal)",
+    )  # fmt: skip
+    mine.add_argument("--robot", metavar="ROBOT.yaml", help="default: the scenario's robot")
+    mine.add_argument(
+        "--uncertainty", metavar="FILE.yaml",
+        help="the uncertainty set; default: the Table IV box per parameter "
+        "(rspm_drake/uncertainty/table_iv_box.yaml)",
+    )  # fmt: skip
 
 
 def run_from_args(args: argparse.Namespace) -> int:
     """Run ``rspm verify`` from parsed arguments (see :func:`add_arguments`)."""
     out = Path(args.out)
     check_writable(out, args.overwrite)  # fail before minutes of work, not after
+    if any(getattr(args, name, None) for name in ("scenario", "robot", "uncertainty")):
+        return _verify_scenario_from_args(args, out)
     config = VerifyConfig.quick() if args.smoke else VerifyConfig()
     if args.quick:
         config = dataclasses.replace(
@@ -611,6 +631,24 @@ def run_from_args(args: argparse.Namespace) -> int:
             f"stability-verification report: {path / 'report.md'} "
             f"({results.timings['total']:.0f} s)"
         )
+    return 0
+
+
+def _verify_scenario_from_args(args: argparse.Namespace, out: Path) -> int:
+    config = (
+        scenario_verification.ScenarioVerifyConfig.quick()
+        if args.smoke
+        else scenario_verification.ScenarioVerifyConfig()
+    )
+    config = dataclasses.replace(config, seed=args.seed)
+    scenario = args.scenario or paper_scenario_path(setups.CONTROLLER_SCENARIO)
+    result = scenario_verification.verify_scenario(
+        scenario, robot_file=args.robot, uncertainty_file=args.uncertainty, config=config,
+        quiet=args.quiet,
+    )  # fmt: skip
+    path = scenario_verification.write_report(result, out, overwrite=args.overwrite)
+    if not args.quiet:
+        print(f"stability-verification report: {path / 'report.md'} ({result.time_s:.0f} s)")
     return 0
 
 

@@ -203,9 +203,16 @@ class ControlLaw:
         Raises
         ------
         ParameterError
-            The acceleration is not linear at zero error (``nonlinear_at_zero``).
+            The acceleration is not linear at zero error (``nonlinear_at_zero``), or the
+            internal state holds more than the adapted field.
         """
         reason = self.nonlinear_at_zero(gains) if self.nonlinear_at_zero is not None else ""
+        if self.adapted_field and self.adapted_size != self.layout.size:
+            reason = (
+                f"{self.title}'s internal state has fields beyond the adapted "
+                f"{self.adapted_field!r} ({list(self.layout.names)}): the error state ξ = (e, "
+                "edot, c) needs the adapted field to be the whole state"
+            )
         if reason:
             raise ParameterError(reason)
         return feedback_by_differences(

@@ -157,11 +157,14 @@ class CornerPlacement:
 class CertificateCheck:
     """The samples of one controller against ``rspm verify``'s certificates.
 
-    A sample's radius is its largest per-parameter deviation over the Table IV half-widths
-    (±30 % inertia, ±15 % kinematics). ``unstable_inside``: unstable samples within the
-    certified radius; ``above_bound``: samples inside the box whose max ‖e‖ exceeds the
-    largest certified ultimate bound at the box's corners. Either is a contradiction of the
-    certificates read on the per-parameter box (they are proved for uniform scalings).
+    A sample's radius is the smallest r whose scaled set holds it: of the per-parameter set
+    the certificate covers (``rspm verify --scenario``: like with like), or, against the
+    paper's report, its largest per-parameter deviation over the Table IV half-widths (±30 %
+    inertia, ±15 % kinematics) while the certificates are proved for uniform scalings.
+    ``unstable_inside``: unstable samples within the certified radius; ``above_bound``:
+    samples inside the box whose max ‖e‖ exceeds the largest certified ultimate bound at the
+    box's corners. Either is a contradiction of the certificates; ``per_parameter`` says
+    whether it is one of a certificate on the same set (a genuine one).
     """
 
     controller: str
@@ -171,6 +174,7 @@ class CertificateCheck:
     inside: int
     unstable_inside: tuple[int, ...]
     above_bound: tuple[int, ...]
+    per_parameter: bool = False
 
     @property
     def contradicted(self) -> bool:
@@ -382,14 +386,46 @@ def sample_radius(spec: CampaignSpec, index: int, controller: str) -> float:
                for name, value in scales.items())  # fmt: skip
 
 
+def _per_parameter_checks(spec: CampaignSpec, table, results: dict) -> list[CertificateCheck]:
+    """Against ``rspm verify --scenario``'s per-parameter certificates: each controller's
+    primary family (its first) on the set it covers, samples placed in that same set."""
+    from rspm_drake.model.uncertainty import UncertaintySet
+
+    covered = UncertaintySet.from_ranges("covered", **results["uncertainty"]["factors"])
+    primary = {}
+    for row in results["findings"]:
+        if row["family"] and row["controller"] not in primary:
+            primary[row["controller"]] = row
+    found = []
+    for controller in spec.controllers:
+        row = primary.get(controller)
+        if row is None:
+            continue
+        radius = float(row["certified_radius"])
+        rows = table[table.controller == controller]
+        reach = {
+            int(i): covered.radius_of(sample_scenario(spec, int(i), controller).model.scales())
+            for i in rows["sample"]
+        }
+        stable = dict(zip(rows["sample"].astype(int), rows["stable"], strict=True))
+        inside = [i for i, r in reach.items() if r <= radius]
+        unstable = tuple(i for i in inside if not stable[i])
+        found.append(CertificateCheck(controller, row["family"], radius, math.inf, len(inside),
+                                      unstable, (), per_parameter=True))  # fmt: skip
+    return found
+
+
 def certificate_checks(spec: CampaignSpec, table, verification: Path) -> list[CertificateCheck]:
     """Each controller's samples against the certified radius and the corner bounds of a
-    ``rspm verify`` directory's results.json."""
+    ``rspm verify`` directory's results.json: per parameter (``rspm verify --scenario``) or
+    of the paper's report (uniform scalings)."""
     import json
 
     if not _model_campaign(spec):
         return []
     results = json.loads((Path(verification) / "results.json").read_text())
+    if "findings" in results:
+        return _per_parameter_checks(spec, table, results)
     radii, bounds = results["certified_radius"], results["ellipsoid_bound_deg"]
     found = []
     for controller in spec.controllers:
@@ -520,12 +556,23 @@ def _samples_cell(samples: tuple[int, ...]) -> str:
 def _certificate_lines(found: CampaignFindings) -> list[str]:
     if not found.certificates:
         return []
-    lines = ["## Against the verification\n",
-             "A sample's radius: its largest per-parameter deviation over the Table IV "
-             "half-widths. The certificates of `rspm verify` are proved for uniform scalings "
-             "of the inertias and of the kinematics; an unstable sample inside the certified "
-             "radius, or one inside the box above the largest certified ultimate bound at the "
-             "box's corners, contradicts them read on the per-parameter box.\n",
+    if all(c.per_parameter for c in found.certificates):
+        words = (
+            "A sample's radius: the smallest r whose scaled set holds it, of the "
+            "per-parameter set the certificates (`rspm verify --scenario`) cover: like with "
+            "like, so an unstable sample inside the certified radius is a genuine "
+            "contradiction.\n"
+        )
+    else:
+        words = (
+            "A sample's radius: its largest per-parameter deviation over the Table IV "
+            "half-widths. The certificates of `rspm verify` are proved for uniform scalings of "
+            "the inertias and of the kinematics; an unstable sample inside the certified "
+            "radius, or one inside the box above the largest certified ultimate bound at the "
+            "box's corners, contradicts them read on the per-parameter box (`rspm verify "
+            "--scenario` certifies that box itself).\n"
+        )
+    lines = ["## Against the verification\n", words,
              "| controller | family | certified radius | samples inside | unstable inside | "
              "corner bound (°) | above it | verdict |",
              "|---|---|---|---|---|---|---|---|"]  # fmt: skip

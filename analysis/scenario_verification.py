@@ -1,0 +1,387 @@
+"""A lab's own controllers, robot and uncertainty, certified: ``rspm verify --scenario FILE
+[--robot ROBOT.yaml] [--uncertainty FILE.yaml] --out DIR``.
+
+Every controller of the scenario file (a registered law or a plug-in, with the file's gains
+and period) gets the families its law's structure gives (:mod:`.families`); each family gets
+
+- (a) a common quadratic Lyapunov function at the uncertainty set itself (r = 1), and
+- (b) the largest radius r whose scaled set is certified, with the smallest frozen
+  destabilizing radius found over the scaled set's vertices (``cqlf.robustness_margin``),
+
+on the robot of ``--robot`` (default: the scenario's own robot) and the set of
+``--uncertainty`` (default: the Table IV box per parameter, ``model.uncertainty``), and on
+the set's uniform slice for comparison with the paper's certificates where the set has one.
+A controller whose structure no family covers gets a "not supported" row with the reason.
+
+Which set a verdict covers, exactly: Δ = H⁻¹Ĥ at the seeded orientations of the ±25° box
+that the robot reaches (the unreachable ones are named and left out: no certificate is about
+them) and along a tube about the scenario's trajectory, for the controller models at the
+set's certificate points: exact in the inertia factors (their box's vertices: Δ is affine in
+them), sampled in the kinematic angles and the orientation. So "proved (sampled set)" is
+proved for those samples, not on the continuum. Every SDP is re-checked in numpy over its
+whole sample set.
+
+The data flows one way: :func:`verify_scenario` computes a :class:`ScenarioVerification`,
+:func:`findings` judges it, :func:`render_markdown` writes it, :func:`write_report` stores
+``report.md`` and ``results.json`` atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from rspm_drake.analysis import cqlf, error_model
+from rspm_drake.analysis.families import (
+    Family,
+    UnsupportedController,
+    families_of,
+)
+from rspm_drake.analysis.findings import NOT_PROVED, PROVED_SAMPLED, REFUTED
+from rspm_drake.analysis.setups import ControllerSetup
+from rspm_drake.io import staged_directory
+from rspm_drake.model.params import RobotParams
+from rspm_drake.model.uncertainty import TABLE_IV_BOX, UncertaintySet, load_uncertainty
+from rspm_drake.simulation.scenario import Scenario, load_scenario_file
+
+__all__ = [
+    "FamilyCertificate",
+    "ScenarioFinding",
+    "ScenarioVerification",
+    "ScenarioVerifyConfig",
+    "findings",
+    "render_markdown",
+    "verify_scenario",
+    "write_report",
+]
+
+NOT_SUPPORTED = "not supported"
+
+
+@dataclass(frozen=True)
+class ScenarioVerifyConfig:
+    """The sample sets and searches of the verification of a scenario's controllers."""
+
+    n_box: int = 48  # orientations drawn in the box
+    box_deg: float = 25.0  # half-width of that box, deg
+    n_trajectory: int = 24  # points of the trajectory, each with n_tube tube samples
+    n_tube: int = 2
+    tube_deg: float = 3.0
+    n_random: int = 4  # random kinematic samples of the set (beside its vertices, nominal)
+    seed: int = 0
+    radius_max: float = 2.0
+    radius_tolerance: float = 0.01
+    search_radii: tuple = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
+
+    @classmethod
+    def quick(cls) -> ScenarioVerifyConfig:
+        """Small sample sets and coarse searches (a smoke test)."""
+        return cls(n_box=8, n_trajectory=4, n_tube=1, n_random=1, radius_tolerance=0.05,
+                   search_radii=(0.5, 1.0, 2.0))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class FamilyCertificate:
+    """The certificates of one family on the set and on its uniform slice.
+
+    ``common``: (a) at r = 1 on the set; ``radius``: (b) on the set; ``uniform_common``,
+    ``uniform_radius``: the same on the uniform slice (None when the set has none).
+    """
+
+    family: Family
+    common: cqlf.CqlfResult
+    radius: cqlf.RadiusResult
+    uniform_common: cqlf.CqlfResult | None
+    uniform_radius: cqlf.RadiusResult | None
+
+
+@dataclass(frozen=True)
+class ScenarioVerification:
+    """What the verification of a scenario's controllers computed.
+
+    Attributes
+    ----------
+    scenario_file, robot_file : str
+        The inputs ("" for the paper's robot).
+    uncertainty : UncertaintySet
+    operating : str
+        The orientation samples in words.
+    unreachable_deg : (U, 3) array
+        Sampled orientations the robot does not reach (left out of every certificate), deg.
+    n_orientations : int
+        Orientations Δ is sampled at.
+    n_models : int
+        Controller models of the set a certificate at r = 1 is checked at.
+    certificates : tuple of FamilyCertificate
+    unsupported : tuple of UnsupportedController
+    config : ScenarioVerifyConfig
+    time_s : float
+    """
+
+    scenario_file: str
+    robot_file: str
+    uncertainty: UncertaintySet
+    operating: str
+    unreachable_deg: np.ndarray
+    n_orientations: int
+    n_models: int
+    certificates: tuple[FamilyCertificate, ...]
+    unsupported: tuple[UnsupportedController, ...]
+    config: ScenarioVerifyConfig
+    time_s: float
+
+
+def _progress(message: str, quiet: bool) -> None:
+    if not quiet:
+        print(message, file=sys.stderr, flush=True)
+
+
+def _reachable(params: RobotParams, ops: error_model.OperatingSet):
+    """The operating set without the orientations ``params`` does not reach, and those."""
+    _, _, _, ok = error_model.dynamics_rows(params, ops.X, np.zeros_like(ops.X))
+    kept = error_model.OperatingSet(**{**ops.__dict__, "X": ops.X[ok]})
+    return kept, np.degrees(ops.X[~ok])
+
+
+def verify_scenario(
+    scenario_file,
+    *,
+    robot_file=None,
+    uncertainty_file=None,
+    config: ScenarioVerifyConfig | None = None,
+    quiet: bool = False,
+) -> ScenarioVerification:
+    """Certify every controller of ``scenario_file`` (module docstring).
+
+    Parameters
+    ----------
+    scenario_file : path
+        A scenario file; its controllers (laws, gains, periods) and trajectory are used.
+    robot_file : path, optional
+        The robot (plant) description; default: the scenario's robot.
+    uncertainty_file : path, optional
+        The uncertainty set (``model.uncertainty``); default: the Table IV box per parameter.
+    config : ScenarioVerifyConfig, optional
+    quiet : bool
+        No progress messages on stderr.
+
+    Raises
+    ------
+    ScenarioError, ParameterError
+        A bad file (the message names it), or a robot that reaches none of the orientations.
+    """
+    config = config or ScenarioVerifyConfig()
+    start = time.perf_counter()
+    runs: list[Scenario] = load_scenario_file(scenario_file)
+    if robot_file is not None:
+        runs = [run.replace(robot_file=str(robot_file)) for run in runs]
+    params = runs[0].robot()
+    uncertainty = load_uncertainty(
+        TABLE_IV_BOX if uncertainty_file is None else uncertainty_file, robot=params
+    )
+    registry, unsupported = families_of(ControllerSetup.from_scenario(run) for run in runs)
+    ops = error_model.operating_set(
+        n_box=config.n_box, box_deg=config.box_deg, n_trajectory=config.n_trajectory,
+        tube_deg=config.tube_deg, n_tube=config.n_tube, duration_s=runs[0].duration_s,
+        seed=config.seed, trajectories=[runs[0].desired_trajectory()],
+    )  # fmt: skip
+    ops, unreachable = _reachable(params, ops)
+    if len(ops.X) == 0:
+        raise ValueError(f"the robot reaches none of the {len(unreachable)} sampled orientations")
+    with threadpool_limits(limits=1):
+        mismatch = error_model.MismatchModel(params, ops)
+        try:
+            uniform = uncertainty.uniform_slice()
+        except ValueError:
+            uniform = None
+        certificates = []
+        for name, family in registry.items():
+            _progress(f"verify: {name}: CQLF and radius on {uncertainty.name}", quiet)
+            points = uncertainty.certificate_points(config.n_random, config.seed)
+            common = cqlf.common_lyapunov(
+                error_model.error_family(family, mismatch.delta(points).delta)
+            )
+            options = {
+                "r_max": config.radius_max, "tolerance": config.radius_tolerance,
+                "search_radii": config.search_radii, "n_random": config.n_random,
+                "seed": config.seed,
+            }  # fmt: skip
+            radius = cqlf.robustness_margin(family, mismatch, uncertainty=uncertainty, **options)
+            uniform_common = uniform_radius = None
+            if uniform is not None:
+                slice_points = error_model.uncertainty_points(
+                    1.0, config.n_random, config.seed, box=uniform
+                )
+                uniform_common = cqlf.common_lyapunov(
+                    error_model.error_family(family, mismatch.delta(slice_points).delta)
+                )
+                uniform_radius = cqlf.robustness_margin(family, mismatch, box=uniform, **options)
+            certificates.append(
+                FamilyCertificate(family, common, radius, uniform_common, uniform_radius)
+            )
+    return ScenarioVerification(
+        scenario_file=str(scenario_file),
+        robot_file="" if runs[0].robot_file is None else str(runs[0].robot_file),
+        uncertainty=uncertainty,
+        operating=ops.description,
+        unreachable_deg=unreachable,
+        n_orientations=len(ops.X),
+        n_models=len(uncertainty.certificate_points(config.n_random, config.seed)),
+        certificates=tuple(certificates),
+        unsupported=unsupported,
+        config=config,
+        time_s=time.perf_counter() - start,
+    )
+
+
+# -- findings ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ScenarioFinding:
+    """The verdict on one family (or on a controller no family covers) and the set it covers."""
+
+    controller: str
+    family: str
+    title: str
+    verdict: str
+    covers: str
+    radius: float | None
+    destabilizing_radius: float | None
+    uniform_radius: float | None
+    evidence: str
+
+
+def _certified(common: cqlf.CqlfResult) -> bool:
+    return bool(common.certified and common.worst_recheck < 0.0)
+
+
+def _covers(v: ScenarioVerification) -> str:
+    unreachable = len(v.unreachable_deg)
+    left_out = f", {unreachable} unreachable ones left out" if unreachable else ""
+    return (
+        f"the set {v.uncertainty.name} ({v.uncertainty.describe()}) at {v.n_models} controller "
+        f"models (exact in the inertia factors: their vertices; sampled in the angles) × "
+        f"{v.n_orientations} orientations ({v.operating}{left_out}): sampled, not the continuum"
+    )
+
+
+def findings(v: ScenarioVerification) -> list[ScenarioFinding]:
+    """Per family: proved (sampled set) when the CQLF at r = 1 re-checks and the certified
+    radius is >= 1; refuted when a frozen model of the set (r <= 1) is unstable; else not
+    proved. Per unsupported controller: not supported, with the reason."""
+    covers = _covers(v)
+    found = []
+    for c in v.certificates:
+        destabilizing = c.radius.destabilizing
+        worst = None if destabilizing is None else float(destabilizing["radius"])
+        if _certified(c.common) and c.radius.radius >= 1.0:
+            verdict = PROVED_SAMPLED
+        elif worst is not None and worst <= 1.0:
+            verdict = REFUTED
+        else:
+            verdict = NOT_PROVED
+        evidence = (
+            f"CQLF at r = 1: {'certified' if c.common.certified else 'none found'} over "
+            f"{c.common.n_matrices} matrices (t* = {c.common.t_opt:.3g}, re-check "
+            f"{c.common.worst_recheck:.2g})"
+        )
+        if destabilizing is not None:
+            evidence += f"; frozen counterexample at r = {worst:.3f}, x = {destabilizing['x_deg']}°"
+        found.append(ScenarioFinding(
+            controller=c.family.controller, family=c.family.name, title=c.family.title,
+            verdict=verdict, covers=covers, radius=c.radius.radius, destabilizing_radius=worst,
+            uniform_radius=None if c.uniform_radius is None else c.uniform_radius.radius,
+            evidence=evidence,
+        ))  # fmt: skip
+    for u in v.unsupported:
+        found.append(ScenarioFinding(
+            controller=u.setup.name, family="", title=u.setup.title,
+            verdict=f"{NOT_SUPPORTED}: {u.reason}", covers="nothing", radius=None,
+            destabilizing_radius=None, uniform_radius=None, evidence=u.reason,
+        ))  # fmt: skip
+    return found
+
+
+# -- rendering ---------------------------------------------------------------------------------
+def _radius(value: float | None) -> str:
+    if value is None:
+        return "—"
+    return "∞" if not np.isfinite(value) else f"{value:.3f}"
+
+
+def _unreachable_text(v: ScenarioVerification) -> str:
+    if len(v.unreachable_deg) == 0:
+        return "Every sampled orientation is reachable by the robot."
+    shown = "; ".join(f"({', '.join(f'{a:.1f}' for a in x)})°" for x in v.unreachable_deg[:5])
+    return (
+        f"{len(v.unreachable_deg)} sampled orientations are unreachable for the robot (left "
+        f"out: no certificate is about them), e.g. {shown}."
+    )
+
+
+def render_markdown(v: ScenarioVerification) -> str:
+    """The report: the inputs, what the sets are, one row per family and per unsupported
+    controller."""
+    rows = findings(v)
+    lines = [
+        "# Stability verification of a scenario's controllers",
+        "",
+        f"- Scenario: `{v.scenario_file}`",
+        f"- Robot: `{v.robot_file or 'the paper robot (Tables I, II)'}`",
+        f"- Uncertainty set: {v.uncertainty.name}: {v.uncertainty.describe()}",
+        f"- Orientations: {v.operating}. {_unreachable_text(v)}",
+        f"- Time: {v.time_s:.1f} s",
+        "",
+        "Every verdict covers: " + (rows[0].covers if rows else "nothing") + ".",
+        "Radius r: the set scaled by r about the nominal model (r = 1: the set itself); "
+        "the uniform-slice radius is the paper's kind of certificate (one inertia and one "
+        "kinematic factor), for comparison.",
+        "",
+        "| controller | family | verdict | certified radius r | frozen destabilizing r | "
+        "uniform-slice radius | evidence |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for f in rows:
+        lines.append(
+            f"| {f.controller} | {f.title} | {f.verdict} | {_radius(f.radius)} | "
+            f"{_radius(f.destabilizing_radius)} | {_radius(f.uniform_radius)} | {f.evidence} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def to_json(v: ScenarioVerification) -> dict:
+    """``results.json``: every verdict with the set it covers and its numbers."""
+    return {
+        "scenario_file": v.scenario_file,
+        "robot_file": v.robot_file,
+        "uncertainty": {
+            "name": v.uncertainty.name,
+            "factors": {f.name: [f.low, f.high] for f in v.uncertainty.factors},
+        },
+        "orientations": v.n_orientations,
+        "unreachable_deg": np.round(v.unreachable_deg, 6).tolist(),
+        "models": v.n_models,
+        "findings": [
+            {
+                "controller": f.controller, "family": f.family, "verdict": f.verdict,
+                "covers": f.covers, "certified_radius": f.radius,
+                "destabilizing_radius": f.destabilizing_radius,
+                "uniform_slice_radius": f.uniform_radius,
+            }
+            for f in findings(v)
+        ],
+        "time_s": v.time_s,
+    }  # fmt: skip
+
+
+def write_report(v: ScenarioVerification, out, overwrite: bool = False) -> Path:
+    """``report.md`` and ``results.json`` into ``out``, atomically (staged, then renamed)."""
+    with staged_directory(out, overwrite) as staging:
+        (staging / "report.md").write_text(render_markdown(v))
+        (staging / "results.json").write_text(json.dumps(to_json(v), indent=1, allow_nan=True))
+    return Path(out)

@@ -1,0 +1,23 @@
+# PID-CTC and CTC over the Table IV box, every body and angle on its own (a small Sobol
+# design). Keys and units: rspm_drake/simulation/campaign.py.
+name: pid_ctc_box
+description: >-
+  PID-CTC and CTC with the controllers' model drawn per parameter from the Table IV box,
+  noise of 0.01 % on, 4 s.
+base: pid_ctc.yaml             # relative to this file's folder
+controllers: [pid_ctc, ctc]
+seed: 7
+duration_s: 4.0
+noise: true
+design:
+  kind: sobol
+  samples: 32
+factors:
+  - {name: proximal_inertia, range: [0.70, 1.30], units: relative}
+  - {name: distal_inertia, range: [0.70, 1.30], units: relative}
+  - {name: platform_inertia, range: [0.70, 1.30], units: relative}
+  - {name: alpha1, range: [0.85, 1.15], units: relative}
+  - {name: alpha2, range: [0.85, 1.15], units: relative}
+  - {name: gamma, range: [0.85, 1.15], units: relative}
+  - {name: eta_2, range: [0.85, 1.15], units: relative}
+  - {name: eta_3, range: [0.85, 1.15], units: relative}

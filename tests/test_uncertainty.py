@@ -1,0 +1,161 @@
+"""The uncertainty set (model/uncertainty.py): one description of the uncertain model, its
+uniform slice (the paper's scalings), its structure (Δ affine in the inertia factors) and the
+per-parameter sampled certificates built on it."""
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose, assert_array_equal
+
+from rspm_drake.analysis import cqlf, error_model, setups
+from rspm_drake.analysis.scenario_verification import (
+    ScenarioVerifyConfig,
+    findings,
+    verify_scenario,
+)
+from rspm_drake.errors import ParameterError
+from rspm_drake.model.dynamics import inertia_mismatch, task_space_dynamics
+from rspm_drake.model.params import INERTIA_SCALES, MODEL_SCALES, PAPER_YAML, perturbed
+from rspm_drake.model.uncertainty import (
+    UncertaintySet,
+    load_uncertainty,
+    model_at,
+    uniform_points,
+)
+from rspm_drake.simulation.scenario import paper_scenario_path
+
+TABLE_IV = load_uncertainty()
+
+
+def test_the_table_iv_set_has_the_paper_box_as_its_uniform_slice_and_corners_as_vertices():
+    assert_allclose(TABLE_IV.uniform_slice(), setups.paper_box(), atol=1e-12)
+    vertices = {tuple(np.round(v, 12)) for v in TABLE_IV.vertices()}
+    assert len(vertices) == 2 ** len(MODEL_SCALES)
+    for file in setups.BOX_SCENARIOS:
+        scales = setups.paper_scenario(file).model.scales()
+        point = np.array([scales[n] for n in MODEL_SCALES])
+        assert tuple(np.round(point, 12)) in vertices
+        assert TABLE_IV.radius_of(scales) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_a_point_of_the_uniform_slice_is_perturbeds_model_to_the_last_bit(paper):
+    for inertia, kinematic in [(1.3, 1.15), (0.7, 0.85), (1.07, 0.93)]:
+        (point,) = uniform_points(inertia, kinematic)
+        assert_array_equal(
+            model_at(paper, point).packed, perturbed(paper, inertia, kinematic).packed
+        )
+
+
+def test_scaled_sets_and_radii_round_trip():
+    rng = np.random.default_rng(2)
+    for radius in (0.25, 0.5, 1.0, 1.7):
+        scaled = TABLE_IV.scaled(radius)
+        for vertex in scaled.vertices()[rng.choice(256, 8, replace=False)]:
+            assert TABLE_IV.radius_of(vertex) == pytest.approx(radius, rel=1e-12)
+            assert scaled.contains(vertex) and not TABLE_IV.scaled(0.99 * radius).contains(vertex)
+    assert TABLE_IV.radius_of(np.ones(8)) == 0.0
+
+
+def test_delta_is_affine_in_the_inertia_factors(paper):
+    """Δ = H⁻¹Ĥ at random inertia factors (angles fixed) is the affine interpolation of its
+    values at the nominal model and the three unit steps: the structure that makes the 8
+    inertia vertices exact for an LMI affine in Δ."""
+    rng = np.random.default_rng(0)
+    x = np.radians([12.0, -7.0, 5.0])
+    h = task_space_dynamics(paper, x, np.zeros(3))[0]
+    angles = {"alpha1": 1.05, "gamma": 0.93, "eta_3": 1.1}
+
+    def delta(inertia):
+        point = {**angles, **dict(zip(INERTIA_SCALES, inertia, strict=True))}
+        model = TABLE_IV.model(paper, point)
+        return inertia_mismatch(h[None], task_space_dynamics(model, x, np.zeros(3))[0][None])[0]
+
+    base = delta(np.ones(3))
+    steps = [delta(np.ones(3) + np.eye(3)[i]) - base for i in range(3)]
+    for _ in range(5):
+        s = rng.uniform(0.7, 1.3, 3)
+        affine = base + sum((s[i] - 1.0) * steps[i] for i in range(3))
+        assert_allclose(delta(s), affine, rtol=1e-10, atol=1e-12)
+
+
+def test_a_lyapunov_certificate_at_the_inertia_vertices_holds_inside(paper):
+    """A CQLF of the CTC family at the 8 inertia vertices (angles sampled) re-checks at random
+    interior inertia factors: convexity, not luck."""
+    ops = error_model.operating_set(n_box=6, n_trajectory=3, n_tube=1, duration_s=4.0)
+    mismatch = error_model.MismatchModel(paper, ops)
+    half = TABLE_IV.scaled(0.5)
+    points = half.certificate_points(n_random=1, seed=1)
+    common = cqlf.common_lyapunov(error_model.error_family("ctc", mismatch.delta(points).delta))
+    assert common.certified and common.worst_recheck < 0.0
+    rng = np.random.default_rng(3)
+    kinematic = points[:, 3:]
+    inside = np.hstack([rng.uniform(half.lows[:3], half.highs[:3], (len(kinematic), 3)),
+                        kinematic])  # fmt: skip
+    family = error_model.error_family("ctc", mismatch.delta(inside).delta)
+    lmi = np.swapaxes(family.A, 1, 2) @ common.P + common.P @ family.A
+    assert np.linalg.eigvalsh(lmi).max() < 0.0
+
+
+def test_the_uniform_pairs_and_their_points_give_the_same_delta(paper):
+    ops = error_model.operating_set(n_box=4, n_trajectory=2, n_tube=1, duration_s=4.0)
+    mismatch = error_model.MismatchModel(paper, ops)
+    pairs = error_model.uncertainty_points(1.0, 1, 0)
+    assert_array_equal(
+        mismatch.delta(pairs).delta, mismatch.delta(uniform_points(pairs[:, 0], pairs[:, 1])).delta
+    )
+
+
+@pytest.mark.parametrize(
+    ("factors", "message"),
+    [
+        ({"elbow": {"range": [0.9, 1.1]}}, "factors.elbow: not a factor"),
+        ({"alpha1": {"range": [1.1, 1.2]}}, r"alpha1 range = \[1.1, 1.2\]"),
+        ({"alpha1": {"range": [0.9]}}, "alpha1.range: .* is not two numbers"),
+        ({"proximal_inertia": {"range": [0.9, 1.1], "units": "absolute"}}, "mass and inertia"),
+        ({"alpha2": {"range": [60.0, 70.0], "units": "absolute"}}, "does not hold the nominal"),
+        ({"gamma": {"range": [0.9, 1.1], "units": "percent"}}, "gamma.units: 'percent'"),
+    ],
+)
+def test_a_bad_uncertainty_file_names_the_file_and_the_factor(tmp_path, factors, message):
+    path = tmp_path / "mine.yaml"
+    path.write_text(yaml.safe_dump({"name": "mine", "factors": factors}))
+    with pytest.raises(ParameterError, match=message) as info:
+        load_uncertainty(path)
+    assert str(path) in str(info.value)
+
+
+def test_absolute_ranges_are_degrees_of_the_robots_own_angles(tmp_path, paper):
+    path = tmp_path / "tolerances.yaml"
+    nominal = float(np.degrees(paper.alpha1))
+    path.write_text(yaml.safe_dump(
+        {"name": "tolerances", "factors": {"alpha1": {"range": [nominal - 1.0, nominal + 2.0],
+                                                      "units": "absolute"}}}))  # fmt: skip
+    found = load_uncertainty(path, robot=paper)
+    assert found.varying == ("alpha1",)
+    model = found.model(paper, found.vertices()[1])
+    assert np.degrees(model.alpha1) == pytest.approx(nominal + 2.0, rel=1e-12)
+
+
+def test_per_parameter_certificates_of_a_robot_of_ones_own(tmp_path):
+    """An Agile-Eye-like robot (alpha1 = alpha2 = 90°) and a ±5 % / ±2 % tolerance set: every
+    family of the Table IV baseline controllers gets a verdict on that set, the literal PC a
+    'not supported' row, and the unreachable orientations are named, not a crash."""
+    data = yaml.safe_load(PAPER_YAML.read_text())
+    data["geometry"]["alpha1_deg"] = data["geometry"]["alpha2_deg"] = 90.0
+    robot = tmp_path / "agile.yaml"
+    robot.write_text(yaml.safe_dump(data))
+    tolerances = UncertaintySet.uniform_box(0.05, 0.02, name="tolerances")
+    set_file = tmp_path / "tolerances.yaml"
+    set_file.write_text(yaml.safe_dump({"name": "tolerances", "factors": {
+        f.name: {"range": [f.low, f.high]} for f in tolerances.factors}}))  # fmt: skip
+    result = verify_scenario(paper_scenario_path("ideal"), robot_file=robot,
+                             uncertainty_file=set_file, config=ScenarioVerifyConfig.quick(),
+                             quiet=True)  # fmt: skip
+    rows = findings(result)
+    assert {r.family for r in rows if r.family} >= {"ctc", "smc_sector", "smc_tde", "pc"}
+    (literal,) = [r for r in rows if r.controller == "pc_literal"]
+    assert literal.verdict.startswith("not supported: ") and "not linear" in literal.verdict
+    for row in rows:
+        if row.family:
+            assert "tolerances" in row.covers and row.radius is not None
+    assert result.n_orientations + len(result.unreachable_deg) == 8 + 4 * 2
