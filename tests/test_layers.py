@@ -23,6 +23,7 @@ PACKAGE_DIRS = {"rspm_drake": ROOT / "rspm_drake", "rspm_drake.analysis": ROOT /
 LAYERS = {
     "rspm_drake.errors": 0,
     "rspm_drake.io": 0,
+    "rspm_drake.schema": 0,
     "rspm_drake.paper": 0,
     "rspm_drake.allocator": 0,
     "rspm_drake": 1,  # the package's front door re-exports the model

@@ -13,7 +13,6 @@ onto the box ``PatientProfile.rom_bounds_rad()`` of x.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ import numpy as np
 import yaml
 
 from rspm_drake.errors import ParameterError
+from rspm_drake.schema import Checks
 
 LIMITS_DIR = Path(__file__).resolve().parent.parent / "limits"
 ROBOT_LIMITS_FILE = LIMITS_DIR / "robot_limits.yaml"
@@ -38,6 +38,8 @@ DIRECTIONS = {
     "adduction": (2, +1),
     "abduction": (2, -1),
 }
+# "patient.yaml: patient.dorsiflexion_deg = 'fifteen' is not a number"
+_check = Checks(ParameterError, separator=" = ")
 
 
 def direction_of(axis: int, sign: float) -> str:
@@ -50,21 +52,12 @@ def direction_of(axis: int, sign: float) -> str:
 
 def _read_fields(cls, data, where: str) -> dict:
     """The dataclass fields of ``cls`` from a YAML mapping: unknown keys refused, numbers only
-    (missing keys keep their documented defaults)."""
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ParameterError(f"{where}: expected a mapping, got {type(data).__name__}")
-    names = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(data) - set(names))
-    if unknown:
-        raise ParameterError(f"{where}: unknown key(s) {unknown}; expected only {names}")
-    values = {}
-    for key, value in data.items():
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ParameterError(f"{where}.{key} = {value!r} is not a number")
-        values[key] = float(value)
-    return values
+    (missing keys keep their documented defaults; ``__post_init__`` checks the ranges, inf
+    and nan included)."""
+    data = _check.section(cls, data, where)
+    return {
+        key: _check.number(value, f"{where}.{key}", finite=False) for key, value in data.items()
+    }
 
 
 def _load_mapping(path: str | os.PathLike, key: str) -> dict:

@@ -19,6 +19,7 @@ import yaml
 
 from rspm_drake.errors import ParameterError
 from rspm_drake.io import write_text_atomic
+from rspm_drake.schema import Checks
 
 G_MM2_TO_KG_M2 = 1e-9
 PAPER_YAML = Path(__file__).parents[1] / "robots" / "rspm_paper.yaml"
@@ -164,7 +165,7 @@ class RobotParams:
             sub = _Reader(bodies[name], where)
             sub.finish(("mass_kg", position_key, "inertia_g_mm2"))
             inertia = _inertia_from_table(sub.require("inertia_g_mm2"), where)
-            mass = _scalar(sub.require("mass_kg"), f"{where}.mass_kg")
+            mass = _check.number(sub.require("mass_kg"), f"{where}.mass_kg")
             return BodyParams(mass, inertia), sub.require(position_key)
 
         proximal, r_p = body("proximal", "com_radius_m")
@@ -172,15 +173,15 @@ class RobotParams:
         platform, com = body("platform", "com_m")
         try:
             return cls(
-                alpha1=math.radians(_scalar(geometry["alpha1_deg"], "geometry.alpha1_deg")),
-                alpha2=math.radians(_scalar(geometry["alpha2_deg"], "geometry.alpha2_deg")),
-                gamma=math.radians(_scalar(geometry["gamma_deg"], "geometry.gamma_deg")),
+                alpha1=math.radians(_check.number(geometry["alpha1_deg"], "geometry.alpha1_deg")),
+                alpha2=math.radians(_check.number(geometry["alpha2_deg"], "geometry.alpha2_deg")),
+                gamma=math.radians(_check.number(geometry["gamma_deg"], "geometry.gamma_deg")),
                 eta=np.radians(_vector(geometry["eta_deg"], 3, "geometry.eta_deg")),
                 proximal=proximal,
                 distal=distal,
                 platform=platform,
-                proximal_com_radius=_scalar(r_p, "bodies.proximal.com_radius_m"),
-                distal_com_radius=_scalar(r_d, "bodies.distal.com_radius_m"),
+                proximal_com_radius=_check.number(r_p, "bodies.proximal.com_radius_m"),
+                distal_com_radius=_check.number(r_d, "bodies.distal.com_radius_m"),
                 platform_com=_vector(com, 3, "bodies.platform.com_m"),
                 gravity=_vector(data.get("gravity_m_s2", [0.0, 0.0, -9.81]), 3, "gravity_m_s2"),
             )
@@ -414,13 +415,15 @@ def box_inertia(mass: float, size: tuple[float, float, float]) -> np.ndarray:
 
 
 # -- YAML helpers --------------------------------------------------------------------------
+# "robot.yaml: bodies.proximal.mass_kg = 'abc' is not a number"
+_check = Checks(ParameterError, separator=" = ")
+
+
 class _Reader:
     """Strict reader of one YAML mapping: names missing and unknown keys."""
 
     def __init__(self, data, where: str):
-        if not isinstance(data, dict):
-            raise ParameterError(f"{where}: expected a mapping, got {type(data).__name__}")
-        self.data, self.where = data, where
+        self.data, self.where = _check.mapping(data, where), where
 
     def require(self, key: str):
         if key not in self.data:
@@ -435,18 +438,7 @@ class _Reader:
         return sub.data
 
     def finish(self, allowed: tuple[str, ...]) -> None:
-        unknown = sorted(set(self.data) - set(allowed))
-        if unknown:
-            raise ParameterError(
-                f"{self.where}: unknown key(s) {unknown}; expected only {list(allowed)}"
-            )
-
-
-def _scalar(value, name: str) -> float:
-    """A YAML number as float, else ParameterError naming the field."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(f"{name} = {value!r} is not a number")
-    return float(value)
+        _check.keys(self.data, allowed, self.where)
 
 
 def _vector(value, n: int, name: str) -> np.ndarray:
@@ -465,6 +457,6 @@ def _inertia_from_table(table, where: str) -> np.ndarray:
     keys = ("Ix", "Iy", "Iz", "Ixy", "Ixz", "Iyz")
     reader.finish(keys)
     ix, iy, iz, ixy, ixz, iyz = (
-        _scalar(reader.require(k), f"{where}.inertia_g_mm2.{k}") for k in keys
+        _check.number(reader.require(k), f"{where}.inertia_g_mm2.{k}") for k in keys
     )
     return G_MM2_TO_KG_M2 * np.array([[ix, ixy, ixz], [ixy, iy, iyz], [ixz, iyz, iz]])

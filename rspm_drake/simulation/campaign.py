@@ -50,6 +50,7 @@ from rspm_drake.errors import (
 from rspm_drake.io import read_yaml
 from rspm_drake.model.kinematics import check_operating_pose
 from rspm_drake.model.params import INERTIA_SCALES, KINEMATIC_SCALES, RobotParams
+from rspm_drake.schema import Checks
 from rspm_drake.simulation.scenario import (
     PAPER_SCENARIOS,
     TABLE_V_SCENARIOS,
@@ -85,6 +86,7 @@ PAPER_NOISE_PERCENT = 0.01
 # Bumped when the meaning of a campaign file changes, so that content keys change with it.
 CAMPAIGN_FORMAT = 1
 MAX_SEED = 2**63 - 1
+_check = Checks(CampaignError)
 
 
 # -- the factors ------------------------------------------------------------------------
@@ -374,7 +376,7 @@ class CampaignSpec:
             ``controller`` is not one of the campaign's.
         """
         if controller not in self.controllers:
-            _fail(
+            _check.fail(
                 f"{self.source}: controller",
                 f"{controller!r} is not a controller of this campaign; "
                 f"expected one of {list(self.controllers)}",
@@ -544,7 +546,7 @@ def shipped_campaign_path(name: str) -> Path:
         An unknown name.
     """
     if name not in SHIPPED_CAMPAIGNS:
-        _fail(
+        _check.fail(
             "campaign",
             f"{name!r} is not a shipped campaign; expected one of {list(SHIPPED_CAMPAIGNS)}",
         )
@@ -617,37 +619,23 @@ def campaign_from_dict(data, source: str = "campaign", folder=None) -> CampaignS
     CampaignError
         Naming ``source`` and the field: see the module's docstring for what is checked.
     """
-    if not isinstance(data, dict):
-        _fail(source, f"expected a mapping at the top level, got {type(data).__name__}")
-    _check_keys(data, _TOP_LEVEL, _REQUIRED, source, joiner=": ")
-    name = data["name"]
-    if not isinstance(name, str) or not name or not name.replace("_", "").isalnum():
-        _fail(f"{source}: name", f"{name!r} is not a name (letters, digits and _ only)")
-    description = data.get("description") or ""
-    if not isinstance(description, str):
-        _fail(f"{source}: description", f"{description!r} is not text")
+    _check.mapping(data, source, "a mapping at the top level")
+    _check.keys(data, _TOP_LEVEL, source, required=_REQUIRED, joiner=": ")
+    name = _check.name(data["name"], f"{source}: name")
+    description = _check.text(data.get("description") or "", f"{source}: description")
     base_file, runs = _load_base(data["base"], source, folder)
     controllers = _controllers(data["controllers"], runs, base_file, source)
-    seed = _integer(data["seed"], f"{source}: seed", minimum=0)
+    seed = _check.integer(data["seed"], f"{source}: seed", minimum=0)
     duration = data.get("duration_s")
     if duration is not None:
-        duration = _number(duration, f"{source}: duration_s")
+        duration = _check.number(duration, f"{source}: duration_s")
         if not duration > 0.0:
-            _fail(f"{source}: duration_s", f"{duration!r} is out of range; expected > 0 s")
-    noise = data.get("noise")
-    if noise is not None and not isinstance(noise, bool):
-        _fail(f"{source}: noise", f"{noise!r} is not true, false or null")
-    design_data = data["design"]
-    if not isinstance(design_data, dict):
-        _fail(f"{source}: design", f"expected a mapping, got {type(design_data).__name__}")
-    kind = design_data.get("kind")
+            _check.fail(f"{source}: duration_s", f"{duration!r} is out of range; expected > 0 s")
+    noise = _check.boolean(data.get("noise"), f"{source}: noise", optional=True)
+    design_data = _check.mapping(data["design"], f"{source}: design")
     if "kind" not in design_data:
-        _fail(f"{source}: design.kind", "missing required key")
-    if kind not in DESIGN_KINDS:
-        _fail(
-            f"{source}: design.kind",
-            f"{kind!r} is not a design; expected one of {list(DESIGN_KINDS)}",
-        )
+        _check.fail(f"{source}: design.kind", "missing required key")
+    kind = _check.choice(design_data["kind"], DESIGN_KINDS, "a design", f"{source}: design.kind")
     factors = _factors(data["factors"], kind, source)
     design = _design(design_data, factors, seed, f"{source}: design")
     spec = CampaignSpec(
@@ -668,45 +656,16 @@ def campaign_from_dict(data, source: str = "campaign", folder=None) -> CampaignS
 
 
 # -- parsing --------------------------------------------------------------------------------
-def _fail(where: str, message: str):
-    raise CampaignError(f"{where}: {message}")
-
-
 def _read_only(array: np.ndarray) -> np.ndarray:
     array = np.array(array, dtype=float)
     array.setflags(write=False)
     return array
 
 
-def _check_keys(data: dict, allowed, required, where: str, joiner: str = ".") -> None:
-    unknown = sorted(set(data) - set(allowed), key=str)
-    if unknown:
-        _fail(where, f"unknown key(s) {unknown}; expected only {list(allowed)}")
-    for key in required:
-        if key not in data:
-            _fail(f"{where}{joiner}{key}", "missing required key")
-
-
-def _number(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        _fail(where, f"{value!r} is not a number")
-    if not math.isfinite(value):
-        _fail(where, f"{value!r} is not finite")
-    return float(value)
-
-
-def _integer(value, where: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value:
-        _fail(where, f"{value!r} is not an integer")
-    if value < minimum:
-        _fail(where, f"{value!r} is out of range; expected >= {minimum}")
-    return int(value)
-
-
 def _load_base(value, source: str, folder) -> tuple[Path, dict[str, Scenario]]:
     where = f"{source}: base"
     if not isinstance(value, str) or not value:
-        _fail(where, f"{value!r} is not a scenario name or a file path")
+        _check.fail(where, f"{value!r} is not a scenario name or a file path")
     if value in PAPER_SCENARIOS + TABLE_V_SCENARIOS:
         path = paper_scenario_path(value)
     else:
@@ -714,7 +673,7 @@ def _load_base(value, source: str, folder) -> tuple[Path, dict[str, Scenario]]:
         if not path.is_absolute() and folder is not None:
             path = Path(folder) / path
     if not path.is_file():
-        _fail(
+        _check.fail(
             where,
             f"{value!r} is neither a shipped scenario (one of "
             f"{list(PAPER_SCENARIOS + TABLE_V_SCENARIOS)}) nor a scenario file ({path} does "
@@ -729,45 +688,34 @@ def _load_base(value, source: str, folder) -> tuple[Path, dict[str, Scenario]]:
 
 def _controllers(value, runs: dict, base_file: Path, source: str) -> tuple[str, ...]:
     where = f"{source}: controllers"
-    if not isinstance(value, list) or not value:
-        _fail(where, f"{value!r} is not a non-empty list of controller names")
+    _check.sequence(value, where, "a non-empty list of controller names")
     for i, name in enumerate(value):
-        if not isinstance(name, str) or name not in runs:
-            _fail(
-                f"{where}[{i}]",
-                f"{name!r} is not a controller of {base_file.name}; expected one of {list(runs)}",
-            )
+        _check.choice(name, runs, f"a controller of {base_file.name}", f"{where}[{i}]")
         if name in value[:i]:
-            _fail(f"{where}[{i}]", f"{name!r} is listed twice; names must be unique")
+            _check.fail(f"{where}[{i}]", f"{name!r} is listed twice; names must be unique")
     return tuple(value)
 
 
 def _factors(value, design_kind: str, source: str) -> tuple[Factor, ...]:
     where = f"{source}: factors"
-    if not isinstance(value, list) or not value:
-        _fail(where, "expected a non-empty list of factors")
+    _check.sequence(value, where, "a non-empty list of factors")
     factors = []
     for i, entry in enumerate(value):
         label = entry.get("name", "?") if isinstance(entry, dict) else "?"
         factor = _factor(entry, design_kind, f"{where}[{i}] ({label})")
         if factor.name in [f.name for f in factors]:
-            _fail(f"{where}[{i}] ({label}).name", f"{factor.name!r} is given twice")
+            _check.fail(f"{where}[{i}] ({label}).name", f"{factor.name!r} is given twice")
         factors.append(factor)
     return tuple(factors)
 
 
 def _factor(entry, design_kind: str, where: str) -> Factor:
-    if not isinstance(entry, dict):
-        _fail(where, f"expected a mapping, got {type(entry).__name__}")
-    _check_keys(entry, _FACTOR_KEYS, ("name", "units"), where)
-    name = entry["name"]
-    if not isinstance(name, str) or name not in FACTORS:
-        _fail(f"{where}.name", f"{name!r} is not a factor; expected one of {list(FACTORS)}")
-    units = entry["units"]
-    if units not in FACTOR_UNITS:
-        _fail(f"{where}.units", f"{units!r} is not a unit; expected one of {list(FACTOR_UNITS)}")
+    _check.mapping(entry, where)
+    _check.keys(entry, _FACTOR_KEYS, where, required=("name", "units"))
+    name = _check.choice(entry["name"], FACTORS, "a factor", f"{where}.name")
+    units = _check.choice(entry["units"], FACTOR_UNITS, "a unit", f"{where}.units")
     if ("range" in entry) == ("values" in entry):
-        _fail(where, "give a range: [low, high] or a set of values: [...], exactly one")
+        _check.fail(where, "give a range: [low, high] or a set of values: [...], exactly one")
     if "range" in entry:
         low, high = _range(entry["range"], f"{where}.range")
         factor = Factor(name, "range", units, low=low, high=high)
@@ -776,43 +724,43 @@ def _factor(entry, design_kind: str, where: str) -> Factor:
     levels = entry.get("levels")
     if levels is not None:
         if design_kind != "grid" or factor.kind == "set":
-            _fail(
+            _check.fail(
                 f"{where}.levels",
                 f"only a range of the grid design takes levels (design.kind is {design_kind!r})",
             )
-        levels = _integer(levels, f"{where}.levels", minimum=2)
+        levels = _check.integer(levels, f"{where}.levels", minimum=2)
         factor = dataclasses.replace(factor, levels=levels)
     elif design_kind == "grid" and factor.kind == "range":
-        _fail(f"{where}.levels", "missing required key: a range of the grid design needs levels")
+        _check.fail(
+            f"{where}.levels", "missing required key: a range of the grid design needs levels"
+        )
     if name == "noise_seed":
         if units != "absolute" or factor.kind != "set":
-            _fail(
+            _check.fail(
                 where,
                 "noise_seed takes a set of seeds in absolute units (values: [...], units: "
                 "absolute); every sample already has its own seed",
             )
         for k, seed in enumerate(factor.values):
-            _integer(seed, f"{where}.values[{k}]", minimum=0)
+            _check.integer(seed, f"{where}.values[{k}]", minimum=0)
     return factor
 
 
 def _range(value, where: str) -> tuple[float, float]:
-    if not isinstance(value, list) or len(value) != 2:
-        _fail(where, f"{value!r} is not a range [low, high]")
-    low, high = (_number(v, f"{where}[{k}]") for k, v in enumerate(value))
+    _check.sequence(value, where, "a range [low, high]", length=2)
+    low, high = (_check.number(v, f"{where}[{k}]") for k, v in enumerate(value))
     if low == high:
-        _fail(where, f"{value!r} is empty; expected low < high")
+        _check.fail(where, f"{value!r} is empty; expected low < high")
     if low > high:
-        _fail(where, f"{value!r} is inverted; expected low < high")
+        _check.fail(where, f"{value!r} is inverted; expected low < high")
     return low, high
 
 
 def _values(value, where: str) -> tuple[float, ...]:
-    if not isinstance(value, list) or not value:
-        _fail(where, f"{value!r} is not a non-empty list of values")
-    values = tuple(_number(v, f"{where}[{k}]") for k, v in enumerate(value))
+    _check.sequence(value, where, "a non-empty list of values")
+    values = tuple(_check.number(v, f"{where}[{k}]") for k, v in enumerate(value))
     if len(set(values)) != len(values):
-        _fail(where, f"{value!r} repeats a value; expected distinct values")
+        _check.fail(where, f"{value!r} repeats a value; expected distinct values")
     return values
 
 
@@ -825,33 +773,29 @@ def _design(data: dict, factors: tuple[Factor, ...], seed: int, where: str) -> D
         "grid": ("kind", "samples"),
         "vertices": ("kind", "samples"),
     }[kind]
-    unknown = sorted(set(data) - set(allowed), key=str)
-    if unknown:
-        _fail(where, f"unknown key(s) {unknown} for the {kind} design; expected only {allowed}")
-    scramble = data.get("scramble", True)
-    if not isinstance(scramble, bool):
-        _fail(f"{where}.scramble", f"{scramble!r} is not true/false")
+    _check.keys(data, allowed, where, context=f" for the {kind} design")
+    scramble = _check.boolean(data.get("scramble", True), f"{where}.scramble")
     design_seed = data.get("seed")
     if design_seed is not None:
-        design_seed = _integer(design_seed, f"{where}.seed", minimum=0)
+        design_seed = _check.integer(design_seed, f"{where}.seed", minimum=0)
     if kind in ("grid", "vertices"):
         count = math.prod(len(f.unit_points(kind)) for f in factors)
         what = "each range's levels" if kind == "grid" else "2 ends per range"
         if "samples" in data:
-            given = _integer(data["samples"], f"{where}.samples", minimum=1)
+            given = _check.integer(data["samples"], f"{where}.samples", minimum=1)
             if given != count:
-                _fail(
+                _check.fail(
                     f"{where}.samples",
                     f"{given} does not match the {kind}'s {count} points ({what} times each "
                     f"set's values); leave it out or give {count}",
                 )
         return Design(kind, count, scramble=False, seed=None)
     if "samples" not in data:
-        _fail(f"{where}.samples", "missing required key")
-    count = _integer(data["samples"], f"{where}.samples", minimum=1)
+        _check.fail(f"{where}.samples", "missing required key")
+    count = _check.integer(data["samples"], f"{where}.samples", minimum=1)
     if kind == "sobol" and count & (count - 1):
         lower = 1 << (count.bit_length() - 1)
-        _fail(
+        _check.fail(
             f"{where}.samples",
             f"{count} is not a power of two; the sobol design needs 2^m samples "
             f"(e.g. {lower} or {2 * lower})",
@@ -878,9 +822,9 @@ def _design_points(spec: CampaignSpec) -> np.ndarray:
 # -- the factors on a scenario ------------------------------------------------------------
 def _check_index(spec: CampaignSpec, index) -> None:
     if isinstance(index, bool) or not isinstance(index, int | np.integer):
-        _fail(f"{spec.source}: sample", f"{index!r} is not a sample index (an integer)")
+        _check.fail(f"{spec.source}: sample", f"{index!r} is not a sample index (an integer)")
     if not 0 <= index < spec.sample_count:
-        _fail(
+        _check.fail(
             f"{spec.source}: sample",
             f"{index} is out of range; expected 0 <= index < {spec.sample_count}",
         )
@@ -946,21 +890,25 @@ def _check_against_base(spec: CampaignSpec) -> None:
         where = f"{spec.source}: factors[{i}] ({factor.name})"
         info = factor.info
         if info.target == "ankle" and base.ankle is None:
-            _fail(where, f"the base scenario {base.name!r} has no ankle section; add one")
+            _check.fail(where, f"the base scenario {base.name!r} has no ankle section; add one")
         if info.target == "disturbance" and not base.disturbance.enabled:
-            _fail(where, f"the base scenario {base.name!r} has its disturbance disabled")
+            _check.fail(where, f"the base scenario {base.name!r} has its disturbance disabled")
         if info.target == "seed" and base.noise.percent_of_peak == 0.0:
-            _fail(where, "the runs have no measurement noise for the seed to vary (noise: true)")
+            _check.fail(
+                where, "the runs have no measurement noise for the seed to vary (noise: true)"
+            )
         field_name = f"{where}.{'range' if factor.kind == 'range' else 'values'}"
         base_value = _base_value(factor.name, base, robot)
         if factor.units == "relative" and base_value == 0.0:
-            _fail(
+            _check.fail(
                 field_name,
                 f"a relative factor of a base value of 0 {info.unit} changes nothing; "
                 "give it in absolute units",
             )
         if info.target == "disturbance" and factor.units == "absolute" and base_value == 0.0:
-            _fail(where, "the base disturbance has no pulses to scale (pulse_amplitude_nm = 0)")
+            _check.fail(
+                where, "the base disturbance has no pulses to scale (pulse_amplitude_nm = 0)"
+            )
         for draw in factor.extremes():
             value = draw * base_value if factor.units == "relative" else draw
             if not info.accepts(value):
@@ -969,7 +917,7 @@ def _check_against_base(spec: CampaignSpec) -> None:
                     if factor.units == "relative"
                     else "absolute"
                 )
-                _fail(
+                _check.fail(
                     field_name,
                     f"{draw:g} ({scale}) gives {factor.name} = {value:g} {info.unit}; "
                     f"expected {info.valid_range()}",
@@ -979,7 +927,7 @@ def _check_against_base(spec: CampaignSpec) -> None:
                 try:
                     _apply(base, robot, factor, draw).ankle.ankle_params()
                 except ParameterError as e:
-                    _fail(field_name, f"{draw:g} gives an invalid ankle: {e}")
+                    _check.fail(field_name, f"{draw:g} gives an invalid ankle: {e}")
     _check_home_pose(spec, base, robot)
 
 
@@ -1005,7 +953,7 @@ def _check_home_pose(spec: CampaignSpec, base: Scenario, robot: RobotParams) -> 
         return
     problem = _home_problem(base, robot)
     if problem is not None:
-        _fail(
+        _check.fail(
             f"{spec.source}: base",
             f"the base scenario's controller model is unusable at home x = 0 ({problem})",
         )
@@ -1018,7 +966,7 @@ def _check_home_pose(spec: CampaignSpec, base: Scenario, robot: RobotParams) -> 
                 edge = _home_edge(base, robot, factor, draw)
                 unit = "" if factor.units == "relative" else f" {factor.info.unit}"
                 side = "down" if draw < edge else "up"
-                _fail(
+                _check.fail(
                     field_name,
                     f"{draw:g}{unit} ({factor.units}) leaves the controller's model unusable "
                     f"at home x = 0 ({problem}); expected values that keep the home pose "
@@ -1037,7 +985,7 @@ def _check_home_pose(spec: CampaignSpec, base: Scenario, robot: RobotParams) -> 
                 f"factors[{i}] ({factor.name}) = {draw:g}"
                 for (i, factor), draw in zip(kinematic, corner, strict=True)
             )
-            _fail(
+            _check.fail(
                 f"{spec.source}: factors",
                 f"the corner {values} of the kinematic factors leaves the controller's model "
                 f"unusable at home x = 0 ({problem}); each is fine alone: narrow their ranges",

@@ -49,6 +49,7 @@ from rspm_drake.model.params import (
 )
 from rspm_drake.model.signals import DisturbanceProfile
 from rspm_drake.model.trajectory import AXIS_NAMES, SmoothSinusoid
+from rspm_drake.schema import Checks
 
 SCENARIO_DIR = Path(__file__).parents[1] / "scenarios"
 # The paper's experiments, in report order (Table IV rows, then the inversion/eversion run).
@@ -65,31 +66,7 @@ MUJOCO_INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
 # the LPM of Eq. (59), or the RLPM of Eqs. (60), (69) (LPM + observer).
 COMPENSATION_MODES = ("none", "lpm", "rlpm")
 
-
-def _fail(where: str, message: str):
-    raise ScenarioError(f"{where}: {message}")
-
-
-def _number(value, where: str, *, minimum=None, exclusive=True, integer=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        _fail(where, f"{value!r} is not a number")
-    if not math.isfinite(value):
-        _fail(where, f"{value!r} is not finite")
-    if integer and int(value) != value:
-        _fail(where, f"{value!r} is not an integer")
-    if minimum is not None:
-        bad = value <= minimum if exclusive else value < minimum
-        if bad:
-            relation = ">" if exclusive else ">="
-            _fail(where, f"{value!r} is out of range; expected {relation} {minimum:g}")
-    return int(value) if integer else float(value)
-
-
-def _choice(value, choices, what: str, where: str):
-    """``value`` if it is one of ``choices``, else a ScenarioError naming ``what`` it is not."""
-    if value not in choices:
-        _fail(where, f"{value!r} is not {what}; expected one of {list(choices)}")
-    return value
+_check = Checks(ScenarioError)
 
 
 @dataclass(frozen=True)
@@ -100,20 +77,8 @@ class _Section:
 
     @classmethod
     def from_dict(cls, data, where: str):
-        if data is None:
-            data = {}
-        if not isinstance(data, dict):
-            _fail(where, f"expected a mapping, got {type(data).__name__}")
-        names = [f.name for f in dataclasses.fields(cls) if f.init]
-        unknown = sorted(set(data) - set(names))
-        if unknown:
-            _fail(where, f"unknown key(s) {unknown}; expected only {names}")
-        for f in dataclasses.fields(cls):
-            required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-            if f.init and required and f.name not in data:
-                _fail(f"{where}.{f.name}", "missing required key")
-        values = {k: cls._parse(k, v, f"{where}.{k}") for k, v in data.items()}
-        return cls(**values)
+        data = _check.section(cls, data, where)
+        return cls(**{k: cls._parse(k, v, f"{where}.{k}") for k, v in data.items()})
 
     @classmethod
     def _parse(cls, key: str, value, where: str):
@@ -150,18 +115,10 @@ class PlantConfig(_Section):
         if key == "motor_torque_limit_nm" and value is None:
             return None
         if key == "kind":
-            if value not in PLANT_KINDS:
-                _fail(where, f"{value!r} is not a plant; expected one of {list(PLANT_KINDS)}")
-            return value
+            return _check.choice(value, PLANT_KINDS, "a plant", where)
         if key == "mujoco_integrator":
-            if value not in MUJOCO_INTEGRATORS:
-                _fail(
-                    where,
-                    f"{value!r} is not a MuJoCo integrator; expected one of "
-                    f"{list(MUJOCO_INTEGRATORS)}",
-                )
-            return value
-        return _number(value, where, minimum=0.0)
+            return _check.choice(value, MUJOCO_INTEGRATORS, "a MuJoCo integrator", where)
+        return _check.number(value, where, minimum=0.0)
 
 
 @dataclass(frozen=True)
@@ -185,7 +142,7 @@ class ModelConfig(_Section):
 
     @classmethod
     def _parse(cls, key, value, where):
-        return _number(value, where, minimum=0.0)
+        return _check.number(value, where, minimum=0.0)
 
     def scales(self) -> dict[str, float]:
         """The factor of each parameter of ``MODEL_SCALES`` on the plant's robot.
@@ -226,13 +183,13 @@ class TrajectoryConfig(_Section):
     @classmethod
     def _parse(cls, key, value, where):
         if key == "axis":
-            return _choice(value, AXIS_NAMES, "an axis", where)
+            return _check.choice(value, AXIS_NAMES, "an axis", where)
         if key == "amplitude_deg":
-            value = _number(value, where)
+            value = _check.number(value, where)
             if not 0.0 < abs(value) <= 30.0:
-                _fail(where, f"{value!r}° is out of range; expected 0 < |A| <= 30°")
+                _check.fail(where, f"{value!r}° is out of range; expected 0 < |A| <= 30°")
             return value
-        return _number(value, where, minimum=0.0)
+        return _check.number(value, where, minimum=0.0)
 
     def build(self) -> SmoothSinusoid:
         return SmoothSinusoid(
@@ -250,7 +207,7 @@ class NoiseConfig(_Section):
 
     @classmethod
     def _parse(cls, key, value, where):
-        return _number(value, where, minimum=0.0, exclusive=False)
+        return _check.number(value, where, minimum=0.0, exclusive=False)
 
 
 @dataclass(frozen=True)
@@ -267,27 +224,24 @@ class DisturbanceConfig(_Section):
     @classmethod
     def _parse(cls, key, value, where):
         if key == "enabled":
-            if not isinstance(value, bool):
-                _fail(where, f"{value!r} is not true/false")
-            return value
+            return _check.boolean(value, where)
         if key == "pulse_times_s":
-            if not isinstance(value, list) or len(value) != 3:
-                _fail(where, f"{value!r} is not a list of 3 lists of times (one per joint)")
+            what = "a list of 3 lists of times (one per joint)"
             rows = []
-            for i, row in enumerate(value):
+            for i, row in enumerate(_check.sequence(value, where, what, length=3)):
                 if not isinstance(row, list):
-                    _fail(f"{where}[{i}]", f"{row!r} is not a list of times")
+                    _check.fail(f"{where}[{i}]", f"{row!r} is not a list of times")
                 rows.append(
                     tuple(
-                        _number(t, f"{where}[{i}][{k}]", minimum=0.0, exclusive=False)
+                        _check.number(t, f"{where}[{i}][{k}]", minimum=0.0, exclusive=False)
                         for k, t in enumerate(row)
                     )
                 )
             return tuple(rows)
         minimum = 0.0 if key == "pulse_width_s" else None
         if key.endswith("amplitude_nm") or key == "sine_frequency_hz":
-            return _number(value, where, minimum=0.0, exclusive=False)
-        return _number(value, where, minimum=minimum)
+            return _check.number(value, where, minimum=0.0, exclusive=False)
+        return _check.number(value, where, minimum=minimum)
 
     def build(self) -> DisturbanceProfile:
         return DisturbanceProfile(
@@ -309,7 +263,7 @@ class LimitsConfig(_Section):
 
     @classmethod
     def _parse(cls, key, value, where):
-        return _number(value, where, minimum=0.0)
+        return _check.number(value, where, minimum=0.0)
 
 
 @dataclass(frozen=True)
@@ -328,12 +282,8 @@ class SupervisorConfig(_Section):
     @classmethod
     def _parse(cls, key, value, where):
         if key == "enabled":
-            if not isinstance(value, bool):
-                _fail(where, f"{value!r} is not true or false")
-            return value
-        if value is not None and not isinstance(value, str):
-            _fail(where, f"{value!r} is not a file path")
-        return value
+            return _check.boolean(value, where)
+        return _check.path(value, where)
 
     def robot_limits(self) -> RobotLimits:
         """The limits of ``limits_file`` (the shipped defaults without one)."""
@@ -364,32 +314,26 @@ class ProtocolConfig(_Section):
     @classmethod
     def _parse(cls, key, value, where):
         if key == "kind":
-            return _choice(value, PROTOCOL_KINDS, "a protocol", where)
+            return _check.choice(value, PROTOCOL_KINDS, "a protocol", where)
         if key == "directions":
-            if not isinstance(value, list) or not value:
-                _fail(where, f"{value!r} is not a non-empty list of directions")
-            for item in value:
-                if item not in DIRECTIONS:
-                    _fail(
-                        where, f"{item!r} is not a direction; expected some of {list(DIRECTIONS)}"
-                    )
+            _check.sequence(value, where, "a non-empty list of directions")
+            for i, item in enumerate(value):
+                _check.choice(item, DIRECTIONS, "a direction", f"{where}[{i}]")
             return tuple(value)
         if key == "axis":
-            return _choice(value, AXIS_NAMES, "an axis", where)
+            return _check.choice(value, AXIS_NAMES, "an axis", where)
         if key == "repetitions":
-            return int(_number(value, where, minimum=1, exclusive=False, integer=True))
+            return _check.integer(value, where, minimum=1)
         if key == "patient_file":
-            if value is not None and not isinstance(value, str):
-                _fail(where, f"{value!r} is not a file path")
-            return value
+            return _check.path(value, where)
         if value is None and key in ("speed_deg_s", "start_fraction"):
             return None
         if key == "start_fraction":
-            value = _number(value, where, minimum=0.0)
+            value = _check.number(value, where, minimum=0.0)
             if value > 1.0:
-                _fail(where, f"{value!r} is out of range; expected 0 < start_fraction <= 1")
+                _check.fail(where, f"{value!r} is out of range; expected 0 < start_fraction <= 1")
             return value
-        return _number(value, where, minimum=0.0, exclusive=key != "hold_s")
+        return _check.number(value, where, minimum=0.0, exclusive=key != "hold_s")
 
     def patient(self) -> PatientProfile:
         """The patient of ``patient_file`` (the default patient without one)."""
@@ -425,14 +369,14 @@ def _ankle_field(key: str, value, where: str):
     """One field of AnkleParams, checked alone so that the error names it."""
     if key in _ANKLE_VECTORS:
         if not isinstance(value, list | tuple) or len(value) != 3:
-            _fail(where, f"{value!r} is not a list of 3 numbers (m)")
-        value = tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(value))
+            _check.fail(where, f"{value!r} is not a list of 3 numbers (m)")
+        value = tuple(_check.number(v, f"{where}[{i}]") for i, v in enumerate(value))
     else:
-        value = _number(value, where)
+        value = _check.number(value, where)
     try:
         AnkleParams(**{key: value})
     except ParameterError as e:
-        _fail(where, str(e))
+        _check.fail(where, str(e))
     return value
 
 
@@ -463,7 +407,7 @@ class AnkleConfig(_Section):
     def from_dict(cls, data, where: str):
         config = super().from_dict(data, where)
         if config.lpm_case is not None and config.lpm is not None:
-            _fail(f"{where}.lpm", "give lpm_case or lpm, not both")
+            _check.fail(f"{where}.lpm", "give lpm_case or lpm, not both")
         return config
 
     @classmethod
@@ -471,46 +415,33 @@ class AnkleConfig(_Section):
         if key == "actual":
             if value is None:
                 return {}
-            if not isinstance(value, dict):
-                _fail(where, f"expected a mapping of ankle parameters, got {type(value).__name__}")
-            names = [f.name for f in dataclasses.fields(AnkleParams)]
-            unknown = sorted(set(value) - set(names))
-            if unknown:
-                _fail(where, f"unknown key(s) {unknown}; expected only {names}")
+            _check.mapping(value, where, "a mapping of ankle parameters")
+            _check.keys(value, [f.name for f in dataclasses.fields(AnkleParams)], where)
             parsed = {k: _ankle_field(k, v, f"{where}.{k}") for k, v in value.items()}
             AnkleParams(**parsed)  # each field is valid alone; so are they together
             return parsed
         if key == "lpm_case":
             if value is None:
                 return None
-            case = _number(value, where, integer=True)
-            if case not in TABLE_V_CASES:
-                _fail(
-                    where, f"{value!r} is not a Table V case; expected one of {list(TABLE_V_CASES)}"
-                )
+            case = _check.integer(value, where)
+            _check.choice(value, TABLE_V_CASES, "a Table V case", where)
             return case
         if key == "lpm":
             if value is None:
                 return None
-            if not isinstance(value, dict):
-                _fail(where, f"expected a mapping of LPM parameters, got {type(value).__name__}")
+            _check.mapping(value, where, "a mapping of LPM parameters")
             names = [f.name for f in dataclasses.fields(LinearPredictiveModel)]
-            unknown = sorted(set(value) - set(names))
-            if unknown:
-                _fail(where, f"unknown key(s) {unknown}; expected only {names}")
-            missing = [n for n in names if n not in value]
-            if missing:
-                _fail(f"{where}.{missing[0]}", "missing required key")
+            _check.keys(value, names, where, required=names)
             parsed = {}
             for name in names:
                 here = f"{where}.{name}"
-                parsed[name] = _number(value[name], here)
+                parsed[name] = _check.number(value[name], here)
                 try:
                     LinearPredictiveModel(**({n: 0.0 for n in names} | {name: parsed[name]}))
                 except ParameterError as e:
-                    _fail(here, str(e))
+                    _check.fail(here, str(e))
             return parsed
-        return _number(value, where, minimum=0.0)
+        return _check.number(value, where, minimum=0.0)
 
     def ankle_params(self) -> AnkleParams:
         """The actual ankle (and foot) of the plant."""
@@ -553,31 +484,20 @@ class ControllerConfig(_Section):
     @classmethod
     def _parse(cls, key, value, where):
         if key == "name":
-            if not isinstance(value, str) or not value or not value.replace("_", "").isalnum():
-                _fail(where, f"{value!r} is not a name (letters, digits and _ only)")
-            return value
+            return _check.name(value, where)
         if key == "kind":
             try:
                 get_law(value)
             except ParameterError as e:
-                _fail(where, str(e))
+                _check.fail(where, str(e))
             return value
         if key == "period_s":
-            return _number(value, where, minimum=0.0)
+            return _check.number(value, where, minimum=0.0)
         if key == "run_by_default":
-            if not isinstance(value, bool):
-                _fail(where, f"{value!r} is not true/false")
-            return value
+            return _check.boolean(value, where)
         if key == "compensation":
-            if value not in COMPENSATION_MODES:
-                _fail(
-                    where,
-                    f"{value!r} is not a compensation; expected one of {list(COMPENSATION_MODES)}",
-                )
-            return value
-        if not isinstance(value, dict):
-            _fail(where, f"expected a mapping of gains, got {type(value).__name__}")
-        return dict(value)
+            return _check.choice(value, COMPENSATION_MODES, "a compensation", where)
+        return dict(_check.mapping(value, where, "a mapping of gains"))
 
     def gains_fields(self) -> list[str]:
         gains_type = get_law(self.kind).gains_type
@@ -586,10 +506,7 @@ class ControllerConfig(_Section):
     def build_gains(self, where: str = "controller"):
         """The law's gains dataclass; ScenarioError naming the gain on a bad value."""
         gains_type = get_law(self.kind).gains_type
-        allowed = self.gains_fields()
-        unknown = sorted(set(self.gains) - set(allowed))
-        if unknown:
-            _fail(f"{where}.gains", f"unknown key(s) {unknown}; expected only {allowed}")
+        _check.keys(self.gains, self.gains_fields(), f"{where}.gains")
         values = {}
         for key, value in self.gains.items():
             here = f"{where}.gains.{key}"
@@ -599,9 +516,8 @@ class ControllerConfig(_Section):
             array = np.asarray(value, dtype=object)
             flat = array.ravel().tolist() if array.ndim else [value]
             for item in flat:
-                _number(item, here)
-                if item < 0:
-                    _fail(here, f"{value!r} is negative; gains must be > 0")
+                if _check.number(item, here) < 0:
+                    _check.fail(here, f"{value!r} is negative; gains must be > 0")
             values[key] = np.asarray(value, dtype=float) if array.ndim else float(value)
         try:
             return gains_type(**values)
@@ -770,32 +686,20 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
     ScenarioError
         Naming ``source`` and the offending field.
     """
-    if not isinstance(data, dict):
-        _fail(source, f"expected a mapping at the top level, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(_TOP_LEVEL))
-    if unknown:
-        _fail(source, f"unknown key(s) {unknown}; expected only {list(_TOP_LEVEL)}")
-    for key in _REQUIRED:
-        if key not in data:
-            _fail(f"{source}: {key}", "missing required key")
-    name = data["name"]
-    if not isinstance(name, str) or not name or not name.replace("_", "").isalnum():
-        _fail(f"{source}: name", f"{name!r} is not a name (letters, digits and _ only)")
-    description = data.get("description", "") or ""
-    if not isinstance(description, str):
-        _fail(f"{source}: description", f"{description!r} is not text")
-    seed = _number(data["seed"], f"{source}: seed", minimum=0, exclusive=False, integer=True)
-    duration = _number(data["duration_s"], f"{source}: duration_s", minimum=0.0)
-    robot_file = data.get("robot_file")
-    if robot_file is not None and not isinstance(robot_file, str):
-        _fail(f"{source}: robot_file", f"{robot_file!r} is not a path")
+    _check.mapping(data, source, "a mapping at the top level")
+    _check.keys(data, _TOP_LEVEL, source, required=_REQUIRED, joiner=": ")
+    name = _check.name(data["name"], f"{source}: name")
+    description = _check.text(data.get("description", "") or "", f"{source}: description")
+    seed = _check.integer(data["seed"], f"{source}: seed", minimum=0)
+    duration = _check.number(data["duration_s"], f"{source}: duration_s", minimum=0.0)
+    robot_file = _check.path(data.get("robot_file"), f"{source}: robot_file")
     protocol = None
     if data.get("protocol") is not None:
         protocol = ProtocolConfig.from_dict(data["protocol"], f"{source}: protocol")
         if data.get("trajectory") is not None:
-            _fail(f"{source}: trajectory", "give a trajectory or a protocol, not both")
+            _check.fail(f"{source}: trajectory", "give a trajectory or a protocol, not both")
     elif data.get("trajectory") is None:
-        _fail(f"{source}: trajectory", "missing required key (or a protocol section)")
+        _check.fail(f"{source}: trajectory", "missing required key (or a protocol section)")
     sections = {
         key: cls.from_dict(data.get(key), f"{source}: {key}")
         for key, cls in _TOP_LEVEL.items()
@@ -806,19 +710,18 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
     if data.get("ankle") is not None:
         ankle = AnkleConfig.from_dict(data["ankle"], f"{source}: ankle")
     controllers = data["controllers"]
-    if not isinstance(controllers, list) or not controllers:
-        _fail(f"{source}: controllers", "expected a non-empty list of controllers")
+    _check.sequence(controllers, f"{source}: controllers", "a non-empty list of controllers")
     runs, seen = [], set()
     for i, entry in enumerate(controllers):
         label = entry.get("name", "?") if isinstance(entry, dict) else "?"
         where = f"{source}: controllers[{i}] ({label})"
         config = ControllerConfig.from_dict(entry, where)
         if config.name in seen:
-            _fail(f"{where}.name", f"{config.name!r} is used twice; names must be unique")
+            _check.fail(f"{where}.name", f"{config.name!r} is used twice; names must be unique")
         seen.add(config.name)
         config.build_gains(where)  # validate now, before any run starts
         if config.compensation != "none" and ankle is None:
-            _fail(
+            _check.fail(
                 f"{where}.compensation",
                 f"{config.compensation!r} needs an ankle section (the resistance it compensates)",
             )
