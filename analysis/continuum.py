@@ -22,9 +22,10 @@ from threadpoolctl import threadpool_limits
 from rspm_drake.analysis import covering, enclosure
 from rspm_drake.analysis.error_model import scenario_trajectories, trajectory_label
 from rspm_drake.analysis.setups import paper_box
+from rspm_drake.model.kinematics import DEFAULT_BOX_DEG
 from rspm_drake.model.params import RobotParams
 
-OPERATING_BOX_DEG = 30.0  # scenarios.md: the operating box
+OPERATING_BOX_DEG = DEFAULT_BOX_DEG  # scenarios.md: the operating box
 OPERATING_BOX = f"operating box ±{OPERATING_BOX_DEG:g}°"
 
 

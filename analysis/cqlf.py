@@ -20,8 +20,9 @@ from rspm_drake.analysis.error_model import (
 )
 from rspm_drake.analysis.sdp import SdpRecord, initial_active, normalised_max_eig, solve_recorded
 from rspm_drake.analysis.setups import ControllerSetup, paper_box
-from rspm_drake.model.params import MODEL_SCALES
-from rspm_drake.model.uncertainty import UncertaintySet
+from rspm_drake.model.kinematics import singularity_measures
+from rspm_drake.model.params import MODEL_SCALES, RobotParams
+from rspm_drake.model.uncertainty import UncertaintySet, model_at, uniform_points
 
 
 # -- (a) common quadratic Lyapunov function ---------------------------------------------------
@@ -257,6 +258,24 @@ def destabilizing_search(
             return found, r
         previous = r
     return None, radii[-1] if radii else 0.0
+
+
+def destabilizing_conditioning(params: RobotParams, radius: RadiusResult) -> dict | None:
+    """Singularity measures of the destabilizing controller model at its pose (None if no
+    destabilizing perturbation was found or the pose is outside that model's workspace)."""
+    found = radius.destabilizing
+    if found is None:
+        return None
+    if "factors" in found:
+        model = model_at(params, [found["factors"][name] for name in MODEL_SCALES])
+    else:
+        model = model_at(
+            params, uniform_points(found["inertia_scale"], found["kinematic_scale"])[0]
+        )
+    try:
+        return singularity_measures(model, np.radians(found["x_deg"]))
+    except ValueError:
+        return None
 
 
 def perimeter_points(radius: float, n: int = 16, box=None) -> np.ndarray:

@@ -55,13 +55,18 @@ import control
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from rspm_drake.analysis.setups import ControllerSetup, paper_controller
+from rspm_drake.analysis.setups import (
+    CONTROLLER_SCENARIO,
+    ControllerSetup,
+    paper_controller,
+    paper_scenarios,
+)
 from rspm_drake.control.laws import Desired
 from rspm_drake.model.dynamics import forward_dynamics, task_space_dynamics
 from rspm_drake.model.params import RobotParams
 
-# The controllers of the margin study, by their names in the shipped scenario files.
-MARGIN_CONTROLLERS = ("ctc", "smc", "pc", "pc_literal", "smc_tde")
+# The controllers of the margin study: those of the Table IV baseline file, by name.
+MARGIN_CONTROLLERS = tuple(run.controller.name for run in paper_scenarios(CONTROLLER_SCENARIO))
 
 
 # -- linearization --------------------------------------------------------------------------------
@@ -687,14 +692,15 @@ def margin_study(
     times=(3.0, 4.0, 5.0),
     controllers=MARGIN_CONTROLLERS,
 ) -> list[MarginRow]:
-    """Margins of every controller (names in the shipped scenario files, :func:`paper_controller`)
-    for every model in ``models`` (name -> RobotParams) at the points ``times`` (s) of the
-    desired ``trajectory`` (a SmoothSinusoid). For the PC, etâ is frozen at -ν, the
-    estimate that cancels the model error there (the equilibrium of the proof variant)."""
+    """Margins of every controller (ControllerSetups, or names in the shipped scenario files,
+    :func:`paper_controller`) for every model in ``models`` (name -> RobotParams) at the
+    points ``times`` (s) of the desired ``trajectory``. An adapted law's state is frozen at
+    the value that cancels the model error there (``ControlLaw.equilibrium_state``; the PC:
+    etâ = -ν, the equilibrium of the proof variant)."""
     rows = []
     t = np.asarray(times, dtype=float)
     x_d, xdot_d, xddot_d = trajectory.evaluate(t)
-    setups = [paper_controller(name) for name in controllers]
+    setups = [c if isinstance(c, ControllerSetup) else paper_controller(c) for c in controllers]
     h_plant_all = [task_space_dynamics(plant, x, v) for x, v in zip(x_d, xdot_d, strict=True)]
     for model_name, model in models.items():
         for k, time_s in enumerate(t):
@@ -710,7 +716,7 @@ def margin_study(
                     x_d[k],
                     xdot_d[k],
                     xddot_d[k],
-                    eta_hat=-nu if setup.law.adaptation is not None else None,
+                    eta_hat=setup.law.equilibrium_state(setup.gains, nu),
                     model_name=model_name,
                     t=time_s,
                 )

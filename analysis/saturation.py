@@ -58,7 +58,8 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from rspm_drake.analysis import setups
+from rspm_drake.analysis import error_model, setups
+from rspm_drake.analysis.families import LINEAR, paper_families
 from rspm_drake.analysis.sdp import SdpRecord, normalised_max_eig, solve_recorded
 from rspm_drake.control.safety import MotionThresholds
 from rspm_drake.errors import ParameterError
@@ -92,7 +93,11 @@ __all__ = [
     "saturation_problem",
 ]
 
-SATURATION_CONTROLLERS = ("ctc", "pc")  # the laws with a static feedback at zero error
+# the paper's controllers whose certificate valid everywhere is a linear one: a static linear
+# feedback at zero error, which the sector condition below needs (CTC and the PC)
+SATURATION_CONTROLLERS = tuple(
+    f.controller for f in paper_families().values() if f.primary and f.structure == LINEAR
+)
 ERROR_ROOM_CAP_DEG = 10.0  # E's extent in each e_j at most this (the runs' divergence limit)
 CONVERGED_DEG = 0.05  # a run converged: ‖e‖ below this at its end (and no failure)
 SETTLE_S = 3.0  # the runs go on this long past the protocol's end, holding its last pose
@@ -272,13 +277,8 @@ def saturation_problem(
             f"{list(SATURATION_CONTROLLERS)}"
         )
     setup = setups.paper_controller(controller)
-    feedback, adaptation = setups.law_feedback(setup)
-    n = feedback.shape[1]
-    a = np.zeros((n, n))
-    a[0:3, 3:6] = np.eye(3)
-    a[3:6] = -feedback
-    if adaptation is not None:
-        a[6:9] = adaptation
+    feedback, _ = setups.law_feedback(setup)
+    a = error_model.error_family(controller, np.eye(3)[None]).A[0]  # the loop at Δ = I
     trajectory = config.trajectory(speed_deg_s)
     box = math.radians(config.robot_limits().operating_box_deg)
     peak = np.abs(trajectory.evaluate(np.linspace(0, trajectory.duration_s, 4001))[0]).max(0)

@@ -8,6 +8,11 @@ and period) gets the families its law's structure gives (:mod:`.families`); each
 - (b) the largest radius r whose scaled set is certified, with the smallest frozen
   destabilizing radius found over the scaled set's vertices (``cqlf.robustness_margin``),
 
+and every controller (any law with a tick, whatever its structure) gets (c) the stability
+and the disk margins of its sampled-data loop linearized at points of the scenario's
+trajectory (``margins.margin_study``), with the nominal controller model and the set's two
+extreme vertices (every factor at its high, every factor at its low end),
+
 on the robot of ``--robot`` (default: the scenario's own robot) and the set of
 ``--uncertainty`` (default: the Table IV box per parameter, ``model.uncertainty``), and on
 the set's uniform slice for comparison with the paper's certificates where the set has one.
@@ -37,7 +42,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from rspm_drake.analysis import cqlf, error_model
+from rspm_drake.analysis import cqlf, error_model, margins
 from rspm_drake.analysis.families import (
     Family,
     UnsupportedController,
@@ -47,15 +52,22 @@ from rspm_drake.analysis.findings import NOT_PROVED, PROVED_SAMPLED, REFUTED
 from rspm_drake.analysis.setups import ControllerSetup
 from rspm_drake.io import staged_directory
 from rspm_drake.model.params import RobotParams
-from rspm_drake.model.uncertainty import TABLE_IV_BOX, UncertaintySet, load_uncertainty
+from rspm_drake.model.uncertainty import (
+    TABLE_IV_BOX,
+    UncertaintySet,
+    load_uncertainty,
+    model_at,
+)
 from rspm_drake.simulation.scenario import Scenario, load_scenario_file
 
 __all__ = [
     "FamilyCertificate",
+    "MarginFinding",
     "ScenarioFinding",
     "ScenarioVerification",
     "ScenarioVerifyConfig",
     "findings",
+    "margin_findings",
     "render_markdown",
     "verify_scenario",
     "write_report",
@@ -78,12 +90,13 @@ class ScenarioVerifyConfig:
     radius_max: float = 2.0
     radius_tolerance: float = 0.01
     search_radii: tuple = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
+    margin_times: tuple = (3.0, 4.0, 5.0)  # s on the trajectory (those within its duration)
 
     @classmethod
     def quick(cls) -> ScenarioVerifyConfig:
         """Small sample sets and coarse searches (a smoke test)."""
         return cls(n_box=8, n_trajectory=4, n_tube=1, n_random=1, radius_tolerance=0.05,
-                   search_radii=(0.5, 1.0, 2.0))  # fmt: skip
+                   search_radii=(0.5, 1.0, 2.0), margin_times=(3.0,))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -99,6 +112,7 @@ class FamilyCertificate:
     radius: cqlf.RadiusResult
     uniform_common: cqlf.CqlfResult | None
     uniform_radius: cqlf.RadiusResult | None
+    conditioning: dict | None  # singularity measures of the counterexample's model at its pose
 
 
 @dataclass(frozen=True)
@@ -120,6 +134,8 @@ class ScenarioVerification:
         Controller models of the set a certificate at r = 1 is checked at.
     certificates : tuple of FamilyCertificate
     unsupported : tuple of UnsupportedController
+    margins : tuple of margins.MarginRow
+        (c): every controller × model × trajectory point.
     config : ScenarioVerifyConfig
     time_s : float
     """
@@ -133,6 +149,7 @@ class ScenarioVerification:
     n_models: int
     certificates: tuple[FamilyCertificate, ...]
     unsupported: tuple[UnsupportedController, ...]
+    margins: tuple[margins.MarginRow, ...]
     config: ScenarioVerifyConfig
     time_s: float
 
@@ -185,7 +202,8 @@ def verify_scenario(
     uncertainty = load_uncertainty(
         TABLE_IV_BOX if uncertainty_file is None else uncertainty_file, robot=params
     )
-    registry, unsupported = families_of(ControllerSetup.from_scenario(run) for run in runs)
+    controllers = [ControllerSetup.from_scenario(run) for run in runs]
+    registry, unsupported = families_of(controllers)
     ops = error_model.operating_set(
         n_box=config.n_box, box_deg=config.box_deg, n_trajectory=config.n_trajectory,
         tube_deg=config.tube_deg, n_tube=config.n_tube, duration_s=runs[0].duration_s,
@@ -222,9 +240,22 @@ def verify_scenario(
                     error_model.error_family(family, mismatch.delta(slice_points).delta)
                 )
                 uniform_radius = cqlf.robustness_margin(family, mismatch, box=uniform, **options)
+            conditioning = cqlf.destabilizing_conditioning(params, radius)
             certificates.append(
-                FamilyCertificate(family, common, radius, uniform_common, uniform_radius)
+                FamilyCertificate(
+                    family, common, radius, uniform_common, uniform_radius, conditioning
+                )
             )
+        _progress("verify: margins of every controller", quiet)
+        models = {
+            "nominal": params,
+            "every factor high": model_at(params, uncertainty.highs),
+            "every factor low": model_at(params, uncertainty.lows),
+        }
+        times = tuple(t for t in config.margin_times if t <= runs[0].duration_s)
+        margin_rows = margins.margin_study(
+            params, models, runs[0].desired_trajectory(), times, controllers
+        )
     return ScenarioVerification(
         scenario_file=str(scenario_file),
         robot_file="" if runs[0].robot_file is None else str(runs[0].robot_file),
@@ -235,6 +266,7 @@ def verify_scenario(
         n_models=len(uncertainty.certificate_points(config.n_random, config.seed)),
         certificates=tuple(certificates),
         unsupported=unsupported,
+        margins=tuple(margin_rows),
         config=config,
         time_s=time.perf_counter() - start,
     )
@@ -292,6 +324,8 @@ def findings(v: ScenarioVerification) -> list[ScenarioFinding]:
         )
         if destabilizing is not None:
             evidence += f"; frozen counterexample at r = {worst:.3f}, x = {destabilizing['x_deg']}°"
+            if c.conditioning is not None:
+                evidence += f" (that model's cond(J_sigma) there: {c.conditioning['cond']:.3g})"
         found.append(ScenarioFinding(
             controller=c.family.controller, family=c.family.name, title=c.family.title,
             verdict=verdict, covers=covers, radius=c.radius.radius, destabilizing_radius=worst,
@@ -303,6 +337,38 @@ def findings(v: ScenarioVerification) -> list[ScenarioFinding]:
             controller=u.setup.name, family="", title=u.setup.title,
             verdict=f"{NOT_SUPPORTED}: {u.reason}", covers="nothing", radius=None,
             destabilizing_radius=None, uniform_radius=None, evidence=u.reason,
+        ))  # fmt: skip
+    return found
+
+
+@dataclass(frozen=True)
+class MarginFinding:
+    """(c) one controller with one controller model, over the trajectory points: whether its
+    sampled-data loop is stable at every point, its smallest multiloop disk margin α (and the
+    gain and phase margins it implies) and its smallest loop-at-a-time disk margin."""
+
+    controller: str
+    model: str
+    points: int
+    stable: bool
+    multiloop: margins.DiskMargin | None
+    loop_at_a_time: float
+
+
+def margin_findings(v: ScenarioVerification) -> list[MarginFinding]:
+    """Per controller and model, the worst of its trajectory points (sampled-data loops)."""
+    groups: dict = {}
+    for row in v.margins:
+        groups.setdefault((row.controller, row.model_name), []).append(row.sampled)
+    found = []
+    for (controller, model), loops in groups.items():
+        stable = all(loop.stable for loop in loops)
+        disks = [loop.multiloop for loop in loops if loop.multiloop is not None]
+        worst = min(disks, key=lambda d: d.disk_margin) if stable and disks else None
+        found.append(MarginFinding(
+            controller=controller, model=model, points=len(loops), stable=stable,
+            multiloop=worst,
+            loop_at_a_time=min(loop.min_disk_margin() for loop in loops) if stable else np.nan,
         ))  # fmt: skip
     return found
 
@@ -351,7 +417,36 @@ def render_markdown(v: ScenarioVerification) -> str:
             f"| {f.controller} | {f.title} | {f.verdict} | {_radius(f.radius)} | "
             f"{_radius(f.destabilizing_radius)} | {_radius(f.uniform_radius)} | {f.evidence} |"
         )
-    return "\n".join(lines) + "\n"
+    return "\n".join([*lines, "", *_margin_lines(v)]) + "\n"
+
+
+def _margin_lines(v: ScenarioVerification) -> list[str]:
+    rows = margin_findings(v)
+    if not rows:
+        return []
+    times = sorted({row.t for row in v.margins})
+    lines = [
+        "## Margins of the sampled-data loops",
+        "",
+        f"Each controller's digital loop linearized on the trajectory at t = "
+        f"{', '.join(f'{t:g}' for t in times)} s (`margins.margin_study`), with the nominal "
+        "controller model and the set's two extreme vertices; the worst point. α: the "
+        "balanced multiloop disk margin (every channel's gain and phase perturbed at once).",
+        "",
+        "| controller | model | stable at every point | multiloop α | ±gain (dB) | ±phase (°) "
+        "| loop-at-a-time α |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for m in rows:
+        disk = m.multiloop
+        cells = ("—", "—", "—") if disk is None else (
+            f"{disk.disk_margin:.3f}", f"{disk.gain_margin_db:.2f}", f"{disk.phase_margin_deg:.1f}"
+        )  # fmt: skip
+        lines.append(
+            f"| {m.controller} | {m.model} | {'yes' if m.stable else '**no**'} | "
+            f"{' | '.join(cells)} | {_radius(m.loop_at_a_time if m.stable else None)} |"
+        )
+    return lines
 
 
 def to_json(v: ScenarioVerification) -> dict:
@@ -374,6 +469,15 @@ def to_json(v: ScenarioVerification) -> dict:
                 "uniform_slice_radius": f.uniform_radius,
             }
             for f in findings(v)
+        ],
+        "margins": [
+            {
+                "controller": m.controller, "model": m.model, "points": m.points,
+                "stable": m.stable,
+                "multiloop_disk_margin": None if m.multiloop is None else m.multiloop.disk_margin,
+                "loop_at_a_time_disk_margin": m.loop_at_a_time,
+            }
+            for m in margin_findings(v)
         ],
         "time_s": v.time_s,
     }  # fmt: skip

@@ -67,7 +67,6 @@ from rspm_drake.analysis.verification_results import (
     scenario_run,
 )
 from rspm_drake.io import check_writable, staged_directory
-from rspm_drake.model.kinematics import singularity_measures
 from rspm_drake.model.params import RobotParams, perturbed
 from rspm_drake.simulation.scenario import paper_scenario_path
 
@@ -122,19 +121,6 @@ def analyse_equations() -> EquationResults:
 
 
 # -- (a) CQLF at r = 1, (b) certified radius ------------------------------------------------------
-def destabilizing_conditioning(params: RobotParams, radius: cqlf.RadiusResult) -> dict | None:
-    """Singularity measures of the perturbed model at the destabilizing pose (None if no
-    destabilizing perturbation was found or the pose is outside that model's workspace)."""
-    found = radius.destabilizing
-    if found is None:
-        return None
-    model = perturbed(params, found["inertia_scale"], found["kinematic_scale"])
-    try:
-        return singularity_measures(model, np.radians(found["x_deg"]))
-    except ValueError:
-        return None
-
-
 def analyse_robustness(
     config: VerifyConfig,
     params: RobotParams,
@@ -159,7 +145,7 @@ def analyse_robustness(
         )
         radii[family] = radius
         if radius.destabilizing is not None:
-            conditioning[family] = destabilizing_conditioning(params, radius)
+            conditioning[family] = cqlf.destabilizing_conditioning(params, radius)
     return RobustnessResults(description, common, radii, conditioning)
 
 

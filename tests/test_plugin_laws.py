@@ -173,6 +173,12 @@ def test_example_law_is_certified_by_rspm_verify(pid_law, tmp_path):
             assert row["certified_radius"] >= 1.0
         assert row["certified_radius"] <= (row["destabilizing_radius"] or np.inf)
     assert "PID-CTC" in (out / "report.md").read_text()
+    margin_rows = {(m["controller"], m["model"]): m for m in results["margins"]}
+    assert len(margin_rows) == 2 * 3  # two controllers x (nominal, every factor high / low)
+    nominal = margin_rows[("pid_ctc", "nominal")]
+    assert nominal["stable"] and 0.0 < nominal["multiloop_disk_margin"] <= (
+        nominal["loop_at_a_time_disk_margin"] + 1e-9
+    )  # all channels at once can take no more than one at a time
 
 
 @pytest.mark.skipif(os.environ.get("RSPM_OFFLINE") == "1", reason="pip needs the package index")

@@ -108,12 +108,15 @@ def test_the_uniform_pairs_and_their_points_give_the_same_delta(paper):
 @pytest.mark.parametrize(
     ("factors", "message"),
     [
-        ({"elbow": {"range": [0.9, 1.1]}}, "factors.elbow: not a factor"),
+        ({"elbow": {"range": [0.9, 1.1]}}, "factors: 'elbow' is not a factor"),
         ({"alpha1": {"range": [1.1, 1.2]}}, r"alpha1 range = \[1.1, 1.2\]"),
-        ({"alpha1": {"range": [0.9]}}, "alpha1.range: .* is not two numbers"),
+        ({"alpha1": {"range": [0.9]}}, r"alpha1.range: \[0.9\] is not a range"),
         ({"proximal_inertia": {"range": [0.9, 1.1], "units": "absolute"}}, "mass and inertia"),
         ({"alpha2": {"range": [60.0, 70.0], "units": "absolute"}}, "does not hold the nominal"),
-        ({"gamma": {"range": [0.9, 1.1], "units": "percent"}}, "gamma.units: 'percent'"),
+        (
+            {"gamma": {"range": [0.9, 1.1], "units": "percent"}},
+            "gamma.units: 'percent' is not a unit",
+        ),
     ],
 )
 def test_a_bad_uncertainty_file_names_the_file_and_the_factor(tmp_path, factors, message):
@@ -159,3 +162,11 @@ def test_per_parameter_certificates_of_a_robot_of_ones_own(tmp_path):
         if row.family:
             assert "tolerances" in row.covers and row.radius is not None
     assert result.n_orientations + len(result.unreachable_deg) == 8 + 4 * 2
+    # margins for every controller, whatever its structure (the delay law and the literal PC)
+    assert {row.controller for row in result.margins} == {
+        "ctc",
+        "smc",
+        "smc_tde",
+        "pc",
+        "pc_literal",
+    }

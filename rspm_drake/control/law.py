@@ -97,6 +97,10 @@ class ControlLaw:
     nonlinear_at_zero : callable, optional
         ``gains -> reason or ""``: why the acceleration is not linear at zero error with
         these gains (the literal PC), so that no linear feedback exists.
+    cancelling_state : callable, optional
+        ``(gains, nu) -> c``: the adapted state that cancels a model error ν (rad/s²) at zero
+        error, where a linearization freezes it; default :meth:`equilibrium_state`'s
+        K_c c = ν from the linear feedback.
     """
 
     kind: str
@@ -113,6 +117,7 @@ class ControlLaw:
     delayed_acceleration: Callable[..., np.ndarray] | None = None
     feedback_step: Callable[..., float] = lambda gains: 1e-3
     nonlinear_at_zero: Callable[..., str] | None = None
+    cancelling_state: Callable[..., np.ndarray] | None = None
     # the packed gains of each gains object, computed once (gains are frozen)
     _packed: weakref.WeakKeyDictionary = field(
         default_factory=weakref.WeakKeyDictionary, repr=False, compare=False
@@ -219,6 +224,22 @@ class ControlLaw:
             self.acceleration, gains, step=self.feedback_step(gains),
             adaptation=self.adaptation, adapted_size=self.adapted_size,
         )  # fmt: skip
+
+    def equilibrium_state(self, gains, nu) -> np.ndarray | None:
+        """The adapted state that cancels the model error ``nu`` at zero error: a - xddot_d
+        = ν there, so K_c c = ν with K_c the adapted state's columns of the linear feedback
+        (``cancelling_state`` if the law declares one); None without adaptation.
+
+        Raises
+        ------
+        ParameterError
+            The law has no linear feedback and declares no ``cancelling_state``.
+        """
+        if self.adaptation is None:
+            return None
+        if self.cancelling_state is not None:
+            return np.asarray(self.cancelling_state(gains, nu), dtype=float)
+        return np.linalg.solve(self.linear_feedback(gains).K[:, 6:], nu)
 
     def linear_feedback(self, gains) -> LinearFeedback:
         """The loop's static linear feedback at zero error: a - xddot_d = K ξ, and for an

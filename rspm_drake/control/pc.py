@@ -321,4 +321,7 @@ PC = ControlLaw(
     adaptation=pc_adaptation,
     adapted_field="eta_hat",
     nonlinear_at_zero=_nonlinear_at_zero,
+    # etâ = -ν: the proof variant's equilibrium (delta_a = -etâ cancels ν); the literal
+    # variant is linearized at the same estimate
+    cancelling_state=lambda gains, nu: -np.asarray(nu, dtype=float),
 )

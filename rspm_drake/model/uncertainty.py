@@ -42,6 +42,7 @@ from rspm_drake.model.params import (
     RobotParams,
     scaled_parameters,
 )
+from rspm_drake.schema import Checks
 
 __all__ = [
     "TABLE_IV_BOX",
@@ -57,6 +58,7 @@ __all__ = [
 UNCERTAINTY_DIR = Path(__file__).parents[1] / "uncertainty"
 TABLE_IV_BOX = UNCERTAINTY_DIR / "table_iv_box.yaml"  # the paper's box, per parameter
 UNITS = ("relative", "absolute")
+_check = Checks(ParameterError)
 
 
 def nominal_value(robot: RobotParams, name: str) -> float:
@@ -313,48 +315,27 @@ def load_uncertainty(
     """
     robot = RobotParams.paper() if robot is None else robot
     path = Path(path)
-    data = read_yaml(path, ParameterError, "uncertainty")
     where = str(path)
-    if not isinstance(data, dict):
-        raise ParameterError(f"{where}: expected a mapping, got {type(data).__name__}")
-    unknown = sorted(set(data) - {"name", "description", "factors"})
-    if unknown:
-        raise ParameterError(
-            f"{where}: unknown key(s) {unknown}; expected only ['name', 'description', 'factors']"
-        )
-    factors = data.get("factors")
-    if not isinstance(factors, dict) or not factors:
-        raise ParameterError(f"{where}: factors: expected a mapping of factor -> {{range: ...}}")
+    data = _check.mapping(read_yaml(path, ParameterError, "uncertainty"), where)
+    _check.keys(data, ("name", "description", "factors"), where, required=("factors",),
+                joiner=": ")  # fmt: skip
+    factors = _check.mapping(data["factors"], f"{where}: factors", "a mapping of factors")
     ranges = {}
     for name, spec in factors.items():
         here = f"{where}: factors.{name}"
-        if name not in MODEL_SCALES:
-            raise ParameterError(f"{here}: not a factor; expected one of {list(MODEL_SCALES)}")
-        if not isinstance(spec, dict) or sorted(set(spec) - {"range", "units"}):
-            raise ParameterError(f"{here}: expected a mapping with 'range' (and 'units')")
-        units = spec.get("units", "relative")
-        if units not in UNITS:
-            raise ParameterError(f"{here}.units: {units!r} is not valid; expected one of {UNITS}")
+        _check.choice(name, MODEL_SCALES, "a factor", f"{where}: factors")
+        _check.keys(_check.mapping(spec, here), ("range", "units"), here, required=("range",))
+        units = _check.choice(spec.get("units", "relative"), UNITS, "a unit", f"{here}.units")
         if units == "absolute" and name in INERTIA_SCALES:
-            raise ParameterError(
-                f"{here}.units: an inertia factor scales mass and inertia together; "
-                "expected 'relative'"
-            )
-        bounds = spec.get("range")
-        if (
-            not isinstance(bounds, list)
-            or len(bounds) != 2
-            or any(isinstance(b, bool) or not isinstance(b, int | float) for b in bounds)
-        ):
-            raise ParameterError(f"{here}.range: {bounds!r} is not two numbers [low, high]")
-        low, high = (float(b) for b in bounds)
+            _check.fail(f"{here}.units", "an inertia factor scales mass and inertia together; "
+                        "expected 'relative'")  # fmt: skip
+        bounds = _check.sequence(spec["range"], f"{here}.range", "a range [low, high]", length=2)
+        low, high = (_check.number(b, f"{here}.range") for b in bounds)
         if units == "absolute":
             nominal = nominal_value(robot, name)
             if not low <= nominal <= high:
-                raise ParameterError(
-                    f"{here}.range: [{low:g}, {high:g}]° does not hold the nominal "
-                    f"{nominal:g}°; expected low <= nominal <= high"
-                )
+                _check.fail(f"{here}.range", f"[{low:g}, {high:g}]° does not hold the nominal "
+                            f"{nominal:g}°; expected low <= nominal <= high")  # fmt: skip
             low, high = low / nominal, high / nominal
         ranges[name] = (low, high)
     try:

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rspm_drake.analysis.setups import BOX_SCENARIOS
 from rspm_drake.io import write_text_atomic
 from rspm_drake.reports.formatting import pyplot, save_png
 from rspm_drake.reports.measures import error_norm_deg
@@ -332,9 +333,6 @@ def _rerun_one(item) -> WorstSample:
     return rerun_worst(*item)
 
 
-CORNER_FILES = ("upper_bound", "lower_bound")
-
-
 def certified_family(controller: str):
     """The verification's primary family of the paper controller ``controller`` (its
     certificate valid everywhere), None if it has none."""
@@ -363,7 +361,7 @@ def corner_placements(spec: CampaignSpec, table) -> list[CornerPlacement]:
     found = []
     for controller in spec.controllers:
         values = table.loc[(table.controller == controller) & table.stable, "max_error_deg"]
-        for file in CORNER_FILES:
+        for file in BOX_SCENARIOS:
             try:
                 scenario = load_scenario(paper_scenario_path(file), controller)
             except ValueError:  # a controller the corner files do not list
