@@ -1,18 +1,13 @@
 """What ``rspm verify`` concludes, as data: each claim of the paper the analyses speak to,
 with the numbers its verdict is computed from and the results it rests on.
 
-Every finding is a small frozen dataclass (``claim``, ``verdict``, the numbers, the evidence
-objects) computed from :class:`~rspm_drake.analysis.verification_results.VerificationResults`
-by :func:`judge`; :mod:`rspm_drake.analysis.report` puts them into words. The verdicts:
-
-- "proved": a certificate, re-checked;
-- "proved (sampled set)": over the sampled models and poses, under the stated assumptions;
-- "proved (stated assumptions)" / "proved only if the error stays in the tube": a bound
-  whose assumptions hold, or hold only while the error stays in the tube;
-- "supported by simulation only";
-- "not supported (...)": the evidence named goes against it;
-- "refuted": a counterexample;
-- "not proved" / "not verified here".
+Every finding of the verdict table is a :class:`rspm_drake.verdicts.Finding` (``claim``,
+``verdict``), built by keyword, with the numbers and the evidence objects in fields of its
+own, computed from :class:`~rspm_drake.analysis.verification_results.VerificationResults`
+by :func:`judge`; :mod:`rspm_drake.analysis.report` puts them into words. The verdicts are
+those of :mod:`rspm_drake.verdicts`, from "proved on the continuum" to "not verified here";
+a claimed reduction of the error is judged by its own rule (``paper.ReductionClaim.holds``),
+the one ``rspm reproduce`` judges it by.
 """
 
 from __future__ import annotations
@@ -33,28 +28,27 @@ from rspm_drake.analysis.verification_results import (
     scenario_key,
 )
 from rspm_drake.paper import REDUCTION_CLAIMS, ReductionClaim
+from rspm_drake.verdicts import (
+    NOT_PROVED,
+    NOT_SUPPORTED_SAMPLED,
+    NOT_SUPPORTED_SAMPLED_AND_SIMULATION,
+    NOT_SUPPORTED_SIMULATION,
+    NOT_VERIFIED,
+    PROVED,
+    PROVED_ASSUMPTIONS,
+    PROVED_CONTINUUM,
+    PROVED_IN_TUBE,
+    PROVED_SAMPLED,
+    REFUTED,
+    SIMULATION_ONLY,
+    Finding,
+)
 
-PROVED = "proved"
-PROVED_SAMPLED = "proved (sampled set)"
-PROVED_ASSUMPTIONS = "proved (stated assumptions)"
-PROVED_IN_TUBE = "proved only if the error stays in the tube"
-SIMULATION_ONLY = "supported by simulation only"
-NOT_SUPPORTED_SIMULATION = "not supported (simulation)"
-NOT_SUPPORTED_SAMPLED = "not supported (sampled-data analysis)"
-NOT_SUPPORTED_SAMPLED_AND_SIMULATION = "not supported (sampled-data analysis and simulation)"
-REFUTED = "refuted"
-NOT_PROVED = "not proved"
-NOT_VERIFIED = "not verified here"
-PROVED_CONTINUUM = "proved on the continuum"
-
-# The families of the robust-stability claims and the controllers they stand for.
 # A torque that steps by more than this from one tick to the next is alternating, N·m ...
 TORQUE_STEP_NM = 1.0
 # ... and a run with such steps on more than this share of its ticks is a sampled-data limit
 # cycle (chatter), not a transient.
 CHATTER_SHARE = 0.1
-# A simulated reduction this many points below the claimed one still supports the claim.
-REDUCTION_SLACK_POINTS = 7.5
 # The loop-at-a-time disk margins overstate robustness when the multiloop one is more than
 # this share below their smallest: far above the numerical error of the comparison (both on
 # the same frequency grid; on decoupled loops they agree to 1e-9).
@@ -64,23 +58,19 @@ NOMINAL_MODEL = "nominal"
 
 
 # -- the verdict table ----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class PrintedEquationFinding:
+@dataclass(frozen=True, kw_only=True)
+class PrintedEquationFinding(Finding):
     """Eq. (50) as printed, BᵀP + PBᵀ = -Υ, has a positive-definite solution."""
 
-    claim: str
-    verdict: str
     has_pd_solution: bool
     eigenvalues: np.ndarray  # of the (unique) solution's symmetric part
     argument: str  # the proof lyapunov.analyze_printed_equation used
 
 
-@dataclass(frozen=True)
-class CorrectedEquationFinding:
+@dataclass(frozen=True, kw_only=True)
+class CorrectedEquationFinding(Finding):
     """The corrected Eq. (50), (-B)ᵀP + P(-B) = -Υ, gives P ≻ 0."""
 
-    claim: str
-    verdict: str
     P: np.ndarray
     eigenvalues: np.ndarray
     residual: float  # max |(-B)ᵀP + P(-B) + Υ|
@@ -91,21 +81,17 @@ class CorrectedEquationFinding:
         return bool(np.allclose(self.P, np.eye(len(self.P)), rtol=0.0, atol=1e-12))
 
 
-@dataclass(frozen=True)
-class QuadraticFormFinding:
+@dataclass(frozen=True, kw_only=True)
+class QuadraticFormFinding(Finding):
     """A quadratic form of V̇_C is negative definite (the text after Eq. (55))."""
 
-    claim: str
-    verdict: str
     form: lyapunov.QuadraticFormVerdict
 
 
-@dataclass(frozen=True)
-class LiteralLawFinding:
+@dataclass(frozen=True, kw_only=True)
+class LiteralLawFinding(Finding):
     """Eq. (55) follows from Eqs. (52)-(54) with the law as printed."""
 
-    claim: str
-    verdict: str
     # largest value of the literal law's leftover 2 Σ etâ_j h_j (1 - s_j(h)) in V̇_C along the
     # error-model run (> 0: V̇_C exceeds Eq. (55)'s form; nan: no run to read it from)
     leftover_peak: float
@@ -115,24 +101,20 @@ class LiteralLawFinding:
     explicit_decrease: lyapunov.DecreaseReport | None
 
 
-@dataclass(frozen=True)
-class DecreaseFinding:
+@dataclass(frozen=True, kw_only=True)
+class DecreaseFinding(Finding):
     """Assumption 1: V̇_C < 0 with the paper's gains."""
 
-    claim: str
-    verdict: str
     form: lyapunov.QuadraticFormVerdict  # M of V̇_C = ζᵀMζ + Pi, proof variant
     decoupling_kp: float  # the Kp (times I) for which M ≺ 0
     decoupled_max_eigenvalue: float  # M's largest eigenvalue with that Kp
     explicit_decrease: lyapunov.DecreaseReport | None  # upper-bound model, no noise
 
 
-@dataclass(frozen=True)
-class RobustStabilityFinding:
+@dataclass(frozen=True, kw_only=True)
+class RobustStabilityFinding(Finding):
     """A law's closed loop is stable for every model of the paper's box."""
 
-    claim: str
-    verdict: str
     family: str
     certified: bool  # a CQLF was found at r = 1 and passed its numpy re-check
     n_samples: int  # error-system matrices the CQLF covers
@@ -142,12 +124,10 @@ class RobustStabilityFinding:
     margin_ratio: float
 
 
-@dataclass(frozen=True)
-class TdeFinding:
+@dataclass(frozen=True, kw_only=True)
+class TdeFinding(Finding):
     """SMC + TDE is robust to the model uncertainty of the box."""
 
-    claim: str
-    verdict: str
     certified_at_box: bool  # the delay-estimate recursion has a CQLF at r = 1
     radius: float  # certified radius of that recursion
     destabilizing: dict | None  # the frozen perturbation with spectral radius > 1
@@ -163,12 +143,10 @@ class TdeFinding:
         return [model for model, rho in self.sampled_radii.items() if rho >= 1.0]
 
 
-@dataclass(frozen=True)
-class DisturbanceBoundFinding:
+@dataclass(frozen=True, kw_only=True)
+class DisturbanceBoundFinding(Finding):
     """The PC's tracking error stays bounded under the disturbance."""
 
-    claim: str
-    verdict: str
     bound: float  # invariant-ellipsoid bound on ‖e‖, rad
     nu_bar: float  # the input bound it holds for, rad/s²
     tube_consistent: bool  # the bound lies in the tube ν̄ was taken over, and in the box
@@ -183,17 +161,21 @@ class ErrorComparison:
     worse_deg: float
 
     @property
+    def reduction(self) -> float:
+        """1 - better / worse: how much lower ``better``'s max error is, as a fraction (the
+        measure of ``paper.ReductionClaim.holds``)."""
+        return 1.0 - self.better_deg / self.worse_deg
+
+    @property
     def change_percent(self) -> float:
-        """100 (1 - better / worse): how much lower ``better``'s max error is."""
-        return 100.0 * (1.0 - self.better_deg / self.worse_deg)
+        """The reduction in percent, 100 (1 - better / worse)."""
+        return 100.0 * self.reduction
 
 
-@dataclass(frozen=True)
-class ReductionFinding:
+@dataclass(frozen=True, kw_only=True)
+class ReductionFinding(Finding):
     """A reduction of the max error norm claimed by the paper (``paper.REDUCTION_CLAIMS``)."""
 
-    claim: str
-    verdict: str
     source: ReductionClaim
     threshold_percent: float  # the smallest simulated reduction that supports the claim
     explicit: ErrorComparison | None  # runs of the full explicit model (judged first)
@@ -206,24 +188,21 @@ class ReductionFinding:
         return (self.explicit or self.error_model).change_percent
 
 
-@dataclass(frozen=True)
-class RlpmFinding:
+@dataclass(frozen=True, kw_only=True)
+class RlpmFinding(Finding):
     """Observer + controller stability of the RLPM: no certificate here."""
-
-    claim: str
-    verdict: str
 
 
 def printed_equation(r: VerificationResults) -> PrintedEquationFinding:
     """Eq. (50) as printed: refuted when no positive-definite solution exists."""
     printed = r.equations.printed
     return PrintedEquationFinding(
-        "Eq. (50) as printed (Bᵀ P + P Bᵀ = -Υ, B positive definite) has a symmetric "
+        claim="Eq. (50) as printed (Bᵀ P + P Bᵀ = -Υ, B positive definite) has a symmetric "
         "positive-definite solution P",
-        PROVED if printed.has_pd_solution else REFUTED,
-        printed.has_pd_solution,
-        printed.eigenvalues,
-        printed.argument,
+        verdict=PROVED if printed.has_pd_solution else REFUTED,
+        has_pd_solution=printed.has_pd_solution,
+        eigenvalues=printed.eigenvalues,
+        argument=printed.argument,
     )
 
 
@@ -231,11 +210,11 @@ def corrected_equation(r: VerificationResults) -> CorrectedEquationFinding:
     """The corrected Eq. (50): proved when its solution P is positive definite."""
     solution = r.equations.lyapunov_solution
     return CorrectedEquationFinding(
-        "the backstepping Lyapunov equation gives P ≻ 0 (corrected: (-B)ᵀP + P(-B) = -Υ)",
-        PROVED if solution.positive_definite else REFUTED,
-        solution.P,
-        solution.eigenvalues,
-        solution.residual,
+        claim="the backstepping Lyapunov equation gives P ≻ 0 (corrected: (-B)ᵀP + P(-B) = -Υ)",
+        verdict=PROVED if solution.positive_definite else REFUTED,
+        P=solution.P,
+        eigenvalues=solution.eigenvalues,
+        residual=solution.residual,
     )
 
 
@@ -243,10 +222,10 @@ def cross_term(r: VerificationResults) -> QuadraticFormFinding:
     """-2 z̄ᵀP(Kd z2 + (Kp + B²) z1) negative definite: refuted by a positive eigenvalue."""
     form = r.equations.cross_term_form
     return QuadraticFormFinding(
-        "-2 z̄ᵀP (Kd z2 + (Kp + B²) z1) is negative definite for positive-definite Kp, Kd "
+        claim="-2 z̄ᵀP (Kd z2 + (Kp + B²) z1) is negative definite for positive-definite Kp, Kd "
         "(text after Eq. (55))",
-        PROVED if form.negative_definite else REFUTED,
-        form,
+        verdict=PROVED if form.negative_definite else REFUTED,
+        form=form,
     )
 
 
@@ -258,13 +237,14 @@ def literal_law(r: VerificationResults) -> LiteralLawFinding:
     logged = decrease if decrease is not None else explicit_decrease
     peak = np.nan if logged is None else float(logged.terms["literal_leftover"].max())
     return LiteralLawFinding(
-        "Eq. (55) follows from Eqs. (52)-(54) with the law as printed, delta_a = -h - etâ ⊙ s(h)",
-        REFUTED if peak > 0.0 else NOT_VERIFIED,
-        peak,
-        r.error_model.runs.get(key),
-        decrease,
-        r.explicit.runs.get(key),
-        explicit_decrease,
+        claim="Eq. (55) follows from Eqs. (52)-(54) with the law as printed, "
+        "delta_a = -h - etâ ⊙ s(h)",
+        verdict=REFUTED if peak > 0.0 else NOT_VERIFIED,
+        leftover_peak=peak,
+        error_model_run=r.error_model.runs.get(key),
+        error_model_decrease=decrease,
+        explicit_run=r.explicit.runs.get(key),
+        explicit_decrease=explicit_decrease,
     )
 
 
@@ -272,13 +252,13 @@ def assumption_1(r: VerificationResults) -> DecreaseFinding:
     """Assumption 1's V̇_C < 0: refuted by a positive eigenvalue of M."""
     form = r.equations.true_form
     return DecreaseFinding(
-        "Assumption 1 (etȧ = 0): V̇_C < 0 with the paper's gains (Kp = Kd = 220 I, B = 10 I, "
-        "Υ = 20 I)",
-        PROVED if form.negative_definite else REFUTED,
-        form,
-        r.equations.decoupling_kp,
-        float(r.equations.decoupled_form.eigenvalues.max()),
-        r.explicit.decrease.get(("upper", "pc", False)),
+        claim="Assumption 1 (etȧ = 0): V̇_C < 0 with the paper's gains (Kp = Kd = 220 I, "
+        "B = 10 I, Υ = 20 I)",
+        verdict=PROVED if form.negative_definite else REFUTED,
+        form=form,
+        decoupling_kp=r.equations.decoupling_kp,
+        decoupled_max_eigenvalue=float(r.equations.decoupled_form.eigenvalues.max()),
+        explicit_decrease=r.explicit.decrease.get(("upper", "pc", False)),
     )
 
 
@@ -296,28 +276,26 @@ def robust_stability(r: VerificationResults) -> list[RobustStabilityFinding]:
         certified = bool(common.certified and common.worst_recheck < 0.0)
         found.append(
             RobustStabilityFinding(
-                f"{title}: the closed loop is stable for every model in the paper's "
+                claim=f"{title}: the closed loop is stable for every model in the paper's "
                 f"{box_text(short=True)} box (the mismatch a time-varying Δ(x))",
-                PROVED_SAMPLED if certified and radius.radius >= 1.0 else NOT_PROVED,
-                family,
-                certified,
-                common.n_matrices,
-                common.t_opt,
-                common.worst_recheck,
-                radius.radius,
-                radius.margin_ratio,
+                verdict=PROVED_SAMPLED if certified and radius.radius >= 1.0 else NOT_PROVED,
+                family=family,
+                certified=certified,
+                n_samples=common.n_matrices,
+                t_opt=common.t_opt,
+                recheck=common.worst_recheck,
+                radius=radius.radius,
+                margin_ratio=radius.margin_ratio,
             )
         )
     return found
 
 
-@dataclass(frozen=True)
-class ContinuumFinding:
+@dataclass(frozen=True, kw_only=True)
+class ContinuumFinding(Finding):
     """A certificate on the continuum of a region × the box, beside the sampled one of the
     same family."""
 
-    claim: str
-    verdict: str
     family: str
     covering: CoveringResult  # cells proved, open, singular, depth, radius, time, ...
     sampled: str  # the sampled certificate of the same family, in words
@@ -338,27 +316,28 @@ def continuum(r: VerificationResults) -> list[ContinuumFinding]:
         else:
             verdict = NOT_PROVED
         common = r.robustness.cqlf.get(family)
-        sampled = (
-            "not run" if common is None else
-            f"{'certified' if common.certified else 'none found'} over {common.n_matrices} "
-            f"samples (t* = {common.t_opt:.3g})"
-        )  # fmt: skip
+        sampled = "not run"
+        if common is not None:
+            sampled = (
+                f"{'certified' if common.certified else 'none found'} over {common.n_matrices} "
+                f"samples (t* = {common.t_opt:.3g})"
+            )
         title = family_title(family)
         found.append(
             ContinuumFinding(
-                f"{title}: a common quadratic Lyapunov function for every orientation of the "
-                f"{region} and every model of the {box_text(short=True)} box",
-                verdict,
-                family,
-                result,
-                sampled,
+                claim=f"{title}: a common quadratic Lyapunov function for every orientation of "
+                f"the {region} and every model of the {box_text(short=True)} box",
+                verdict=verdict,
+                family=family,
+                covering=result,
+                sampled=sampled,
             )
         )
     return found
 
 
-@dataclass(frozen=True)
-class SaturationFinding:
+@dataclass(frozen=True, kw_only=True)
+class SaturationFinding(Finding):
     """One controller under the robot's torque limit: its certified region of attraction, the
     closed-loop runs from the region's boundary and just outside, and the largest protocol
     speed whose certified region still holds the supervisor's tracking limit.
@@ -367,8 +346,6 @@ class SaturationFinding:
     converge; ``speed`` None without the speed search.
     """
 
-    claim: str
-    verdict: str
     controller: str
     region: Region
     boundary_runs: tuple[BoundaryRun, ...]
@@ -406,19 +383,20 @@ def saturation(r: VerificationResults) -> list[SaturationFinding]:
         title = setups.paper_controller(controller).title
         found.append(
             SaturationFinding(
-                f"{title} with the motors saturating at {problem.torque_limit_nm:g} N·m and the "
-                f"patient resisting up to {config.resistance():g} N·m (beyond the paper): the "
-                f"tracking error converges from every start in the certified region, which "
-                f"holds every position error up to {config.required_error():g}° (the "
-                f"supervisor's tracking limit) on the {problem.speed_deg_s:g} °/s ROM exercise",
-                verdict,
-                controller,
-                region,
-                boundary,
-                outside,
-                contradictions,
-                r.saturation.speeds.get(controller),
-                config.patient().max_speed_deg_s,
+                claim=f"{title} with the motors saturating at {problem.torque_limit_nm:g} N·m "
+                f"and the patient resisting up to {config.resistance():g} N·m (beyond the "
+                "paper): the tracking error converges from every start in the certified "
+                f"region, which holds every position error up to {config.required_error():g}° "
+                f"(the supervisor's tracking limit) on the {problem.speed_deg_s:g} °/s ROM "
+                "exercise",
+                verdict=verdict,
+                controller=controller,
+                region=region,
+                boundary_runs=boundary,
+                outside_runs=outside,
+                contradictions=contradictions,
+                speed=r.saturation.speeds.get(controller),
+                patient_speed_deg_s=config.patient().max_speed_deg_s,
             )
         )
     return found
@@ -464,16 +442,16 @@ def smc_tde(r: VerificationResults) -> TdeFinding | None:
     else:
         verdict = PROVED_SAMPLED
     return TdeFinding(
-        "SMC + TDE is robust to the model uncertainty of the box",
-        verdict,
-        bool(r.robustness.cqlf["smc_tde"].certified),
-        radius.radius,
-        radius.destabilizing,
-        dict(r.error_model.tde_radius_along),
-        sampled,
-        explicit,
-        step,
-        share,
+        claim="SMC + TDE is robust to the model uncertainty of the box",
+        verdict=verdict,
+        certified_at_box=bool(r.robustness.cqlf["smc_tde"].certified),
+        radius=radius.radius,
+        destabilizing=radius.destabilizing,
+        radius_along=dict(r.error_model.tde_radius_along),
+        sampled_radii=sampled,
+        explicit_run=explicit,
+        torque_step_nm=step,
+        torque_step_share=share,
     )
 
 
@@ -484,19 +462,19 @@ def disturbance_bound(r: VerificationResults) -> DisturbanceBoundFinding | None:
     if comparison is None:
         return None
     return DisturbanceBoundFinding(
-        "PC: bounded tracking error under bounded disturbance and fast-varying "
+        claim="PC: bounded tracking error under bounded disturbance and fast-varying "
         "uncertainty (Assumption 2, 'gains large enough')",
-        PROVED_ASSUMPTIONS if comparison.tube_consistent else PROVED_IN_TUBE,
-        comparison.ellipsoid.bound,
-        comparison.nu_bar,
-        comparison.tube_consistent,
-        r.explicit.runs.get(("disturbance", "pc", has_noise("disturbance"))),
+        verdict=PROVED_ASSUMPTIONS if comparison.tube_consistent else PROVED_IN_TUBE,
+        bound=comparison.ellipsoid.bound,
+        nu_bar=comparison.nu_bar,
+        tube_consistent=comparison.tube_consistent,
+        explicit_run=r.explicit.runs.get(("disturbance", "pc", has_noise("disturbance"))),
     )
 
 
 def reduction(r: VerificationResults, claim: ReductionClaim) -> ReductionFinding | None:
-    """A claimed reduction of the max error: supported by simulation when the runs reduce it
-    by at least the claim less ``REDUCTION_SLACK_POINTS``."""
+    """A claimed reduction of the max error: supported by simulation when the runs' reduction
+    meets the claim's rule (``paper.ReductionClaim.holds``, the rule of every report)."""
     key = scenario_key(claim.row)
     noisy = has_noise(key)
     model = [r.error_model.runs.get((key, name, noisy)) for name in (claim.better, claim.worse)]
@@ -509,16 +487,24 @@ def reduction(r: VerificationResults, claim: ReductionClaim) -> ReductionFinding
         explicit = ErrorComparison(*(run.metrics.max_error_deg for run in full))
     if explicit is None and error_model is None:
         return None
-    threshold = 100.0 * claim.fraction - REDUCTION_SLACK_POINTS
-    change = (explicit or error_model).change_percent
-    verdict = SIMULATION_ONLY if change >= threshold else NOT_SUPPORTED_SIMULATION
-    return ReductionFinding(claim.text, verdict, claim, threshold, explicit, error_model)
+    judged = explicit or error_model
+    verdict = SIMULATION_ONLY if claim.holds(judged.reduction) else NOT_SUPPORTED_SIMULATION
+    return ReductionFinding(
+        claim=claim.text,
+        verdict=verdict,
+        source=claim,
+        threshold_percent=100.0 * claim.threshold,
+        explicit=explicit,
+        error_model=error_model,
+    )
 
 
 def rlpm() -> RlpmFinding:
     """The RLPM's observer + controller stability: shown by simulation only (the Table V
     runs of ``rspm reproduce`` and the ankle tests), no certificate."""
-    return RlpmFinding("observer + controller stability, Eqs. (66)-(68) (RLPM)", SIMULATION_ONLY)
+    return RlpmFinding(
+        claim="observer + controller stability, Eqs. (66)-(68) (RLPM)", verdict=SIMULATION_ONLY
+    )
 
 
 # -- section checks -------------------------------------------------------------------------------

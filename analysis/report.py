@@ -44,6 +44,8 @@ from rspm_drake.analysis.verification_results import (
     has_noise,
 )
 from rspm_drake.paper import TABLE_IV
+from rspm_drake.tables import MISSING, format_degrees, format_significant, markdown_table
+from rspm_drake.verdicts import NOT_PROVED, PROVED, REFUTED
 
 INTRO = (
     "Paper: Ahmadi et al., Robotica 2024, Eqs. (36)-(56). Robot: the paper's (nominal plant); "
@@ -56,22 +58,43 @@ INTRO = (
     "the toolkit."
 )
 MISPRINTS = [
-    ["Eq. (50)", "Bᵀ P + P Bᵀ = -Υ with B positive definite (the text calls B Hurwitz)",
-     "(-B)ᵀ P + P(-B) = -Υ: -B is Hurwitz, P = Υ/(2B) = I"],
-    ["Eq. (52), first line", "V̇_z1 = -z1ᵀ B z1",
-     "z1ᵀ ż1 = -z1ᵀ B z1 + z1ᵀ z̄, since ż1 = z̄ - B z1 (Eq. (48))"],
-    ["Eq. (52), last line", "z̄ᵀ(BᵀP + PBᵀ) z̄ = -z̄ᵀ Υ z̄",
-     "2 z̄ᵀ P B z̄ = +z̄ᵀ Υ z̄ with the corrected P (ż̄ contains +B z̄, Eq. (49))"],
-    ["Eqs. (53), (56)", "delta_a = -h - etâ ⊙ s(h)",
-     "both: 'proof' (-h - etâ, for which the h-E terms cancel) and 'literal'"],
-    ["Eq. (55)", "quadratic part -2z̄ᵀP(Kd z2 + (Kp+B²)z1) - 2hᵀh - z̄ᵀΥz̄",
-     "ζᵀMζ of `rspm_drake.analysis.lyapunov.vdot_quadratic_form`, derived from Eqs. (42)-(49)"],
-    ["after Eq. (55)", "-2z̄ᵀP(Kd z2 + (Kp+B²)z1) is negative definite",
-     "it is indefinite (see the verdicts)"],
-    ["Eq. (39)", "eta treated as an external signal",
-     "eta = (Δ - I)(a_r - xddot_d) - Δν depends on a_r, hence on etâ: the Δ-form error "
-     "dynamics keep that loop"],
-]  # fmt: skip
+    [
+        "Eq. (50)",
+        "Bᵀ P + P Bᵀ = -Υ with B positive definite (the text calls B Hurwitz)",
+        "(-B)ᵀ P + P(-B) = -Υ: -B is Hurwitz, P = Υ/(2B) = I",
+    ],
+    [
+        "Eq. (52), first line",
+        "V̇_z1 = -z1ᵀ B z1",
+        "z1ᵀ ż1 = -z1ᵀ B z1 + z1ᵀ z̄, since ż1 = z̄ - B z1 (Eq. (48))",
+    ],
+    [
+        "Eq. (52), last line",
+        "z̄ᵀ(BᵀP + PBᵀ) z̄ = -z̄ᵀ Υ z̄",
+        "2 z̄ᵀ P B z̄ = +z̄ᵀ Υ z̄ with the corrected P (ż̄ contains +B z̄, Eq. (49))",
+    ],
+    [
+        "Eqs. (53), (56)",
+        "delta_a = -h - etâ ⊙ s(h)",
+        "both: 'proof' (-h - etâ, for which the h-E terms cancel) and 'literal'",
+    ],
+    [
+        "Eq. (55)",
+        "quadratic part -2z̄ᵀP(Kd z2 + (Kp+B²)z1) - 2hᵀh - z̄ᵀΥz̄",
+        "ζᵀMζ of `rspm_drake.analysis.lyapunov.vdot_quadratic_form`, derived from Eqs. (42)-(49)",
+    ],
+    [
+        "after Eq. (55)",
+        "-2z̄ᵀP(Kd z2 + (Kp+B²)z1) is negative definite",
+        "it is indefinite (see the verdicts)",
+    ],
+    [
+        "Eq. (39)",
+        "eta treated as an external signal",
+        "eta = (Δ - I)(a_r - xddot_d) - Δν depends on a_r, hence on etâ: the Δ-form error "
+        "dynamics keep that loop",
+    ],
+]
 EQ50_PROOF = (
     "Proof for any positive-definite B: a symmetric solution X also solves the transposed "
     "equation XB + BX = -Υ; adding the two, S X + X S = -Υ with S = (B + Bᵀ)/2 ≻ 0. In S's "
@@ -194,50 +217,112 @@ RLPM_EVIDENCE = (
     "tests/test_ankle.py, where ξ_e converges at the rate K predicts (Eq. (65))"
 )
 # The header of each table of the report.
-FORM_HEADER = ["quadratic form", "eigenvalues (min, max)", "negative definite",
-               "witness e, edot (rad, rad/s)"]  # fmt: skip
-DECREASE_HEADER = ["scenario", "controller", "noise", "max / mean ‖e‖ (°)",
-                   "time V_C increases", "where and why"]  # fmt: skip
+FORM_HEADER = [
+    "quadratic form",
+    "eigenvalues (min, max)",
+    "negative definite",
+    "witness e, edot (rad, rad/s)",
+]
+DECREASE_HEADER = [
+    "scenario",
+    "controller",
+    "noise",
+    "max / mean ‖e‖ (°)",
+    "time V_C increases",
+    "where and why",
+]
 ESTIMATE_HEADER = ["scenario", "controller", "noise", "lag (ticks)", "replay difference"]
-RADIUS_HEADER = ["family", "CQLF at r = 1", "certified radius (margin ratio)", "first failed r",
-                 "destabilizing frozen perturbation (upper bound)", "SDP time (s)"]  # fmt: skip
-BOUND_HEADER = ["scenario", "family", "ν̄ (rad/s²)", "tube", "bound ‖e‖ (°)",
-                "bound ‖edot‖ (°/s)", "α (1/s)", "re-check", "simulated max ‖e‖ (°)",
-                "bound >= simulation", "explicit-plant max ‖e‖ (°)",
-                "x_d + bound in the ±25° box"]  # fmt: skip
-RUNS_HEADER = ["scenario", "controller", "error model", "explicit model",
-               "largest torque step per tick (N·m)", "paper (Table IV)"]  # fmt: skip
-VALIDATION_HEADER = ["scenario", "controller", "model (inertia, kinematic scale)", "noise",
-                     "duration (s)", "explicit max ‖e‖ (°)", "error model max ‖e‖ (°)",
-                     "max abs(Δ‖e‖) (°)", "max ‖Δe‖ (°)",
-                     "etâ: max ‖Δetâ‖ of max ‖etâ‖"]  # fmt: skip
-PHASE_LOSS_HEADER = ["controller", "model", "PM continuous (°)", "PM sampled (°)", "loss (°)",
-                     "ω_c (rad/s)", "ω_c T/2 (°)"]  # fmt: skip
-MARGIN_HEADER = ["controller", "model", "t (s)", "continuous: max Re λ (1/s)",
-                 "PM (°) at ω_c (rad/s)", "GM low / high", "disk margin", "multiloop",
-                 "max σ(S)", "sampled: max abs z", "PM (°) at ω_c (rad/s)", "PM check (°)",
-                 "GM low / high", "disk margin", "multiloop", "max σ(S)"]  # fmt: skip
-MULTILOOP_HEADER = ["controller", "loop", "nominal: loop at a time",
-                    "nominal: multiloop α (disk GM, PM at ω)", "worst corner",
-                    "worst corner: loop at a time", "worst corner: multiloop α (disk GM, PM at ω)",
-                    "loop at a time overstates: nominal / worst corner"]  # fmt: skip
-SDP_HEADER = ["SDPs", "count", "solver time (s)", "wall time (s)", "passed the re-check",
-              "worst passing re-check", "statuses"]  # fmt: skip
+RADIUS_HEADER = [
+    "family",
+    "CQLF at r = 1",
+    "certified radius (margin ratio)",
+    "first failed r",
+    "destabilizing frozen perturbation (upper bound)",
+    "SDP time (s)",
+]
+BOUND_HEADER = [
+    "scenario",
+    "family",
+    "ν̄ (rad/s²)",
+    "tube",
+    "bound ‖e‖ (°)",
+    "bound ‖edot‖ (°/s)",
+    "α (1/s)",
+    "re-check",
+    "simulated max ‖e‖ (°)",
+    "bound >= simulation",
+    "explicit-plant max ‖e‖ (°)",
+    "x_d + bound in the ±25° box",
+]
+RUNS_HEADER = [
+    "scenario",
+    "controller",
+    "error model",
+    "explicit model",
+    "largest torque step per tick (N·m)",
+    "paper (Table IV)",
+]
+VALIDATION_HEADER = [
+    "scenario",
+    "controller",
+    "model (inertia, kinematic scale)",
+    "noise",
+    "duration (s)",
+    "explicit max ‖e‖ (°)",
+    "error model max ‖e‖ (°)",
+    "max abs(Δ‖e‖) (°)",
+    "max ‖Δe‖ (°)",
+    "etâ: max ‖Δetâ‖ of max ‖etâ‖",
+]
+PHASE_LOSS_HEADER = [
+    "controller",
+    "model",
+    "PM continuous (°)",
+    "PM sampled (°)",
+    "loss (°)",
+    "ω_c (rad/s)",
+    "ω_c T/2 (°)",
+]
+MARGIN_HEADER = [
+    "controller",
+    "model",
+    "t (s)",
+    "continuous: max Re λ (1/s)",
+    "PM (°) at ω_c (rad/s)",
+    "GM low / high",
+    "disk margin",
+    "multiloop",
+    "max σ(S)",
+    "sampled: max abs z",
+    "PM (°) at ω_c (rad/s)",
+    "PM check (°)",
+    "GM low / high",
+    "disk margin",
+    "multiloop",
+    "max σ(S)",
+]
+MULTILOOP_HEADER = [
+    "controller",
+    "loop",
+    "nominal: loop at a time",
+    "nominal: multiloop α (disk GM, PM at ω)",
+    "worst corner",
+    "worst corner: loop at a time",
+    "worst corner: multiloop α (disk GM, PM at ω)",
+    "loop at a time overstates: nominal / worst corner",
+]
+SDP_HEADER = [
+    "SDPs",
+    "count",
+    "solver time (s)",
+    "wall time (s)",
+    "passed the re-check",
+    "worst passing re-check",
+    "statuses",
+]
 
 
-# -- cells ----------------------------------------------------------------------------------------
-def _deg(value: float) -> str:
-    return "∞" if not np.isfinite(value) else f"{np.degrees(value):.3f}"
-
-
-def _num(value, digits: int = 3) -> str:
-    if value is None:
-        return "—"
-    if isinstance(value, float) and not np.isfinite(value):
-        return "∞" if value > 0 else ("-∞" if value < 0 else "nan")
-    return f"{value:.{digits}g}"
-
-
+# -- cells (numbers and tables: rspm_drake.tables, as every report prints them) ------------------
 def _vector(v, digits: int = 4) -> str:
     return str(np.round(np.asarray(v, dtype=float), digits).tolist())
 
@@ -248,12 +333,6 @@ def _span(eigenvalues: np.ndarray) -> str:
 
 def _noise_label(noisy: bool) -> str:
     return "yes" if noisy else "no"
-
-
-def _table(header: list[str], rows: list[list]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
 
 
 def run_cell(run: error_simulation.ErrorModelRun) -> str:
@@ -267,7 +346,7 @@ def run_cell(run: error_simulation.ErrorModelRun) -> str:
 def explicit_cell(result) -> str:
     """max / mean ‖e‖ (degrees) of an explicit-plant run, or where it stopped."""
     if result is None:
-        return "—"
+        return MISSING
     if not result.stable:
         return f"unstable: {result.verdict.reason}"
     m = result.metrics
@@ -360,8 +439,8 @@ def _(finding: ContinuumFinding) -> str:
     where = (
         f"{c.n_proved} cells proved, {c.n_open} open, {c.n_singular} with a possibly "
         f"unreachable or singular pose; refinement depth {c.max_depth}; largest enclosure "
-        f"radius {_num(c.largest_radius)}; {100 * c.proved_volume:.1f} % of the region × box "
-        f"proved; {c.time_s:.0f} s"
+        f"radius {format_significant(c.largest_radius)}; {100 * c.proved_volume:.1f} % of the "
+        f"region × box proved; {c.time_s:.0f} s"
     )
     found = c.counterexample
     if found is not None:
@@ -431,7 +510,7 @@ def _(finding: TdeFinding) -> str:
 @evidence.register
 def _(finding: DisturbanceBoundFinding) -> str:
     text = (
-        f"invariant ellipsoid: ‖e‖ <= {_deg(finding.bound)}° in the disturbance scenario "
+        f"invariant ellipsoid: ‖e‖ <= {format_degrees(finding.bound)}° in the disturbance scenario "
         f"(ν̄ = {finding.nu_bar:.2f} rad/s²); the paper's argument is not a proof (Pi is never "
         "shown to be dominated)"
     )
@@ -474,9 +553,9 @@ def verdict_section(findings: Findings) -> list[str]:
     """The verdict table and the misprints."""
     return [
         "\n## Verdicts\n",
-        _table(["claim of the paper", "verdict", "evidence"], verdict_rows(findings)),
+        markdown_table(["claim of the paper", "verdict", "evidence"], verdict_rows(findings)),
         "\n## Misprints found, and what the toolkit uses instead\n",
-        _table(["where", "as printed", "used here"], MISPRINTS),
+        markdown_table(["where", "as printed", "used here"], MISPRINTS),
     ]
 
 
@@ -497,17 +576,25 @@ def equation_50_section(r: VerificationResults) -> list[str]:
 
 def _form_row(name: str, verdict, witness: bool) -> list:
     e = verdict.eigenvalues
-    shown = f"{_vector(verdict.witness_e)}, {_vector(verdict.witness_edot)}" if witness else "—"
+    shown = f"{_vector(verdict.witness_e)}, {_vector(verdict.witness_edot)}" if witness else MISSING
     return [name, f"{e.min():.2f}, {e.max():.2f}", verdict.negative_definite, shown]
 
 
 def _decrease_rows(reports: dict, runs: dict, cell) -> list:
     rows = []
     for (scenario, controller, noisy), rep in reports.items():
-        share = "—" if rep is None else f"{100 * rep.fraction_increasing:.1f} %"
+        share = MISSING if rep is None else f"{100 * rep.fraction_increasing:.1f} %"
         run = runs.get((scenario, controller, noisy))
-        rows.append([scenario, controller, _noise_label(noisy), cell(run), share,
-                     "—" if rep is None else rep.summary()])  # fmt: skip
+        rows.append(
+            [
+                scenario,
+                controller,
+                _noise_label(noisy),
+                cell(run),
+                share,
+                MISSING if rep is None else rep.summary(),
+            ]
+        )
     return rows
 
 
@@ -522,7 +609,7 @@ def _estimate_parts(r: VerificationResults) -> list[str]:
     return [
         "\nThe logged etâ of those runs against the law's update replayed on the "
         "logged measured state (relative difference):\n",
-        _table(ESTIMATE_HEADER, rows),
+        markdown_table(ESTIMATE_HEADER, rows),
     ]
 
 
@@ -537,17 +624,17 @@ def vc_section(r: VerificationResults) -> list[str]:
     ]
     real = _decrease_rows(r.explicit.decrease, r.explicit.runs, explicit_cell)
     model = _decrease_rows(
-        r.error_model.decrease, r.error_model.runs, lambda run: run_cell(run) if run else "—"
+        r.error_model.decrease, r.error_model.runs, lambda run: run_cell(run) if run else MISSING
     )
     return [
         "\n## 2. V_C of Eq. (51) and its derivative\n",
         VC_TEXT + "\n",
-        _table(FORM_HEADER, forms),
+        markdown_table(FORM_HEADER, forms),
         "\n" + VC_REAL_TEXT + "\n",
-        _table(DECREASE_HEADER, real),
+        markdown_table(DECREASE_HEADER, real),
         *_estimate_parts(r),
         "\n" + VC_RUNS_TEXT + "\n",
-        _table(DECREASE_HEADER, model),
+        markdown_table(DECREASE_HEADER, model),
         "\n![V_C along the PC runs](fig_vc.png)\n",
     ]
 
@@ -556,7 +643,7 @@ def _radius_row(r: VerificationResults, family: str) -> list:
     radius, common = r.robustness.radii[family], r.robustness.cqlf[family]
     d = radius.destabilizing
     if d is None:
-        destabilizing = f"none found up to r = {_num(radius.searched_to)}"
+        destabilizing = f"none found up to r = {format_significant(radius.searched_to)}"
     else:
         destabilizing = (
             f"r = {d['radius']:.3f}: inertia × {d['inertia_scale']:.3f}, kinematics × "
@@ -571,9 +658,13 @@ def _radius_row(r: VerificationResults, family: str) -> list:
     )
     solve_time = sum(x.solve_time_s for x in radius.records)
     return [
-        family_title(family), certificate, f"{radius.radius:.3f}",
-        _num(radius.failed_radius, 4), destabilizing, f"{solve_time:.2f}",
-    ]  # fmt: skip
+        family_title(family),
+        certificate,
+        f"{radius.radius:.3f}",
+        format_significant(radius.failed_radius, 4),
+        destabilizing,
+        f"{solve_time:.2f}",
+    ]
 
 
 def robustness_section(r: VerificationResults) -> list[str]:
@@ -582,7 +673,7 @@ def robustness_section(r: VerificationResults) -> list[str]:
     return [
         "## 3. Certified robustness (cvxpy + Clarabel)\n",
         text,
-        _table(RADIUS_HEADER, [_radius_row(r, family) for family in r.robustness.radii]),
+        markdown_table(RADIUS_HEADER, [_radius_row(r, family) for family in r.robustness.radii]),
         "\n![certified radius vs the paper's box](fig_radius.png)\n",
     ]
 
@@ -602,11 +693,19 @@ CONTINUUM_TEXT = (
     "assumes): {regions}. {cost}"
 )
 CELLS = "cells proved / open / pose not excluded"
-CONTINUUM_HEADER = ["family", "region", "verdict", CELLS, "depth", "largest enclosure radius",
-                    "proved share", "time (s)", "sampled CQLF (section 3)"]  # fmt: skip
+CONTINUUM_HEADER = [
+    "family",
+    "region",
+    "verdict",
+    CELLS,
+    "depth",
+    "largest enclosure radius",
+    "proved share",
+    "time (s)",
+    "sampled CQLF (section 3)",
+]
 CONTINUUM_RADIUS_HEADER = ["family", "region", "box radius r", "verdict", CELLS, "time (s)"]
-CONTINUUM_ELLIPSOID_HEADER = ["scenario", "family", "tube", "verdict", CELLS, "depth",
-                              "time (s)"]  # fmt: skip
+CONTINUUM_ELLIPSOID_HEADER = ["scenario", "family", "tube", "verdict", CELLS, "depth", "time (s)"]
 
 
 def _cells(result) -> str:
@@ -615,10 +714,10 @@ def _cells(result) -> str:
 
 def _covering_verdict(result) -> str:
     if result.proved:
-        return "proved"
+        return PROVED
     if result.counterexample is not None:
-        return "refuted (frozen counterexample)"
-    return "not proved (budget)"
+        return f"{REFUTED} (frozen counterexample)"
+    return f"{NOT_PROVED} (budget)"
 
 
 def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
@@ -637,22 +736,37 @@ def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
         "covering_log.csv, each SDP in sdp_log.csv."
     )
     rows = [
-        [f.family, f.covering.region, f.verdict, _cells(f.covering), f.covering.max_depth,
-         _num(f.covering.largest_radius), f"{100 * f.covering.proved_volume:.1f} %",
-         f"{f.covering.time_s:.0f}", f.sampled]
+        [
+            f.family,
+            f.covering.region,
+            f.verdict,
+            _cells(f.covering),
+            f.covering.max_depth,
+            format_significant(f.covering.largest_radius),
+            f"{100 * f.covering.proved_volume:.1f} %",
+            f"{f.covering.time_s:.0f}",
+            f.sampled,
+        ]
         for f in findings.continuum
-    ]  # fmt: skip
+    ]
     parts = [
         "## 3b. Certificates on the continuum (sound covering)\n",
         CONTINUUM_TEXT.format(method=c.method, regions=", ".join(c.lyapunov.regions), cost=cost)
         + "\n",
-        _table(CONTINUUM_HEADER, rows),
+        markdown_table(CONTINUUM_HEADER, rows),
     ]
     radius_rows = [
-        [family, result.region, f"{result.radius:g}", _covering_verdict(result),
-         _cells(result), f"{result.time_s:.0f}"]
-        for family, results in c.lyapunov.radii.items() for result in results
-    ]  # fmt: skip
+        [
+            family,
+            result.region,
+            f"{result.radius:g}",
+            _covering_verdict(result),
+            _cells(result),
+            f"{result.time_s:.0f}",
+        ]
+        for family, results in c.lyapunov.radii.items()
+        for result in results
+    ]
     if radius_rows:
         summary = []
         for family, results in c.lyapunov.radii.items():
@@ -668,12 +782,13 @@ def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
             "\nThe covered certified radius: bisection on r over the first tube, from r = 1 "
             "(the box scaled by r about the nominal model; a covering not proved within its "
             "budget is not a refutation). " + "; ".join(summary) + ".\n",
-            _table(CONTINUUM_RADIUS_HEADER, radius_rows),
+            markdown_table(CONTINUUM_RADIUS_HEADER, radius_rows),
         ]
     unresolved = [
-        (region, result) for (region, _), result in c.lyapunov.coverings.items()
+        (region, result)
+        for (region, _), result in c.lyapunov.coverings.items()
         if not result.proved and result.counterexample is None
-    ]  # fmt: skip
+    ]
     settings = r.config.continuum
     for region, result in unresolved:
         bounds = np.asarray(c.lyapunov.regions[region].bounds_deg)
@@ -690,23 +805,40 @@ def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
             "report on 2 cores.\n"
         )
     ellipsoid_rows = [
-        [scenario, family, result.region, _covering_verdict(result), _cells(result),
-         result.max_depth, f"{result.time_s:.0f}"]
+        [
+            scenario,
+            family,
+            result.region,
+            _covering_verdict(result),
+            _cells(result),
+            result.max_depth,
+            f"{result.time_s:.0f}",
+        ]
         for (scenario, family), result in c.ellipsoids.items()
-    ]  # fmt: skip
+    ]
     if ellipsoid_rows:
         parts += [
             "\nThe invariant ellipsoids of section 4 (their Y and α fixed) re-checked on every "
             "orientation of their tube at their scenario's model (the LMI's dependence on Δ; "
             "the input bound ν̄, which also depends on the C and G mismatch and the "
             "disturbance, is still its maximum over the sampled tube):\n",
-            _table(CONTINUUM_ELLIPSOID_HEADER, ellipsoid_rows),
+            markdown_table(CONTINUUM_ELLIPSOID_HEADER, ellipsoid_rows),
         ]
     return parts
 
 
-COVERING_LOG_COLUMNS = ["certificate", "region", "radius", "round", "cells", "proved",
-                        "failing", "singular", "depth", "elapsed_s"]  # fmt: skip
+COVERING_LOG_COLUMNS = [
+    "certificate",
+    "region",
+    "radius",
+    "round",
+    "cells",
+    "proved",
+    "failing",
+    "singular",
+    "depth",
+    "elapsed_s",
+]
 
 
 def covering_log_csv(results: VerificationResults) -> str:
@@ -722,9 +854,10 @@ def covering_log_csv(results: VerificationResults) -> str:
     everything += [x for results_ in c.lyapunov.radii.values() for x in results_]
     for result in everything:
         for row in result.log:
-            writer.writerow([result.name, result.region, result.radius] + [
-                row[k] for k in COVERING_LOG_COLUMNS[3:]
-            ])  # fmt: skip
+            writer.writerow(
+                [result.name, result.region, result.radius]
+                + [row[k] for k in COVERING_LOG_COLUMNS[3:]]
+            )
     return buffer.getvalue()
 
 
@@ -735,13 +868,18 @@ def _continuum_json(results: VerificationResults) -> dict | None:
 
     def summary(result) -> dict:
         return {
-            "region": result.region, "radius": result.radius, "proved": result.proved,
-            "cells_proved": result.n_proved, "cells_open": result.n_open,
-            "cells_singular": result.n_singular, "max_depth": result.max_depth,
+            "region": result.region,
+            "radius": result.radius,
+            "proved": result.proved,
+            "cells_proved": result.n_proved,
+            "cells_open": result.n_open,
+            "cells_singular": result.n_singular,
+            "max_depth": result.max_depth,
             "largest_enclosure_radius": _number(result.largest_radius),
-            "proved_share": result.proved_volume, "counterexample": result.counterexample,
+            "proved_share": result.proved_volume,
+            "counterexample": result.counterexample,
             "time_s": result.time_s,
-        }  # fmt: skip
+        }
 
     return {
         "method": c.method,
@@ -779,37 +917,69 @@ SATURATION_TEXT = (
     "point and at multiples of it, followed by {settle:g} s at rest; converged: no failure "
     "and ‖e‖ <= {converged:g}° at the end."
 )
-SATURATION_HEADER = ["controller", "verdict", "τ̄ (N·m)", "r̄ (N·m)",
-                     "max abs(H xddot_d + C xdot + G) (N·m)", "headroom ū (N·m)", "ball β (°)",
-                     "extent e (°)", "extent edot (°/s)", "SDPs (states)",
-                     "re-check"]  # fmt: skip
-SPEED_HEADER = ["controller", "largest certified speed (°/s)", "patient's limit (°/s)",
-                "speeds solved"]  # fmt: skip
-SATURATION_RUN_HEADER = ["controller", "start", "× boundary", "‖e(0)‖ (°)", "‖edot(0)‖ (°/s)",
-                         "saturated (ms)", "final ‖e‖ (°)", "converged"]  # fmt: skip
+SATURATION_HEADER = [
+    "controller",
+    "verdict",
+    "τ̄ (N·m)",
+    "r̄ (N·m)",
+    "max abs(H xddot_d + C xdot + G) (N·m)",
+    "headroom ū (N·m)",
+    "ball β (°)",
+    "extent e (°)",
+    "extent edot (°/s)",
+    "SDPs (states)",
+    "re-check",
+]
+SPEED_HEADER = [
+    "controller",
+    "largest certified speed (°/s)",
+    "patient's limit (°/s)",
+    "speeds solved",
+]
+SATURATION_RUN_HEADER = [
+    "controller",
+    "start",
+    "× boundary",
+    "‖e(0)‖ (°)",
+    "‖edot(0)‖ (°/s)",
+    "saturated (ms)",
+    "final ‖e‖ (°)",
+    "converged",
+]
 
 
 def _saturation_row(finding: SaturationFinding) -> list:
     region, problem = finding.region, finding.region.problem
     records = region.records
-    states = records[-1].name.rsplit("(", 1)[-1].rstrip(")") if records else "-"
+    states = records[-1].name.rsplit("(", 1)[-1].rstrip(")") if records else MISSING
     extent = np.degrees(region.extent)
     return [
-        finding.controller, finding.verdict, f"{problem.torque_limit_nm:g}",
-        f"{problem.resistance:.2f}", _vector(problem.feedforward, 3), _vector(problem.headroom, 3),
-        f"{region.ball_deg:.2f}" if region.certified else "-",
-        _vector(extent[:3], 3), _vector(extent[3:6], 3),
-        f"{len(records)} ({states})", f"{region.recheck:.2g}",
-    ]  # fmt: skip
+        finding.controller,
+        finding.verdict,
+        f"{problem.torque_limit_nm:g}",
+        f"{problem.resistance:.2f}",
+        _vector(problem.feedforward, 3),
+        _vector(problem.headroom, 3),
+        f"{region.ball_deg:.2f}" if region.certified else MISSING,
+        _vector(extent[:3], 3),
+        _vector(extent[3:6], 3),
+        f"{len(records)} ({states})",
+        f"{region.recheck:.2g}",
+    ]
 
 
 def _saturation_run_row(run) -> list:
     converged = "yes" if run.converged else f"**no** {run.failure}".strip()
     return [
-        run.controller, run.direction, f"{run.scale:g}", f"{run.start_deg:.2f}",
-        f"{run.start_rate_deg_s:.1f}", f"{1e3 * run.saturated_s:.0f}",
-        f"{run.final_error_deg:.4f}", converged,
-    ]  # fmt: skip
+        run.controller,
+        run.direction,
+        f"{run.scale:g}",
+        f"{run.start_deg:.2f}",
+        f"{run.start_rate_deg_s:.1f}",
+        f"{1e3 * run.saturated_s:.0f}",
+        f"{run.final_error_deg:.4f}",
+        converged,
+    ]
 
 
 def _speed_parts(findings: Findings) -> list[str]:
@@ -821,9 +991,11 @@ def _speed_parts(findings: Findings) -> list[str]:
         tried = "; ".join(
             f"{v:g} °/s: β {ball:.2f}°, ū_min {head:.2f} N·m" for v, ball, head in speed.tried
         )
-        largest = "none" if not np.isfinite(speed.largest_deg_s) else (
-            f"{speed.largest_deg_s:.0f}" + (" (search limit)" if speed.at_limit else "")
-        )  # fmt: skip
+        largest = (
+            "none"
+            if not np.isfinite(speed.largest_deg_s)
+            else (f"{speed.largest_deg_s:.0f}" + (" (search limit)" if speed.at_limit else ""))
+        )
         rows.append([f.controller, largest, f"{f.patient_speed_deg_s:g}", tried])
     if not rows:
         return []
@@ -833,7 +1005,7 @@ def _speed_parts(findings: Findings) -> list[str]:
         f"still holds {required:g}°, by doubling from the protocol's speed and bisecting to "
         f"{findings.saturation[0].speed.tolerance_deg_s:g} °/s: the feed-forward torque H "
         "xddot_d + C xdot grows with the speed and eats the headroom.\n",
-        _table(SPEED_HEADER, rows),
+        markdown_table(SPEED_HEADER, rows),
     ]
 
 
@@ -843,29 +1015,38 @@ def saturation_section(r: VerificationResults, findings: Findings) -> list[str]:
         return ["## 3c. Region of attraction under torque saturation\n", "Not run.\n"]
     config = r.saturation.config
     text = SATURATION_TEXT.format(
-        rate=2 * config.decay_rate, box=config.robot_limits().operating_box_deg,
-        cap=saturation.ERROR_ROOM_CAP_DEG, rate_room=config.rate_margin_deg_s,
-        n_headroom=config.n_headroom, n_lmi=config.n_lmi, n_check=config.n_check,
-        settle=saturation.SETTLE_S, converged=saturation.CONVERGED_DEG,
-    )  # fmt: skip
-    runs = [_saturation_run_row(run) for f in findings.saturation
-            for run in (*f.boundary_runs, *f.outside_runs)]  # fmt: skip
+        rate=2 * config.decay_rate,
+        box=config.robot_limits().operating_box_deg,
+        cap=saturation.ERROR_ROOM_CAP_DEG,
+        rate_room=config.rate_margin_deg_s,
+        n_headroom=config.n_headroom,
+        n_lmi=config.n_lmi,
+        n_check=config.n_check,
+        settle=saturation.SETTLE_S,
+        converged=saturation.CONVERGED_DEG,
+    )
+    runs = [
+        _saturation_run_row(run)
+        for f in findings.saturation
+        for run in (*f.boundary_runs, *f.outside_runs)
+    ]
     contradictions = [run for f in findings.saturation for run in f.contradictions]
     summary = (
-        "**Contradiction**: " + "; ".join(
-            f"{run.controller} from {run.direction} did not converge ({run.failure or 'error'})"
-            for run in contradictions
-        ) if contradictions else
         "Every run from the certified boundary converged. Runs from outside converging too "
         "show how conservative the region is (the sector condition is sufficient, not "
         "necessary)."
-    )  # fmt: skip
+    )
+    if contradictions:
+        summary = "**Contradiction**: " + "; ".join(
+            f"{run.controller} from {run.direction} did not converge ({run.failure or 'error'})"
+            for run in contradictions
+        )
     return [
         "## 3c. Region of attraction under torque saturation\n",
         text + "\n",
-        _table(SATURATION_HEADER, [_saturation_row(f) for f in findings.saturation]),
+        markdown_table(SATURATION_HEADER, [_saturation_row(f) for f in findings.saturation]),
         "\n" + summary + "\n",
-        _table(SATURATION_RUN_HEADER, runs),
+        markdown_table(SATURATION_RUN_HEADER, runs),
         *_speed_parts(findings),
     ]
 
@@ -903,13 +1084,15 @@ def _bound_row(r: VerificationResults, findings: Findings, key: tuple) -> list:
     comparison, tube = r.bounds.comparisons[key], r.bounds.tubes[key]
     check = findings.bound_checks[key]
     e = comparison.ellipsoid
-    sims = ", ".join(f"{name} {_deg(value)}" for name, value in comparison.simulated.items())
+    sims = ", ".join(
+        f"{name} {format_degrees(value)}" for name, value in comparison.simulated.items()
+    )
     on, _ = r.bounds.nu_sensitivity[scenario]
     tube_shown = f"±{tube.half_width_deg:.2g}°, ±{tube.rate_half_width_deg:.3g}°/s" + (
         "" if tube.contains_bound else " (not reached)"
     )
     if check.explicit_run is None:
-        explicit = "—"
+        explicit = MISSING
     elif check.explicit_within is None:
         explicit = "unstable"
     else:
@@ -917,11 +1100,19 @@ def _bound_row(r: VerificationResults, findings: Findings, key: tuple) -> list:
             "" if check.explicit_within else " (**above**)"
         )
     return [
-        scenario, family_title(family), f"{comparison.nu_bar:.2f} ({on:.2f})",
-        tube_shown, _deg(e.bound), _deg(comparison.rate_bound), _num(e.alpha), f"{e.recheck:.1e}",
-        sims, "yes" if check.covers_simulations else "**NO**", explicit,
+        scenario,
+        family_title(family),
+        f"{comparison.nu_bar:.2f} ({on:.2f})",
+        tube_shown,
+        format_degrees(e.bound),
+        format_degrees(comparison.rate_bound),
+        format_significant(e.alpha),
+        f"{e.recheck:.1e}",
+        sims,
+        "yes" if check.covers_simulations else "**NO**",
+        explicit,
         "yes" if tube.in_sampled_box else "no",
-    ]  # fmt: skip
+    ]
 
 
 def bounds_section(r: VerificationResults, findings: Findings) -> list[str]:
@@ -929,7 +1120,9 @@ def bounds_section(r: VerificationResults, findings: Findings) -> list[str]:
     return [
         "## 4. Ultimate error bound vs simulation\n",
         BOUNDS_TEXT + "\n",
-        _table(BOUND_HEADER, [_bound_row(r, findings, key) for key in r.bounds.comparisons]),
+        markdown_table(
+            BOUND_HEADER, [_bound_row(r, findings, key) for key in r.bounds.comparisons]
+        ),
     ]
 
 
@@ -939,7 +1132,7 @@ def _paper_cell(scenario: str, controller: str) -> str:
     kind = setups.paper_controller(controller).kind
     paper = TABLE_IV.get((SCENARIO_FILES.get(scenario, scenario), kind))
     if paper is None or controller == "pc_literal":
-        return "—"
+        return MISSING
     return f"{paper[0]} / {paper[1]}"
 
 
@@ -951,17 +1144,18 @@ def runs_section(r: VerificationResults) -> list[str]:
         if noisy != has_noise(scenario):
             continue
         full = r.explicit.runs.get((scenario, name, noisy))
-        step = "—" if full is None else f"{torque_steps(full)[0]:.2f}"
-        rows.append([scenario, name, run_cell(run), explicit_cell(full), step,
-                     _paper_cell(scenario, name)])  # fmt: skip
+        step = MISSING if full is None else f"{torque_steps(full)[0]:.2f}"
+        rows.append(
+            [scenario, name, run_cell(run), explicit_cell(full), step, _paper_cell(scenario, name)]
+        )
     return [
         "\n" + RUNS_TEXT + "\n",
-        _table(RUNS_HEADER, rows),
+        markdown_table(RUNS_HEADER, rows),
     ]
 
 
 def _validation_row(v) -> list:
-    eta = "—"
+    eta = MISSING
     if v.estimate is not None:
         eta = (
             f"{v.eta_hat_difference:.3g} of {v.eta_hat_peak:.3g} (lag {v.estimate.lag}, "
@@ -969,17 +1163,24 @@ def _validation_row(v) -> list:
         )
     full = f"{v.full_max_deg:.3f}" + ("" if v.full_stable else f" ({v.full_reason})")
     return [
-        v.scenario, v.controller, str(v.scales), _noise_label(v.noise), f"{v.duration_s:g}",
-        full, f"{v.error_model_max_deg:.3f}", f"{v.max_difference_deg:.4f}",
-        f"{v.max_error_difference_deg:.4f}", eta,
-    ]  # fmt: skip
+        v.scenario,
+        v.controller,
+        str(v.scales),
+        _noise_label(v.noise),
+        f"{v.duration_s:g}",
+        full,
+        f"{v.error_model_max_deg:.3f}",
+        f"{v.max_difference_deg:.4f}",
+        f"{v.max_error_difference_deg:.4f}",
+        eta,
+    ]
 
 
 def validation_section(r: VerificationResults) -> list[str]:
     """Section 4, last part: the error model against the full explicit model."""
     return [
         "\n" + VALIDATION_TEXT + "\n",
-        _table(VALIDATION_HEADER, [_validation_row(v) for v in r.explicit.validations]),
+        markdown_table(VALIDATION_HEADER, [_validation_row(v) for v in r.explicit.validations]),
         "\n![bounds vs simulation](fig_bounds.png)\n\n![runs](fig_runs.png)\n",
     ]
 
@@ -989,21 +1190,25 @@ def _loop_cells(summary: margins.LoopSummary | None, sampled: bool) -> list:
     max σ(S) of one loop."""
     width = 7 if sampled else 6
     if summary is None:
-        return ["—"] * width
+        return [MISSING] * width
     stability = f"{summary.spectral_radius:.5f}" if sampled else f"{summary.stability:.4g}"
     if not summary.stable:  # not asymptotically stable: margins meaningless
         state = "unstable" if summary.stability > 1e-9 else "marginal"
-        return [f"{stability} ({state})", *["—"] * (width - 2), f"{summary.sensitivity_peak:.3f}"]
+        return [
+            f"{stability} ({state})",
+            *[MISSING] * (width - 2),
+            f"{summary.sensitivity_peak:.3f}",
+        ]
     loops = summary.loops
     worst = min(loops, key=lambda x: x.phase_margin)
     cells = [stability, f"{worst.phase_margin:.2f} at {worst.gain_crossover:.0f}"]
     if sampled:
         cells.append(f"{min(x.check_phase_margin for x in loops):.2f}")
     cells += [
-        f"{_num(max(x.gain_margin_low for x in loops))} / "
-        f"{_num(min(x.gain_margin_high for x in loops))}",
-        _num(summary.min_disk_margin()),
-        "—" if summary.multiloop is None else _num(summary.multiloop.disk_margin),
+        f"{format_significant(max(x.gain_margin_low for x in loops))} / "
+        f"{format_significant(min(x.gain_margin_high for x in loops))}",
+        format_significant(summary.min_disk_margin()),
+        MISSING if summary.multiloop is None else format_significant(summary.multiloop.disk_margin),
         f"{summary.sensitivity_peak:.3f}",
     ]
     return cells
@@ -1023,14 +1228,21 @@ def _phase_loss_parts(findings: Findings) -> list[str]:
     if not findings.phase_losses:
         return []
     rows = [
-        [loss.controller, loss.model, f"{loss.continuous_deg:.2f}", f"{loss.sampled_deg:.2f}",
-         f"{loss.loss_deg:.2f}", f"{loss.crossover:.0f}", f"{loss.predicted_deg:.2f}"]
+        [
+            loss.controller,
+            loss.model,
+            f"{loss.continuous_deg:.2f}",
+            f"{loss.sampled_deg:.2f}",
+            f"{loss.loss_deg:.2f}",
+            f"{loss.crossover:.0f}",
+            f"{loss.predicted_deg:.2f}",
+        ]
         for loss in findings.phase_losses
-    ]  # fmt: skip
+    ]
     return [
         "Phase margin lost to the 1 kHz zero-order hold (smallest loop-at-a-time "
         "PM over the points):\n",
-        _table(PHASE_LOSS_HEADER, rows),
+        markdown_table(PHASE_LOSS_HEADER, rows),
         "",
     ]
 
@@ -1038,30 +1250,30 @@ def _phase_loss_parts(findings: Findings) -> list[str]:
 def _multiloop_cell(margin: DiskMargins | None) -> str:
     """α (disk GM, PM at ω, t) of the multiloop margin of ``margin``."""
     if margin is None:
-        return "—"
+        return MISSING
     if not margin.stable:
         return "not stable"
     x = margin.multiloop
     if x is None:
-        return "—"
+        return MISSING
     frequency = f"{x.frequency:.0f}" if x.frequency >= 10.0 else f"{x.frequency:.2g}"
     return (
-        f"{x.disk_margin:.3g} (±{_num(x.gain_margin_db)} dB, ±{x.phase_margin_deg:.1f}° at "
-        f"{frequency} rad/s, t = {margin.t:g} s)"
+        f"{x.disk_margin:.3g} (±{format_significant(x.gain_margin_db)} dB, "
+        f"±{x.phase_margin_deg:.1f}° at {frequency} rad/s, t = {margin.t:g} s)"
     )
 
 
 def _overstated_cell(margin: DiskMargins | None) -> str:
     if margin is None or margin.overstated is None:
-        return "—"
+        return MISSING
     ratio = margin.loop_at_a_time / margin.multiloop.disk_margin
     return f"{'yes' if margin.overstated else 'no'} (×{ratio:.3f})"
 
 
 def _siso_cell(margin: DiskMargins | None) -> str:
     if margin is None:
-        return "—"
-    return _num(margin.loop_at_a_time) if margin.stable else "not stable"
+        return MISSING
+    return format_significant(margin.loop_at_a_time) if margin.stable else "not stable"
 
 
 def multiloop_parts(found: MultiloopFinding) -> list[str]:
@@ -1073,13 +1285,19 @@ def multiloop_parts(found: MultiloopFinding) -> list[str]:
     if not found.computed:
         text += f" {found.note[0].upper()}{found.note[1:]}."
     rows = [
-        [m.controller, m.loop, _siso_cell(m.nominal), _multiloop_cell(m.nominal),
-         "—" if m.worst_corner is None else m.worst_corner.model, _siso_cell(m.worst_corner),
-         _multiloop_cell(m.worst_corner),
-         f"{_overstated_cell(m.nominal)} / {_overstated_cell(m.worst_corner)}"]
+        [
+            m.controller,
+            m.loop,
+            _siso_cell(m.nominal),
+            _multiloop_cell(m.nominal),
+            MISSING if m.worst_corner is None else m.worst_corner.model,
+            _siso_cell(m.worst_corner),
+            _multiloop_cell(m.worst_corner),
+            f"{_overstated_cell(m.nominal)} / {_overstated_cell(m.worst_corner)}",
+        ]
         for m in found.margins
-    ]  # fmt: skip
-    return [text + "\n", _table(MULTILOOP_HEADER, rows), ""]
+    ]
+    return [text + "\n", markdown_table(MULTILOOP_HEADER, rows), ""]
 
 
 def margins_section(r: VerificationResults, findings: Findings) -> list[str]:
@@ -1091,7 +1309,7 @@ def margins_section(r: VerificationResults, findings: Findings) -> list[str]:
         MARGINS_TEXT + "\n",
         *_phase_loss_parts(findings),
         *multiloop_parts(findings.multiloop),
-        _table(MARGIN_HEADER, rows),
+        markdown_table(MARGIN_HEADER, rows),
         "\n![closed-loop eigenvalues](fig_eigenvalues.png)\n",
     ]
 
@@ -1099,15 +1317,22 @@ def margins_section(r: VerificationResults, findings: Findings) -> list[str]:
 def sdp_section(r: VerificationResults, findings: Findings) -> list[str]:
     """Section 6: the SDPs by kind and the time of each stage."""
     rows = [
-        [g.name, g.count, f"{g.solve_time_s:.2f}", f"{g.wall_time_s:.2f}", g.passed,
-         f"{g.worst_passing:.2e}", ", ".join(g.statuses)]
+        [
+            g.name,
+            g.count,
+            f"{g.solve_time_s:.2f}",
+            f"{g.wall_time_s:.2f}",
+            g.passed,
+            f"{g.worst_passing:.2e}",
+            ", ".join(g.statuses),
+        ]
         for g in findings.sdp_groups
-    ]  # fmt: skip
+    ]
     return [
         "## 6. SDP log and timing\n",
-        _table(SDP_HEADER, rows),
+        markdown_table(SDP_HEADER, rows),
         "\n" + SDP_TEXT + "\n",
-        _table(["stage", "wall time (s)"], [[k, f"{v:.1f}"] for k, v in r.timings.items()]),
+        markdown_table(["stage", "wall time (s)"], [[k, f"{v:.1f}"] for k, v in r.timings.items()]),
     ]
 
 
@@ -1139,8 +1364,17 @@ def render_markdown(results: VerificationResults) -> str:
 
 
 # -- sdp_log.csv and results.json -----------------------------------------------------------------
-SDP_LOG_COLUMNS = ["group", "name", "solver", "status", "solve_time_s", "wall_time_s",
-                   "objective", "recheck", "n_constraints"]  # fmt: skip
+SDP_LOG_COLUMNS = [
+    "group",
+    "name",
+    "solver",
+    "status",
+    "solve_time_s",
+    "wall_time_s",
+    "objective",
+    "recheck",
+    "n_constraints",
+]
 
 
 def sdp_log_csv(results: VerificationResults) -> str:
@@ -1149,11 +1383,19 @@ def sdp_log_csv(results: VerificationResults) -> str:
     writer = csv.writer(buffer)
     writer.writerow(SDP_LOG_COLUMNS)
     for group, rec in results.sdp_records():
-        writer.writerow([
-            group, rec.name, rec.solver, rec.status, f"{rec.solve_time_s:.6f}",
-            f"{rec.wall_time_s:.6f}", f"{rec.objective:.9g}", f"{rec.recheck:.6e}",
-            rec.n_constraints,
-        ])  # fmt: skip
+        writer.writerow(
+            [
+                group,
+                rec.name,
+                rec.solver,
+                rec.status,
+                f"{rec.solve_time_s:.6f}",
+                f"{rec.wall_time_s:.6f}",
+                f"{rec.objective:.9g}",
+                f"{rec.recheck:.6e}",
+                rec.n_constraints,
+            ]
+        )
     return buffer.getvalue()
 
 

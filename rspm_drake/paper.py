@@ -34,9 +34,29 @@ TABLE_IV_ROWS = ("upper_bound", "lower_bound", "disturbance")
 RLPM_ERROR_BOUND_DEG = 0.6
 
 
+# How a claimed reduction is judged, by every report: it holds when the measured reduction
+# is at least this share of the claimed one ...
+REDUCTION_HOLDS_FROM = 0.8
+# ... and holds by a wider margin beyond this multiple of the claim plus this offset.
+REDUCTION_WIDER_FACTOR = 1.5
+REDUCTION_WIDER_OFFSET = 0.05
+
+
 @dataclass(frozen=True)
 class ReductionClaim:
-    """ "In ``row``, ``better``'s max ‖e‖ is ``fraction`` below ``worse``'s" (``source``)."""
+    """ "In ``row``, ``better``'s max ‖e‖ is ``fraction`` below ``worse``'s" (``source``).
+
+    The rule that judges it (:meth:`holds`, :meth:`holds_by_a_wider_margin`) is the one of
+    every report: ``rspm reproduce`` on the prototype runs, ``rspm verify`` on the
+    explicit-model and error-model runs. A measured reduction r (a fraction of ``worse``'s
+    max ‖e‖, like ``fraction``) supports the claim when r >= ``REDUCTION_HOLDS_FROM`` ×
+    ``fraction``: a tolerance relative to the claim, because the claim is itself relative.
+    A fixed slack of 7.5 percentage points would treat the paper's claims unequally: it
+    agrees with the relative rule for the abstract's 37.5 % (both ask for 30 %) but accepts
+    4.5 % for a claimed 12 % (not two fifths of it) and asks 34.5 % for a claimed 42 % (more
+    than four fifths). The paper's own Table IV numbers meet every claim under the relative
+    rule (e.g. 34.3 % for the abstract's 37.5 %).
+    """
 
     row: str  # scenario file of the Table IV row
     better: str  # controller kind
@@ -44,6 +64,21 @@ class ReductionClaim:
     fraction: float  # the claimed relative reduction of the max error norm
     text: str  # the claim in words
     source: str  # where the paper makes it
+
+    @property
+    def threshold(self) -> float:
+        """The smallest measured reduction (a fraction) under which the claim holds."""
+        return REDUCTION_HOLDS_FROM * self.fraction
+
+    def holds(self, measured: float) -> bool:
+        """Whether a measured reduction ``measured`` (1 - better's / worse's max ‖e‖)
+        supports the claim: at least :attr:`threshold`."""
+        return bool(measured >= self.threshold)
+
+    def holds_by_a_wider_margin(self, measured: float) -> bool:
+        """Whether ``measured`` exceeds the claim clearly: beyond
+        ``REDUCTION_WIDER_FACTOR`` × ``fraction`` + ``REDUCTION_WIDER_OFFSET``."""
+        return bool(measured > REDUCTION_WIDER_FACTOR * self.fraction + REDUCTION_WIDER_OFFSET)
 
 
 REDUCTION_CLAIMS = (

@@ -24,6 +24,8 @@ LAYERS = {
     "rspm_drake.errors": 0,
     "rspm_drake.io": 0,
     "rspm_drake.schema": 0,
+    "rspm_drake.tables": 0,
+    "rspm_drake.verdicts": 0,
     "rspm_drake.paper": 0,
     "rspm_drake.allocator": 0,
     "rspm_drake": 1,  # the package's front door re-exports the model

@@ -17,6 +17,7 @@ from rspm_drake.paper import (
     CASES_3_4_UNSTABLE_WITHOUT_OBSERVER,
     CONTROLLERS,
     REDUCTION_CLAIMS,
+    REDUCTION_HOLDS_FROM,
     RLPM_ERROR_BELOW_BOUND,
     RLPM_ERROR_BOUND_DEG,
     TABLE_IV,
@@ -97,7 +98,7 @@ def test_reduction_claims_measure_one_minus_the_ratio_of_the_records_max_errors(
         judged += 1
         measured = 1 - better.max_error_deg / worse.max_error_deg
         assert_allclose(finding.numbers["measured"], measured, rtol=1e-15)
-        holds = measured >= table_iv.REDUCTION_HOLDS_FROM * claim.fraction
+        holds = measured >= REDUCTION_HOLDS_FROM * claim.fraction
         assert (finding.verdict in (fd.HOLDS, fd.HOLDS_BY_A_WIDER_MARGIN)) == holds
         assert (finding.verdict == fd.DOES_NOT_HOLD) == (measured <= 0)
     assert judged == len(REDUCTION_CLAIMS)  # every pair was run, and stable
@@ -195,7 +196,7 @@ def test_combined_verdict_of_a_claim_judged_part_by_part(parts, expected):
 
 def test_a_finding_refuses_a_verdict_outside_the_vocabulary():
     with pytest.raises(ValueError, match=r"verdict = 'mostly'.*expected one of"):
-        fd.Finding("claim", "abstract", "mostly", "")
+        fd.ClaimFinding(claim="claim", source="abstract", verdict="mostly")
 
 
 def test_records_csv_holds_every_record_number_exactly(tracking_records, tmp_path):

@@ -435,11 +435,10 @@ def test_command_line_runs_a_scenario_and_refuses_to_overwrite(tmp_path, capsys)
 
 
 def test_reproduce_writes_the_report_from_its_runs(tmp_path):
-    from rspm_drake.paper import REDUCTION_CLAIMS
+    from rspm_drake.paper import REDUCTION_CLAIMS, REDUCTION_HOLDS_FROM
     from rspm_drake.reports.findings import DOES_NOT_HOLD, HOLDS, HOLDS_BY_A_WIDER_MARGIN
     from rspm_drake.reports.reproduction import main as reproduce_main
     from rspm_drake.reports.reproduction import reproduce
-    from rspm_drake.reports.table_iv import REDUCTION_HOLDS_FROM
 
     runs = [load_scenario(paper_scenario_path("disturbance"), n) for n in ("ctc", "smc", "pc")]
     report = reproduce(

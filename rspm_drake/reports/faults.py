@@ -18,11 +18,29 @@ import numpy as np
 
 from rspm_drake.control import safety
 from rspm_drake.io import check_writable, staged_directory, write_text_atomic
-from rspm_drake.reports.formatting import format_number, pyplot, save_png, write_records_csv
+from rspm_drake.reports.formatting import pyplot, save_png, write_records_csv
 from rspm_drake.simulation import faults as matrix_runs
+from rspm_drake.tables import MISSING, format_number, markdown_table
+from rspm_drake.verdicts import DOES_NOT_HOLD, HOLDS, HOLDS_IN_PART, Finding
 
 QUICK_TIMES_S = (0.3,)
 QUICK_AFTER_S = 0.6
+# The columns of the report's table of runs.
+RUNS_HEADER = (
+    "fault",
+    "model",
+    "injected at (s)",
+    "detected at (s)",
+    "delay (ms)",
+    "first cause",
+    "reaction",
+    "worst ROM excess (°)",
+    "peak torque (N·m)",
+    "time to rest (s)",
+    "max ‖e‖ (°)",
+    "max interaction (N·m)",
+    "passed",
+)
 
 
 def _run(case):
@@ -58,13 +76,27 @@ def run_matrix(cases, after_fault_s: float, jobs: int, progress: bool = True) ->
     return outcomes
 
 
-def findings(outcomes) -> list[str]:
-    """What the matrix shows, as sentences (computed before any prose is written)."""
+def _passing(of_kind) -> str:
+    """The verdict on "every run passes" over ``of_kind``."""
+    passed = sum(o.passed for o in of_kind)
+    if passed == len(of_kind):
+        return HOLDS
+    return HOLDS_IN_PART if passed else DOES_NOT_HOLD
+
+
+def findings(outcomes) -> list[Finding]:
+    """What the matrix shows (computed before any prose is written): whether every run
+    passed, then per fault kind whether its runs passed, then each run that failed; the
+    evidence of each is the report's sentence."""
     runs = [o for o in outcomes if o.fault != "none"]
     failed = [o for o in outcomes if not o.passed]
-    lines = [
-        f"{len(outcomes) - len(failed)} of {len(outcomes)} runs passed "
-        f"({len(runs)} with a fault, {len(outcomes) - len(runs)} without)."
+    found = [
+        Finding(
+            claim="every run of the matrix passes",
+            verdict=_passing(outcomes),
+            evidence=f"{len(outcomes) - len(failed)} of {len(outcomes)} runs passed "
+            f"({len(runs)} with a fault, {len(outcomes) - len(runs)} without).",
+        )
     ]
     for kind in dict.fromkeys(o.fault for o in runs):
         of_kind = [o for o in runs if o.fault == kind]
@@ -82,25 +114,40 @@ def findings(outcomes) -> list[str]:
         if rests:
             text += f"; at rest {format_number(max(rests), 3)} s after detection at most"
         text += f"; worst ROM excess {max(o.worst_rom_excess_deg for o in of_kind):+.2f}°"
-        lines.append(text + ".")
-    lines += [f"FAILED: {o.model} {o.fault} at {o.injected_s:g} s: {o.why}." for o in failed]
-    return lines
+        claim = (
+            f"every {kind} run passes: detected within the stated "
+            f"{1e3 * matrix_runs.STATED_DETECTION_S[kind]:.0f} ms or harmless, the limits kept"
+        )
+        found.append(Finding(claim=claim, verdict=_passing(of_kind), evidence=text + "."))
+    found += [
+        Finding(
+            claim=f"the {o.fault} run of the {o.model} model at {o.injected_s:g} s passes",
+            verdict=DOES_NOT_HOLD,
+            evidence=f"FAILED: {o.model} {o.fault} at {o.injected_s:g} s: {o.why}.",
+        )
+        for o in failed
+    ]
+    return found
 
 
 def report_text(outcomes, after_fault_s: float, wall_s: float) -> str:
     """The Markdown report."""
-    header = (
-        "| fault | model | injected at (s) | detected at (s) | delay (ms) | first cause | "
-        "reaction | worst ROM excess (°) | peak torque (N·m) | time to rest (s) | "
-        "max ‖e‖ (°) | max interaction (N·m) | passed |\n|" + "---|" * 13
-    )
     rows = [
-        f"| {o.fault} | {o.model} | {format_number(o.injected_s, 2)} | "
-        f"{format_number(o.detected_s, 3)} | {format_number(o.detection_delay_ms, 0)} | "
-        f"{o.first_cause or '—'} | {o.reaction} | {o.worst_rom_excess_deg:+.2f} | "
-        f"{o.peak_torque_nm:.2f} | {format_number(o.time_to_rest_s, 3)} | "
-        f"{o.max_error_deg:.2f} | {o.max_interaction_nm:.2f} | "
-        f"{'yes' if o.passed else '**no**: ' + o.why} |"
+        [
+            o.fault,
+            o.model,
+            format_number(o.injected_s, 2),
+            format_number(o.detected_s, 3),
+            format_number(o.detection_delay_ms, 0),
+            o.first_cause or MISSING,
+            o.reaction,
+            f"{o.worst_rom_excess_deg:+.2f}",
+            f"{o.peak_torque_nm:.2f}",
+            format_number(o.time_to_rest_s, 3),
+            f"{o.max_error_deg:.2f}",
+            f"{o.max_interaction_nm:.2f}",
+            "yes" if o.passed else "**no**: " + o.why,
+        ]
         for o in outcomes
     ]
     stated = ", ".join(
@@ -111,7 +158,7 @@ def report_text(outcomes, after_fault_s: float, wall_s: float) -> str:
         [
             "# Fault-injection matrix",
             "",
-            *[f"- {line}" for line in findings(outcomes)],
+            *[f"- {finding.evidence}" for finding in findings(outcomes)],
             "",
             "## Setup",
             "",
@@ -133,8 +180,7 @@ def report_text(outcomes, after_fault_s: float, wall_s: float) -> str:
             "",
             "## Runs",
             "",
-            header,
-            *rows,
+            markdown_table(RUNS_HEADER, rows),
             "",
             "![each fault's first run](faults.png)",
             "",
@@ -202,8 +248,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     outcomes = run_matrix(cases, after, args.jobs, progress=not args.no_progress)
     wall = time.perf_counter() - start
     out = write_matrix(args.out, outcomes, after, wall, args.overwrite)
-    for line in findings(outcomes):
-        print(line)
+    for finding in findings(outcomes):
+        print(finding.evidence)
     print(f"wrote {out / 'faults.md'} ({wall:.0f} s)")
     return 0 if all(o.passed for o in outcomes) else 1
 

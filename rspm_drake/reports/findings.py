@@ -1,18 +1,31 @@
 """A claim of the paper checked against the runs: the finding, its verdict and how it prints.
 
-A :class:`Finding` holds the claim, where the paper makes it, the numbers it was judged on,
-a verdict from the fixed vocabulary :data:`VERDICTS` (with an optional reason in words) and
-the evidence. A claim judged part by part (one Table IV row, one Table V model at a time)
-holds its parts as findings of their own; its verdict combines theirs (:func:`combined`).
-The report prints findings with :func:`claims_table`; ``summary.json`` stores them as
-:func:`finding_as_dict`.
+A :class:`ClaimFinding` is a :class:`rspm_drake.verdicts.Finding` (the claim, a verdict of
+the one vocabulary :data:`~rspm_drake.verdicts.VERDICTS`, the evidence) with where the paper
+makes the claim, the numbers it was judged on and an optional reason in words. A claim
+judged part by part (one Table IV row, one Table V model at a time) holds its parts as
+findings of their own; its verdict combines theirs (:func:`combined`). The report prints
+findings with :func:`claims_table`; ``summary.json`` stores them as :func:`finding_as_dict`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+
+from rspm_drake.tables import markdown_table
+from rspm_drake.verdicts import (
+    CANNOT_BE_CHECKED,
+    DOES_NOT_HOLD,
+    HOLDING,
+    HOLDS,
+    HOLDS_BY_A_WIDER_MARGIN,
+    HOLDS_IN_PART,
+    HOLDS_QUALITATIVELY,
+    NOT_RUN,
+    VERDICTS,
+    Finding,
+)
 
 __all__ = [
     "CANNOT_BE_CHECKED",
@@ -23,7 +36,7 @@ __all__ = [
     "HOLDS_QUALITATIVELY",
     "NOT_RUN",
     "VERDICTS",
-    "Finding",
+    "ClaimFinding",
     "by_parts",
     "claims_table",
     "combined",
@@ -31,67 +44,36 @@ __all__ = [
     "verdict_text",
 ]
 
-# The verdicts a finding may reach, from the claim holding beyond what is claimed to it not
-# being checked at all.
-HOLDS_BY_A_WIDER_MARGIN = "holds, by a wider margin"
-HOLDS = "holds"
-HOLDS_QUALITATIVELY = "holds only qualitatively"
-HOLDS_IN_PART = "holds in part"
-DOES_NOT_HOLD = "does not hold"
-CANNOT_BE_CHECKED = "cannot be checked"
-NOT_RUN = "not run"
-VERDICTS = (
-    HOLDS_BY_A_WIDER_MARGIN,
-    HOLDS,
-    HOLDS_QUALITATIVELY,
-    HOLDS_IN_PART,
-    DOES_NOT_HOLD,
-    CANNOT_BE_CHECKED,
-    NOT_RUN,
-)
-# Verdicts under which the claim holds, at least in some form.
-_HOLDING = (HOLDS_BY_A_WIDER_MARGIN, HOLDS, HOLDS_QUALITATIVELY, HOLDS_IN_PART)
+# The header of the report's table of claims.
+CLAIMS_HEADER = ("claim", "where", "verdict", "evidence (this reproduction)")
 
 
-@dataclass(frozen=True)
-class Finding:
+@dataclass(frozen=True, kw_only=True)
+class ClaimFinding(Finding):
     """One claim of the paper (or one part of it) checked against the runs.
 
     Attributes
     ----------
-    claim : str
-        The claim in words (for a part: the whole claim's words).
+    claim, verdict, evidence : str
+        Those of :class:`~rspm_drake.verdicts.Finding` (for a part: the whole claim's
+        words; the evidence: what the runs show, in words with the numbers).
     source : str
         Where the paper makes it ("abstract", "Section 8.2, Fig. 22").
-    verdict : str
-        One of :data:`VERDICTS`.
-    evidence : str
-        What the runs show, in words with the numbers.
     numbers : Mapping[str, float]
         The numbers the verdict was reached on, by name (units in the names).
     reason : str
         Why the verdict is what it is, when the vocabulary word alone does not say.
     part : str
         What this part of a claim covers (a Table IV row, a model); "" for a whole claim.
-    parts : tuple[Finding, ...]
+    parts : tuple[ClaimFinding, ...]
         The parts of a claim judged part by part; empty otherwise.
     """
 
-    claim: str
     source: str
-    verdict: str
-    evidence: str
     numbers: Mapping[str, float] = field(default_factory=dict)
     reason: str = ""
     part: str = ""
-    parts: tuple[Finding, ...] = ()
-
-    def __post_init__(self):
-        if self.verdict not in VERDICTS:
-            raise ValueError(
-                f"verdict = {self.verdict!r} of the claim {self.claim!r} is not valid; "
-                f"expected one of {list(VERDICTS)}"
-            )
+    parts: tuple[ClaimFinding, ...] = ()
 
 
 def combined(verdicts: Sequence[str]) -> str:
@@ -105,42 +87,50 @@ def combined(verdicts: Sequence[str]) -> str:
         return NOT_RUN
     if len(set(verdicts)) == 1:
         return verdicts[0]
-    if any(v in _HOLDING for v in verdicts):
+    if any(v in HOLDING for v in verdicts):
         return HOLDS_IN_PART
     if DOES_NOT_HOLD in verdicts:
         return DOES_NOT_HOLD
     return CANNOT_BE_CHECKED
 
 
-def by_parts(claim: str, source: str, parts: Sequence[Finding], evidence: str = "") -> Finding:
+def by_parts(
+    claim: str, source: str, parts: Sequence[ClaimFinding], evidence: str = ""
+) -> ClaimFinding:
     """A claim judged part by part: its verdict combines the parts'; the evidence, unless
     given, lists each part's as "part: evidence"."""
     if not evidence:
         evidence = "; ".join(f"{p.part}: {p.evidence}" for p in parts if p.evidence)
     verdict = combined([p.verdict for p in parts])
-    return Finding(claim, source, verdict, evidence, parts=tuple(parts))
+    return ClaimFinding(
+        claim=claim, source=source, verdict=verdict, evidence=evidence, parts=tuple(parts)
+    )
 
 
-def verdict_text(finding: Finding) -> str:
+def verdict_text(finding: ClaimFinding) -> str:
     """The verdict as the report prints it: the word and its reason, or those of each part."""
     if finding.parts:
         return "; ".join(f"{p.part}: {verdict_text(p)}" for p in finding.parts)
     return f"{finding.verdict}: {finding.reason}" if finding.reason else finding.verdict
 
 
-def claims_table(findings: Sequence[Finding]) -> str:
+def claims_table(findings: Sequence[ClaimFinding]) -> str:
     """The report's table of the paper's claims, one row per finding (Markdown)."""
-    rows = [f"| {f.claim} | {f.source} | **{verdict_text(f)}** | {f.evidence} |" for f in findings]
-    return (
-        "| claim | where | verdict | evidence (this reproduction) |\n"
-        "|---|---|---|---|\n" + "\n".join(rows) + "\n"
-    )
+    rows = [(f.claim, f.source, f"**{verdict_text(f)}**", f.evidence) for f in findings]
+    return markdown_table(CLAIMS_HEADER, rows) + "\n"
 
 
-def finding_as_dict(finding: Finding) -> dict:
-    """A JSON-ready finding: its fields, and the verdict as printed (``verdict_text``)."""
-    data = dataclasses.asdict(finding)
-    data["numbers"] = dict(finding.numbers)
-    data["parts"] = [finding_as_dict(p) for p in finding.parts]
-    data["verdict_text"] = verdict_text(finding)
-    return data
+def finding_as_dict(finding: ClaimFinding) -> dict:
+    """A JSON-ready finding: its fields (the claim's first, as the table reads), and the
+    verdict as printed (``verdict_text``)."""
+    return {
+        "claim": finding.claim,
+        "source": finding.source,
+        "verdict": finding.verdict,
+        "evidence": finding.evidence,
+        "numbers": dict(finding.numbers),
+        "reason": finding.reason,
+        "part": finding.part,
+        "parts": [finding_as_dict(p) for p in finding.parts],
+        "verdict_text": verdict_text(finding),
+    }

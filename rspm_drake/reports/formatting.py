@@ -1,6 +1,8 @@
-"""What the reproduction's tables and figures share: number formatting, CSV, matplotlib.
+"""What the reproduction's files share: CSV tables and matplotlib figures.
 
-Plain helpers with public names, so that the Table IV and Table V modules use one copy.
+Plain helpers with public names, so that every report module uses one copy. Numbers and
+Markdown tables are printed by the foundation's :mod:`rspm_drake.tables`, which the
+analysis reports use too.
 """
 
 from __future__ import annotations
@@ -11,14 +13,10 @@ import io
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
 from rspm_drake.io import save_figure, write_text_atomic
 
 __all__ = [
     "csv_row",
-    "format_number",
-    "format_percent",
     "legend",
     "pyplot",
     "save_png",
@@ -27,21 +25,6 @@ __all__ = [
 
 # Figures of the report are saved at this resolution (dots per inch).
 FIGURE_DPI = 110
-
-
-# -- numbers --------------------------------------------------------------------------------
-def format_number(value, digits: int = 3) -> str:
-    """``value`` with ``digits`` decimals; "—" when it is missing (None) or not finite."""
-    if value is None:
-        return "—"
-    if isinstance(value, float) and not np.isfinite(value):
-        return "—"
-    return f"{value:.{digits}f}"
-
-
-def format_percent(value) -> str:
-    """A signed fraction as a whole percentage ("+12 %"); "—" when it is missing."""
-    return "—" if value is None else f"{100 * value:+.0f} %"
 
 
 # -- CSV ------------------------------------------------------------------------------------

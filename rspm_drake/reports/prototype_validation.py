@@ -43,6 +43,7 @@ from rspm_drake.simulation.prototype_validation import (
     run_validation,
     speed_run_from_arguments,
 )
+from rspm_drake.tables import MISSING, markdown_table
 
 __all__ = [
     "FOOT",  # the foot of the validation runs, read by the animations
@@ -56,6 +57,55 @@ __all__ = [
 ]
 
 OUTPUT_FILES = ("validation.md", "convergence.csv", "static.csv", "validation.png")
+# The columns of each table of the report.
+STATIC_HEADER = (
+    "robot",
+    "poses",
+    "box",
+    "max rel. err. J_σᵀH",
+    "J_σᵀC ẋ",
+    "J_σᵀG",
+    "target 1e-8",
+)
+CONVERGENCE_HEADER = (
+    "time step (ms)",
+    "max Δx (deg)",
+    "order",
+    "max loop error (µm)",
+    "order",
+    "max abs(E-E0-W) (mJ)",
+    "max abs(W) (mJ)",
+    "wall (s)",
+    "steps/s",
+)
+MUJOCO_HEADER = (
+    "integrator",
+    "law",
+    "time step (ms)",
+    "max Δx (deg)",
+    "order",
+    "Δ prototype (deg)",
+    "max loop gap (µm)",
+    "order",
+    "max abs(E-E0-W) (mJ)",
+    "wall (s)",
+    "steps/s",
+)
+SPEED_HEADER = (
+    "allocator",
+    "controller",
+    "plant",
+    "plant step (ms)",
+    "repeats",
+    "median wall (s)",
+    "median CPU (s)",
+    "real-time factor (wall)",
+    "(CPU)",
+    "target ≥ 4x",
+    "plant alone (CPU µs/step)",
+    "plant share of CPU",
+    "max tracking error (deg)",
+)
 
 
 # -- report ----------------------------------------------------------------------------------------
@@ -74,19 +124,23 @@ def format_report(findings: ValidationFindings) -> str:
 
 
 def _static_section(findings: ValidationFindings) -> list[str]:
-    lines = [
+    rows = [
+        [
+            "with foot" if row["payload"] else "nominal",
+            row["poses"],
+            f"±{row['box_deg']:g}°",
+            f"{row['mass_matrix']:.2e}",
+            f"{row['coriolis']:.2e}",
+            f"{row['gravity']:.2e}",
+            _verdict(check),
+        ]
+        for row, check in zip(findings.static_rows, findings.static_checks, strict=True)
+    ]
+    return [
         "## 1. Static: NOC projection of the prototype's tree vs Eq. (35)",
         "",
-        "| robot | poses | box | max rel. err. J_σᵀH | J_σᵀC ẋ | J_σᵀG | target 1e-8 |",
-        "|---|---|---|---|---|---|---|",
+        markdown_table(STATIC_HEADER, rows),
     ]
-    for row, check in zip(findings.static_rows, findings.static_checks, strict=True):
-        lines.append(
-            f"| {'with foot' if row['payload'] else 'nominal'} | {row['poses']} | "
-            f"±{row['box_deg']:g}° | {row['mass_matrix']:.2e} | {row['coriolis']:.2e} | "
-            f"{row['gravity']:.2e} | {_verdict(check)} |"
-        )
-    return lines
 
 
 def _dynamic_section(findings: ValidationFindings) -> list[str]:
@@ -103,15 +157,19 @@ def _dynamic_section(findings: ValidationFindings) -> list[str]:
         f"{ref['peak_orientation_deg']}°). Order = observed "
         "convergence order against the next coarser step.",
         "",
-        "| time step (ms) | max Δx (deg) | order | max loop error (µm) | order | "
-        "max abs(E-E0-W) (mJ) | max abs(W) (mJ) | wall (s) | steps/s |",
-        "|---|---|---|---|---|---|---|---|---|",
     ]
-    lines += [_convergence_line(row) for row in findings.dynamic.rows]
-    lines.append(
-        f"| explicit (RK5) | — | — | — | — | {ref['energy_residual_mJ']:.2e} | "
-        f"{ref['max_work_mJ']:.1f} | {ref['wall_s']:.2f} | — |"
+    rows = [_convergence_cells(row) for row in findings.dynamic.rows]
+    rows.append(
+        [
+            "explicit (RK5)",
+            *[MISSING] * 4,
+            f"{ref['energy_residual_mJ']:.2e}",
+            f"{ref['max_work_mJ']:.1f}",
+            f"{ref['wall_s']:.2f}",
+            MISSING,
+        ]
     )
+    lines.append(markdown_table(CONVERGENCE_HEADER, rows))
     lines += _half_step_paragraph(findings)
     lines += _foot_paragraph(findings.foot_row)
     lines += [
@@ -123,13 +181,18 @@ def _dynamic_section(findings: ValidationFindings) -> list[str]:
     return lines
 
 
-def _convergence_line(row: dict) -> str:
-    return (
-        f"| {row['time_step_ms']:g} | {row['max_orientation_difference_deg']:.3e} | "
-        f"{row['order']:.2f} | {row['max_loop_error_um']:.3f} | "
-        f"{row['loop_error_order']:.2f} | {row['energy_residual_mJ']:.3f} | "
-        f"{row['max_work_mJ']:.1f} | {row['wall_s']:.2f} | {row['steps_per_s']:.0f} |"
-    )
+def _convergence_cells(row: dict) -> list[str]:
+    return [
+        f"{row['time_step_ms']:g}",
+        f"{row['max_orientation_difference_deg']:.3e}",
+        f"{row['order']:.2f}",
+        f"{row['max_loop_error_um']:.3f}",
+        f"{row['loop_error_order']:.2f}",
+        f"{row['energy_residual_mJ']:.3f}",
+        f"{row['max_work_mJ']:.1f}",
+        f"{row['wall_s']:.2f}",
+        f"{row['steps_per_s']:.0f}",
+    ]
 
 
 def _half_step_paragraph(findings: ValidationFindings) -> list[str]:
@@ -172,11 +235,8 @@ def _mujoco_section(findings: ValidationFindings) -> list[str]:
         "prototype does. Δx and the loop gap against the explicit run; Δ prototype against "
         "the prototype's run at the same step; orders against the next coarser step.",
         "",
-        "| integrator | law | time step (ms) | max Δx (deg) | order | Δ prototype (deg) | "
-        "max loop gap (µm) | order | max abs(E-E0-W) (mJ) | wall (s) | steps/s |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        markdown_table(MUJOCO_HEADER, [_mujoco_cells(row) for row in mujoco.rows]),
     ]
-    lines += [_mujoco_line(row) for row in mujoco.rows]
     missed = findings.missed_mujoco_claims
     if findings.mujoco_checks:
         verdict = "all met" if not missed else f"**missed**: {'; '.join(missed)}"
@@ -204,36 +264,47 @@ def _mujoco_section(findings: ValidationFindings) -> list[str]:
     return lines
 
 
-def _mujoco_line(row: dict) -> str:
-    return (
-        f"| {row['integrator']} | {row['law']} | {row['time_step_ms']:g} | "
-        f"{row['max_orientation_difference_deg']:.3e} | {row['order']:.2f} | "
-        f"{row['max_difference_to_prototype_deg']:.3e} | {row['max_loop_error_um']:.2e} | "
-        f"{row['loop_error_order']:.2f} | {row['energy_residual_mJ']:.2e} | "
-        f"{row['wall_s']:.2f} | {row['steps_per_s']:.0f} |"
-    )
+def _mujoco_cells(row: dict) -> list[str]:
+    return [
+        row["integrator"],
+        row["law"],
+        f"{row['time_step_ms']:g}",
+        f"{row['max_orientation_difference_deg']:.3e}",
+        f"{row['order']:.2f}",
+        f"{row['max_difference_to_prototype_deg']:.3e}",
+        f"{row['max_loop_error_um']:.2e}",
+        f"{row['loop_error_order']:.2f}",
+        f"{row['energy_residual_mJ']:.2e}",
+        f"{row['wall_s']:.2f}",
+        f"{row['steps_per_s']:.0f}",
+    ]
 
 
 def _speed_section(findings: ValidationFindings) -> list[str]:
+    rows = [
+        [
+            run["allocator"],
+            run["controller"],
+            run.get("plant", "prototype"),
+            f"{run['time_step_ms']:g}",
+            run["repeats"],
+            f"{run['median_wall_s']:.2f}",
+            f"{run['median_cpu_s']:.2f}",
+            f"{run['realtime_factor']:.2f}x",
+            f"{run['realtime_factor_cpu']:.2f}x",
+            _verdict(check),
+            f"{run['plant_alone_us_per_step']:.0f}",
+            f"{run['plant_alone_share']:.0%}",
+            f"{run['max_tracking_error_deg']:.3f}",
+        ]
+        for run, check in zip(findings.realtime, findings.realtime_checks, strict=True)
+    ]
     lines = [
         "",
         "## 4. Speed: 12 s closed loop, 1 kHz Python controller in the loop",
         "",
-        "| allocator | controller | plant | plant step (ms) | repeats | median wall (s) | "
-        "median CPU (s) | "
-        "real-time factor (wall) | (CPU) | target ≥ 4x | plant alone (CPU µs/step) | "
-        "plant share of CPU | max tracking error (deg) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        markdown_table(SPEED_HEADER, rows),
     ]
-    for run, check in zip(findings.realtime, findings.realtime_checks, strict=True):
-        lines.append(
-            f"| {run['allocator']} | {run['controller']} | {run.get('plant', 'prototype')} | "
-            f"{run['time_step_ms']:g} | "
-            f"{run['repeats']} | {run['median_wall_s']:.2f} | {run['median_cpu_s']:.2f} | "
-            f"{run['realtime_factor']:.2f}x | {run['realtime_factor_cpu']:.2f}x | "
-            f"{_verdict(check)} | {run['plant_alone_us_per_step']:.0f} | "
-            f"{run['plant_alone_share']:.0%} | {run['max_tracking_error_deg']:.3f} |"
-        )
     lines += [
         "",
         "The closed loop tracks the plantar/dorsiflexion of scenarios.md with a 1 kHz Python "

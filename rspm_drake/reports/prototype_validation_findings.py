@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from rspm_drake.simulation.prototype_validation import DynamicValidation, MujocoValidation
+from rspm_drake.verdicts import DOES_NOT_HOLD, HOLDS, Finding
 
 # What the prototype has to achieve.
 TARGET_STATIC_RELATIVE = 1e-8
@@ -21,14 +22,23 @@ TARGET_LOOP_ERROR_M = 10e-6
 TARGET_REALTIME_FACTOR = 4.0
 
 
-@dataclass(frozen=True)
-class TargetCheck:
-    """One target of the validation: the number measured, the target and the verdict."""
+@dataclass(frozen=True, kw_only=True)
+class TargetCheck(Finding):
+    """One target of the validation: what is checked, with its unit (``claim``), the number
+    measured, the target and the verdict ("holds": the target is met)."""
 
-    claim: str  # what is checked, with its unit
     measured: float
     target: float
-    met: bool
+
+    @property
+    def met(self) -> bool:
+        """Whether the target is met."""
+        return self.verdict == HOLDS
+
+
+def _check(claim: str, measured: float, target: float, met: bool) -> TargetCheck:
+    verdict = HOLDS if met else DOES_NOT_HOLD
+    return TargetCheck(claim=claim, verdict=verdict, measured=measured, target=target)
 
 
 @dataclass(frozen=True)
@@ -59,7 +69,7 @@ class ValidationFindings:
 
 
 def _below(claim: str, measured: float, target: float) -> TargetCheck:
-    return TargetCheck(claim, measured, target, measured < target)
+    return _check(claim, measured, target, measured < target)
 
 
 def validation_findings(
@@ -95,7 +105,7 @@ def validation_findings(
             ),
         )
     realtime_checks = tuple(
-        TargetCheck(
+        _check(
             "real-time factor (wall)",
             run["realtime_factor"],
             TARGET_REALTIME_FACTOR,
@@ -104,16 +114,16 @@ def validation_findings(
         for run in realtime
     )
     return ValidationFindings(
-        tuple(static_rows),
-        static_checks,
-        dynamic,
-        half,
-        half_checks,
-        foot_row,
-        tuple(realtime),
-        realtime_checks,
-        mujoco,
-        _mujoco_checks(mujoco),
+        static_rows=tuple(static_rows),
+        static_checks=static_checks,
+        dynamic=dynamic,
+        half_step_row=half,
+        half_step_checks=half_checks,
+        foot_row=foot_row,
+        realtime=tuple(realtime),
+        realtime_checks=realtime_checks,
+        mujoco=mujoco,
+        mujoco_checks=_mujoco_checks(mujoco),
     )
 
 

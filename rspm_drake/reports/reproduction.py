@@ -41,7 +41,7 @@ import numpy as np
 from rspm_drake.analysis import verification
 from rspm_drake.io import check_writable, write_text_atomic
 from rspm_drake.paper import TABLE_IV_ROWS
-from rspm_drake.reports.findings import Finding, claims_table, finding_as_dict
+from rspm_drake.reports.findings import ClaimFinding, claims_table, finding_as_dict
 from rspm_drake.reports.formatting import write_records_csv
 from rspm_drake.reports.runs import DEFAULT_WORKERS, all_runs, load_results, run_all
 from rspm_drake.reports.table_iv import (
@@ -83,7 +83,7 @@ class Section:
     lines: tuple[str, ...]  # the section's Markdown, joined with newlines by the report
     figures: tuple[str, ...] = ()  # file names of its figures, in report order
     records: tuple = ()  # the records of its runs (``table_iv`` / ``table_v``)
-    findings: tuple[Finding, ...] = ()  # the paper's claims, checked
+    findings: tuple[ClaimFinding, ...] = ()  # the paper's claims, checked
 
 
 EMPTY_SECTION = Section(())

@@ -3,7 +3,7 @@
 :func:`table_records` turns the tracking runs into one :class:`TableIvRecord` each (the
 rows of ``table_iv.csv``, with the paper's numbers beside them where Table IV has them);
 :func:`claims` judges the paper's Table IV claims from those records and returns one
-:class:`~rspm_drake.reports.findings.Finding` each; :func:`markdown_table` prints the
+:class:`~rspm_drake.reports.findings.ClaimFinding` each; :func:`markdown_table` prints the
 records. The discussion is in ``table_iv_discussion``, the figures in ``table_iv_figures``,
 and ``rspm reproduce`` (``reproduction``) runs everything and writes the report.
 """
@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rspm_drake import tables
 from rspm_drake.paper import (
     CONTROLLERS,
     IDEAL_SAME_LEVEL,
@@ -26,7 +27,10 @@ from rspm_drake.paper import (
     TDE_TORQUE_OSCILLATES_WITH_NOISE,
     ReductionClaim,
 )
-from rspm_drake.reports.findings import (
+from rspm_drake.reports.findings import ClaimFinding, by_parts
+from rspm_drake.reports.measures import TRANSIENT_S, max_error_after
+from rspm_drake.tables import format_number, format_percent
+from rspm_drake.verdicts import (
     CANNOT_BE_CHECKED,
     DOES_NOT_HOLD,
     HOLDS,
@@ -34,11 +38,7 @@ from rspm_drake.reports.findings import (
     HOLDS_IN_PART,
     HOLDS_QUALITATIVELY,
     NOT_RUN,
-    Finding,
-    by_parts,
 )
-from rspm_drake.reports.formatting import format_number, format_percent
-from rspm_drake.reports.measures import TRANSIENT_S, max_error_after
 
 ROW_TITLES = {
     "ideal": "ideal conditions (baseline)",
@@ -65,12 +65,7 @@ OTHER_ROWS = (
     "lower_bound_no_noise",
 )
 
-# How the claims are judged. A claimed reduction "holds" when the measured one is at least
-# this fraction of it ...
-REDUCTION_HOLDS_FROM = 0.8
-# ... and "holds, by a wider margin" beyond (claimed x this + REDUCTION_WIDER_OFFSET).
-REDUCTION_WIDER_FACTOR = 1.5
-REDUCTION_WIDER_OFFSET = 0.05
+# How the claims are judged (a claimed reduction: by its own rule, ``ReductionClaim.holds``).
 # The TDE torque is "very oscillatory" when its total variation exceeds the other laws' by
 # this factor, and the noise's doing when it exceeds its own without noise by the next one.
 TDE_OSCILLATORY_FACTOR = 5.0
@@ -162,48 +157,75 @@ def _stable_text(record: TableIvRecord) -> str:
     return "yes" if record.stable else f"**no** (t = {record.end_time_s:.2f} s)"
 
 
-def _paper_row(r: TableIvRecord) -> str:
-    return (
-        f"| {format_number(r.max_error_deg)} | {format_number(r.paper_max_error_deg)} | "
-        f"{format_percent(r.max_error_rel_diff)} | {format_number(r.mean_error_deg)} | "
-        f"{format_number(r.paper_mean_error_deg)} | {format_percent(r.mean_error_rel_diff)} | "
-        f"{format_number(r.peak_torque_nm, 2)} | "
-        f"{format_number(r.torque_variation_nm_per_s, 1)} | {_stable_text(r)} |"
-    )
+# The columns of the two tables: beside the paper's numbers, and with the error's details.
+PAPER_HEADER = (
+    "scenario",
+    "controller",
+    "max ‖e‖ ° (sim)",
+    "max ‖e‖ ° (paper)",
+    "diff",
+    "mean ‖e‖ ° (sim)",
+    "mean ‖e‖ ° (paper)",
+    "diff",
+    "peak τ N·m",
+    "TV N·m/s",
+    "stable",
+)
+DETAIL_HEADER = (
+    "scenario",
+    "controller",
+    "max ‖e‖ °",
+    "at t s",
+    "max ‖e‖ ° after 2 s",
+    "mean ‖e‖ °",
+    "RMS ‖e‖ °",
+    "peak τ N·m",
+    "TV N·m/s",
+    "stable",
+)
 
 
-def _detail_row(r: TableIvRecord) -> str:
-    return (
-        f"| {format_number(r.max_error_deg, 4)} | {format_number(r.time_of_max_error_s, 2)} | "
-        f"{format_number(r.max_error_after_2s_deg, 4)} | {format_number(r.mean_error_deg, 4)} | "
-        f"{format_number(r.rms_error_deg, 4)} | {format_number(r.peak_torque_nm, 2)} | "
-        f"{format_number(r.torque_variation_nm_per_s, 1)} | {_stable_text(r)} |"
-    )
+def _paper_cells(r: TableIvRecord) -> list[str]:
+    return [
+        format_number(r.max_error_deg),
+        format_number(r.paper_max_error_deg),
+        format_percent(r.max_error_rel_diff),
+        format_number(r.mean_error_deg),
+        format_number(r.paper_mean_error_deg),
+        format_percent(r.mean_error_rel_diff),
+        format_number(r.peak_torque_nm, 2),
+        format_number(r.torque_variation_nm_per_s, 1),
+        _stable_text(r),
+    ]
+
+
+def _detail_cells(r: TableIvRecord) -> list[str]:
+    return [
+        format_number(r.max_error_deg, 4),
+        format_number(r.time_of_max_error_s, 2),
+        format_number(r.max_error_after_2s_deg, 4),
+        format_number(r.mean_error_deg, 4),
+        format_number(r.rms_error_deg, 4),
+        format_number(r.peak_torque_nm, 2),
+        format_number(r.torque_variation_nm_per_s, 1),
+        _stable_text(r),
+    ]
 
 
 def markdown_table(records: Sequence[TableIvRecord], rows: Sequence[str], with_paper: bool) -> str:
     """The records of ``rows`` as a Markdown table: beside the paper's numbers
     (``with_paper``) or with the error's details (time of the max, RMS, max after 2 s)."""
-    if with_paper:
-        header = (
-            "| scenario | controller | max ‖e‖ ° (sim) | max ‖e‖ ° (paper) | diff | "
-            "mean ‖e‖ ° (sim) | mean ‖e‖ ° (paper) | diff | peak τ N·m | TV N·m/s | stable |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|\n"
-        )
-    else:
-        header = (
-            "| scenario | controller | max ‖e‖ ° | at t s | max ‖e‖ ° after 2 s | mean ‖e‖ ° | "
-            "RMS ‖e‖ ° | peak τ N·m | TV N·m/s | stable |\n"
-            "|---|---|---|---|---|---|---|---|---|---|\n"
-        )
+    cells = _paper_cells if with_paper else _detail_cells
     lines = [
-        f"| {ROW_TITLES.get(r.scenario, r.scenario)} | "
-        f"{CONTROLLER_TITLES.get(r.controller, r.controller)} "
-        + (_paper_row(r) if with_paper else _detail_row(r))
+        [
+            ROW_TITLES.get(r.scenario, r.scenario),
+            CONTROLLER_TITLES.get(r.controller, r.controller),
+            *cells(r),
+        ]
         for r in records
         if r.scenario in rows
     ]
-    return header + "\n".join(lines) + "\n"
+    return tables.markdown_table(PAPER_HEADER if with_paper else DETAIL_HEADER, lines) + "\n"
 
 
 # -- the claims -----------------------------------------------------------------------------
@@ -223,18 +245,19 @@ def _mean_error(index: Mapping, row: str, name: str) -> float | None:
     return record.mean_error_deg
 
 
-def reduction_verdict(measured: float, claimed: float) -> tuple[str, str]:
-    """(verdict, reason) on a claimed relative reduction ``claimed`` measured as
-    ``measured``."""
-    if measured >= REDUCTION_HOLDS_FROM * claimed:
-        wider = measured > REDUCTION_WIDER_FACTOR * claimed + REDUCTION_WIDER_OFFSET
+def reduction_verdict(measured: float, claim: ReductionClaim) -> tuple[str, str]:
+    """(verdict, reason) on ``claim`` with the reduction ``measured``, by the claim's rule
+    (``ReductionClaim.holds``); a reduction smaller than that, but a reduction, holds only
+    qualitatively."""
+    if claim.holds(measured):
+        wider = claim.holds_by_a_wider_margin(measured)
         return (HOLDS_BY_A_WIDER_MARGIN if wider else HOLDS), ""
     if measured > 0:
         return HOLDS_QUALITATIVELY, "a smaller reduction"
     return DOES_NOT_HOLD, ""
 
 
-def reduction_finding(index: Mapping, claim: ReductionClaim) -> Finding:
+def reduction_finding(index: Mapping, claim: ReductionClaim) -> ClaimFinding:
     """A claimed reduction of the max error norm, judged from the records.
 
     Parameters
@@ -246,7 +269,7 @@ def reduction_finding(index: Mapping, claim: ReductionClaim) -> Finding:
 
     Returns
     -------
-    Finding
+    ClaimFinding
         ``numbers["measured"]`` = 1 − max‖e‖(better) / max‖e‖(worse) when both runs are
         stable ("cannot be checked" otherwise, "not run" without them), beside the claimed
         fraction and the one Table IV's own numbers give (``"table_iv"``).
@@ -262,7 +285,7 @@ def reduction_finding(index: Mapping, claim: ReductionClaim) -> Finding:
         verdict, reason, change = CANNOT_BE_CHECKED, "a run was unstable", "not comparable"
     else:
         measured = 1 - a / b
-        verdict, reason = reduction_verdict(measured, claim.fraction)
+        verdict, reason = reduction_verdict(measured, claim)
         change = f"{100 * abs(measured):.1f} % {'less' if measured >= 0 else 'more'}"
         numbers |= {"measured": measured, "better_max_error_deg": a, "worse_max_error_deg": b}
     evidence = (
@@ -270,10 +293,17 @@ def reduction_finding(index: Mapping, claim: ReductionClaim) -> Finding:
         f"{CONTROLLER_TITLES[claim.worse]} {format_number(b)}° max ‖e‖: {change} (claimed "
         f"{100 * claim.fraction:.1f} % less; the paper's Table IV gives {100 * table_value:.1f} %)"
     )
-    return Finding(claim.text, claim.source, verdict, evidence, numbers, reason)
+    return ClaimFinding(
+        claim=claim.text,
+        source=claim.source,
+        verdict=verdict,
+        evidence=evidence,
+        numbers=numbers,
+        reason=reason,
+    )
 
 
-def pc_lowest_finding(index: Mapping) -> Finding:
+def pc_lowest_finding(index: Mapping) -> ClaimFinding:
     """The PC has the lowest max and mean error in every Table IV row (bold in Table IV)."""
     lines, numbers, rows_complete, pc_lowest = [], {}, 0, 0
     for row in TABLE_IV_ROWS:
@@ -305,10 +335,17 @@ def pc_lowest_finding(index: Mapping) -> Finding:
         verdict = HOLDS
     numbers |= {"rows_checked": rows_complete, "rows_where_pc_lowest": pc_lowest}
     claim = PC_LOWEST_ERROR
-    return Finding(claim.text, claim.source, verdict, "; ".join(lines), numbers, reason)
+    return ClaimFinding(
+        claim=claim.text,
+        source=claim.source,
+        verdict=verdict,
+        evidence="; ".join(lines),
+        numbers=numbers,
+        reason=reason,
+    )
 
 
-def _tde_row_finding(index: Mapping, row: str) -> Finding | None:
+def _tde_row_finding(index: Mapping, row: str) -> ClaimFinding | None:
     """The TDE torque claim in one uncertainty row; None if a run of it is missing."""
     claim = TDE_TORQUE_OSCILLATES_WITH_NOISE
     tde, quiet = index.get((row, "smc_tde")), index.get((f"{row}_no_noise", "smc_tde"))
@@ -322,7 +359,13 @@ def _tde_row_finding(index: Mapping, row: str) -> Finding | None:
             f"{r.scenario}/{r.controller} unstable (t = {r.end_time_s:.2f} s, {r.reason})"
             for r in unstable
         )
-        return Finding(claim.text, claim.source, CANNOT_BE_CHECKED, "", {}, reason, title)
+        return ClaimFinding(
+            claim=claim.text,
+            source=claim.source,
+            verdict=CANNOT_BE_CHECKED,
+            reason=reason,
+            part=title,
+        )
     tv, tv_quiet = tde.torque_variation_nm_per_s, quiet.torque_variation_nm_per_s
     tv_other = max(o.torque_variation_nm_per_s for o in others)
     oscillatory = tv > TDE_OSCILLATORY_FACTOR * tv_other
@@ -353,10 +396,18 @@ def _tde_row_finding(index: Mapping, row: str) -> Finding | None:
         "tde_torque_variation_without_noise_nm_per_s": tv_quiet,
         "others_max_torque_variation_nm_per_s": tv_other,
     }
-    return Finding(claim.text, claim.source, verdict, evidence, numbers, reason, title)
+    return ClaimFinding(
+        claim=claim.text,
+        source=claim.source,
+        verdict=verdict,
+        evidence=evidence,
+        numbers=numbers,
+        reason=reason,
+        part=title,
+    )
 
 
-def tde_noise_finding(index: Mapping) -> Finding:
+def tde_noise_finding(index: Mapping) -> ClaimFinding:
     """With noise the SMC + TDE torque oscillates, because of the noise (Figs. 15-16),
     judged row by row (upper and lower bound)."""
     parts = [_tde_row_finding(index, row) for row in ("upper_bound", "lower_bound")]
@@ -364,7 +415,7 @@ def tde_noise_finding(index: Mapping) -> Finding:
     return by_parts(claim.text, claim.source, [p for p in parts if p is not None])
 
 
-def noise_finding(index: Mapping) -> Finding:
+def noise_finding(index: Mapping) -> ClaimFinding:
     """Noise hardly increases the max error: noisy / noise-free runs of the uncertainty rows."""
     ratios = {}
     for row in ("upper_bound", "lower_bound"):
@@ -382,25 +433,39 @@ def noise_finding(index: Mapping) -> Finding:
         f"{label} ×{ratio:.3f}" for label, ratio in ratios.items()
     )
     claim = NOISE_HARDLY_INCREASES_ERROR
-    return Finding(claim.text, claim.source, verdict, evidence, ratios, reason)
+    return ClaimFinding(
+        claim=claim.text,
+        source=claim.source,
+        verdict=verdict,
+        evidence=evidence,
+        numbers=ratios,
+        reason=reason,
+    )
 
 
-def ideal_finding(index: Mapping) -> Finding:
+def ideal_finding(index: Mapping) -> ClaimFinding:
     """In ideal conditions every controller tracks at the same (negligible) level."""
     claim = IDEAL_SAME_LEVEL
     ideal = {n: _max_error(index, "ideal", n) for n in CONTROLLERS}
     if any(v is None for v in ideal.values()):
-        return Finding(claim.text, claim.source, NOT_RUN, "")
+        return ClaimFinding(claim=claim.text, source=claim.source, verdict=NOT_RUN)
     worst = max(ideal.values())
     negligible = worst < NEGLIGIBLE_ERROR_DEG
     evidence = ", ".join(f"{CONTROLLER_TITLES[n]} {v:.4f}°" for n, v in ideal.items()) + (
         f" max ‖e‖ (spread ×{worst / min(ideal.values()):.1f}; the amplitude is 20°)"
     )
     verdict, reason = (HOLDS, "every error is negligible") if negligible else (DOES_NOT_HOLD, "")
-    return Finding(claim.text, claim.source, verdict, evidence, ideal, reason)
+    return ClaimFinding(
+        claim=claim.text,
+        source=claim.source,
+        verdict=verdict,
+        evidence=evidence,
+        numbers=ideal,
+        reason=reason,
+    )
 
 
-def claims(records: Sequence[TableIvRecord]) -> list[Finding]:
+def claims(records: Sequence[TableIvRecord]) -> list[ClaimFinding]:
     """The paper's Table IV claims (``rspm_drake.paper``), each judged from the records.
 
     Parameters
@@ -411,7 +476,7 @@ def claims(records: Sequence[TableIvRecord]) -> list[Finding]:
 
     Returns
     -------
-    list[Finding]
+    list[ClaimFinding]
         The reduction claims (in the order of ``REDUCTION_CLAIMS``), then the PC's lowest
         error, the TDE torque with noise (row by row), the noise and the ideal rows.
     """

@@ -22,6 +22,7 @@ from rspm_drake.reports.measures import dominant_frequency, sampling_offset_tick
 from rspm_drake.reports.table_iv import CONTROLLER_TITLES, ROW_TITLES
 from rspm_drake.simulation.scenario import load_scenario, paper_scenario_path
 from rspm_drake.systems.controllers import SAMPLE_LEAD_S
+from rspm_drake.tables import format_number
 
 __all__ = [
     "USABLE_TORQUE_VARIATION",
@@ -252,8 +253,9 @@ def tde_paragraph(results: Mapping) -> str:
         f"{tde.metrics.max_error_deg:.3f}° max (upper bound), with a torque of peak "
         f"{tde.metrics.peak_torque_nm:.1f} N·m and total variation "
         f"{tde.metrics.torque_variation_nm_per_s:.0f} N·m/s (dominant frequency "
-        f"{dominant_frequency(tde):.0f} Hz), against {pc.metrics.peak_torque_nm:.2f} N·m "
-        f"and {pc.metrics.torque_variation_nm_per_s:.1f} N·m/s for the PC."
+        f"{format_number(dominant_frequency(tde), 0)} Hz), against "
+        f"{pc.metrics.peak_torque_nm:.2f} N·m and {pc.metrics.torque_variation_nm_per_s:.1f} "
+        "N·m/s for the PC."
     )
     if quiet is not None:
         text += f" Without noise: {quiet.metrics.torque_variation_nm_per_s:.0f} N·m/s."

@@ -3,7 +3,7 @@
 :func:`table_v_records` turns the runs against the ankle (``rspm_drake/scenarios/ankle_*.yaml``
 and the literal-PC companions) into one :class:`TableVRecord` each, case by case (the rows
 of ``table_v.csv``); :func:`table_v_claims` judges the paper's Table V claims from those
-records and returns one :class:`~rspm_drake.reports.findings.Finding` each;
+records and returns one :class:`~rspm_drake.reports.findings.ClaimFinding` each;
 :func:`table_v_markdown` prints the records, nominal model next to the uncertain one. The
 discussion is in ``table_v_discussion``, the figures in ``table_v_figures``. Everything is
 computed from the runs; nothing is tuned.
@@ -24,16 +24,10 @@ from rspm_drake.paper import (
     RLPM_ERROR_BOUND_DEG,
     Claim,
 )
-from rspm_drake.reports.findings import (
-    DOES_NOT_HOLD,
-    HOLDS,
-    HOLDS_IN_PART,
-    NOT_RUN,
-    Finding,
-    by_parts,
-)
-from rspm_drake.reports.formatting import format_number
+from rspm_drake.reports.findings import ClaimFinding, by_parts
 from rspm_drake.reports.measures import TRANSIENT_S, max_error_after, observer_gaps, rms
+from rspm_drake.tables import MISSING, format_number, markdown_table
+from rspm_drake.verdicts import DOES_NOT_HOLD, HOLDS, HOLDS_IN_PART, NOT_RUN
 
 COMPENSATIONS = ("none", "lpm", "rlpm")
 COMPENSATION_TITLES = {"none": "PC alone", "lpm": "PC + LPM", "rlpm": "PC + RLPM"}
@@ -201,29 +195,29 @@ def case_label(case) -> str:
     return f"{case} ({lpm.f0_nm:g}, {lpm.k_dorsi_nm_per_deg:g}, {lpm.k_plantar_nm_per_deg:g})"
 
 
-def _model_cells(record: TableVRecord | None) -> str:
+def _model_cells(record: TableVRecord | None) -> list[str]:
     if record is None:
-        return "— | — | — | not run"
-    return (
-        f"{format_number(record.max_error_deg)} | {format_number(record.mean_error_deg)} | "
-        f"{format_number(record.max_error_after_2s_deg)} | {_stable_text(record)}"
-    )
+        return [MISSING, MISSING, MISSING, "not run"]
+    return [
+        format_number(record.max_error_deg),
+        format_number(record.mean_error_deg),
+        format_number(record.max_error_after_2s_deg),
+        _stable_text(record),
+    ]
 
 
 def table_v_markdown(records: Sequence[TableVRecord], variant: str = "proof", models=MODELS) -> str:
     """Table V results of ``variant``: per case and compensation, one group of columns per
     model (nominal next to uncertain + noise)."""
     by_key = {(r.case, r.compensation, r.model): r for r in records if r.variant == variant}
-    header = (
-        "| case (F0 N·m, Kdf, Kpf N·m/deg) | compensation | "
-        + " | ".join(
-            f"{MODEL_TITLES[m]}: max ‖e‖ ° | mean ‖e‖ ° | max after {TRANSIENT_S:g} s ° | stable"
-            for m in models
-        )
-        + " |\n|---|---|"
-        + "---|---|---|---|" * len(models)
-        + "\n"
-    )
+    header = ["case (F0 N·m, Kdf, Kpf N·m/deg)", "compensation"]
+    for m in models:
+        header += [
+            f"{MODEL_TITLES[m]}: max ‖e‖ °",
+            "mean ‖e‖ °",
+            f"max after {TRANSIENT_S:g} s °",
+            "stable",
+        ]
     rows = []
     seen = []
     for r in records:
@@ -231,17 +225,13 @@ def table_v_markdown(records: Sequence[TableVRecord], variant: str = "proof", mo
         if r.variant != variant or row_key in seen:
             continue
         seen.append(row_key)
-        cells = [_model_cells(by_key.get((*row_key, model))) for model in models]
-        rows.append(
-            f"| {case_label(r.case)} | {COMPENSATION_TITLES[r.compensation]} | "
-            + " | ".join(cells)
-            + " |"
-        )
-    return header + "\n".join(rows) + "\n"
+        cells = [c for model in models for c in _model_cells(by_key.get((*row_key, model)))]
+        rows.append([case_label(r.case), COMPENSATION_TITLES[r.compensation], *cells])
+    return markdown_table(header, rows) + "\n"
 
 
 # -- the claims -------------------------------------------------------------------------------
-def _per_model(claim: Claim, index: Mapping, check: Callable) -> Finding:
+def _per_model(claim: Claim, index: Mapping, check: Callable) -> ClaimFinding:
     """A claim judged model by model: ``check(index, model)`` gives each model's verdict,
     reason, evidence and numbers, or None when its runs are missing."""
     parts = []
@@ -250,12 +240,12 @@ def _per_model(claim: Claim, index: Mapping, check: Callable) -> Finding:
         if judged is not None:
             verdict, reason, evidence, numbers = judged
             parts.append(
-                Finding(
-                    claim.text,
-                    claim.source,
-                    verdict,
-                    evidence,
-                    numbers,
+                ClaimFinding(
+                    claim=claim.text,
+                    source=claim.source,
+                    verdict=verdict,
+                    evidence=evidence,
+                    numbers=numbers,
                     reason=reason,
                     part=MODEL_TITLES[model],
                 )
@@ -334,7 +324,7 @@ def _rlpm_bound(index: Mapping, model: str):
     return DOES_NOT_HOLD, "not in every case", evidence, numbers
 
 
-def observer_finding(index: Mapping) -> Finding:
+def observer_finding(index: Mapping) -> ClaimFinding:
     """The observer estimates the torque against the resistance despite noise and the
     uncertain model. "Estimates" is read as: the RMS gap after the transient is below a
     tenth of the RMS of what it tracks."""
@@ -381,10 +371,17 @@ def observer_finding(index: Mapping) -> Finding:
         f"{100 * OBSERVER_GAP_FRACTION:g} % of RMS τ_e, after 10/K)"
     )
     claim = OBSERVER_ESTIMATES_RESISTANCE
-    return Finding(claim.text, claim.source, verdict, evidence, numbers, reason)
+    return ClaimFinding(
+        claim=claim.text,
+        source=claim.source,
+        verdict=verdict,
+        evidence=evidence,
+        numbers=numbers,
+        reason=reason,
+    )
 
 
-def table_v_claims(records: Sequence[TableVRecord]) -> list[Finding]:
+def table_v_claims(records: Sequence[TableVRecord]) -> list[ClaimFinding]:
     """The paper's Table V claims (``rspm_drake.paper``), each judged from the records.
 
     Parameters
@@ -395,7 +392,7 @@ def table_v_claims(records: Sequence[TableVRecord]) -> list[Finding]:
 
     Returns
     -------
-    list[Finding]
+    list[ClaimFinding]
         Cases 1 and 2, cases 3-4 without the observer and the RLPM bound, each judged model
         by model (its ``parts``), then the observer's estimate (upper-bound model + noise).
     """

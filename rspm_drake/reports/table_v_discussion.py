@@ -28,6 +28,7 @@ from rspm_drake.reports.table_v import (
     index_records,
     index_results,
 )
+from rspm_drake.tables import format_number
 
 __all__ = [
     "control_effort_paragraph",
@@ -319,9 +320,9 @@ def uncertain_versus_nominal_paragraph(table: Mapping, records: Sequence[TableVR
         "Uncertain + noise vs nominal. Max error with the upper-bound model and noise over "
         f"the nominal one: {spans}. The plant carries the foot, which no model has; about "
         f"phi at home M = {margin['m_plant']:.4f} kg·m² (plant with foot), M̂ = "
-        f"{margin['m_model']:.4f} (nominal model), {mu:.4f} (upper-bound model): the "
-        "heavier model is the closer one here, and the PC's loop stiffness scales with M̂."
-        + noise_text
+        f"{margin['m_model']:.4f} (nominal model), {format_number(mu, 4)} (upper-bound "
+        "model): the heavier model is the closer one here, and the PC's loop stiffness scales "
+        "with M̂." + noise_text
     )
 
 

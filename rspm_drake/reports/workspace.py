@@ -23,6 +23,10 @@ import numpy as np
 from rspm_drake.io import prepare_out_dir, save_figure, write_text_atomic
 from rspm_drake.model.kinematics import DEFAULT_BOX_DEG, workspace_map
 from rspm_drake.model.params import RobotParams
+from rspm_drake.tables import format_number, markdown_table
+
+# The columns of workspace.md's table.
+CUBE_HEADER = ("cube half width (deg)", "reachable fraction", "worst cond(J_sigma)")
 
 
 def cube_conditioning(params: RobotParams, half_widths_deg, points: int = 13):
@@ -90,12 +94,11 @@ def workspace_figure(data: dict):
 
 def cube_table(cubes) -> str:
     """workspace.md: reachable fraction and worst conditioning of each cube."""
+    rows = [[f"{a:g}", format_number(frac, 3), format_number(cond, 2)] for a, frac, cond in cubes]
     lines = [
         "# Workspace of the RSPM (working mode)",
         "",
-        "| cube half width (deg) | reachable fraction | worst cond(J_sigma) |",
-        "|---|---|---|",
-        *(f"| {a:g} | {frac:.3f} | {cond:.2f} |" for a, frac, cond in cubes),
+        markdown_table(CUBE_HEADER, rows),
         "",
         "Grid: 13 points per axis. The default operating box is ±30° on each angle.",
     ]
