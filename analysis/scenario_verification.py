@@ -48,7 +48,6 @@ from rspm_drake.analysis.families import (
     UnsupportedController,
     families_of,
 )
-from rspm_drake.analysis.findings import NOT_PROVED, PROVED_SAMPLED, REFUTED
 from rspm_drake.analysis.setups import ControllerSetup
 from rspm_drake.io import staged_directory
 from rspm_drake.model.params import RobotParams
@@ -59,6 +58,8 @@ from rspm_drake.model.uncertainty import (
     model_at,
 )
 from rspm_drake.simulation.scenario import Scenario, load_scenario_file
+from rspm_drake.tables import MISSING, format_number, markdown_table
+from rspm_drake.verdicts import NOT_PROVED, NOT_SUPPORTED, PROVED_SAMPLED, REFUTED, Finding
 
 __all__ = [
     "FamilyCertificate",
@@ -72,8 +73,6 @@ __all__ = [
     "verify_scenario",
     "write_report",
 ]
-
-NOT_SUPPORTED = "not supported"
 
 
 @dataclass(frozen=True)
@@ -273,19 +272,18 @@ def verify_scenario(
 
 
 # -- findings ----------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ScenarioFinding:
-    """The verdict on one family (or on a controller no family covers) and the set it covers."""
+@dataclass(frozen=True, kw_only=True)
+class ScenarioFinding(Finding):
+    """The verdict on one family (or on a controller no family covers: "not supported",
+    the reason its evidence) and the set it covers."""
 
     controller: str
     family: str
     title: str
-    verdict: str
     covers: str
     radius: float | None
     destabilizing_radius: float | None
     uniform_radius: float | None
-    evidence: str
 
 
 def _certified(common: cqlf.CqlfResult) -> bool:
@@ -326,18 +324,35 @@ def findings(v: ScenarioVerification) -> list[ScenarioFinding]:
             evidence += f"; frozen counterexample at r = {worst:.3f}, x = {destabilizing['x_deg']}°"
             if c.conditioning is not None:
                 evidence += f" (that model's cond(J_sigma) there: {c.conditioning['cond']:.3g})"
-        found.append(ScenarioFinding(
-            controller=c.family.controller, family=c.family.name, title=c.family.title,
-            verdict=verdict, covers=covers, radius=c.radius.radius, destabilizing_radius=worst,
-            uniform_radius=None if c.uniform_radius is None else c.uniform_radius.radius,
-            evidence=evidence,
-        ))  # fmt: skip
+        found.append(
+            ScenarioFinding(
+                claim=f"{c.family.title}: stable for every model of the set {v.uncertainty.name}",
+                verdict=verdict,
+                evidence=evidence,
+                controller=c.family.controller,
+                family=c.family.name,
+                title=c.family.title,
+                covers=covers,
+                radius=c.radius.radius,
+                destabilizing_radius=worst,
+                uniform_radius=None if c.uniform_radius is None else c.uniform_radius.radius,
+            )
+        )
     for u in v.unsupported:
-        found.append(ScenarioFinding(
-            controller=u.setup.name, family="", title=u.setup.title,
-            verdict=f"{NOT_SUPPORTED}: {u.reason}", covers="nothing", radius=None,
-            destabilizing_radius=None, uniform_radius=None, evidence=u.reason,
-        ))  # fmt: skip
+        found.append(
+            ScenarioFinding(
+                claim=f"{u.setup.title}: stable for every model of the set {v.uncertainty.name}",
+                verdict=NOT_SUPPORTED,
+                evidence=f"no error family: {u.reason}",
+                controller=u.setup.name,
+                family="",
+                title=u.setup.title,
+                covers="nothing",
+                radius=None,
+                destabilizing_radius=None,
+                uniform_radius=None,
+            )
+        )
     return found
 
 
@@ -374,12 +389,6 @@ def margin_findings(v: ScenarioVerification) -> list[MarginFinding]:
 
 
 # -- rendering ---------------------------------------------------------------------------------
-def _radius(value: float | None) -> str:
-    if value is None:
-        return "—"
-    return "∞" if not np.isfinite(value) else f"{value:.3f}"
-
-
 def _unreachable_text(v: ScenarioVerification) -> str:
     if len(v.unreachable_deg) == 0:
         return "Every sampled orientation is reachable by the robot."
@@ -388,6 +397,17 @@ def _unreachable_text(v: ScenarioVerification) -> str:
         f"{len(v.unreachable_deg)} sampled orientations are unreachable for the robot (left "
         f"out: no certificate is about them), e.g. {shown}."
     )
+
+
+RESULT_COLUMNS = ("controller", "family", "verdict", "certified radius r",
+                  "frozen destabilizing r", "uniform-slice radius", "evidence")  # fmt: skip
+
+
+def _result_row(f: ScenarioFinding) -> tuple:
+    return (
+        f.controller, f.title, f.verdict, format_number(f.radius),
+        format_number(f.destabilizing_radius), format_number(f.uniform_radius), f.evidence,
+    )  # fmt: skip
 
 
 def render_markdown(v: ScenarioVerification) -> str:
@@ -408,15 +428,8 @@ def render_markdown(v: ScenarioVerification) -> str:
         "the uniform-slice radius is the paper's kind of certificate (one inertia and one "
         "kinematic factor), for comparison.",
         "",
-        "| controller | family | verdict | certified radius r | frozen destabilizing r | "
-        "uniform-slice radius | evidence |",
-        "|---|---|---|---|---|---|---|",
+        markdown_table(RESULT_COLUMNS, [_result_row(f) for f in rows]),
     ]
-    for f in rows:
-        lines.append(
-            f"| {f.controller} | {f.title} | {f.verdict} | {_radius(f.radius)} | "
-            f"{_radius(f.destabilizing_radius)} | {_radius(f.uniform_radius)} | {f.evidence} |"
-        )
     return "\n".join([*lines, "", *_margin_lines(v)]) + "\n"
 
 
@@ -433,20 +446,19 @@ def _margin_lines(v: ScenarioVerification) -> list[str]:
         "controller model and the set's two extreme vertices; the worst point. α: the "
         "balanced multiloop disk margin (every channel's gain and phase perturbed at once).",
         "",
-        "| controller | model | stable at every point | multiloop α | ±gain (dB) | ±phase (°) "
-        "| loop-at-a-time α |",
-        "|---|---|---|---|---|---|---|",
     ]
+    table = []
     for m in rows:
         disk = m.multiloop
-        cells = ("—", "—", "—") if disk is None else (
-            f"{disk.disk_margin:.3f}", f"{disk.gain_margin_db:.2f}", f"{disk.phase_margin_deg:.1f}"
+        cells = (MISSING,) * 3 if disk is None else (
+            format_number(disk.disk_margin), format_number(disk.gain_margin_db, 2),
+            format_number(disk.phase_margin_deg, 1),
         )  # fmt: skip
-        lines.append(
-            f"| {m.controller} | {m.model} | {'yes' if m.stable else '**no**'} | "
-            f"{' | '.join(cells)} | {_radius(m.loop_at_a_time if m.stable else None)} |"
-        )
-    return lines
+        table.append((m.controller, m.model, "yes" if m.stable else "**no**", *cells,
+                      format_number(m.loop_at_a_time)))  # fmt: skip
+    header = ("controller", "model", "stable at every point", "multiloop α", "±gain (dB)",
+              "±phase (°)", "loop-at-a-time α")  # fmt: skip
+    return [*lines, markdown_table(header, table)]
 
 
 def to_json(v: ScenarioVerification) -> dict:
@@ -464,7 +476,7 @@ def to_json(v: ScenarioVerification) -> dict:
         "findings": [
             {
                 "controller": f.controller, "family": f.family, "verdict": f.verdict,
-                "covers": f.covers, "certified_radius": f.radius,
+                "covers": f.covers, "evidence": f.evidence, "certified_radius": f.radius,
                 "destabilizing_radius": f.destabilizing_radius,
                 "uniform_slice_radius": f.uniform_radius,
             }

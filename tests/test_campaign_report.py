@@ -128,7 +128,7 @@ def test_certificate_checks_flag_unstable_samples_inside_the_certified_radius(tm
 def test_the_table_iv_corners_are_placed_in_the_distribution():
     table = _table()
     corners = report.corner_placements(SPEC, table)
-    assert [c.corner for c in corners] == list(report.CORNER_FILES)
+    assert [c.corner for c in corners] == list(report.BOX_SCENARIOS)
     for corner in corners:
         share = 100.0 * (table.max_error_deg <= corner.max_error_deg).mean()
         assert corner.percentile == pytest.approx(share)

@@ -2,6 +2,8 @@
 uniform slice (the paper's scalings), its structure (Δ affine in the inertia factors) and the
 per-parameter sampled certificates built on it."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
@@ -25,6 +27,7 @@ from rspm_drake.model.uncertainty import (
 from rspm_drake.simulation.scenario import paper_scenario_path
 
 TABLE_IV = load_uncertainty()
+ROOT_CAMPAIGNS = Path(__file__).resolve().parents[1] / "rspm_drake" / "campaigns"
 
 
 def test_the_table_iv_set_has_the_paper_box_as_its_uniform_slice_and_corners_as_vertices():
@@ -157,7 +160,7 @@ def test_per_parameter_certificates_of_a_robot_of_ones_own(tmp_path):
     rows = findings(result)
     assert {r.family for r in rows if r.family} >= {"ctc", "smc_sector", "smc_tde", "pc"}
     (literal,) = [r for r in rows if r.controller == "pc_literal"]
-    assert literal.verdict.startswith("not supported: ") and "not linear" in literal.verdict
+    assert literal.verdict == "not supported" and "not linear at zero error" in literal.evidence
     for row in rows:
         if row.family:
             assert "tolerances" in row.covers and row.radius is not None
@@ -170,3 +173,59 @@ def test_per_parameter_certificates_of_a_robot_of_ones_own(tmp_path):
         "pc",
         "pc_literal",
     }
+
+
+def _campaign_samples_inside(result, controllers):
+    """Per controller: the shipped Table IV campaign's samples inside its certified set."""
+    from rspm_drake.simulation.campaign import load_campaign, sample_scenario
+
+    spec = load_campaign(ROOT_CAMPAIGNS / "table_iv_box.yaml")
+    primary = {}
+    for row in findings(result):
+        primary.setdefault(row.controller, row)
+    inside = {}
+    for controller in controllers:
+        certified = primary[controller].radius
+        inside[controller] = [
+            i for i in range(len(spec.samples()))
+            if result.uncertainty.radius_of(sample_scenario(spec, i, controller).model.scales())
+            <= certified
+        ]  # fmt: skip
+    return spec, inside
+
+
+def _no_unstable_sample_inside(result, controllers):
+    from rspm_drake.simulation.batch import simulate_batch
+    from rspm_drake.simulation.campaign import sample_scenario
+
+    spec, inside = _campaign_samples_inside(result, controllers)
+    for controller, samples in inside.items():
+        for i in samples:
+            run = simulate_batch(sample_scenario(spec, i, controller))
+            assert run.stable, f"{controller} sample #{i} is unstable inside its certified set"
+    return inside
+
+
+def test_the_per_parameter_tde_certificate_holds_no_unstable_campaign_sample(tmp_path):
+    """SMC + TDE, unstable in 15 of the 1024 samples of the shipped Table IV campaign (one of
+    them inside its uniform-slice radius): every sample inside its per-parameter certified
+    set runs stable (a contradiction here fails the test, not a red cell)."""
+    data = yaml.safe_load(paper_scenario_path("ideal").read_text())
+    data["controllers"] = [c for c in data["controllers"] if c["name"] == "smc_tde"]
+    path = tmp_path / "tde.yaml"
+    path.write_text(yaml.safe_dump(data))
+    result = verify_scenario(path, config=ScenarioVerifyConfig(margin_times=()), quiet=True)
+    (row,) = [r for r in findings(result) if r.family == "smc_tde"]
+    assert row.radius < row.uniform_radius  # the per-parameter box is the harder set
+    inside = _no_unstable_sample_inside(result, ["smc_tde"])
+    assert inside["smc_tde"]  # the check is not empty
+
+
+@pytest.mark.slow
+def test_no_per_parameter_certificate_holds_an_unstable_campaign_sample(tmp_path):
+    """The same for CTC, SMC and the PC (their full per-parameter certificates, minutes)."""
+    result = verify_scenario(
+        paper_scenario_path("ideal"), config=ScenarioVerifyConfig(margin_times=()), quiet=True
+    )
+    inside = _no_unstable_sample_inside(result, ["ctc", "smc", "pc"])
+    assert all(inside.values())

@@ -1,7 +1,8 @@
 # Table IV box, one parameter at a time: the controllers' model with each body's mass and
 # inertia within +-30 % and each of alpha1, alpha2, gamma, eta_2, eta_3 within +-15 % of the
 # nominal robot, every factor on its own (scenarios.md, "Per-parameter uncertainty for
-# campaigns"). The paper's upper and lower bounds are two corners of this box.
+# campaigns"), the same set `rspm verify --uncertainty` certifies. The paper's upper and
+# lower bounds are two corners of this box.
 # Keys and units: rspm_drake/simulation/campaign.py; the base's: rspm_drake/simulation/scenario.py.
 name: table_iv_box
 description: >-
@@ -15,12 +16,5 @@ noise: true                    # the paper's 0.01 % of the peaks of |x_d| and |x
 design:
   kind: sobol                  # scrambled Sobol (scipy.stats.qmc), 2^m samples
   samples: 1024
-factors:                       # relative: multipliers of the base's (nominal) value
-  - {name: proximal_inertia, range: [0.70, 1.30], units: relative}
-  - {name: distal_inertia, range: [0.70, 1.30], units: relative}
-  - {name: platform_inertia, range: [0.70, 1.30], units: relative}
-  - {name: alpha1, range: [0.85, 1.15], units: relative}
-  - {name: alpha2, range: [0.85, 1.15], units: relative}
-  - {name: gamma, range: [0.85, 1.15], units: relative}
-  - {name: eta_2, range: [0.85, 1.15], units: relative}
-  - {name: eta_3, range: [0.85, 1.15], units: relative}
+uncertainty: table_iv_box       # the factors: the Table IV box per parameter
+                               # (rspm_drake/uncertainty/table_iv_box.yaml), each on its own

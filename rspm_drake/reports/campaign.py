@@ -41,6 +41,7 @@ from rspm_drake.simulation.batch import simulate_batch
 from rspm_drake.simulation.campaign import CampaignSpec, load_campaign, sample_scenario
 from rspm_drake.simulation.campaign_run import ENGINES, METRICS, run_campaign
 from rspm_drake.simulation.run import simulate
+from rspm_drake.tables import format_significant
 
 __all__ = [
     "AGREEMENT_DEG",
@@ -453,7 +454,9 @@ def certificate_checks(spec: CampaignSpec, table, verification: Path) -> list[Ce
 
 # -- words and figures ----------------------------------------------------------------------------
 def _f(value, digits: int = 4) -> str:
-    return "–" if value is None or not np.isfinite(value) else f"{value:.{digits}g}"
+    """A number with ``digits`` significant digits (missing and infinite values as
+    ``tables.format_significant`` prints them)."""
+    return format_significant(value, digits)
 
 
 def render_markdown(found: CampaignFindings) -> str:

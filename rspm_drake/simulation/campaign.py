@@ -50,6 +50,7 @@ from rspm_drake.errors import (
 from rspm_drake.io import read_yaml
 from rspm_drake.model.kinematics import check_operating_pose
 from rspm_drake.model.params import INERTIA_SCALES, KINEMATIC_SCALES, RobotParams
+from rspm_drake.model.uncertainty import UNCERTAINTY_DIR, load_uncertainty
 from rspm_drake.schema import Checks
 from rspm_drake.simulation.scenario import (
     PAPER_SCENARIOS,
@@ -585,8 +586,9 @@ _TOP_LEVEL = (
     "noise",
     "design",
     "factors",
+    "uncertainty",
 )
-_REQUIRED = ("name", "base", "controllers", "seed", "design", "factors")
+_REQUIRED = ("name", "base", "controllers", "seed", "design")
 _DESIGN_KEYS = ("kind", "samples", "scramble", "seed")
 _FACTOR_KEYS = ("name", "range", "values", "units", "levels")
 
@@ -599,7 +601,11 @@ def campaign_from_dict(data, source: str = "campaign", folder=None) -> CampaignS
     the base file's controllers); ``seed`` (integer >= 0); ``duration_s`` and ``noise``
     (optional overrides of the base); ``design`` {``kind``, ``samples``, ``scramble``,
     ``seed``}; ``factors``, a list of {``name``, ``range: [low, high]`` or ``values: [...]``,
-    ``units: relative | absolute``, ``levels`` (grid design only)}.
+    ``units: relative | absolute``, ``levels`` (grid design only)}, or ``uncertainty``, an
+    uncertainty set (``model.uncertainty``: a shipped set's name such as ``table_iv_box``,
+    or a file's path relative to ``folder``) whose varying factors are the campaign's, each
+    a relative range (the same set ``rspm verify --uncertainty`` certifies); exactly one of
+    the two.
 
     Parameters
     ----------
@@ -636,7 +642,13 @@ def campaign_from_dict(data, source: str = "campaign", folder=None) -> CampaignS
     if "kind" not in design_data:
         _check.fail(f"{source}: design.kind", "missing required key")
     kind = _check.choice(design_data["kind"], DESIGN_KINDS, "a design", f"{source}: design.kind")
-    factors = _factors(data["factors"], kind, source)
+    if ("factors" in data) == ("uncertainty" in data):
+        _check.fail(source, "give factors: [...] or uncertainty: SET, exactly one")
+    if "uncertainty" in data:
+        entries = _uncertainty_factors(data["uncertainty"], runs[controllers[0]], source, folder)
+    else:
+        entries = data["factors"]
+    factors = _factors(entries, kind, source)
     design = _design(design_data, factors, seed, f"{source}: design")
     spec = CampaignSpec(
         name=name,
@@ -694,6 +706,27 @@ def _controllers(value, runs: dict, base_file: Path, source: str) -> tuple[str, 
         if name in value[:i]:
             _check.fail(f"{where}[{i}]", f"{name!r} is listed twice; names must be unique")
     return tuple(value)
+
+
+def _uncertainty_factors(value, base: Scenario, source: str, folder) -> list[dict]:
+    """The factor entries of an uncertainty set: each varying factor, a relative range."""
+    where = f"{source}: uncertainty"
+    _check.text(value, where)
+    path = UNCERTAINTY_DIR / f"{value}.yaml"
+    if not path.is_file():
+        path = Path(value) if folder is None or Path(value).is_absolute() else Path(folder) / value
+    try:
+        found = load_uncertainty(path, robot=base.robot())
+    except ParameterError as e:
+        raise CampaignError(f"{where}: {e}") from e
+    entries = [
+        {"name": f.name, "range": [f.low, f.high], "units": "relative"}
+        for f in found.factors
+        if f.low < f.high
+    ]
+    if not entries:
+        _check.fail(where, f"the set {found.name!r} varies no factor")
+    return entries
 
 
 def _factors(value, design_kind: str, source: str) -> tuple[Factor, ...]:

@@ -12,12 +12,5 @@ noise: true
 design:
   kind: sobol
   samples: 32
-factors:
-  - {name: proximal_inertia, range: [0.70, 1.30], units: relative}
-  - {name: distal_inertia, range: [0.70, 1.30], units: relative}
-  - {name: platform_inertia, range: [0.70, 1.30], units: relative}
-  - {name: alpha1, range: [0.85, 1.15], units: relative}
-  - {name: alpha2, range: [0.85, 1.15], units: relative}
-  - {name: gamma, range: [0.85, 1.15], units: relative}
-  - {name: eta_2, range: [0.85, 1.15], units: relative}
-  - {name: eta_3, range: [0.85, 1.15], units: relative}
+uncertainty: table_iv_box       # the factors: the Table IV box per parameter
+                               # (rspm_drake/uncertainty/table_iv_box.yaml), each on its own
