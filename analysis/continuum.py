@@ -38,11 +38,16 @@ class Region:
     cell_deg: float
 
     def cells(
-        self, radius: float, scale_slice: float, kinematic_scale: float | None = None
+        self,
+        radius: float,
+        scale_slice: float,
+        kinematic_scale: float | None = None,
+        kinematic_half: float | None = None,
     ) -> list[enclosure.Cell]:
         """The first grid of cells: edges about ``cell_deg`` in x and ``scale_slice`` in the
-        kinematic scale over the box scaled by ``radius`` (or the one ``kinematic_scale``)."""
-        half = radius * paper_box()[1]
+        kinematic scale over the box scaled by ``radius`` (or the one ``kinematic_scale``);
+        ``kinematic_half``: the box's kinematic half-width (default the paper's)."""
+        half = radius * (paper_box()[1] if kinematic_half is None else kinematic_half)
         bounds = np.asarray(self.bounds_deg, dtype=float)
         divisions = [max(1, int(np.ceil((hi - lo) / self.cell_deg))) for lo, hi in bounds]
         if kinematic_scale is not None:
@@ -247,6 +252,27 @@ def cover_regions(
         coverings, tried_radii, regions, len(mismatch.cache), mismatch.seconds,
         time.perf_counter() - start,
     )  # fmt: skip
+
+
+def cover_tube(
+    params: RobotParams,
+    trajectory,
+    family,
+    half_widths: tuple[float, float],
+    config: ContinuumConfig,
+    tube_deg: float,
+    quiet: bool = False,
+) -> covering.CoveringResult:
+    """A common P for ``family`` (a ``families.Family`` or a paper family's name) over every
+    orientation of the tube ±``tube_deg`` about ``trajectory`` and every model of the uniform
+    box of ``half_widths`` (inertia, kinematic) about ``params``, at r = 1."""
+    region = tube_region(trajectory, tube_deg, config.tube_cell_deg)
+    cells = region.cells(1.0, config.scale_slice, kinematic_half=half_widths[1])
+    scales = covering.inertia_vertices(1.0, half_widths[0])
+    source = CachedMismatch(params).source()
+    name = getattr(family, "name", family)
+    return _run(region, family, cells, source, scales, 1.0, config.tube_budget_s, config, quiet,
+                name=name)  # fmt: skip
 
 
 def cover_regions_limited(params, tube_deg, config, quiet=False, **parts) -> Coverings:

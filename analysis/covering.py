@@ -72,7 +72,7 @@ class AffineFamily:
         )  # fmt: skip
 
 
-def affine_family(family: str, setup: ControllerSetup | None = None) -> AffineFamily:
+def affine_family(family, setup: ControllerSetup | None = None) -> AffineFamily:
     """The error dynamics of ``family`` (``error_family``) as affine functions of Δ, read from
     the family at Δ = 0 and at the nine unit matrices (exact: A and B are affine in Δ)."""
     units = np.zeros((10, 3, 3))
@@ -85,7 +85,7 @@ def affine_family(family: str, setup: ControllerSetup | None = None) -> AffineFa
     base, input_base = a[:, 0], b[:, 0]
     slopes = (a[:, 1:] - base[:, None]).reshape(-1, 3, 3, n, n)
     input_slopes = (b[:, 1:] - input_base[:, None]).reshape(-1, 3, 3, n, 3)
-    return AffineFamily(family, fam.time, base, slopes, input_base, input_slopes)
+    return AffineFamily(fam.name, fam.time, base, slopes, input_base, input_slopes)
 
 
 def rank_one_factors(family: AffineFamily) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -8,7 +8,12 @@ and period) gets the families its law's structure gives (:mod:`.families`); each
 - (b) the largest radius r whose scaled set is certified, with the smallest frozen
   destabilizing radius found over the scaled set's vertices (``cqlf.robustness_margin``),
 
-and every controller (any law with a tick, whatever its structure) gets (c) the stability
+and, on the continuum, (d) a common quadratic Lyapunov function of each controller's primary
+family over every orientation of a tube about the scenario's trajectory and every model of
+the set's uniform slice (one inertia and one kinematic factor: the covering of
+``continuum.cover_tube``, branch and bound on rigorous enclosures of Δ; the per-parameter box
+itself is sampled only, above), and every controller (any law with a tick, whatever its
+structure) gets (c) the stability
 and the disk margins of its sampled-data loop linearized at points of the scenario's
 trajectory (``margins.margin_study``), with the nominal controller model and the set's two
 extreme vertices (every factor at its high, every factor at its low end),
@@ -33,6 +38,7 @@ The data flows one way: :func:`verify_scenario` computes a :class:`ScenarioVerif
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -42,8 +48,10 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from rspm_drake.analysis import cqlf, error_model, margins
+from rspm_drake.analysis import continuum, cqlf, error_model, margins
+from rspm_drake.analysis.covering import CoveringResult
 from rspm_drake.analysis.families import (
+    DELAY,
     Family,
     UnsupportedController,
     families_of,
@@ -51,6 +59,7 @@ from rspm_drake.analysis.families import (
 from rspm_drake.analysis.setups import ControllerSetup
 from rspm_drake.io import staged_directory
 from rspm_drake.model.params import RobotParams
+from rspm_drake.model.trajectory import SmoothSinusoid
 from rspm_drake.model.uncertainty import (
     TABLE_IV_BOX,
     UncertaintySet,
@@ -59,20 +68,32 @@ from rspm_drake.model.uncertainty import (
 )
 from rspm_drake.simulation.scenario import Scenario, load_scenario_file
 from rspm_drake.tables import MISSING, format_number, markdown_table
-from rspm_drake.verdicts import NOT_PROVED, NOT_SUPPORTED, PROVED_SAMPLED, REFUTED, Finding
+from rspm_drake.verdicts import (
+    NOT_PROVED,
+    NOT_SUPPORTED,
+    PROVED_CONTINUUM,
+    PROVED_SAMPLED,
+    REFUTED,
+    Finding,
+)
 
 __all__ = [
+    "ContinuumFinding",
     "FamilyCertificate",
     "MarginFinding",
     "ScenarioFinding",
     "ScenarioVerification",
     "ScenarioVerifyConfig",
+    "continuum_findings",
     "findings",
     "margin_findings",
     "render_markdown",
     "verify_scenario",
     "write_report",
 ]
+
+
+DEFAULT_CONTINUUM = continuum.ContinuumConfig()
 
 
 @dataclass(frozen=True)
@@ -90,12 +111,17 @@ class ScenarioVerifyConfig:
     radius_tolerance: float = 0.01
     search_radii: tuple = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
     margin_times: tuple = (3.0, 4.0, 5.0)  # s on the trajectory (those within its duration)
+    # (d): the covering's time budget per family, s (0: no covering), and its settings
+    continuum_budget_s: float = 60.0
+    continuum: continuum.ContinuumConfig = DEFAULT_CONTINUUM
 
     @classmethod
     def quick(cls) -> ScenarioVerifyConfig:
         """Small sample sets and coarse searches (a smoke test)."""
         return cls(n_box=8, n_trajectory=4, n_tube=1, n_random=1, radius_tolerance=0.05,
-                   search_radii=(0.5, 1.0, 2.0), margin_times=(3.0,))  # fmt: skip
+                   search_radii=(0.5, 1.0, 2.0), margin_times=(3.0,),
+                   continuum_budget_s=5.0,
+                   continuum=continuum.ContinuumConfig(max_depth=1))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -135,6 +161,10 @@ class ScenarioVerification:
     unsupported : tuple of UnsupportedController
     margins : tuple of margins.MarginRow
         (c): every controller × model × trajectory point.
+    coverings : dict
+        (d): family name -> CoveringResult of its tube × the set's uniform slice.
+    continuum_note : str
+        Why (d) did not run, if it did not.
     config : ScenarioVerifyConfig
     time_s : float
     """
@@ -149,6 +179,8 @@ class ScenarioVerification:
     certificates: tuple[FamilyCertificate, ...]
     unsupported: tuple[UnsupportedController, ...]
     margins: tuple[margins.MarginRow, ...]
+    coverings: dict[str, CoveringResult]
+    continuum_note: str
     config: ScenarioVerifyConfig
     time_s: float
 
@@ -245,6 +277,9 @@ def verify_scenario(
                     family, common, radius, uniform_common, uniform_radius, conditioning
                 )
             )
+        coverings, note = _coverings(
+            params, runs[0].desired_trajectory(), registry, uniform, config, quiet
+        )
         _progress("verify: margins of every controller", quiet)
         models = {
             "nominal": params,
@@ -266,9 +301,33 @@ def verify_scenario(
         certificates=tuple(certificates),
         unsupported=unsupported,
         margins=tuple(margin_rows),
+        coverings=coverings,
+        continuum_note=note,
         config=config,
         time_s=time.perf_counter() - start,
     )
+
+
+def _coverings(params, trajectory, registry, uniform, config, quiet):
+    """(d) for each primary family but a delay estimate's, or why it does not run."""
+    if config.continuum_budget_s <= 0.0:
+        return {}, "not run (no time budget)"
+    if uniform is None:
+        return {}, (
+            "not run: the set has no uniform slice (the covering is over one inertia and one "
+            "kinematic factor)"
+        )
+    if not isinstance(trajectory, SmoothSinusoid):
+        kind = type(trajectory).__name__
+        return {}, f"not run: the covering's tube needs a sinusoidal trajectory, not a {kind}"
+    settings = dataclasses.replace(config.continuum, tube_budget_s=config.continuum_budget_s)
+    found = {}
+    for name, family in registry.items():
+        if family.primary and family.structure != DELAY:
+            _progress(f"verify: {name}: covering of the tube on the continuum", quiet)
+            found[name] = continuum.cover_tube(params, trajectory, family, uniform, settings,
+                                               config.tube_deg, quiet=True)  # fmt: skip
+    return found, ""
 
 
 # -- findings ----------------------------------------------------------------------------------
@@ -356,6 +415,46 @@ def findings(v: ScenarioVerification) -> list[ScenarioFinding]:
     return found
 
 
+@dataclass(frozen=True, kw_only=True)
+class ContinuumFinding(Finding):
+    """(d) one family's covering of the tube × the set's uniform slice."""
+
+    family: str
+    covering: CoveringResult
+    covers: str
+
+
+def continuum_findings(v: ScenarioVerification) -> list[ContinuumFinding]:
+    """Proved on the continuum when every cell is proved; refuted with a frozen
+    counterexample; else not proved (the budget was hit)."""
+    found = []
+    for name, result in v.coverings.items():
+        if result.proved:
+            verdict = PROVED_CONTINUUM
+        elif result.counterexample is not None:
+            verdict = REFUTED
+        else:
+            verdict = NOT_PROVED
+        cells = (
+            f"{result.n_proved} cells proved, {result.n_open} open, {result.n_singular} "
+            f"singular, depth {result.max_depth}, {result.time_s:.0f} s"
+        )
+        found.append(
+            ContinuumFinding(
+                claim=f"{name}: a common quadratic Lyapunov function on the {result.region}",
+                verdict=verdict,
+                evidence=cells,
+                family=name,
+                covering=result,
+                covers=(
+                    f"every orientation of the {result.region} × every model of the uniform "
+                    f"slice of {v.uncertainty.name} (one inertia and one kinematic factor)"
+                ),
+            )
+        )
+    return found
+
+
 @dataclass(frozen=True)
 class MarginFinding:
     """(c) one controller with one controller model, over the trajectory points: whether its
@@ -430,7 +529,21 @@ def render_markdown(v: ScenarioVerification) -> str:
         "",
         markdown_table(RESULT_COLUMNS, [_result_row(f) for f in rows]),
     ]
-    return "\n".join([*lines, "", *_margin_lines(v)]) + "\n"
+    return "\n".join([*lines, "", *_continuum_lines(v), "", *_margin_lines(v)]) + "\n"
+
+
+def _continuum_lines(v: ScenarioVerification) -> list[str]:
+    lines = ["## On the continuum: the trajectory's tube × the set's uniform slice", ""]
+    if v.continuum_note:
+        return [*lines, f"The covering did {v.continuum_note}."]
+    rows = [(f.family, f.verdict, f.covers, f.evidence) for f in continuum_findings(v)]
+    return [
+        *lines,
+        "Branch and bound on rigorous enclosures of Δ (`continuum.cover_tube`), each "
+        "family's primary certificate; the per-parameter box itself is sampled only (above).",
+        "",
+        markdown_table(("family", "verdict", "covers", "cells"), rows),
+    ]
 
 
 def _margin_lines(v: ScenarioVerification) -> list[str]:
@@ -482,6 +595,13 @@ def to_json(v: ScenarioVerification) -> dict:
             }
             for f in findings(v)
         ],
+        "continuum": [
+            {"family": f.family, "verdict": f.verdict, "covers": f.covers,
+             "cells_proved": f.covering.n_proved, "cells_open": f.covering.n_open,
+             "cells_singular": f.covering.n_singular, "time_s": f.covering.time_s}
+            for f in continuum_findings(v)
+        ],
+        "continuum_note": v.continuum_note,
         "margins": [
             {
                 "controller": m.controller, "model": m.model, "points": m.points,

@@ -173,6 +173,12 @@ def test_example_law_is_certified_by_rspm_verify(pid_law, tmp_path):
             assert row["certified_radius"] >= 1.0
         assert row["certified_radius"] <= (row["destabilizing_radius"] or np.inf)
     assert "PID-CTC" in (out / "report.md").read_text()
+    coverings = {row["family"]: row for row in results["continuum"]}
+    assert set(coverings) == {"pid_ctc", "ctc"}  # the primary families
+    for row in coverings.values():
+        assert row["verdict"] in ("proved on the continuum", "not proved", "refuted")
+        if row["verdict"] == "proved on the continuum":
+            assert row["cells_open"] == row["cells_singular"] == 0 and row["cells_proved"] > 0
     margin_rows = {(m["controller"], m["model"]): m for m in results["margins"]}
     assert len(margin_rows) == 2 * 3  # two controllers x (nominal, every factor high / low)
     nominal = margin_rows[("pid_ctc", "nominal")]

@@ -229,3 +229,30 @@ def test_no_per_parameter_certificate_holds_an_unstable_campaign_sample(tmp_path
     )
     inside = _no_unstable_sample_inside(result, ["ctc", "smc", "pc"])
     assert all(inside.values())
+
+
+def test_a_proved_covering_of_the_tube_holds_at_random_points_of_it(paper):
+    """(d) of the scenario verification: when the covering proves CTC on the tube × the
+    uniform slice, its P re-checks at random orientations of the tube and models of the slice
+    (an independent evaluation of Δ, not the enclosures)."""
+    from rspm_drake.analysis import continuum
+
+    trajectory = setups.paper_scenario("ideal").desired_trajectory()
+    result = continuum.cover_tube(paper, trajectory, "ctc", TABLE_IV.uniform_slice(),
+                                  continuum.ContinuumConfig(max_depth=2), tube_deg=3.0,
+                                  quiet=True)  # fmt: skip
+    if not result.proved:
+        pytest.skip("the covering hit its budget on this machine: nothing proved to re-check")
+    region = continuum.tube_region(trajectory, 3.0, 1.5)
+    rng = np.random.default_rng(4)
+    bounds = np.radians(np.asarray(region.bounds_deg))
+    x = rng.uniform(bounds[:, 0], bounds[:, 1], (40, 3))
+    inertia_half, kinematic_half = TABLE_IV.uniform_slice()
+    pairs = np.column_stack([rng.uniform(1 - inertia_half, 1 + inertia_half, 40),
+                             rng.uniform(1 - kinematic_half, 1 + kinematic_half, 40)])  # fmt: skip
+    ops = error_model.operating_set(n_box=1, n_trajectory=1, n_tube=0, duration_s=4.0)
+    ops = error_model.OperatingSet(**{**ops.__dict__, "X": x})
+    deltas = error_model.MismatchModel(paper, ops).delta(pairs).delta
+    family = error_model.error_family("ctc", deltas)
+    lmi = np.swapaxes(family.A, 1, 2) @ result.P + result.P @ family.A
+    assert np.linalg.eigvalsh(lmi).max() < 0.0
