@@ -59,7 +59,12 @@ import cvxpy as cp
 import numpy as np
 
 from rspm_drake.analysis import error_model, setups
-from rspm_drake.analysis.families import LINEAR, paper_families
+from rspm_drake.analysis.families import (
+    LINEAR,
+    UnsupportedController,
+    controller_families,
+    paper_families,
+)
 from rspm_drake.analysis.sdp import SdpRecord, normalised_max_eig, solve_recorded
 from rspm_drake.control.safety import MotionThresholds
 from rspm_drake.errors import ParameterError
@@ -75,6 +80,7 @@ from rspm_drake.model.params import RobotParams
 from rspm_drake.simulation.batch import simulate_batch
 from rspm_drake.simulation.metrics import error_norm_deg
 from rspm_drake.simulation.scenario import ProtocolConfig, Scenario
+from rspm_drake.verdicts import NOT_PROVED, NOT_SUPPORTED_SIMULATION, PROVED_SAMPLED
 
 __all__ = [
     "SATURATION_CONTROLLERS",
@@ -84,11 +90,13 @@ __all__ = [
     "SaturationProblem",
     "SaturationResults",
     "SpeedSearch",
+    "analyse_controller",
     "analyse_saturation",
     "boundary_starts",
     "dead_zone",
     "largest_speed",
     "region_of_attraction",
+    "region_verdict",
     "run_from_boundary",
     "saturation_problem",
 ]
@@ -205,7 +213,8 @@ class SaturationProblem:
     ``H`` (N, 3, 3) at the LMI's sample states, ``H_check`` at the re-check's, ``H_start``
     (3, 3) at the protocol's start;
     ``headroom`` ū (3,) N·m; ``feedforward`` max|H xddot_d + C xdot + G| (3,), ``resistance``
-    r̄ N·m; ``error_room`` (3,) E's allowed extent in e, rad; ``rate_room`` in edot, rad/s.
+    r̄ N·m; ``error_room`` (3,) E's allowed extent in e, rad; ``rate_room`` in edot, rad/s;
+    ``base`` the scenario run whose controller it is (its runs from the boundary start there).
     """
 
     controller: str
@@ -221,6 +230,7 @@ class SaturationProblem:
     error_room: np.ndarray
     rate_room: float
     decay_rate: float
+    base: Scenario
 
     @property
     def size(self) -> int:
@@ -258,27 +268,41 @@ def _sample_states(trajectory, error_room, rate_room, n: int, rng) -> tuple:
 
 
 def saturation_problem(
-    controller: str,
+    controller: str | Scenario,
     params: RobotParams,
     config: SaturationConfig,
     speed_deg_s: float | None = None,
 ) -> SaturationProblem:
-    """The saturated loop of ``controller`` ("ctc" or "pc", the shipped Table III gains) on the
-    protocol at ``speed_deg_s`` (default ``config``'s), with its headroom and samples.
+    """The saturated loop of ``controller`` on the protocol at ``speed_deg_s`` (default
+    ``config``'s), with its headroom and samples: a paper controller by name ("ctc" or "pc",
+    the shipped Table III gains), or the controller of any scenario run whose primary family
+    is linear (a static linear feedback at zero error, which the sector condition needs).
 
     Raises
     ------
     ParameterError
-        An unknown controller, or the protocol leaves no room in the operating box.
+        An unknown controller or one without a linear primary family (the message says
+        why), or the protocol leaves no room in the operating box.
     """
-    if controller not in SATURATION_CONTROLLERS:
+    if isinstance(controller, str):
+        if controller not in SATURATION_CONTROLLERS:
+            raise ParameterError(
+                f"controller = {controller!r} is not valid; expected one of "
+                f"{list(SATURATION_CONTROLLERS)}"
+            )
+        base = setups.paper_scenario(setups.CONTROLLER_SCENARIO, controller)
+    else:
+        base = controller
+    setup = setups.ControllerSetup.from_scenario(base)
+    found = controller_families(setup)
+    if isinstance(found, UnsupportedController) or found[0].structure != LINEAR:
+        why = found.reason if isinstance(found, UnsupportedController) else found[0].title
         raise ParameterError(
-            f"controller = {controller!r} is not valid; expected one of "
-            f"{list(SATURATION_CONTROLLERS)}"
+            f"controller {setup.name!r}: the saturation analysis needs a static linear "
+            f"feedback at zero error as its certificate valid everywhere; not supported: {why}"
         )
-    setup = setups.paper_controller(controller)
     feedback, _ = setups.law_feedback(setup)
-    a = error_model.error_family(controller, np.eye(3)[None]).A[0]  # the loop at Δ = I
+    a = error_model.error_family(found[0], np.eye(3)[None]).A[0]  # the loop at Δ = I
     trajectory = config.trajectory(speed_deg_s)
     box = math.radians(config.robot_limits().operating_box_deg)
     peak = np.abs(trajectory.evaluate(np.linspace(0, trajectory.duration_s, 4001))[0]).max(0)
@@ -303,9 +327,9 @@ def saturation_problem(
     start = trajectory.evaluate(np.zeros(1))
     h_start = task_space_dynamics_batch(params, start[0], start[1])[0][0]
     return SaturationProblem(
-        controller, float(trajectory_speed(config, speed_deg_s)), a, feedback, h_lmi, h_check,
+        setup.name, float(trajectory_speed(config, speed_deg_s)), a, feedback, h_lmi, h_check,
         h_start, config.torque_limit(), np.abs(torque).max(axis=0), resistance, error_room,
-        rate_room, config.decay_rate,
+        rate_room, config.decay_rate, base,
     )  # fmt: skip
 
 
@@ -542,10 +566,10 @@ def boundary_starts(
 
 
 def boundary_scenario(problem: SaturationProblem, config: SaturationConfig) -> Scenario:
-    """The closed loop of the runs: the shipped Table IV baseline's controller on the explicit
-    plant, the protocol and ``SETTLE_S`` of its last pose, the motors limited to τ̄ - r̄, the
-    divergence limit at the box."""
-    base = setups.paper_scenario(setups.CONTROLLER_SCENARIO, problem.controller)
+    """The closed loop of the runs: the problem's scenario run (the shipped Table IV baseline's
+    for a paper controller) on the explicit plant, the protocol and ``SETTLE_S`` of its last
+    pose, the motors limited to τ̄ - r̄, the divergence limit at the box."""
+    base = problem.base
     protocol = config.protocol(problem.speed_deg_s)
     plant = dataclasses.replace(
         base.with_plant("explicit").plant,
@@ -606,11 +630,14 @@ class SpeedSearch:
 SPEED_SEARCH_SAMPLES = {"n_lmi": 16, "n_check": 500}
 
 
-def largest_speed(controller: str, params: RobotParams, config: SaturationConfig) -> SpeedSearch:
+def largest_speed(
+    controller: str | Scenario, params: RobotParams, config: SaturationConfig
+) -> SpeedSearch:
     """Double the speed from the protocol's until the certified ball shrinks below the
     required error, then bisect (each speed certified with ``SPEED_SEARCH_SAMPLES``, at most
-    ``config``'s)."""
+    ``config``'s); ``controller`` as :func:`saturation_problem` takes it."""
     required = config.required_error()
+    name = controller if isinstance(controller, str) else controller.controller.name
     config = dataclasses.replace(
         config, **{k: min(v, getattr(config, k)) for k, v in SPEED_SEARCH_SAMPLES.items()}
     )
@@ -625,7 +652,7 @@ def largest_speed(controller: str, params: RobotParams, config: SaturationConfig
 
     low = trajectory_speed(config, None)
     if not certified(low):
-        return SpeedSearch(controller, required, tuple(tried), math.nan,
+        return SpeedSearch(name, required, tuple(tried), math.nan,
                            config.speed_tolerance_deg_s, False)  # fmt: skip
     high = low
     while True:
@@ -634,7 +661,7 @@ def largest_speed(controller: str, params: RobotParams, config: SaturationConfig
             break
         low = high
         if high >= config.speed_limit_deg_s:
-            return SpeedSearch(controller, required, tuple(sorted(tried)), low,
+            return SpeedSearch(name, required, tuple(sorted(tried)), low,
                                config.speed_tolerance_deg_s, True)  # fmt: skip
     while high - low > config.speed_tolerance_deg_s:
         middle = 0.5 * (low + high)
@@ -642,7 +669,7 @@ def largest_speed(controller: str, params: RobotParams, config: SaturationConfig
             low = middle
         else:
             high = middle
-    return SpeedSearch(controller, required, tuple(sorted(tried)), low,
+    return SpeedSearch(name, required, tuple(sorted(tried)), low,
                        config.speed_tolerance_deg_s, False)  # fmt: skip
 
 
@@ -666,20 +693,46 @@ def analyse_saturation(
     config = config or SaturationConfig()
     regions, runs, speeds = {}, {}, {}
     for controller in SATURATION_CONTROLLERS:
-        if progress is not None:
-            progress(f"verify: saturation region, {controller}")
-        problem = saturation_problem(controller, params, config)
-        region = region_of_attraction(problem, config.max_rounds)
-        regions[controller] = region
-        runs[controller] = []
-        if region.certified:
-            for label, start in boundary_starts(
-                region, config.sim_torque_directions, config.sim_random_directions, config.seed
-            ):
-                for scale in config.sim_scales:
-                    runs[controller].append(run_from_boundary(problem, config, label, start, scale))
-        if config.speed_search:
-            if progress is not None:
-                progress(f"verify: saturation, largest certified speed, {controller}")
-            speeds[controller] = largest_speed(controller, params, config)
+        region, boundary, speed = analyse_controller(controller, params, config, progress)
+        regions[controller], runs[controller] = region, boundary
+        if speed is not None:
+            speeds[controller] = speed
     return SaturationResults(config, regions, runs, speeds)
+
+
+def analyse_controller(
+    controller: str | Scenario, params: RobotParams, config: SaturationConfig, progress=None
+) -> tuple[Region, list[BoundaryRun], SpeedSearch | None]:
+    """One controller (as :func:`saturation_problem` takes it): its region at the protocol's
+    speed, the runs from its boundary, and its largest certified speed (None without the
+    speed search)."""
+    name = controller if isinstance(controller, str) else controller.controller.name
+    if progress is not None:
+        progress(f"verify: saturation region, {name}")
+    problem = saturation_problem(controller, params, config)
+    region = region_of_attraction(problem, config.max_rounds)
+    runs = []
+    if region.certified:
+        for label, start in boundary_starts(
+            region, config.sim_torque_directions, config.sim_random_directions, config.seed
+        ):
+            for scale in config.sim_scales:
+                runs.append(run_from_boundary(problem, config, label, start, scale))
+    speed = None
+    if config.speed_search:
+        if progress is not None:
+            progress(f"verify: saturation, largest certified speed, {name}")
+        speed = largest_speed(controller, params, config)
+    return region, runs, speed
+
+
+def region_verdict(region: Region, runs, config: SaturationConfig) -> str:
+    """Proved on the sampled states when the region is certified (re-checked), holds the
+    required ball and every run from its boundary (scale 1) converged; not supported by
+    simulation when one of those runs did not (a contradiction of the certificate); not
+    proved without such a region."""
+    if not region.certified or region.ball_deg < config.required_error():
+        return NOT_PROVED
+    if any(not run.converged for run in runs if run.scale == 1.0):
+        return NOT_SUPPORTED_SIMULATION
+    return PROVED_SAMPLED

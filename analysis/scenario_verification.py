@@ -16,7 +16,10 @@ itself is sampled only, above), and every controller (any law with a tick, whate
 structure) gets (c) the stability
 and the disk margins of its sampled-data loop linearized at points of the scenario's
 trajectory (``margins.margin_study``), with the nominal controller model and the set's two
-extreme vertices (every factor at its high, every factor at its low end),
+extreme vertices (every factor at its high, every factor at its low end), and every
+controller whose primary family is linear gets (e) its region of attraction under the motors'
+torque limit with the patient resisting, checked by closed-loop runs from its boundary
+(:mod:`.saturation`, sampled states: the sector LMIs need a static linear feedback),
 
 on the robot of ``--robot`` (default: the scenario's own robot) and the set of
 ``--uncertainty`` (default: the Table IV box per parameter, ``model.uncertainty``), and on
@@ -48,10 +51,11 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from rspm_drake.analysis import continuum, cqlf, error_model, margins
+from rspm_drake.analysis import continuum, cqlf, error_model, margins, saturation
 from rspm_drake.analysis.covering import CoveringResult
 from rspm_drake.analysis.families import (
     DELAY,
+    LINEAR,
     Family,
     UnsupportedController,
     families_of,
@@ -81,6 +85,7 @@ __all__ = [
     "ContinuumFinding",
     "FamilyCertificate",
     "MarginFinding",
+    "SaturationFinding",
     "ScenarioFinding",
     "ScenarioVerification",
     "ScenarioVerifyConfig",
@@ -88,12 +93,14 @@ __all__ = [
     "findings",
     "margin_findings",
     "render_markdown",
+    "saturation_findings",
     "verify_scenario",
     "write_report",
 ]
 
 
 DEFAULT_CONTINUUM = continuum.ContinuumConfig()
+DEFAULT_SATURATION = saturation.SaturationConfig.brief()
 
 
 @dataclass(frozen=True)
@@ -114,14 +121,16 @@ class ScenarioVerifyConfig:
     # (d): the covering's time budget per family, s (0: no covering), and its settings
     continuum_budget_s: float = 60.0
     continuum: continuum.ContinuumConfig = DEFAULT_CONTINUUM
+    # (e): the saturation analysis (None: not run)
+    saturation: saturation.SaturationConfig | None = DEFAULT_SATURATION
 
     @classmethod
     def quick(cls) -> ScenarioVerifyConfig:
         """Small sample sets and coarse searches (a smoke test)."""
         return cls(n_box=8, n_trajectory=4, n_tube=1, n_random=1, radius_tolerance=0.05,
                    search_radii=(0.5, 1.0, 2.0), margin_times=(3.0,),
-                   continuum_budget_s=5.0,
-                   continuum=continuum.ContinuumConfig(max_depth=1))  # fmt: skip
+                   continuum_budget_s=5.0, continuum=continuum.ContinuumConfig(max_depth=1),
+                   saturation=saturation.SaturationConfig.quick())  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -165,6 +174,8 @@ class ScenarioVerification:
         (d): family name -> CoveringResult of its tube × the set's uniform slice.
     continuum_note : str
         Why (d) did not run, if it did not.
+    saturation : dict
+        (e): controller name -> (Region, boundary runs) for the controllers it covers.
     config : ScenarioVerifyConfig
     time_s : float
     """
@@ -181,6 +192,7 @@ class ScenarioVerification:
     margins: tuple[margins.MarginRow, ...]
     coverings: dict[str, CoveringResult]
     continuum_note: str
+    saturation: dict
     config: ScenarioVerifyConfig
     time_s: float
 
@@ -188,6 +200,10 @@ class ScenarioVerification:
 def _progress(message: str, quiet: bool) -> None:
     if not quiet:
         print(message, file=sys.stderr, flush=True)
+
+
+def _progress_on(message: str) -> None:
+    _progress(message, False)
 
 
 def _reachable(params: RobotParams, ops: error_model.OperatingSet):
@@ -280,6 +296,15 @@ def verify_scenario(
         coverings, note = _coverings(
             params, runs[0].desired_trajectory(), registry, uniform, config, quiet
         )
+        regions = {}
+        if config.saturation is not None:
+            for run in runs:
+                found = registry.get(run.controller.name)
+                if found is not None and found.structure == LINEAR:
+                    region, boundary, _ = saturation.analyse_controller(
+                        run, params, config.saturation, None if quiet else _progress_on
+                    )
+                    regions[run.controller.name] = (region, tuple(boundary))
         _progress("verify: margins of every controller", quiet)
         models = {
             "nominal": params,
@@ -303,6 +328,7 @@ def verify_scenario(
         margins=tuple(margin_rows),
         coverings=coverings,
         continuum_note=note,
+        saturation=regions,
         config=config,
         time_s=time.perf_counter() - start,
     )
@@ -455,6 +481,45 @@ def continuum_findings(v: ScenarioVerification) -> list[ContinuumFinding]:
     return found
 
 
+@dataclass(frozen=True, kw_only=True)
+class SaturationFinding(Finding):
+    """(e) one controller under the torque limit: its certified ball of position errors, its
+    headroom and the runs from its region's boundary."""
+
+    controller: str
+    ball_deg: float
+    headroom_nm: tuple
+    converged: int
+    runs: int
+
+
+def saturation_findings(v: ScenarioVerification) -> list[SaturationFinding]:
+    """The verdict of ``saturation.region_verdict`` per controller (sampled states)."""
+    config = v.config.saturation
+    found = []
+    for controller, (region, runs) in v.saturation.items():
+        problem = region.problem
+        boundary = [run for run in runs if run.scale == 1.0]
+        found.append(
+            SaturationFinding(
+                claim=(
+                    f"{controller} with the motors saturating at {problem.torque_limit_nm:g} "
+                    f"N·m and the patient resisting up to {config.resistance():g} N·m: the "
+                    "error converges from every start in the certified region, which holds "
+                    f"every position error up to {config.required_error():g}°"
+                ),
+                verdict=saturation.region_verdict(region, runs, config),
+                evidence=f"re-check {region.recheck:.2g} ({region.status})",
+                controller=controller,
+                ball_deg=region.ball_deg if region.certified else float("nan"),
+                headroom_nm=tuple(np.round(problem.headroom, 3)),
+                converged=sum(run.converged for run in boundary),
+                runs=len(boundary),
+            )
+        )
+    return found
+
+
 @dataclass(frozen=True)
 class MarginFinding:
     """(c) one controller with one controller model, over the trajectory points: whether its
@@ -529,7 +594,31 @@ def render_markdown(v: ScenarioVerification) -> str:
         "",
         markdown_table(RESULT_COLUMNS, [_result_row(f) for f in rows]),
     ]
-    return "\n".join([*lines, "", *_continuum_lines(v), "", *_margin_lines(v)]) + "\n"
+    sections = [*lines, "", *_continuum_lines(v), "", *_saturation_lines(v), "", *_margin_lines(v)]
+    return "\n".join(sections) + "\n"
+
+
+def _saturation_lines(v: ScenarioVerification) -> list[str]:
+    lines = ["## Under the motors' torque limit", ""]
+    if v.config.saturation is None:
+        return [*lines, "Not run."]
+    rows = [
+        (f.controller, f.verdict, format_number(f.ball_deg, 2),
+         ", ".join(f"{h:.2f}" for h in f.headroom_nm), f"{f.converged}/{f.runs}", f.evidence)
+        for f in saturation_findings(v)
+    ]  # fmt: skip
+    if not rows:
+        return [*lines, "No controller of the scenario has a linear primary family (the "
+                "sector condition needs a static linear feedback at zero error)."]  # fmt: skip
+    return [
+        *lines,
+        "The region of attraction of the generalized sector condition (`saturation`), its "
+        "LMIs at sampled states of the ROM exercise re-checked at fresh ones; closed-loop runs "
+        "of the batch engine from its boundary (sampled states: not the continuum).",
+        "",
+        markdown_table(("controller", "verdict", "certified ball of ‖e‖ (°)",
+                        "headroom ū (N·m)", "boundary runs converged", "evidence"), rows),
+    ]  # fmt: skip
 
 
 def _continuum_lines(v: ScenarioVerification) -> list[str]:
@@ -602,6 +691,11 @@ def to_json(v: ScenarioVerification) -> dict:
             for f in continuum_findings(v)
         ],
         "continuum_note": v.continuum_note,
+        "saturation": [
+            {"controller": f.controller, "verdict": f.verdict, "ball_deg": f.ball_deg,
+             "headroom_nm": list(f.headroom_nm), "converged": f.converged, "runs": f.runs}
+            for f in saturation_findings(v)
+        ],
         "margins": [
             {
                 "controller": m.controller, "model": m.model, "points": m.points,

@@ -179,6 +179,13 @@ def test_example_law_is_certified_by_rspm_verify(pid_law, tmp_path):
         assert row["verdict"] in ("proved on the continuum", "not proved", "refuted")
         if row["verdict"] == "proved on the continuum":
             assert row["cells_open"] == row["cells_singular"] == 0 and row["cells_proved"] > 0
+    regions = {row["controller"]: row for row in results["saturation"]}
+    assert set(regions) == {"pid_ctc", "ctc"}  # the laws with a linear primary family
+    for row in regions.values():
+        assert row["verdict"] in ("proved (sampled set)", "not proved",
+                                  "not supported (simulation)")  # fmt: skip
+        if row["verdict"] == "proved (sampled set)":
+            assert row["ball_deg"] >= 3.0 and row["converged"] == row["runs"] >= 1
     margin_rows = {(m["controller"], m["model"]): m for m in results["margins"]}
     assert len(margin_rows) == 2 * 3  # two controllers x (nominal, every factor high / low)
     nominal = margin_rows[("pid_ctc", "nominal")]

@@ -2,6 +2,7 @@
 uniform slice (the paper's scalings), its structure (Δ affine in the inertia factors) and the
 per-parameter sampled certificates built on it."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -154,9 +155,9 @@ def test_per_parameter_certificates_of_a_robot_of_ones_own(tmp_path):
     set_file = tmp_path / "tolerances.yaml"
     set_file.write_text(yaml.safe_dump({"name": "tolerances", "factors": {
         f.name: {"range": [f.low, f.high]} for f in tolerances.factors}}))  # fmt: skip
+    config = dataclasses.replace(ScenarioVerifyConfig.quick(), continuum_budget_s=0.0)
     result = verify_scenario(paper_scenario_path("ideal"), robot_file=robot,
-                             uncertainty_file=set_file, config=ScenarioVerifyConfig.quick(),
-                             quiet=True)  # fmt: skip
+                             uncertainty_file=set_file, config=config, quiet=True)  # fmt: skip
     rows = findings(result)
     assert {r.family for r in rows if r.family} >= {"ctc", "smc_sector", "smc_tde", "pc"}
     (literal,) = [r for r in rows if r.controller == "pc_literal"]
@@ -173,6 +174,9 @@ def test_per_parameter_certificates_of_a_robot_of_ones_own(tmp_path):
         "pc",
         "pc_literal",
     }
+    # the saturation analysis on that robot, for the laws with a linear primary family
+    assert set(result.saturation) == {"ctc", "pc"}
+    assert result.continuum_note == "not run (no time budget)"
 
 
 def _campaign_samples_inside(result, controllers):
