@@ -15,7 +15,10 @@ design; ``DIR/importance.png``), and the table as ``DIR/samples/*.parquet`` (rea
 ``rspm_drake.simulation.campaign_run.load_results``, a pandas DataFrame).
 
 Data flows one way: the run → :func:`cross_check` and :func:`rerun_worst` → :func:`judge`
-(the findings, computed before any prose) → :func:`render_markdown` and the figures.
+(the findings, computed before any prose; those that reach a verdict, :class:`EngineAgreement`
+and :class:`CertificateCheck`, build on ``verdicts.Finding`` and take its words) →
+:func:`render_markdown` (one short function per section, every table by
+``tables.markdown_table``) and the figures.
 """
 
 from __future__ import annotations
@@ -41,7 +44,8 @@ from rspm_drake.simulation.batch import simulate_batch
 from rspm_drake.simulation.campaign import CampaignSpec, load_campaign, sample_scenario
 from rspm_drake.simulation.campaign_run import ENGINES, METRICS, run_campaign
 from rspm_drake.simulation.run import simulate
-from rspm_drake.tables import format_significant
+from rspm_drake.tables import format_significant, markdown_table
+from rspm_drake.verdicts import DOES_NOT_HOLD, HOLDS, NOT_RUN, Finding
 
 __all__ = [
     "AGREEMENT_DEG",
@@ -50,6 +54,7 @@ __all__ = [
     "CornerPlacement",
     "CrossCheck",
     "Distribution",
+    "EngineAgreement",
     "Importance",
     "Instability",
     "WorstSample",
@@ -68,7 +73,7 @@ PERCENTILES = (50, 95, 99)
 
 
 # -- findings -------------------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Distribution:
     """One metric of one controller over its stable samples (deg)."""
 
@@ -79,7 +84,7 @@ class Distribution:
     stable_samples: int
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Instability:
     """Unstable samples of one controller and the 95 % Clopper-Pearson interval."""
 
@@ -94,7 +99,7 @@ class Instability:
         return self.unstable / self.total if self.total else math.nan
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class WorstSample:
     """The sample with the largest max ‖e‖ (an unstable one first), and its prototype run."""
 
@@ -108,7 +113,7 @@ class WorstSample:
     prototype_stable: bool | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Importance:
     """How one factor drives one controller's max ‖e‖."""
 
@@ -121,7 +126,7 @@ class Importance:
 
 @dataclass(frozen=True)
 class CrossCheck:
-    """One sample run on both engines."""
+    """One sample run on both engines (the evidence of :class:`EngineAgreement`)."""
 
     controller: str
     sample: int
@@ -143,7 +148,22 @@ class CrossCheck:
         return not self.batch_stable or self.difference_deg <= AGREEMENT_DEG
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
+class EngineAgreement(Finding):
+    """Whether the batch and diagram engines agree on the cross-checked samples.
+
+    The verdict: ``HOLDS`` when every sample agrees (:attr:`CrossCheck.agrees`),
+    ``DOES_NOT_HOLD`` when one does not, ``NOT_RUN`` when no sample was cross-checked.
+    """
+
+    samples: int
+    largest_difference_deg: float  # in max ‖e‖, over the samples stable on both engines
+    verdicts_identical: bool  # stable on both engines or unstable on both, every sample
+    # the largest |batch - diagram| of each metric of ``campaign_run.METRICS``
+    metric_differences: dict
+
+
+@dataclass(frozen=True, kw_only=True)
 class CornerPlacement:
     """A shipped Table IV corner model run like the campaign's samples, placed in its
     controller's distribution of max ‖e‖."""
@@ -155,8 +175,8 @@ class CornerPlacement:
     percentile: float  # share of the stable samples at or below it, %
 
 
-@dataclass(frozen=True)
-class CertificateCheck:
+@dataclass(frozen=True, kw_only=True)
+class CertificateCheck(Finding):
     """The samples of one controller against ``rspm verify``'s certificates.
 
     A sample's radius is the smallest r whose scaled set holds it: of the per-parameter set
@@ -165,8 +185,9 @@ class CertificateCheck:
     inertia, ±15 % kinematics) while the certificates are proved for uniform scalings.
     ``unstable_inside``: unstable samples within the certified radius; ``above_bound``:
     samples inside the box whose max ‖e‖ exceeds the largest certified ultimate bound at the
-    box's corners. Either is a contradiction of the certificates; ``per_parameter`` says
-    whether it is one of a certificate on the same set (a genuine one).
+    box's corners. Either is a contradiction of the certificates (the verdict
+    ``DOES_NOT_HOLD``; ``HOLDS`` otherwise); ``per_parameter`` says whether it is one of a
+    certificate on the same set (a genuine one).
     """
 
     controller: str
@@ -180,10 +201,10 @@ class CertificateCheck:
 
     @property
     def contradicted(self) -> bool:
-        return bool(self.unstable_inside or self.above_bound)
+        return self.verdict == DOES_NOT_HOLD
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CampaignFindings:
     """Everything the report says, computed from the table before any words."""
 
@@ -196,6 +217,7 @@ class CampaignFindings:
     worst: tuple[WorstSample, ...]
     importance: tuple[Importance, ...]
     checks: tuple[CrossCheck, ...]
+    agreement: EngineAgreement
     wall_s: float  # this invocation's campaign time (a resumed campaign's is the rest's only)
     corners: tuple[CornerPlacement, ...] = ()
     certificates: tuple[CertificateCheck, ...] = ()
@@ -203,16 +225,24 @@ class CampaignFindings:
 
     @property
     def engines_agree(self) -> bool:
-        return all(check.agrees for check in self.checks)
+        """Whether no cross-checked sample disagrees (the exit status of ``rspm campaign``)."""
+        return self.agreement.verdict != DOES_NOT_HOLD
 
 
 def _distribution(table, controller: str, metric: str) -> Distribution:
     values = table.loc[(table.controller == controller) & table.stable, metric].to_numpy()
     if values.size == 0:
-        return Distribution(controller, metric, (math.nan,) * len(PERCENTILES), math.nan, 0)
-    return Distribution(controller, metric,
-                        tuple(float(np.percentile(values, q)) for q in PERCENTILES),
-                        float(values.max()), int(values.size))  # fmt: skip
+        percentiles, maximum = (math.nan,) * len(PERCENTILES), math.nan
+    else:
+        percentiles = tuple(float(np.percentile(values, q)) for q in PERCENTILES)
+        maximum = float(values.max())
+    return Distribution(
+        controller=controller,
+        metric=metric,
+        percentiles=percentiles,
+        maximum=maximum,
+        stable_samples=int(values.size),
+    )
 
 
 def _instability(table, controller: str) -> Instability:
@@ -221,16 +251,27 @@ def _instability(table, controller: str) -> Instability:
     rows = table[table.controller == controller]
     unstable, total = int((~rows.stable).sum()), len(rows)
     interval = binomtest(unstable, total).proportion_ci(0.95, method="exact")
-    return Instability(controller, unstable, total, float(interval.low), float(interval.high))
+    return Instability(
+        controller=controller,
+        unstable=unstable,
+        total=total,
+        low=float(interval.low),
+        high=float(interval.high),
+    )
 
 
 def _worst(table, controller: str, factors) -> WorstSample:
     rows = table[table.controller == controller]
     unstable = rows[~rows.stable]
     pick = unstable.iloc[0] if len(unstable) else rows.loc[rows.max_error_deg.idxmax()]
-    return WorstSample(controller, int(pick["sample"]),
-                       {name: float(pick[name]) for name in factors},
-                       float(pick.max_error_deg), bool(pick.stable), str(pick.reason))  # fmt: skip
+    return WorstSample(
+        controller=controller,
+        sample=int(pick["sample"]),
+        factors={name: float(pick[name]) for name in factors},
+        max_error_deg=float(pick.max_error_deg),
+        stable=bool(pick.stable),
+        reason=str(pick.reason),
+    )
 
 
 def _importance(table, controller: str, factors, seed: int) -> list[Importance]:
@@ -245,34 +286,105 @@ def _importance(table, controller: str, factors, seed: int) -> list[Importance]:
     if len(y) >= 20 and varying:
         from SALib.analyze import delta
 
-        problem = {"num_vars": len(varying), "names": [factors[j] for j in varying],
-                   "bounds": [[x[:, j].min(), x[:, j].max()] for j in varying]}  # fmt: skip
+        problem = {
+            "num_vars": len(varying),
+            "names": [factors[j] for j in varying],
+            "bounds": [[x[:, j].min(), x[:, j].max()] for j in varying],
+        }
         with contextlib.redirect_stdout(io.StringIO()):  # its notices go to stdout
             result = delta.analyze(problem, x[:, varying], y, seed=seed, num_resamples=20)
         s1[varying], confidence[varying] = result["S1"], result["S1_conf"]
     for j, name in enumerate(factors):
         rho = spearmanr(x[:, j], y).statistic if j in varying and len(y) > 2 else math.nan
-        found.append(Importance(controller, name, float(rho), float(s1[j]), float(confidence[j])))
+        found.append(
+            Importance(
+                controller=controller,
+                factor=name,
+                spearman=float(rho),
+                s1=float(s1[j]),
+                s1_confidence=float(confidence[j]),
+            )
+        )
     return found
 
 
-def judge(spec: CampaignSpec, table, engine: str, checks=(), worst=None, wall_s=math.nan,
-          corners=(), certificates=()):  # fmt: skip
+def _agreement(checks) -> EngineAgreement:
+    """The cross-check's finding over ``checks`` (the samples run on both engines)."""
+    if not checks:
+        verdict = NOT_RUN
+    else:
+        verdict = HOLDS if all(c.agrees for c in checks) else DOES_NOT_HOLD
+    both_stable = [c.difference_deg for c in checks if c.batch_stable and c.diagram_stable]
+    return EngineAgreement(
+        claim=f"the batch and diagram engines agree to {AGREEMENT_DEG:g}° on max ‖e‖ and on "
+        "the verdict (stable or not) of every cross-checked sample",
+        verdict=verdict,
+        samples=len(checks),
+        largest_difference_deg=max(both_stable, default=math.nan),
+        verdicts_identical=all(c.batch_stable == c.diagram_stable for c in checks),
+        metric_differences={
+            name: max((c.metric_differences.get(name, 0.0) for c in checks), default=math.nan)
+            for name in METRICS
+        },
+    )
+
+
+def _certificate_check(**numbers) -> CertificateCheck:
+    """A :class:`CertificateCheck` of ``numbers`` (its fields but the claim and the verdict),
+    its claim worded and its verdict reached: the certificate holds unless a sample
+    contradicts it."""
+    family, controller = numbers["family"], numbers["controller"]
+    radius, bound = numbers["certified_radius"], numbers["corner_bound_deg"]
+    if numbers.get("per_parameter"):
+        claim = (
+            f"the {family} certificate holds on the samples of {controller}: none inside the "
+            f"certified radius {radius:.3f} of the per-parameter set it covers is unstable"
+        )
+    else:
+        claim = (
+            f"the {family} certificate, proved for uniform scalings, holds on the samples of "
+            f"{controller} read on the per-parameter Table IV box: none inside the certified "
+            f"radius {radius:.3f} is unstable"
+        )
+        if math.isfinite(bound):
+            claim += f", none inside the box above the corner bound {format_significant(bound, 4)}°"
+    contradicted = numbers["unstable_inside"] or numbers["above_bound"]
+    verdict = DOES_NOT_HOLD if contradicted else HOLDS
+    return CertificateCheck(claim=claim, verdict=verdict, **numbers)
+
+
+def judge(
+    spec: CampaignSpec,
+    table,
+    engine: str,
+    checks=(),
+    worst=None,
+    wall_s=math.nan,
+    corners=(),
+    certificates=(),
+) -> CampaignFindings:
     """The findings of a campaign's ``table`` (and its cross-checks, worst-sample reruns,
     corner runs and certificate checks)."""
     factors = spec.factor_names
     controllers = list(spec.controllers)
     worst = worst if worst is not None else [_worst(table, c, factors) for c in controllers]
+    metrics = ("max_error_deg", "mean_error_deg")
     return CampaignFindings(
-        spec.name, engine, len(table), factors,
-        tuple(_distribution(table, c, m) for c in controllers
-              for m in ("max_error_deg", "mean_error_deg")),
-        tuple(_instability(table, c) for c in controllers),
-        tuple(worst),
-        tuple(i for c in controllers for i in _importance(table, c, factors, spec.seed)),
-        tuple(checks), wall_s, tuple(corners), tuple(certificates),
-        float(table["wall_time_s"].sum()) if "wall_time_s" in table else math.nan,
-    )  # fmt: skip
+        name=spec.name,
+        engine=engine,
+        rows=len(table),
+        factors=factors,
+        distributions=tuple(_distribution(table, c, m) for c in controllers for m in metrics),
+        instability=tuple(_instability(table, c) for c in controllers),
+        worst=tuple(worst),
+        importance=tuple(i for c in controllers for i in _importance(table, c, factors, spec.seed)),
+        checks=tuple(checks),
+        agreement=_agreement(checks),
+        wall_s=wall_s,
+        corners=tuple(corners),
+        certificates=tuple(certificates),
+        run_s=float(table["wall_time_s"].sum()) if "wall_time_s" in table else math.nan,
+    )
 
 
 # -- the runs beside the campaign -----------------------------------------------------------------
@@ -301,8 +413,15 @@ def _check_one(item) -> CrossCheck:
     if batch.metrics is not None and diagram.metrics is not None:
         ours, theirs = batch.metrics.as_dict(), diagram.metrics.as_dict()
         differences = {name: abs(ours[name] - theirs[name]) for name in METRICS}
-    return CrossCheck(controller, index, _max_error(batch), _max_error(diagram), batch.stable,
-                      diagram.stable, differences)  # fmt: skip
+    return CrossCheck(
+        controller=controller,
+        sample=index,
+        batch_max_deg=_max_error(batch),
+        diagram_max_deg=_max_error(diagram),
+        batch_stable=batch.stable,
+        diagram_stable=diagram.stable,
+        metric_differences=differences,
+    )
 
 
 def _parallel_map(function, items: list, workers: int) -> list:
@@ -370,7 +489,15 @@ def corner_placements(spec: CampaignSpec, table) -> list[CornerPlacement]:
             result = simulate_batch(scenario, duration_s=spec.duration_s)
             error = _max_error(result)
             share = 100.0 * float((values <= error).mean()) if len(values) else math.nan
-            found.append(CornerPlacement(controller, file, error, result.stable, share))
+            found.append(
+                CornerPlacement(
+                    controller=controller,
+                    corner=file,
+                    max_error_deg=error,
+                    stable=result.stable,
+                    percentile=share,
+                )
+            )
     return found
 
 
@@ -409,8 +536,17 @@ def _per_parameter_checks(spec: CampaignSpec, table, results: dict) -> list[Cert
         stable = dict(zip(rows["sample"].astype(int), rows["stable"], strict=True))
         inside = [i for i, r in reach.items() if r <= radius]
         unstable = tuple(i for i in inside if not stable[i])
-        found.append(CertificateCheck(controller, row["family"], radius, math.inf, len(inside),
-                                      unstable, (), per_parameter=True))  # fmt: skip
+        check = _certificate_check(
+            controller=controller,
+            family=row["family"],
+            certified_radius=radius,
+            corner_bound_deg=math.inf,
+            inside=len(inside),
+            unstable_inside=unstable,
+            above_bound=(),
+            per_parameter=True,
+        )
+        found.append(check)
     return found
 
 
@@ -446,104 +582,87 @@ def certificate_checks(spec: CampaignSpec, table, verification: Path) -> list[Ce
             i for i, r in reach.items() if r <= 1.0 and stable[i] and error[i] > corner_bound
         )
         unstable = tuple(i for i in inside if not stable[i])
-        check = CertificateCheck(controller, family, radius, corner_bound, len(inside),
-                                 unstable, above)  # fmt: skip
+        check = _certificate_check(
+            controller=controller,
+            family=family,
+            certified_radius=radius,
+            corner_bound_deg=corner_bound,
+            inside=len(inside),
+            unstable_inside=unstable,
+            above_bound=above,
+        )
         found.append(check)
     return found
 
 
 # -- words and figures ----------------------------------------------------------------------------
+# The columns of the report's tables.
+FINDINGS_HEADER = (
+    "controller",
+    "P(unstable)",
+    "95 % interval",
+    "max ‖e‖ p50 / p95 / p99 / max (°)",
+    "mean ‖e‖ p50 / p95 / p99 / max (°)",
+    "worst sample",
+)
+CORNERS_HEADER = ("controller", "corner", "max ‖e‖ (°)", "stable", "percentile")
+CERTIFICATES_HEADER = (
+    "controller",
+    "family",
+    "certified radius",
+    "samples inside",
+    "unstable inside",
+    "corner bound (°)",
+    "above it",
+    "verdict",
+)
+CROSS_CHECK_HEADER = (
+    "controller",
+    "sample",
+    "batch max ‖e‖ (°)",
+    "diagram max ‖e‖ (°)",
+    "difference (°)",
+    "verdicts",
+    "agree",
+)
+# What the summary says the engines do, for each verdict of the cross-check that ran.
+ENGINE_WORDS = {HOLDS: "agree", DOES_NOT_HOLD: "**DISAGREE**"}
+CORNERS_TEXT = (
+    "The shipped upper- and lower-bound models (uniform scalings, noise as shipped), run like "
+    "the samples on the batch engine; percentile: the share of the controller's stable samples "
+    "at or below the corner's max ‖e‖."
+)
+PER_PARAMETER_TEXT = (
+    "A sample's radius: the smallest r whose scaled set holds it, of the per-parameter set the "
+    "certificates (`rspm verify --scenario`) cover: like with like, so an unstable sample "
+    "inside the certified radius is a genuine contradiction."
+)
+UNIFORM_TEXT = (
+    "A sample's radius: its largest per-parameter deviation over the Table IV half-widths. The "
+    "certificates of `rspm verify` are proved for uniform scalings of the inertias and of the "
+    "kinematics; an unstable sample inside the certified radius, or one inside the box above "
+    "the largest certified ultimate bound at the box's corners, contradicts them read on the "
+    "per-parameter box (`rspm verify --scenario` certifies that box itself)."
+)
+IMPORTANCE_TEXT = (
+    "Spearman rank correlation of each factor with max ‖e‖ (stable samples), and the "
+    "first-order Sobol index S1 by SALib's delta estimator (± its 95 % bootstrap half-width):"
+)
+
+
 def _f(value, digits: int = 4) -> str:
     """A number with ``digits`` significant digits (missing and infinite values as
     ``tables.format_significant`` prints them)."""
     return format_significant(value, digits)
 
 
-def render_markdown(found: CampaignFindings) -> str:
-    """The report (Markdown), findings first."""
-    agree = "agree" if found.engines_agree else "**DISAGREE**"
-    same = all(c.batch_stable == c.diagram_stable for c in found.checks)
-    worst_check = max((c.difference_deg for c in found.checks if c.batch_stable
-                       and c.diagram_stable), default=math.nan)  # fmt: skip
-    lines = [
-        f"# Campaign {found.name}\n",
-        f"{found.rows} runs on the {found.engine} engine ({found.run_s:.0f} s of run time; "
-        f"this invocation {found.wall_s:.0f} s); factors: "
-        f"{', '.join(found.factors)}. Cross-check on the diagram engine: {len(found.checks)} "
-        f"samples, the engines {agree} (largest difference in max ‖e‖ {_f(worst_check, 3)}°, "
-        f"required <= {AGREEMENT_DEG:g}°; verdicts "
-        f"{'identical' if same else '**DIFFER**'}).\n",
-        "## Findings\n",
-        "| controller | P(unstable) | 95 % interval | max ‖e‖ p50 / p95 / p99 / max (°) | "
-        "mean ‖e‖ p50 / p95 / p99 / max (°) | worst sample |",
-        "|---|---|---|---|---|---|",
-    ]  # fmt: skip
-    by_metric = {(d.controller, d.metric): d for d in found.distributions}
-    for inst, worst in zip(found.instability, found.worst, strict=True):
-        cells = []
-        for metric in ("max_error_deg", "mean_error_deg"):
-            d = by_metric[(inst.controller, metric)]
-            cells.append(" / ".join(_f(v) for v in (*d.percentiles, d.maximum)))
-        worst_text = f"#{worst.sample}: {_f(worst.max_error_deg)}°" + (
-            "" if worst.stable else f" (unstable: {worst.reason})"
-        )
-        if worst.prototype_max_error_deg is not None:
-            worst_text += (f"; prototype {_f(worst.prototype_max_error_deg)}°"
-                           f"{'' if worst.prototype_stable else ' (unstable)'}")  # fmt: skip
-        lines.append(
-            f"| {inst.controller} | {inst.unstable}/{inst.total} ({100 * inst.probability:.2f} %)"
-            f" | [{100 * inst.low:.2f}, {100 * inst.high:.2f}] % | {cells[0]} | {cells[1]} | "
-            f"{worst_text} |"
-        )
-    lines += ["\n![empirical CDF of max ‖e‖](cdf.png)\n", *_corner_lines(found),
-              *_certificate_lines(found), "## What drives the error\n",
-              "Spearman rank correlation of each factor with max ‖e‖ (stable samples), and "
-              "the first-order Sobol index S1 by SALib's delta estimator (± its 95 % "
-              "bootstrap half-width):\n",
-              "| controller | " + " | ".join(found.factors) + " |",
-              "|---|" + "---|" * len(found.factors)]  # fmt: skip
-    for controller in dict.fromkeys(i.controller for i in found.importance):
-        cells = [f"ρ {_f(i.spearman, 2)}, S1 {_f(i.s1, 2)} ± {_f(i.s1_confidence, 2)}"
-                 for i in found.importance if i.controller == controller]  # fmt: skip
-        lines.append(f"| {controller} | " + " | ".join(cells) + " |")
-    lines += ["\n![factor importance](importance.png)\n", "## Worst samples\n"]
-    for worst in found.worst:
-        factors = ", ".join(f"{k} = {v:.4g}" for k, v in worst.factors.items())
-        lines.append(f"- {worst.controller}, sample {worst.sample}: {factors}")
-    largest = {name: max((c.metric_differences.get(name, 0.0) for c in found.checks),
-                         default=math.nan) for name in METRICS}  # fmt: skip
-    lines += ["\n## Cross-check on the diagram engine\n",
-              "Largest difference between the engines in each metric over the cross-checked "
-              "samples: " + ", ".join(f"{name} {value:.2e}" for name, value in largest.items())
-              + " (degrees, N·m, N·m/s).\n",
-              "| controller | sample | batch max ‖e‖ (°) | diagram max ‖e‖ (°) | difference (°) | "
-              "verdicts | agree |", "|---|---|---|---|---|---|---|"]  # fmt: skip
-    for c in found.checks:
-        verdicts = f"{'stable' if c.batch_stable else 'unstable'} / " + (
-            "stable" if c.diagram_stable else "unstable"
-        )
-        lines.append(f"| {c.controller} | {c.sample} | {c.batch_max_deg:.6f} | "
-                     f"{c.diagram_max_deg:.6f} | {c.difference_deg:.2e} | {verdicts} | "
-                     f"{'yes' if c.agrees else '**no**'} |")  # fmt: skip
-    return "\n".join(lines) + "\n"
+def _stability(stable: bool) -> str:
+    return "stable" if stable else "unstable"
 
 
-RED = '<span style="color:red">**contradiction**</span>'
-
-
-def _corner_lines(found: CampaignFindings) -> list[str]:
-    if not found.corners:
-        return []
-    lines = ["## The Table IV corners in the distribution\n",
-             "The shipped upper- and lower-bound models (uniform scalings, noise as shipped), "
-             "run like the samples on the batch engine; percentile: the share of the "
-             "controller's stable samples at or below the corner's max ‖e‖.\n",
-             "| controller | corner | max ‖e‖ (°) | stable | percentile |",
-             "|---|---|---|---|---|"]  # fmt: skip
-    for c in found.corners:
-        lines.append(f"| {c.controller} | {c.corner} | {c.max_error_deg:.4f} | "
-                     f"{'yes' if c.stable else 'no'} | {c.percentile:.1f} % |")  # fmt: skip
-    return [*lines, ""]
+def _highlighted(verdict: str) -> str:
+    """The verdict, in red when the samples contradict the certificate."""
+    return f'<span style="color:red">**{verdict}**</span>' if verdict == DOES_NOT_HOLD else verdict
 
 
 def _samples_cell(samples: tuple[int, ...]) -> str:
@@ -554,35 +673,176 @@ def _samples_cell(samples: tuple[int, ...]) -> str:
     return f"{len(samples)} ({shown}{', ...' if len(samples) > 8 else ''})"
 
 
-def _certificate_lines(found: CampaignFindings) -> list[str]:
+def _distribution_cell(distribution: Distribution) -> str:
+    return " / ".join(_f(v) for v in (*distribution.percentiles, distribution.maximum))
+
+
+def _worst_cell(worst: WorstSample) -> str:
+    text = f"#{worst.sample}: {_f(worst.max_error_deg)}°"
+    if not worst.stable:
+        text += f" (unstable: {worst.reason})"
+    if worst.prototype_max_error_deg is not None:
+        text += f"; prototype {_f(worst.prototype_max_error_deg)}°"
+        text += "" if worst.prototype_stable else " (unstable)"
+    return text
+
+
+def _summary(found: CampaignFindings) -> list[str]:
+    """The title, and the campaign in one paragraph: its runs, its factors, the cross-check."""
+    agreement = found.agreement
+    if agreement.verdict == NOT_RUN:
+        check = f"Cross-check on the diagram engine: {NOT_RUN}."
+    else:
+        verdicts = "identical" if agreement.verdicts_identical else "**DIFFER**"
+        check = (
+            f"Cross-check on the diagram engine: {agreement.samples} samples, the engines "
+            f"{ENGINE_WORDS[agreement.verdict]} (largest difference in max ‖e‖ "
+            f"{_f(agreement.largest_difference_deg, 3)}°, required <= {AGREEMENT_DEG:g}°; "
+            f"verdicts {verdicts})."
+        )
+    return [
+        f"# Campaign {found.name}",
+        f"{found.rows} runs on the {found.engine} engine ({found.run_s:.0f} s of run time; "
+        f"this invocation {found.wall_s:.0f} s); factors: {', '.join(found.factors)}. {check}",
+    ]
+
+
+def _findings_section(found: CampaignFindings) -> list[str]:
+    """Per controller: P(unstable), the distributions of max and mean ‖e‖, the worst sample."""
+    by_metric = {(d.controller, d.metric): d for d in found.distributions}
+    rows = [
+        [
+            inst.controller,
+            f"{inst.unstable}/{inst.total} ({100 * inst.probability:.2f} %)",
+            f"[{100 * inst.low:.2f}, {100 * inst.high:.2f}] %",
+            _distribution_cell(by_metric[(inst.controller, "max_error_deg")]),
+            _distribution_cell(by_metric[(inst.controller, "mean_error_deg")]),
+            _worst_cell(worst),
+        ]
+        for inst, worst in zip(found.instability, found.worst, strict=True)
+    ]
+    return [
+        "## Findings",
+        markdown_table(FINDINGS_HEADER, rows),
+        "![empirical CDF of max ‖e‖](cdf.png)",
+    ]
+
+
+def _corners_section(found: CampaignFindings) -> list[str]:
+    """The Table IV corner models placed in the distributions (none for other campaigns)."""
+    if not found.corners:
+        return []
+    rows = [
+        [
+            c.controller,
+            c.corner,
+            f"{c.max_error_deg:.4f}",
+            "yes" if c.stable else "no",
+            f"{c.percentile:.1f} %",
+        ]
+        for c in found.corners
+    ]
+    return [
+        "## The Table IV corners in the distribution",
+        CORNERS_TEXT,
+        markdown_table(CORNERS_HEADER, rows),
+    ]
+
+
+def _certificates_section(found: CampaignFindings) -> list[str]:
+    """The samples against the certificates of ``rspm verify`` (with ``--verification``)."""
     if not found.certificates:
         return []
-    if all(c.per_parameter for c in found.certificates):
-        words = (
-            "A sample's radius: the smallest r whose scaled set holds it, of the "
-            "per-parameter set the certificates (`rspm verify --scenario`) cover: like with "
-            "like, so an unstable sample inside the certified radius is a genuine "
-            "contradiction.\n"
-        )
-    else:
-        words = (
-            "A sample's radius: its largest per-parameter deviation over the Table IV "
-            "half-widths. The certificates of `rspm verify` are proved for uniform scalings of "
-            "the inertias and of the kinematics; an unstable sample inside the certified "
-            "radius, or one inside the box above the largest certified ultimate bound at the "
-            "box's corners, contradicts them read on the per-parameter box (`rspm verify "
-            "--scenario` certifies that box itself).\n"
-        )
-    lines = ["## Against the verification\n", words,
-             "| controller | family | certified radius | samples inside | unstable inside | "
-             "corner bound (°) | above it | verdict |",
-             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    for c in found.certificates:
-        verdict = RED if c.contradicted else "consistent"
-        unstable, above = _samples_cell(c.unstable_inside), _samples_cell(c.above_bound)
-        lines.append(f"| {c.controller} | {c.family} | {c.certified_radius:.3f} | {c.inside} | "
-                     f"{unstable} | {_f(c.corner_bound_deg)} | {above} | {verdict} |")  # fmt: skip
-    return [*lines, ""]
+    words = PER_PARAMETER_TEXT if all(c.per_parameter for c in found.certificates) else UNIFORM_TEXT
+    rows = [
+        [
+            c.controller,
+            c.family,
+            f"{c.certified_radius:.3f}",
+            c.inside,
+            _samples_cell(c.unstable_inside),
+            _f(c.corner_bound_deg),
+            _samples_cell(c.above_bound),
+            _highlighted(c.verdict),
+        ]
+        for c in found.certificates
+    ]
+    return ["## Against the verification", words, markdown_table(CERTIFICATES_HEADER, rows)]
+
+
+def _importance_section(found: CampaignFindings) -> list[str]:
+    """Which factors drive each controller's max ‖e‖."""
+    rows = [
+        [
+            controller,
+            *(
+                f"ρ {_f(i.spearman, 2)}, S1 {_f(i.s1, 2)} ± {_f(i.s1_confidence, 2)}"
+                for i in found.importance
+                if i.controller == controller
+            ),
+        ]
+        for controller in dict.fromkeys(i.controller for i in found.importance)
+    ]
+    return [
+        "## What drives the error",
+        IMPORTANCE_TEXT,
+        markdown_table(("controller", *found.factors), rows),
+        "![factor importance](importance.png)",
+    ]
+
+
+def _worst_samples_section(found: CampaignFindings) -> list[str]:
+    """The factors of each controller's worst sample."""
+    items = [
+        f"- {w.controller}, sample {w.sample}: "
+        + ", ".join(f"{k} = {v:.4g}" for k, v in w.factors.items())
+        for w in found.worst
+    ]
+    return ["## Worst samples", "\n".join(items)]
+
+
+def _cross_check_section(found: CampaignFindings) -> list[str]:
+    """Each cross-checked sample on both engines, and the largest difference per metric."""
+    heading = "## Cross-check on the diagram engine"
+    agreement = found.agreement
+    if agreement.verdict == NOT_RUN:
+        return [heading, f"{NOT_RUN.capitalize()}: no sample was re-run on the diagram engine."]
+    largest = ", ".join(
+        f"{name} {value:.2e}" for name, value in agreement.metric_differences.items()
+    )
+    rows = [
+        [
+            c.controller,
+            c.sample,
+            f"{c.batch_max_deg:.6f}",
+            f"{c.diagram_max_deg:.6f}",
+            f"{c.difference_deg:.2e}",
+            f"{_stability(c.batch_stable)} / {_stability(c.diagram_stable)}",
+            "yes" if c.agrees else "**no**",
+        ]
+        for c in found.checks
+    ]
+    return [
+        heading,
+        "Largest difference between the engines in each metric over the cross-checked samples: "
+        f"{largest} (degrees, N·m, N·m/s).",
+        markdown_table(CROSS_CHECK_HEADER, rows),
+    ]
+
+
+def render_markdown(found: CampaignFindings) -> str:
+    """The report (Markdown), findings first: each section's paragraphs and tables, a blank
+    line between them."""
+    blocks = [
+        *_summary(found),
+        *_findings_section(found),
+        *_corners_section(found),
+        *_certificates_section(found),
+        *_importance_section(found),
+        *_worst_samples_section(found),
+        *_cross_check_section(found),
+    ]
+    return "\n\n".join(blocks) + "\n"
 
 
 def figures(table, found: CampaignFindings, directory: Path) -> None:
