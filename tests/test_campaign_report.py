@@ -133,3 +133,13 @@ def test_the_table_iv_corners_are_placed_in_the_distribution():
         share = 100.0 * (table.max_error_deg <= corner.max_error_deg).mean()
         assert corner.percentile == pytest.approx(share)
         assert corner.stable
+
+
+def test_the_sensitivity_indices_are_reproducible_with_seed_zero():
+    """SALib seeds its resampling for a non-zero seed only; the report's S1 and its
+    confidence are the same from one call to the next with the campaign seed 0 too."""
+    first = report.judge(SPEC, _table(), "batch").importance
+    np.random.seed(12345)  # whatever the global generator holds before
+    second = report.judge(SPEC, _table(), "batch").importance
+    assert [(i.s1, i.s1_confidence) for i in first] == [(i.s1, i.s1_confidence) for i in second]
+    assert any(np.isfinite(i.s1) for i in first)

@@ -292,6 +292,8 @@ def _importance(table, controller: str, factors, seed: int) -> list[Importance]:
             "bounds": [[x[:, j].min(), x[:, j].max()] for j in varying],
         }
         with contextlib.redirect_stdout(io.StringIO()):  # its notices go to stdout
+            if not seed:  # SALib seeds numpy's global generator for a non-zero seed only
+                np.random.seed(0)
             result = delta.analyze(problem, x[:, varying], y, seed=seed, num_resamples=20)
         s1[varying], confidence[varying] = result["S1"], result["S1_conf"]
     for j, name in enumerate(factors):
