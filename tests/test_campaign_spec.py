@@ -630,3 +630,38 @@ def test_the_content_key_follows_the_content_not_the_formatting(tmp_path):
     }
     assert key not in keys.values()
     assert len(set(keys.values())) == len(keys)
+
+
+# -- an uncertainty set as the factors --------------------------------------------------------
+def test_an_uncertainty_set_is_the_campaigns_factors(tmp_path):
+    """``uncertainty: SET`` gives the set's varying factors as relative ranges, the same
+    campaign (content key, samples) as listing them; a set file of one's own relative to the
+    campaign file."""
+    from rspm_drake.model.uncertainty import load_uncertainty
+
+    table_iv = load_uncertainty()
+    listed = campaign_dict(factors=[
+        {"name": f.name, "range": [f.low, f.high], "units": "relative"} for f in table_iv.factors
+    ])  # fmt: skip
+    by_set = campaign_dict(uncertainty="table_iv_box")
+    del by_set["factors"]
+    a, b = load(tmp_path, listed, "listed.yaml"), load(tmp_path, by_set, "set.yaml")
+    assert a.content_key() == b.content_key()
+    assert_array_equal(a.samples(), b.samples())
+    (tmp_path / "tolerances.yaml").write_text(yaml.safe_dump(
+        {"name": "tolerances", "factors": {"alpha1": {"range": [0.99, 1.02]}}}))  # fmt: skip
+    own = campaign_dict(uncertainty="tolerances.yaml")
+    del own["factors"]
+    spec = load(tmp_path, own, "own.yaml")
+    assert spec.factor_names == ("alpha1",)
+    values = spec.samples()[:, 0] / math.degrees(RobotParams.paper().alpha1)  # deg -> x nominal
+    assert values.min() >= 0.99 and values.max() <= 1.02
+
+
+def test_factors_and_an_uncertainty_set_are_one_or_the_other(tmp_path):
+    with pytest.raises(CampaignError, match=r"give factors: .* or uncertainty: SET, exactly one"):
+        load(tmp_path, campaign_dict(uncertainty="table_iv_box"))
+    missing = campaign_dict(uncertainty="no_such_set.yaml")
+    del missing["factors"]
+    with pytest.raises(CampaignError, match=r"uncertainty: .*no such uncertainty file"):
+        load(tmp_path, missing)
