@@ -77,7 +77,7 @@ class CorrectedEquationFinding(Finding):
 
     @property
     def is_identity(self) -> bool:
-        """P = Υ/(2B) = I, as for the paper's B = 10 I, Υ = 20 I."""
+        """P = Υ/(2B) = I, as for Table III's B and Υ (Υ = 2B)."""
         return bool(np.allclose(self.P, np.eye(len(self.P)), rtol=0.0, atol=1e-12))
 
 
@@ -193,6 +193,23 @@ class RlpmFinding(Finding):
     """Observer + controller stability of the RLPM: no certificate here."""
 
 
+def _gain_text(matrix: np.ndarray) -> str:
+    """A gain matrix as the paper writes it: "c I", a diagonal as "diag(a, b, c)"."""
+    diagonal = np.diag(matrix)
+    if not np.array_equal(matrix, np.diag(diagonal)):
+        return str(np.asarray(matrix).tolist())
+    if np.all(diagonal == diagonal[0]):
+        return f"{diagonal[0]:g} I"
+    return f"diag({', '.join(f'{v:g}' for v in diagonal)})"
+
+
+def _pd_gains_text(kp: np.ndarray, kd: np.ndarray) -> str:
+    """The PD gains as "Kp = Kd = c I" when they are equal (as in Table III), else each."""
+    if np.array_equal(kp, kd):
+        return f"Kp = Kd = {_gain_text(kp)}"
+    return f"Kp = {_gain_text(kp)}, Kd = {_gain_text(kd)}"
+
+
 def printed_equation(r: VerificationResults) -> PrintedEquationFinding:
     """Eq. (50) as printed: refuted when no positive-definite solution exists."""
     printed = r.equations.printed
@@ -250,10 +267,11 @@ def literal_law(r: VerificationResults) -> LiteralLawFinding:
 
 def assumption_1(r: VerificationResults) -> DecreaseFinding:
     """Assumption 1's V̇_C < 0: refuted by a positive eigenvalue of M."""
-    form = r.equations.true_form
+    form, gains = r.equations.true_form, r.equations.pc_gains
     return DecreaseFinding(
-        claim="Assumption 1 (etȧ = 0): V̇_C < 0 with the paper's gains (Kp = Kd = 220 I, "
-        "B = 10 I, Υ = 20 I)",
+        claim="Assumption 1 (etȧ = 0): V̇_C < 0 with the paper's gains "
+        f"({_pd_gains_text(gains.kp, gains.kd)}, B = {_gain_text(gains.backstepping)}, "
+        f"Υ = {_gain_text(gains.upsilon)})",
         verdict=PROVED if form.negative_definite else REFUTED,
         form=form,
         decoupling_kp=r.equations.decoupling_kp,

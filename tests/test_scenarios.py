@@ -16,6 +16,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
+from rspm_drake.control.laws import LAWS
 from rspm_drake.errors import ScenarioError, WorkspaceError
 from rspm_drake.model.trajectory import SmoothSinusoid, smooth_step
 from rspm_drake.simulation.closed_loop import ExtensionPorts
@@ -25,11 +26,13 @@ from rspm_drake.simulation.run import MIN_EXPLICIT_STEP_S, main, simulate
 from rspm_drake.simulation.runs import load_run, save_run
 from rspm_drake.simulation.scenario import (
     PAPER_SCENARIOS,
+    TABLE_V_SCENARIOS,
     load_scenario,
     load_scenario_file,
     paper_runs,
     paper_scenario_path,
     scenarios_from_dict,
+    table_v_runs,
 )
 from rspm_drake.systems.controllers import SAMPLE_LEAD_S
 
@@ -38,21 +41,70 @@ def scenario_dict(name="ideal"):
     return yaml.safe_load(paper_scenario_path(name).read_text())
 
 
+def gains_of(data, index):
+    """The gains mapping of controller ``index`` of a scenario dict (added when the file lists
+    none: it then takes its law's defaults)."""
+    return data["controllers"][index].setdefault("gains", {})
+
+
 def run(name, controller, **changes):
     return load_scenario(paper_scenario_path(name), controller).replace(**changes)
 
 
 # -- scenario files ------------------------------------------------------------------------
-def test_every_shipped_scenario_loads_with_the_table_iii_gains():
-    runs = paper_runs(include_optional=True)
-    assert {r.name for r in runs} == set(PAPER_SCENARIOS)
+# Table III (with phi_b, eps, B and Upsilon of scenarios.md), the paper's numbers kept here as
+# the reference the gains dataclasses' defaults are checked against: the shipped files take
+# those defaults, so a changed default would change every shipped run.
+TABLE_III = {
+    "ctc": {"kp": 225.0, "kd": 225.0},
+    "smc": {"kp": 220.0, "kd": 220.0, "surface": 1.0, "switching": 60.0, "boundary_layer": 0.2},
+    "smc_tde": {"kp": 175.0, "kd": 175.0, "surface": 1.0, "switching": 60.0,
+                "boundary_layer": 0.2},
+    "pc": {"kp": 220.0, "kd": 220.0, "adaptation": 300.0, "backstepping": 10.0,
+           "upsilon": 20.0, "epsilon": 0.005, "variant": "proof"},
+}  # fmt: skip
+# What a shipped controller changes from its law's defaults, by controller name; every other
+# shipped controller lists no gains.
+SHIPPED_GAIN_CHANGES = {
+    "pc_literal": {"variant": "literal"},
+    "smc_chattering": {"boundary_layer": 0.05},
+}
+
+
+def assert_same_gains(gains, expected):
+    assert type(gains) is type(expected)
+    for field in dataclasses.fields(gains):
+        assert_array_equal(getattr(gains, field.name), getattr(expected, field.name))
+
+
+@pytest.mark.parametrize("kind", sorted(TABLE_III))
+def test_the_gains_defaults_are_table_iii(kind):
+    law = LAWS[kind]
+    expected = TABLE_III[kind]
+    assert [f.name for f in dataclasses.fields(law.gains_type) if f.init] == list(expected)
+    defaults = law.gains_type()
+    for name, value in expected.items():
+        if isinstance(value, str):
+            assert getattr(defaults, name) == value
+        elif np.ndim(getattr(defaults, name)) == 0:
+            assert getattr(defaults, name) == value
+        else:
+            assert_array_equal(getattr(defaults, name), value * np.eye(3))
+    if kind == "pc":
+        assert_allclose(defaults.P, np.eye(3), atol=1e-14)  # Upsilon / (2 B)
+
+
+def test_every_shipped_scenario_takes_the_default_gains_but_its_listed_changes():
+    runs = paper_runs(include_optional=True) + table_v_runs(include_optional=True)
+    assert {r.name for r in runs} == set(PAPER_SCENARIOS) | set(TABLE_V_SCENARIOS)
+    changed = set()
     for r in runs:
-        gains = r.gains()
-        expected_kp = {"ctc": 225.0, "smc": 220.0, "smc_tde": 175.0, "pc": 220.0}
-        assert_allclose(gains.kp, expected_kp[r.controller.kind] * np.eye(3))
+        changes = SHIPPED_GAIN_CHANGES.get(r.controller.name, {})
+        assert r.controller.gains == changes, r.run_name  # the file lists the changes only
+        assert_same_gains(r.gains(), LAWS[r.controller.kind].gains_type(**changes))
         assert r.controller.period_s == 1e-3
-        if r.controller.kind == "pc":
-            assert_allclose(gains.P, np.eye(3), atol=1e-14)
+        changed |= {r.controller.name} & set(SHIPPED_GAIN_CHANGES)
+    assert changed == set(SHIPPED_GAIN_CHANGES)  # no stale entry in the list
     default = {(r.name, r.controller.name) for r in paper_runs()}
     assert ("disturbance", "smc_tde") not in default  # left out as in the paper ...
     assert ("disturbance", "smc_tde") in {(r.name, r.controller.name) for r in runs}  # runnable
@@ -74,21 +126,21 @@ def test_scenario_round_trips_through_its_one_controller_yaml(tmp_path):
     ("edit", "field"),
     [
         (lambda d: d["controllers"][0].update(kind="lqr"), r"controllers\[0\] \(ctc\)\.kind"),
-        (lambda d: d["controllers"][1]["gains"].update(kp=-220.0), r"\(smc\)\.gains\.kp"),
-        (lambda d: d["controllers"][3]["gains"].update(adaptation=[300, -1, 300]), "adaptation"),
+        (lambda d: gains_of(d, 1).update(kp=-220.0), r"\(smc\)\.gains\.kp"),
+        (lambda d: gains_of(d, 3).update(adaptation=[300, -1, 300]), "adaptation"),
         (lambda d: d.pop("seed"), "seed"),
         (lambda d: d["trajectory"].pop("axis"), r"trajectory\.axis"),
         (lambda d: d.update(sead=3), r"unknown key\(s\) \['sead'\]"),
         (lambda d: d["noise"].update(amplitude=0.1), r"noise: unknown key\(s\) \['amplitude'\]"),
-        (lambda d: d["controllers"][0]["gains"].update(ki=3.0), r"\(ctc\)\.gains: unknown"),
+        (lambda d: gains_of(d, 0).update(ki=3.0), r"\(ctc\)\.gains: unknown"),
         (lambda d: d["plant"].update(kind="simscape"), r"plant\.kind"),
         (lambda d: d["trajectory"].update(amplitude_deg=45.0), r"trajectory\.amplitude_deg"),
         (lambda d: d["noise"].update(percent_of_peak=-0.01), r"noise\.percent_of_peak"),
         (lambda d: d["controllers"][2].update(period_s=0.0), r"\(smc_tde\)\.period_s"),
-        (lambda d: d["controllers"][3]["gains"].update(variant="printed"), "variant"),
+        (lambda d: gains_of(d, 3).update(variant="printed"), "variant"),
         (lambda d: d["controllers"][4].update(name="pc"), "used twice"),
         (lambda d: d.update(duration_s="long"), "duration_s"),
-        (lambda d: d["controllers"][3]["gains"].update(backstepping=0.0), "backstepping"),
+        (lambda d: gains_of(d, 3).update(backstepping=0.0), "backstepping"),
     ],
 )
 def test_bad_scenario_values_raise_scenario_error_naming_the_field(edit, field, tmp_path):

@@ -24,7 +24,8 @@ CTC_STATE = STATELESS
 
 @dataclass(frozen=True, eq=False)
 class CtcGains:
-    """Computed-torque gains (Table III: Kp = Kd = 225 I), 1/s² and 1/s."""
+    """Computed-torque gains Kp, Kd (1/s², 1/s); the defaults are Table III's, the one place
+    they are written (the shipped scenario files and the reports read them from here)."""
 
     kp: GainLike = 225.0
     kd: GainLike = 225.0

@@ -95,20 +95,22 @@ def solve_backstepping_lyapunov(backstepping, upsilon) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class PcGains:
-    """Gains of the proposed controller (Table III, scenarios.md).
+    """Gains of the proposed controller; the defaults are Table III's (eps, B and Upsilon:
+    scenarios.md), the one place they are written (the shipped scenario files and the reports
+    read them from here).
 
     Attributes
     ----------
     kp, kd : (3, 3)
-        PD gains (220 I), 1/s², 1/s.
+        PD gains, 1/s², 1/s.
     adaptation : (3, 3)
-        G_a, the adaptation gain (300 I).
+        G_a, the adaptation gain.
     backstepping : (3, 3)
-        B of Eq. (44) (10 I), 1/s.
+        B of Eq. (44), 1/s.
     upsilon : (3, 3)
-        Upsilon of Eq. (50) (20 I).
+        Upsilon of Eq. (50).
     epsilon : float
-        eps, the threshold width on ‖h‖ in s(h) (Eq. (53), 0.005).
+        eps, the threshold width on ‖h‖ in s(h) (Eq. (53)).
     variant : str
         "proof" (default): delta_a = -h - etâ, the law for which Eq. (55) follows;
         "literal": delta_a = -h - etâ ⊙ s(h), Eqs. (53) and (56) as printed.

@@ -39,18 +39,19 @@ SMC_STATE = STATELESS  # stateless
 
 @dataclass(frozen=True, eq=False)
 class SmcGains:
-    """Sliding-mode gains (Table III, scenarios.md).
+    """Sliding-mode gains; the defaults are Table III's (phi_b: scenarios.md), the one place
+    they are written (the shipped scenario files and the reports read them from here).
 
     Attributes
     ----------
     kp, kd : (3, 3)
-        PD gains (220 I), 1/s², 1/s.
+        PD gains, 1/s², 1/s.
     surface : (3, 3)
-        A of the sliding surface sigma = A e + edot (I), 1/s.
+        A of the sliding surface sigma = A e + edot, 1/s.
     switching : (3, 3)
-        gamma, the switching gain (60 I), rad/s²; positive semidefinite.
+        gamma, the switching gain, rad/s²; positive semidefinite.
     boundary_layer : float
-        phi_b, the boundary-layer width on sigma (0.2 rad/s; not in the paper).
+        phi_b, the boundary-layer width on sigma, rad/s (not in the paper).
     """
 
     kp: GainLike = 220.0

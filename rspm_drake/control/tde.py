@@ -47,7 +47,8 @@ __all__ = [
 
 @dataclass(frozen=True, eq=False)
 class SmcTdeGains(SmcGains):
-    """SMC + TDE gains (Table III: Kp = Kd = 175 I, A = I; gamma = 60 I, phi_b = 0.2 rad/s)."""
+    """SMC + TDE gains: those of :class:`SmcGains` with Table III's own Kp and Kd defaults
+    (A, gamma and phi_b are SMC's)."""
 
     kp: GainLike = 175.0
     kd: GainLike = 175.0

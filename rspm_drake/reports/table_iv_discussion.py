@@ -335,23 +335,25 @@ def pc_variants_paragraph(results: Mapping) -> str:
 
 
 def chattering_paragraph(results: Mapping) -> str:
-    """SMC's boundary layer: the chattering ratio at phi_b = 0.2 and 0.05 rad/s."""
+    """SMC's boundary layer: the chattering ratio at the shipped phi_b and at the narrower
+    one of the chattering run (each read from its run's gains)."""
     smc, chat = results.get(("upper_bound", "smc")), results.get(("upper_bound", "smc_chattering"))
     if smc is None or chat is None:
         return ""
     max_eig_ratio = model_mismatch(smc.scenario).max_eig_ratio
     period = smc.scenario.controller.period_s
     gamma = smc.scenario.gains().switching[0, 0]
+    phi_smc, phi_chat = smc.scenario.gains().boundary_layer, chat.scenario.gains().boundary_layer
 
     def ratio(phi):
         return gamma * period * max_eig_ratio / phi
 
     return (
-        "SMC's boundary layer (not in the paper). With phi_b = 0.2 rad/s the chattering "
-        "ratio gamma T max|eig(H⁻¹Ĥ)| / phi_b is "
-        f"{ratio(smc.scenario.gains().boundary_layer):.2f} and the torque is smooth "
+        f"SMC's boundary layer (not in the paper). With phi_b = {phi_smc:g} rad/s the "
+        "chattering ratio gamma T max|eig(H⁻¹Ĥ)| / phi_b is "
+        f"{ratio(phi_smc):.2f} and the torque is smooth "
         f"({smc.metrics.torque_variation_nm_per_s:.1f} N·m/s); with "
-        f"phi_b = 0.05 rad/s it is {ratio(chat.scenario.gains().boundary_layer):.2f} and the "
+        f"phi_b = {phi_chat:g} rad/s it is {ratio(phi_chat):.2f} and the "
         f"torque chatters ({chat.metrics.torque_variation_nm_per_s:.0f} N·m/s, peak "
         f"{chat.metrics.peak_torque_nm:.1f} N·m) for a max error of "
         f"{chat.metrics.max_error_deg:.3f}° instead of {smc.metrics.max_error_deg:.3f}°."

@@ -4,7 +4,7 @@
 # One file = one Table V case; the three PC runs differ only in what is added to the PC's
 # torque against the ankle: nothing, the LPM of Eq. (59), or the RLPM (LPM + the observer of
 # Eq. (60), compensation tau_rl - xi_e, Eq. (69) with the sign of rspm_drake/ankle.py).
-# Keys and units: rspm_drake/scenario.py.
+# Keys and units: rspm_drake/simulation/scenario.py.
 name: ankle_case1
 description: >-
   Plantar/dorsiflexion against the ankle resistance, LPM case 1; the controllers' model
@@ -49,19 +49,15 @@ ankle:                         # the patient's ankle (scenarios.md); the foot ri
     foot_size_m: [0.25, 0.09, 0.07]  # box of the foot's inertia
   lpm_case: 1                  # Table V: F0 = 1.8 N·m, Kdf = 0.04, Kpf = 0.36 N·m/deg
   observer_gain: 50.0          # K (K I), 1/s
-controllers:                   # the PC with the Table III gains (proof variant of delta_a)
+# Gains: the PC's are Table III's (with eps, B and Upsilon from scenarios.md and the proof
+# variant of delta_a), the defaults of PcGains in rspm_drake/control/pc.py.
+controllers:
   - name: pc_none              # the PC alone
     kind: pc
     compensation: none
-    gains: {kp: 220.0, kd: 220.0, adaptation: 300.0, backstepping: 10.0, upsilon: 20.0,
-            epsilon: 0.005, variant: proof}
   - name: pc_lpm               # PC + tau_rl (Eq. (59)), "without the observer"
     kind: pc
     compensation: lpm
-    gains: {kp: 220.0, kd: 220.0, adaptation: 300.0, backstepping: 10.0, upsilon: 20.0,
-            epsilon: 0.005, variant: proof}
   - name: pc_rlpm              # PC + tau_rl - xi_e (RLPM)
     kind: pc
     compensation: rlpm
-    gains: {kp: 220.0, kd: 220.0, adaptation: 300.0, backstepping: 10.0, upsilon: 20.0,
-            epsilon: 0.005, variant: proof}

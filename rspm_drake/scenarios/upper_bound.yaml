@@ -1,6 +1,6 @@
 # Table IV, row 1: upper-bound model uncertainty with measurement noise (scenarios.md).
 # One file = one experiment row; `rspm run` runs every controller listed (or the one chosen
-# with --controller), each in its own run folder. Keys and units: rspm_drake/scenario.py.
+# with --controller), each in its own run folder. Keys and units: rspm_drake/simulation/scenario.py.
 name: upper_bound
 description: >-
   Plantar/dorsiflexion tracking; the controllers' model has every mass and inertia x 1.30 and
@@ -29,31 +29,29 @@ limits:                        # a run crossing these stops and is reported unst
   operating_box_deg: 30.0
   max_error_deg: 10.0
   cond_limit: 20.0
-controllers:                   # Table III gains; phi_b, eps, B, Upsilon from scenarios.md
+# Gains: Table III's (with phi_b, eps, B and Upsilon from scenarios.md) are the defaults of
+# each law's gains dataclass (CtcGains, SmcGains, SmcTdeGains, PcGains in
+# rspm_drake/control/ctc.py, smc.py, tde.py, pc.py); a controller's `gains:` lists only
+# what differs from them.
+controllers:
   - name: ctc
     kind: ctc
     period_s: 0.001
-    gains: {kp: 225.0, kd: 225.0}
   - name: smc
     kind: smc
     period_s: 0.001
-    gains: {kp: 220.0, kd: 220.0, surface: 1.0, switching: 60.0, boundary_layer: 0.2}
   - name: smc_tde
     kind: smc_tde
     period_s: 0.001
-    gains: {kp: 175.0, kd: 175.0, surface: 1.0, switching: 60.0, boundary_layer: 0.2}
   - name: pc
     kind: pc
     period_s: 0.001
-    gains: {kp: 220.0, kd: 220.0, adaptation: 300.0, backstepping: 10.0, upsilon: 20.0,
-            epsilon: 0.005, variant: proof}
   - name: pc_literal
     kind: pc
     period_s: 0.001
-    gains: {kp: 220.0, kd: 220.0, adaptation: 300.0, backstepping: 10.0, upsilon: 20.0,
-            epsilon: 0.005, variant: literal}
-  - name: smc_chattering       # phi_b = 0.05 rad/s: the digital switching term chatters
+    gains: {variant: literal}  # delta_a = -h - etâ ⊙ s(h): Eqs. (53), (56) as printed
+  - name: smc_chattering       # a narrow boundary layer: the digital switching term chatters
     kind: smc
     period_s: 0.001
-    gains: {kp: 220.0, kd: 220.0, surface: 1.0, switching: 60.0, boundary_layer: 0.05}
+    gains: {boundary_layer: 0.05}  # phi_b, rad/s
     run_by_default: false
