@@ -27,6 +27,7 @@ from rspm_drake.analysis.verification_results import (
     has_noise,
     scenario_key,
 )
+from rspm_drake.control.common import format_gain
 from rspm_drake.paper import REDUCTION_CLAIMS, ReductionClaim
 from rspm_drake.verdicts import (
     NOT_PROVED,
@@ -193,21 +194,11 @@ class RlpmFinding(Finding):
     """Observer + controller stability of the RLPM: no certificate here."""
 
 
-def _gain_text(matrix: np.ndarray) -> str:
-    """A gain matrix as the paper writes it: "c I", a diagonal as "diag(a, b, c)"."""
-    diagonal = np.diag(matrix)
-    if not np.array_equal(matrix, np.diag(diagonal)):
-        return str(np.asarray(matrix).tolist())
-    if np.all(diagonal == diagonal[0]):
-        return f"{diagonal[0]:g} I"
-    return f"diag({', '.join(f'{v:g}' for v in diagonal)})"
-
-
 def _pd_gains_text(kp: np.ndarray, kd: np.ndarray) -> str:
     """The PD gains as "Kp = Kd = c I" when they are equal (as in Table III), else each."""
     if np.array_equal(kp, kd):
-        return f"Kp = Kd = {_gain_text(kp)}"
-    return f"Kp = {_gain_text(kp)}, Kd = {_gain_text(kd)}"
+        return f"Kp = Kd = {format_gain(kp)}"
+    return f"Kp = {format_gain(kp)}, Kd = {format_gain(kd)}"
 
 
 def printed_equation(r: VerificationResults) -> PrintedEquationFinding:
@@ -270,8 +261,8 @@ def assumption_1(r: VerificationResults) -> DecreaseFinding:
     form, gains = r.equations.true_form, r.equations.pc_gains
     return DecreaseFinding(
         claim="Assumption 1 (etȧ = 0): V̇_C < 0 with the paper's gains "
-        f"({_pd_gains_text(gains.kp, gains.kd)}, B = {_gain_text(gains.backstepping)}, "
-        f"Υ = {_gain_text(gains.upsilon)})",
+        f"({_pd_gains_text(gains.kp, gains.kd)}, B = {format_gain(gains.backstepping)}, "
+        f"Υ = {format_gain(gains.upsilon)})",
         verdict=PROVED if form.negative_definite else REFUTED,
         form=form,
         decoupling_kp=r.equations.decoupling_kp,

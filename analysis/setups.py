@@ -22,7 +22,7 @@ BOX_SCENARIOS = ("upper_bound", "lower_bound")
 
 # -- controllers: rspm_drake.control.laws with the gains of the shipped scenarios ---------------
 # The controllers the certificates are about: those of the Table IV baseline file (every
-# shipped Table IV file lists the same Table III gains; the tests check it).
+# shipped Table IV file takes the Table III gains, the gains defaults; the tests check it).
 CONTROLLER_SCENARIO = "ideal"
 
 

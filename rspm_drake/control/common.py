@@ -22,6 +22,7 @@ __all__ = [
     "GainLike",
     "ModelTerms",
     "computed_torque",
+    "format_gain",
     "gain_matrix",
     "model_terms",
     "saturation",
@@ -112,15 +113,19 @@ def gain_matrix(value, name: str, allow_zero: bool = False) -> np.ndarray:
     if smallest < 0.0 or (smallest == 0.0 and not allow_zero):
         expected = ">= 0" if allow_zero else "> 0"
         raise ParameterError(
-            f"gain {name} = {_format_gain(matrix)} is not valid: smallest eigenvalue "
+            f"gain {name} = {format_gain(matrix)} is not valid: smallest eigenvalue "
             f"{smallest:g}; expected {expected}"
         )
     matrix.setflags(write=False)
     return matrix
 
 
-def _format_gain(matrix: np.ndarray) -> str:
+def format_gain(matrix: np.ndarray) -> str:
+    """A gain matrix as the paper writes it: "c I" ("I" for c = 1), a diagonal as
+    "diag(a, b, c)", else its rows."""
     if np.count_nonzero(matrix - np.diag(np.diag(matrix))) == 0:
         d = np.diag(matrix)
-        return f"{d[0]:g} I" if np.all(d == d[0]) else f"diag({', '.join(f'{v:g}' for v in d)})"
+        if np.all(d == d[0]):
+            return "I" if d[0] == 1.0 else f"{d[0]:g} I"
+        return f"diag({', '.join(f'{v:g}' for v in d)})"
     return str(matrix.tolist())

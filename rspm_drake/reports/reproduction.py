@@ -39,6 +39,8 @@ from pathlib import Path
 import numpy as np
 
 from rspm_drake.analysis import verification
+from rspm_drake.control.common import format_gain
+from rspm_drake.control.laws import PcGains
 from rspm_drake.io import check_writable, write_text_atomic
 from rspm_drake.paper import TABLE_IV_ROWS
 from rspm_drake.reports.findings import ClaimFinding, claims_table, finding_as_dict
@@ -270,6 +272,7 @@ def _overview_lines(results: Mapping, tracking_runs: int, wall_time_s: float | N
     plants = sorted({r.scenario.plant.kind for r in results.values()})
     durations = sorted({round(float(r.scenario.duration_s), 3) for r in results.values()})
     walls = [r.wall_time_s for r in results.values() if np.isfinite(r.wall_time_s)]
+    pc = PcGains()  # the Table III gains
     return [
         "# Reproduction of the experiments of Section 8.2 (Tables IV and V, Figs. 11-24)",
         "",
@@ -287,7 +290,9 @@ def _overview_lines(results: Mapping, tracking_runs: int, wall_time_s: float | N
         "and see x and xdot (with noise where stated); their model is "
         "`perturbed(RobotParams.paper(), ...)`, the plant keeps the nominal robot. P of "
         "Eq. (50) is solved from the corrected equation (-B)ᵀP + P(-B) = -Υ (the printed "
-        "form has no positive-definite solution): P = I for B = 10 I, Υ = 20 I.",
+        "form has no positive-definite solution): "
+        f"P = {format_gain(pc.P)} for B = {format_gain(pc.backstepping)}, "
+        f"Υ = {format_gain(pc.upsilon)}.",
         "",
     ]
 
