@@ -1,4 +1,5 @@
-"""Result files: atomic writes into output folders that are never overwritten silently."""
+"""Files: YAML read with the line of each value (for messages that name it), and result
+files written atomically into output folders that are never overwritten silently."""
 
 from __future__ import annotations
 
@@ -10,10 +11,14 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from rspm_drake.schema import Document
+
 __all__ = [
     "check_writable",
+    "parse_yaml",
     "prepare_out_dir",
     "read_yaml",
+    "read_yaml_document",
     "save_figure",
     "staged_directory",
     "write_json",
@@ -24,15 +29,84 @@ __all__ = [
 def read_yaml(path: str | os.PathLike, error: type[Exception], kind: str):
     """The parsed YAML of ``path``; ``error`` (e.g. ScenarioError) names the file when it is
     missing ("no such ``kind`` file") or malformed."""
-    import yaml
+    return read_yaml_document(path, error, kind).data
 
+
+def read_yaml_document(path: str | os.PathLike, error: type[Exception], kind: str) -> Document:
+    """The YAML of ``path`` with the line of each of its values (:func:`parse_yaml`); named
+    ``str(path)`` in messages.
+
+    Raises
+    ------
+    error
+        "<path>: no such ``kind`` file", or malformed YAML.
+    """
     path = Path(path)
     try:
-        return yaml.safe_load(path.read_text())
+        text = path.read_text()
     except FileNotFoundError as e:
         raise error(f"{path}: no such {kind} file") from e
+    return parse_yaml(text, str(path), error)
+
+
+def parse_yaml(text: str, source: str, error: type[Exception]) -> Document:
+    """``text`` parsed as ``yaml.safe_load`` does, with the line and column of every mapping
+    key and list item (``schema.Document``), for messages that say where a bad value is.
+
+    Parameters
+    ----------
+    text : str
+        One YAML document.
+    source : str
+        What messages call it (the file's path).
+    error : type of Exception
+        Raised, naming ``source``, when ``text`` is not valid YAML.
+
+    Returns
+    -------
+    rspm_drake.schema.Document
+    """
+    import yaml
+
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        data = None if node is None else loader.construct_document(node)
+        positions: dict[tuple, tuple[int, int]] = {}
+        if node is not None:
+            _record_positions(loader, node, (), positions, set())
     except yaml.YAMLError as e:
-        raise error(f"{path}: malformed YAML: {e}") from e
+        raise error(f"{source}: malformed YAML: {e}") from e
+    finally:
+        loader.dispose()
+    return Document(data, source, positions)
+
+
+def _record_positions(loader, node, path: tuple, positions: dict, active: set) -> None:
+    """Fill ``positions`` (path -> (line, column) from 1) below ``node``: a mapping entry at
+    its key, a list item at the item. ``active`` holds the nodes being walked: an alias of
+    an enclosing node (a recursive structure) is not walked again."""
+    import yaml
+
+    if id(node) in active:
+        return
+    active.add(id(node))
+    if isinstance(node, yaml.MappingNode):  # merge keys (<<) are already flattened in
+        for key_node, value_node in node.value:
+            key = loader.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                continue
+            mark = key_node.start_mark
+            positions[(*path, key)] = (mark.line + 1, mark.column + 1)
+            _record_positions(loader, value_node, (*path, key), positions, active)
+    elif isinstance(node, yaml.SequenceNode):
+        for index, item in enumerate(node.value):
+            mark = item.start_mark
+            positions[(*path, index)] = (mark.line + 1, mark.column + 1)
+            _record_positions(loader, item, (*path, index), positions, active)
+    active.discard(id(node))
 
 
 def write_text_atomic(path: Path, text: str) -> None:

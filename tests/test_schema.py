@@ -4,6 +4,7 @@ the scenario, campaign, limits and robot readers raise through them."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
@@ -14,9 +15,21 @@ import yaml
 from rspm_drake.errors import CampaignError, ParameterError, ScenarioError
 from rspm_drake.model.limits import PatientProfile, RobotLimits
 from rspm_drake.model.params import PAPER_YAML, RobotParams
-from rspm_drake.schema import Checks
-from rspm_drake.simulation.campaign import campaign_from_dict
-from rspm_drake.simulation.scenario import paper_scenario_path, scenarios_from_dict
+from rspm_drake.schema import RULE, Checks, rule
+from rspm_drake.simulation import scenario as scenario_module
+from rspm_drake.simulation.campaign import (
+    SHIPPED_CAMPAIGNS,
+    campaign_from_dict,
+    load_campaign,
+    shipped_campaign_path,
+)
+from rspm_drake.simulation.scenario import (
+    PAPER_SCENARIOS,
+    TABLE_V_SCENARIOS,
+    load_scenario_file,
+    paper_scenario_path,
+    scenarios_from_dict,
+)
 
 CHECK = Checks(ScenarioError)
 
@@ -240,11 +253,136 @@ def test_limits_and_robot_files_are_checked_by_the_shared_checks(tmp_path):
     with pytest.raises(ParameterError, match=re.escape("robot_limits: unknown key(s) [3]")):
         RobotLimits.from_yaml(path)
     path.write_text("patient: {max_speed_deg_s: .nan}\n")
-    with pytest.raises(ParameterError, match="max_speed_deg_s = nan deg/s is not valid"):
-        PatientProfile.from_yaml(path)  # the range check of the profile, as before
+    with pytest.raises(ParameterError, match="max_speed_deg_s = nan is not finite; expected > 0"):
+        PatientProfile.from_yaml(path)  # the field's rule, with its range and unit
     robot = yaml.safe_load(PAPER_YAML.read_text())
     robot["bodies"]["distal"]["inertia_g_mm2"]["Ixy"] = float("inf")
     path = tmp_path / "robot.yaml"
     path.write_text(yaml.safe_dump(robot))
     with pytest.raises(ParameterError, match=r"bodies\.distal\.inertia_g_mm2\.Ixy = inf is not"):
         RobotParams.from_yaml(path)
+
+
+# -- dataclasses as the schema: each field's rule next to it --------------------------------
+@dataclass(frozen=True)
+class _Ruled:
+    kind: str = rule("a", choices=("a", "b"), what="a kind")
+    step_s: float = rule(0.1, unit="s", gt=0.0)
+    fraction: float | None = rule(None, gt=0.0, le=1.0)
+    box_deg: float = rule(30.0, unit="°", ge=0.0, lt=90.0, reason="the singularity")
+    count: int = rule(2, ge=1)
+    case: int | None = rule(None, choices=(1, 2), what="a case")
+    enabled: bool = rule(False)
+    noise: bool | None = rule(None)
+    label: str = rule("x", text="name")
+    file: str | None = rule(None, text="path")
+    rows: tuple = ()  # no rule: the reader's own check
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("kind", "c", "kind: 'c' is not a kind; expected one of ['a', 'b']"),
+        ("step_s", 0, "step_s: 0 is out of range; expected > 0 s"),
+        ("step_s", math.inf, "step_s: inf is not finite; expected > 0 s"),
+        ("step_s", "1", "step_s: '1' is not a number"),
+        ("fraction", 1.5, "fraction: 1.5 is out of range; expected 0 < fraction <= 1"),
+        ("box_deg", 90, "box_deg: 90 is out of range; expected 0 <= box_deg < 90° (the "
+         "singularity)"),
+        ("count", 0, "count: 0 is out of range; expected >= 1"),
+        ("count", 1.5, "count: 1.5 is not an integer"),
+        ("case", 3.0, "case: 3.0 is not a case; expected one of [1, 2]"),
+        ("case", "1", "case: '1' is not an integer"),
+        ("enabled", None, "enabled: None is not true or false"),
+        ("noise", 0, "noise: 0 is not true, false or null"),
+        ("label", "a-b", "label: 'a-b' is not a name (letters, digits and _ only)"),
+        ("file", 3, "file: 3 is not a file path"),
+    ],
+)  # fmt: skip
+def test_a_fields_rule_refuses_naming_the_field_the_value_as_written_and_the_range(
+    key, value, message
+):
+    assert refused(CHECK.fields, _Ruled, {key: value}, "s") == f"s.{message}"
+
+
+def test_a_rule_gives_the_typed_value_and_null_where_the_annotation_allows_none():
+    values = CHECK.fields(_Ruled, {"step_s": 1, "count": 3.0, "case": 2.0, "noise": None}, "s")
+    assert values == {"step_s": 1.0, "count": 3, "case": 2, "noise": None}
+    assert type(values["step_s"]) is float and type(values["count"]) is int
+    assert CHECK.fields(_Ruled, {"fraction": None, "file": None}, "s") == {
+        "fraction": None,
+        "file": None,
+    }
+    with pytest.raises(TypeError, match=r"_Ruled\.rows has neither a rule nor a custom check"):
+        CHECK.fields(_Ruled, {"rows": [1]}, "s")
+    assert CHECK.fields(_Ruled, {"rows": [1]}, "s", lambda k, v, w: tuple(v)) == {"rows": (1,)}
+
+
+def test_a_rule_applies_to_plain_values_only_and_choices_say_what_they_are():
+    @dataclass
+    class Wrong:
+        rows: tuple = rule(())
+
+    with pytest.raises(TypeError, match=r"Wrong\.rows: a rule applies to float, int, bool"):
+        CHECK.field(Wrong, "rows", (), "rows")
+    with pytest.raises(ValueError, match="needs what a choice is"):
+        rule("a", choices=("a",))
+
+
+def test_instance_checks_a_built_object_by_the_same_rules():
+    CHECK.instance(_Ruled(), "probe: ")
+    assert refused(CHECK.instance, _Ruled(count=0), "probe: ") == (
+        "probe: count: 0 is out of range; expected >= 1"
+    )
+    with pytest.raises(ParameterError, match=r"^robot limits: peak_torque_nm = 0\.0 is out of"):
+        RobotLimits(peak_torque_nm=0.0)  # __post_init__ checks the fields' rules
+
+
+def _sections(run) -> list:
+    sections = [run.plant, run.model, run.noise, run.disturbance, run.limits, run.supervisor]
+    optional = [run.trajectory, run.protocol, run.ankle]
+    return [run, run.controller, *sections, *(s for s in optional if s is not None)]
+
+
+@pytest.mark.parametrize("name", PAPER_SCENARIOS + TABLE_V_SCENARIOS)
+def test_every_shipped_scenario_and_its_documented_defaults_obey_the_declared_rules(name):
+    for run in load_scenario_file(paper_scenario_path(name)):
+        for section in _sections(run):
+            CHECK.instance(section, f"{name}: ")
+    for cls in (
+        scenario_module.PlantConfig,
+        scenario_module.ModelConfig,
+        scenario_module.NoiseConfig,
+        scenario_module.DisturbanceConfig,
+        scenario_module.LimitsConfig,
+        scenario_module.SupervisorConfig,
+        scenario_module.AnkleConfig,
+    ):
+        CHECK.instance(cls(), f"{cls.__name__}: ")
+
+
+@pytest.mark.parametrize("name", SHIPPED_CAMPAIGNS)
+def test_every_shipped_campaign_obeys_the_declared_rules(name):
+    spec = load_campaign(shipped_campaign_path(name))
+    for obj in (spec, spec.design, *spec.factors):
+        Checks(CampaignError).instance(obj, f"{name}: ")
+
+
+def test_the_scenario_sections_declare_each_plain_field_once_with_its_rule():
+    # The fields without a rule are the custom ones, each checked by its section's _parse.
+    custom = {
+        "TrajectoryConfig": {"amplitude_deg"},
+        "DisturbanceConfig": {"pulse_times_s"},
+        "ProtocolConfig": {"directions"},
+        "AnkleConfig": {"actual", "lpm"},
+        "ControllerConfig": {"kind", "gains"},
+        "Scenario": {"trajectory", "controller", "plant", "model", "noise", "disturbance",
+                     "limits", "supervisor", "ankle", "protocol"},
+    }  # fmt: skip
+    for name in (
+        "PlantConfig", "ModelConfig", "TrajectoryConfig", "NoiseConfig", "DisturbanceConfig",
+        "LimitsConfig", "SupervisorConfig", "ProtocolConfig", "AnkleConfig", "ControllerConfig",
+        "Scenario",
+    ):  # fmt: skip
+        fields = dataclasses.fields(getattr(scenario_module, name))
+        assert {f.name for f in fields if RULE not in f.metadata} == custom.get(name, set()), name

@@ -13,17 +13,17 @@ onto the box ``PatientProfile.rom_bounds_rad()`` of x.
 
 from __future__ import annotations
 
-import math
 import os
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
-import yaml
 
 from rspm_drake.errors import ParameterError
-from rspm_drake.schema import Checks
+from rspm_drake.io import parse_yaml
+from rspm_drake.schema import Checks, rule
 
 LIMITS_DIR = Path(__file__).resolve().parent.parent / "limits"
 ROBOT_LIMITS_FILE = LIMITS_DIR / "robot_limits.yaml"
@@ -50,47 +50,56 @@ def direction_of(axis: int, sign: float) -> str:
     raise ParameterError(f"axis = {axis!r} is not valid; expected 0, 1 or 2")
 
 
-def _read_fields(cls, data, where: str) -> dict:
-    """The dataclass fields of ``cls`` from a YAML mapping: unknown keys refused, numbers only
-    (missing keys keep their documented defaults; ``__post_init__`` checks the ranges, inf
-    and nan included)."""
-    data = _check.section(cls, data, where)
-    return {
-        key: _check.number(value, f"{where}.{key}", finite=False) for key, value in data.items()
-    }
-
-
-def _load_mapping(path: str | os.PathLike, key: str) -> dict:
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ParameterError(f"{path}: not valid YAML ({e})") from e
-    if not isinstance(data, dict) or key not in data:
-        raise ParameterError(f"{path}: expected a mapping with the key '{key}'")
-    return data[key]
-
-
-def _positive(where: str, value: float, unit: str) -> None:
-    if not (math.isfinite(value) and value > 0.0):
-        raise ParameterError(
-            f"{where} = {value:g} {unit} is not valid; expected a finite value > 0"
-        )
-
-
 class _YamlSection:
-    """Read from the mapping ``KEY`` of a YAML file, strictly (``_read_fields``)."""
+    """Read from the mapping ``KEY`` of a YAML file, strictly: every field by its ``rule``
+    (a number in its range), then the relations between fields (``_relations``); the same
+    checks run on direct construction (``__post_init__``), named by ``LABEL``."""
 
     KEY: ClassVar[str] = ""
+    LABEL: ClassVar[str] = ""  # names the object in messages when it is not from a file
+
+    def __post_init__(self):
+        _check.instance(self, f"{self.LABEL}: ")
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        self._relations(values, lambda name: f"{self.LABEL}: {name}")
+
+    @classmethod
+    def _relations(cls, values: Mapping[str, float], where: Callable[[str], str]) -> None:
+        """Refuse values that contradict each other; ``where(name)`` is a field's path."""
 
     @classmethod
     def from_dict(cls, data, where: str | None = None):
-        return cls(**_read_fields(cls, data, where or cls.KEY))
+        """The object of a YAML mapping (missing keys keep their documented defaults).
+
+        Raises
+        ------
+        ParameterError
+            An unknown key, a value that is not a number or is outside its range, or values
+            that contradict each other, naming ``where`` and the field.
+        """
+        where = where or cls.KEY
+        given = _check.fields(cls, data, where)
+        values = {f.name: f.default for f in fields(cls)} | given
+        cls._relations(values, lambda name: f"{where}.{name}")
+        return cls(**given)
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike):
-        """The ``KEY:`` mapping of a YAML file."""
-        return cls.from_dict(_load_mapping(path, cls.KEY), f"{path}: {cls.KEY}")
+        """The ``KEY:`` mapping of a YAML file, each refusal naming its line.
+
+        Raises
+        ------
+        FileNotFoundError
+            No file at ``path``.
+        ParameterError
+            Malformed YAML, no ``KEY`` mapping, or a value :meth:`from_dict` refuses.
+        """
+        path = Path(path)
+        document = parse_yaml(path.read_text(), str(path), ParameterError)
+        with document.located() as data:
+            if not isinstance(data, dict) or cls.KEY not in data:
+                raise ParameterError(f"{path}: expected a mapping with the key '{cls.KEY}'")
+            return cls.from_dict(data[cls.KEY], f"{path}: {cls.KEY}")
 
 
 @dataclass(frozen=True)
@@ -98,36 +107,30 @@ class RobotLimits(_YamlSection):
     """The robot's actuator and workspace limits (defaults: scenarios.md)."""
 
     KEY: ClassVar[str] = "robot_limits"
+    LABEL: ClassVar[str] = "robot limits"
 
-    peak_torque_nm: float = 12.0  # per motor, N·m
-    continuous_torque_nm: float = 5.0  # per motor, RMS over continuous_window_s, N·m
-    continuous_window_s: float = 10.0  # window of the RMS torque, s
-    torque_slew_nm_per_s: float = 1000.0  # |dtau/dt| per motor, N·m/s
-    joint_speed_rad_s: float = 4.0  # actuated-joint speed, rad/s
-    operating_box_deg: float = 30.0  # |phi|, |theta|, |psi| limit, degrees
-    cond_limit: float = 20.0  # cond(J_sigma) limit (conditioning), dimensionless
+    peak_torque_nm: float = rule(12.0, unit="N·m", gt=0.0)  # per motor, N·m
+    # per motor, RMS over continuous_window_s, N·m (<= peak_torque_nm)
+    continuous_torque_nm: float = rule(5.0, unit="N·m", gt=0.0)
+    continuous_window_s: float = rule(10.0, unit="s", gt=0.0)  # window of the RMS torque, s
+    # |dtau/dt| per motor, N·m/s
+    torque_slew_nm_per_s: float = rule(1000.0, unit="N·m/s", gt=0.0)
+    joint_speed_rad_s: float = rule(4.0, unit="rad/s", gt=0.0)  # actuated-joint speed, rad/s
+    # |phi|, |theta|, |psi| limit, degrees
+    operating_box_deg: float = rule(
+        30.0, unit="°", gt=0.0, lt=90.0, reason="the Euler angles' singularity"
+    )
+    cond_limit: float = rule(20.0, ge=1.0)  # cond(J_sigma) limit (conditioning), dimensionless
 
-    def __post_init__(self):
-        units = {
-            "peak_torque_nm": "N·m", "continuous_torque_nm": "N·m", "continuous_window_s": "s",
-            "torque_slew_nm_per_s": "N·m/s", "joint_speed_rad_s": "rad/s",
-            "operating_box_deg": "deg", "cond_limit": "",
-        }  # fmt: skip
-        for name, unit in units.items():
-            _positive(f"robot limits: {name}", getattr(self, name), unit)
-        if self.continuous_torque_nm > self.peak_torque_nm:
-            raise ParameterError(
-                f"robot limits: continuous_torque_nm = {self.continuous_torque_nm:g} N·m exceeds "
-                f"peak_torque_nm = {self.peak_torque_nm:g} N·m; expected continuous <= peak"
-            )
-        if self.operating_box_deg >= 90.0:
-            raise ParameterError(
-                f"robot limits: operating_box_deg = {self.operating_box_deg:g}° is not valid; "
-                "expected < 90° (the Euler angles' singularity)"
-            )
-        if self.cond_limit < 1.0:
-            raise ParameterError(
-                f"robot limits: cond_limit = {self.cond_limit:g} is not valid; expected >= 1"
+    @classmethod
+    def _relations(cls, values, where):
+        continuous, peak = values["continuous_torque_nm"], values["peak_torque_nm"]
+        if continuous > peak:
+            _check.refuse(
+                where("continuous_torque_nm"),
+                continuous,
+                f"exceeds peak_torque_nm = {peak:g} N·m; expected continuous <= peak",
+                shown=f"{continuous:g} N·m",
             )
 
 
@@ -136,40 +139,42 @@ class PatientProfile(_YamlSection):
     """A patient's limits (defaults: the impaired ankle of scenarios.md)."""
 
     KEY: ClassVar[str] = "patient"
+    LABEL: ClassVar[str] = "patient"
 
-    dorsiflexion_deg: float = 15.0  # ROM, +phi, degrees
-    plantarflexion_deg: float = 25.0  # ROM, -phi, degrees
-    inversion_deg: float = 20.0  # ROM, +theta, degrees
-    eversion_deg: float = 10.0  # ROM, -theta, degrees
-    adduction_deg: float = 15.0  # ROM, +psi, degrees
-    abduction_deg: float = 15.0  # ROM, -psi, degrees
-    protocol_margin_deg: float = 2.0  # protocols stay this far inside the ROM, degrees
-    max_speed_deg_s: float = 40.0  # on every angle, deg/s
-    interaction_torque_limit_nm: float = 6.0  # estimated resistance that stops the robot, N·m
-    spasm_threshold_nm: float = 8.0  # resistance read as a spasm or pain, N·m
+    dorsiflexion_deg: float = rule(15.0, unit="°", gt=0.0)  # ROM, +phi, degrees
+    plantarflexion_deg: float = rule(25.0, unit="°", gt=0.0)  # ROM, -phi, degrees
+    inversion_deg: float = rule(20.0, unit="°", gt=0.0)  # ROM, +theta, degrees
+    eversion_deg: float = rule(10.0, unit="°", gt=0.0)  # ROM, -theta, degrees
+    adduction_deg: float = rule(15.0, unit="°", gt=0.0)  # ROM, +psi, degrees
+    abduction_deg: float = rule(15.0, unit="°", gt=0.0)  # ROM, -psi, degrees
+    # protocols stay this far inside the ROM, degrees (< the smallest ROM)
+    protocol_margin_deg: float = rule(2.0, unit="°", ge=0.0)
+    max_speed_deg_s: float = rule(40.0, unit="deg/s", gt=0.0)  # on every angle, deg/s
+    # estimated resistance that stops the robot, N·m
+    interaction_torque_limit_nm: float = rule(6.0, unit="N·m", gt=0.0)
+    # resistance read as a spasm or pain, N·m (>= interaction_torque_limit_nm)
+    spasm_threshold_nm: float = rule(8.0, unit="N·m", gt=0.0)
 
-    def __post_init__(self):
-        for name in DIRECTIONS:
-            _positive(f"patient: {name}_deg", getattr(self, f"{name}_deg"), "deg")
-        _positive("patient: max_speed_deg_s", self.max_speed_deg_s, "deg/s")
-        _positive("patient: interaction_torque_limit_nm", self.interaction_torque_limit_nm, "N·m")
-        _positive("patient: spasm_threshold_nm", self.spasm_threshold_nm, "N·m")
-        if not (math.isfinite(self.protocol_margin_deg) and self.protocol_margin_deg >= 0.0):
-            raise ParameterError(
-                f"patient: protocol_margin_deg = {self.protocol_margin_deg:g}° is not valid; "
-                "expected a finite value >= 0"
+    @classmethod
+    def _relations(cls, values, where):
+        margin = values["protocol_margin_deg"]
+        smallest = min(values[f"{name}_deg"] for name in DIRECTIONS)
+        if margin >= smallest:
+            _check.refuse(
+                where("protocol_margin_deg"),
+                margin,
+                f"leaves no motion in the smallest ROM ({smallest:g}°); "
+                f"expected a margin < {smallest:g}°",
+                shown=f"{margin:g}°",
             )
-        smallest = min(getattr(self, f"{name}_deg") for name in DIRECTIONS)
-        if self.protocol_margin_deg >= smallest:
-            raise ParameterError(
-                f"patient: protocol_margin_deg = {self.protocol_margin_deg:g}° leaves no motion "
-                f"in the smallest ROM ({smallest:g}°); expected a margin < {smallest:g}°"
-            )
-        if self.spasm_threshold_nm < self.interaction_torque_limit_nm:
-            raise ParameterError(
-                f"patient: spasm_threshold_nm = {self.spasm_threshold_nm:g} N·m is below "
-                f"interaction_torque_limit_nm = {self.interaction_torque_limit_nm:g} N·m; "
-                "expected spasm threshold >= interaction limit"
+        spasm, interaction = values["spasm_threshold_nm"], values["interaction_torque_limit_nm"]
+        if spasm < interaction:
+            _check.refuse(
+                where("spasm_threshold_nm"),
+                spasm,
+                f"is below interaction_torque_limit_nm = {interaction:g} N·m; "
+                "expected spasm threshold >= interaction limit",
+                shown=f"{spasm:g} N·m",
             )
 
     def rom_deg(self, direction: str) -> float:

@@ -10,6 +10,7 @@ import dataclasses
 import functools
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -18,7 +19,7 @@ import numpy as np
 import yaml
 
 from rspm_drake.errors import ParameterError
-from rspm_drake.io import write_text_atomic
+from rspm_drake.io import parse_yaml, write_text_atomic
 from rspm_drake.schema import Checks
 
 G_MM2_TO_KG_M2 = 1e-9
@@ -143,18 +144,26 @@ class RobotParams:
 
         Raises
         ------
+        FileNotFoundError
+            No file at ``path``.
         ParameterError
-            Malformed YAML, a missing or unknown key, or a value outside its valid range.
+            Malformed YAML, a missing or unknown key, or a value outside its valid range,
+            naming the field and its line.
         """
         path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as e:
-            raise ParameterError(f"{path}: malformed YAML: {e}") from e
-        return cls.from_dict(data, source=str(path))
+        document = parse_yaml(path.read_text(), str(path), ParameterError)
+        with document.located() as data:
+            return cls.from_dict(data, source=document.source)
 
     @classmethod
     def from_dict(cls, data, source: str = "robot description") -> RobotParams:
+        """The robot of a description mapping (the keys of ``rspm_paper.yaml``).
+
+        Raises
+        ------
+        ParameterError
+            Naming ``source`` and the field.
+        """
         reader = _Reader(data, source)
         geometry = reader.section("geometry", ("alpha1_deg", "alpha2_deg", "gamma_deg", "eta_deg"))
         bodies = reader.section("bodies", ("proximal", "distal", "platform"))
@@ -168,25 +177,34 @@ class RobotParams:
             mass = _check.number(sub.require("mass_kg"), f"{where}.mass_kg")
             return BodyParams(mass, inertia), sub.require(position_key)
 
+        def number(value, key: str) -> float:
+            return _check.number(value, f"{source}: {key}")
+
+        def vector(value, key: str) -> np.ndarray:
+            return _vector(value, 3, f"{source}: {key}")
+
         proximal, r_p = body("proximal", "com_radius_m")
         distal, r_d = body("distal", "com_radius_m")
         platform, com = body("platform", "com_m")
+        values = {
+            "alpha1": math.radians(number(geometry["alpha1_deg"], "geometry.alpha1_deg")),
+            "alpha2": math.radians(number(geometry["alpha2_deg"], "geometry.alpha2_deg")),
+            "gamma": math.radians(number(geometry["gamma_deg"], "geometry.gamma_deg")),
+            "eta": np.radians(vector(geometry["eta_deg"], "geometry.eta_deg")),
+            "proximal": proximal,
+            "distal": distal,
+            "platform": platform,
+            "proximal_com_radius": number(r_p, "bodies.proximal.com_radius_m"),
+            "distal_com_radius": number(r_d, "bodies.distal.com_radius_m"),
+            "platform_com": vector(com, "bodies.platform.com_m"),
+            "gravity": vector(data.get("gravity_m_s2", [0.0, 0.0, -9.81]), "gravity_m_s2"),
+        }
         try:
-            return cls(
-                alpha1=math.radians(_check.number(geometry["alpha1_deg"], "geometry.alpha1_deg")),
-                alpha2=math.radians(_check.number(geometry["alpha2_deg"], "geometry.alpha2_deg")),
-                gamma=math.radians(_check.number(geometry["gamma_deg"], "geometry.gamma_deg")),
-                eta=np.radians(_vector(geometry["eta_deg"], 3, "geometry.eta_deg")),
-                proximal=proximal,
-                distal=distal,
-                platform=platform,
-                proximal_com_radius=_check.number(r_p, "bodies.proximal.com_radius_m"),
-                distal_com_radius=_check.number(r_d, "bodies.distal.com_radius_m"),
-                platform_com=_vector(com, 3, "bodies.platform.com_m"),
-                gravity=_vector(data.get("gravity_m_s2", [0.0, 0.0, -9.81]), 3, "gravity_m_s2"),
-            )
-        except ParameterError as e:
-            raise ParameterError(f"{source}: {e}") from e
+            return cls(**values)
+        except ParameterError as e:  # validate() names the quantity first: "alpha1 = ..."
+            quantity = re.match(r"[\w.]*", str(e)).group()
+            at = f"{source}: {_YAML_KEYS[quantity]}" if quantity in _YAML_KEYS else None
+            _check.fail(source, str(e), at=at, cause=e)
         except (TypeError, ValueError) as e:
             raise ParameterError(f"{source}: {e}") from e
 
@@ -417,6 +435,19 @@ def box_inertia(mass: float, size: tuple[float, float, float]) -> np.ndarray:
 # -- YAML helpers --------------------------------------------------------------------------
 # "robot.yaml: bodies.proximal.mass_kg = 'abc' is not a number"
 _check = Checks(ParameterError, separator=" = ")
+# The description file's key of each quantity RobotParams.validate names, for the line.
+_YAML_KEYS = {
+    "alpha1": "geometry.alpha1_deg",
+    "alpha2": "geometry.alpha2_deg",
+    "gamma": "geometry.gamma_deg",
+    "eta": "geometry.eta_deg",
+    **{f"{b}.mass": f"bodies.{b}.mass_kg" for b in ("proximal", "distal", "platform")},
+    **{f"{b}.inertia": f"bodies.{b}.inertia_g_mm2" for b in ("proximal", "distal", "platform")},
+    "proximal_com_radius": "bodies.proximal.com_radius_m",
+    "distal_com_radius": "bodies.distal.com_radius_m",
+    "platform_com": "bodies.platform.com_m",
+    "gravity": "gravity_m_s2",
+}
 
 
 class _Reader:
@@ -427,7 +458,7 @@ class _Reader:
 
     def require(self, key: str):
         if key not in self.data:
-            raise ParameterError(f"{self.where}: missing key '{key}'")
+            _check.fail(self.where, f"missing key '{key}'")
         return self.data[key]
 
     def section(self, key: str, keys: tuple[str, ...]) -> dict:
@@ -441,14 +472,17 @@ class _Reader:
         _check.keys(self.data, allowed, self.where)
 
 
-def _vector(value, n: int, name: str) -> np.ndarray:
+def _vector(value, n: int, where: str) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise ParameterError(f"{name} = {value!r} is not a list of {n} numbers") from e
+    except (TypeError, ValueError):
+        array = None  # refused below, outside the handler: the message says it all
+    if array is None:
+        _check.refuse(where, value, f"is not a list of {n} numbers")
     if array.shape != (n,):
-        raise ParameterError(f"{name} = {value!r} has {array.size} entries; expected {n}")
-    _check_finite(name, array)
+        _check.refuse(where, value, f"has {array.size} entries; expected {n}")
+    if not np.all(np.isfinite(array)):
+        _check.refuse(where, value, "is not finite; expected a real number")
     return array
 
 

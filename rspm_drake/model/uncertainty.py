@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from rspm_drake.errors import ParameterError
-from rspm_drake.io import read_yaml
+from rspm_drake.io import read_yaml_document
 from rspm_drake.model.params import (
     INERTIA_SCALES,
     KINEMATIC_SCALES,
@@ -311,19 +311,25 @@ def load_uncertainty(
     ------
     ParameterError
         A missing or malformed file, unknown keys or factors, a range that is not two
-        numbers about the nominal value (naming the file and the factor).
+        numbers about the nominal value (naming the file, the factor and its line).
     """
     robot = RobotParams.paper() if robot is None else robot
-    path = Path(path)
+    document = read_yaml_document(path, ParameterError, "uncertainty")
+    with document.located() as data:
+        return _uncertainty_set(data, Path(path), robot)
+
+
+def _uncertainty_set(data, path: Path, robot: RobotParams) -> UncertaintySet:
+    """The set of a parsed uncertainty file (:func:`load_uncertainty`)."""
     where = str(path)
-    data = _check.mapping(read_yaml(path, ParameterError, "uncertainty"), where)
+    data = _check.mapping(data, where)
     _check.keys(data, ("name", "description", "factors"), where, required=("factors",),
                 joiner=": ")  # fmt: skip
     factors = _check.mapping(data["factors"], f"{where}: factors", "a mapping of factors")
     ranges = {}
     for name, spec in factors.items():
         here = f"{where}: factors.{name}"
-        _check.choice(name, MODEL_SCALES, "a factor", f"{where}: factors")
+        _check.choice(name, MODEL_SCALES, "a factor", f"{where}: factors", at=here)
         _check.keys(_check.mapping(spec, here), ("range", "units"), here, required=("range",))
         units = _check.choice(spec.get("units", "relative"), UNITS, "a unit", f"{here}.units")
         if units == "absolute" and name in INERTIA_SCALES:
@@ -337,6 +343,10 @@ def load_uncertainty(
                 _check.fail(f"{here}.range", f"[{low:g}, {high:g}]° does not hold the nominal "
                             f"{nominal:g}°; expected low <= nominal <= high")  # fmt: skip
             low, high = low / nominal, high / nominal
+        try:  # the range alone, so that the message has its line
+            UncertaintySet.from_ranges(name, **{name: (low, high)})
+        except ParameterError as e:
+            _check.fail(where, str(e), at=f"{here}.range", cause=e)
         ranges[name] = (low, high)
     try:
         return UncertaintySet.from_ranges(

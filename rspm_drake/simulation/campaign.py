@@ -47,11 +47,11 @@ from rspm_drake.errors import (
     SingularityError,
     WorkspaceError,
 )
-from rspm_drake.io import read_yaml
+from rspm_drake.io import read_yaml_document
 from rspm_drake.model.kinematics import check_operating_pose
 from rspm_drake.model.params import INERTIA_SCALES, KINEMATIC_SCALES, RobotParams
 from rspm_drake.model.uncertainty import UNCERTAINTY_DIR, load_uncertainty
-from rspm_drake.schema import Checks
+from rspm_drake.schema import Checks, rule
 from rspm_drake.simulation.scenario import (
     PAPER_SCENARIOS,
     TABLE_V_SCENARIOS,
@@ -227,13 +227,13 @@ class Factor:
         Grid design only: points across the range, ends included.
     """
 
-    name: str
+    name: str = rule(choices=tuple(FACTORS), what="a factor")
     kind: str
-    units: str
+    units: str = rule(choices=FACTOR_UNITS, what="a unit")
     low: float | None = None
     high: float | None = None
     values: tuple[float, ...] = ()
-    levels: int | None = None
+    levels: int | None = rule(None, ge=2)
 
     @property
     def info(self) -> FactorInfo:
@@ -297,10 +297,10 @@ class Design:
         Seeds the scrambling and the draws; None: the campaign's seed.
     """
 
-    kind: str
-    samples: int
-    scramble: bool = True
-    seed: int | None = None
+    kind: str = rule(choices=DESIGN_KINDS, what="a design")
+    samples: int = rule(ge=1)
+    scramble: bool = rule(True)
+    seed: int | None = rule(None, ge=0)
 
     def to_dict(self) -> dict:
         """The design as a campaign-file mapping."""
@@ -339,16 +339,16 @@ class CampaignSpec:
         Where the campaign was read from (for messages).
     """
 
-    name: str
-    description: str
+    name: str = rule(text="name")
+    description: str = rule()
     base_file: Path
     base_runs: tuple[Scenario, ...]
     controllers: tuple[str, ...]
     factors: tuple[Factor, ...]
     design: Design
-    seed: int
-    duration_s: float | None = None
-    noise: bool | None = None
+    seed: int = rule(ge=0)
+    duration_s: float | None = None  # > 0 s (checked in campaign_from_dict)
+    noise: bool | None = rule(None)
     source: str = "campaign"
 
     @property
@@ -572,8 +572,9 @@ def load_campaign(path: str | os.PathLike) -> CampaignSpec:
         A missing or malformed file, or any field :func:`campaign_from_dict` refuses.
     """
     path = Path(path)
-    data = read_yaml(path, CampaignError, "campaign")
-    return campaign_from_dict(data, source=str(path), folder=path.parent)
+    document = read_yaml_document(path, CampaignError, "campaign")
+    with document.located() as data:
+        return campaign_from_dict(data, source=document.source, folder=path.parent)
 
 
 _TOP_LEVEL = (
@@ -627,21 +628,22 @@ def campaign_from_dict(data, source: str = "campaign", folder=None) -> CampaignS
     """
     _check.mapping(data, source, "a mapping at the top level")
     _check.keys(data, _TOP_LEVEL, source, required=_REQUIRED, joiner=": ")
-    name = _check.name(data["name"], f"{source}: name")
-    description = _check.text(data.get("description") or "", f"{source}: description")
+    name = _check.field(CampaignSpec, "name", data["name"], f"{source}: name")
+    description = data.get("description") or ""
+    description = _check.field(CampaignSpec, "description", description, f"{source}: description")
     base_file, runs = _load_base(data["base"], source, folder)
     controllers = _controllers(data["controllers"], runs, base_file, source)
-    seed = _check.integer(data["seed"], f"{source}: seed", minimum=0)
+    seed = _check.field(CampaignSpec, "seed", data["seed"], f"{source}: seed")
     duration = data.get("duration_s")
-    if duration is not None:
+    if duration is not None:  # the value as a float in the message: "0.0 is out of range"
         duration = _check.number(duration, f"{source}: duration_s")
         if not duration > 0.0:
             _check.fail(f"{source}: duration_s", f"{duration!r} is out of range; expected > 0 s")
-    noise = _check.boolean(data.get("noise"), f"{source}: noise", optional=True)
+    noise = _check.field(CampaignSpec, "noise", data.get("noise"), f"{source}: noise")
     design_data = _check.mapping(data["design"], f"{source}: design")
     if "kind" not in design_data:
         _check.fail(f"{source}: design.kind", "missing required key")
-    kind = _check.choice(design_data["kind"], DESIGN_KINDS, "a design", f"{source}: design.kind")
+    kind = _check.field(Design, "kind", design_data["kind"], f"{source}: design.kind")
     if ("factors" in data) == ("uncertainty" in data):
         _check.fail(source, "give factors: [...] or uncertainty: SET, exactly one")
     if "uncertainty" in data:
@@ -745,8 +747,8 @@ def _factors(value, design_kind: str, source: str) -> tuple[Factor, ...]:
 def _factor(entry, design_kind: str, where: str) -> Factor:
     _check.mapping(entry, where)
     _check.keys(entry, _FACTOR_KEYS, where, required=("name", "units"))
-    name = _check.choice(entry["name"], FACTORS, "a factor", f"{where}.name")
-    units = _check.choice(entry["units"], FACTOR_UNITS, "a unit", f"{where}.units")
+    name = _check.field(Factor, "name", entry["name"], f"{where}.name")
+    units = _check.field(Factor, "units", entry["units"], f"{where}.units")
     if ("range" in entry) == ("values" in entry):
         _check.fail(where, "give a range: [low, high] or a set of values: [...], exactly one")
     if "range" in entry:
@@ -761,7 +763,7 @@ def _factor(entry, design_kind: str, where: str) -> Factor:
                 f"{where}.levels",
                 f"only a range of the grid design takes levels (design.kind is {design_kind!r})",
             )
-        levels = _check.integer(levels, f"{where}.levels", minimum=2)
+        levels = _check.field(Factor, "levels", levels, f"{where}.levels")
         factor = dataclasses.replace(factor, levels=levels)
     elif design_kind == "grid" and factor.kind == "range":
         _check.fail(
@@ -807,15 +809,13 @@ def _design(data: dict, factors: tuple[Factor, ...], seed: int, where: str) -> D
         "vertices": ("kind", "samples"),
     }[kind]
     _check.keys(data, allowed, where, context=f" for the {kind} design")
-    scramble = _check.boolean(data.get("scramble", True), f"{where}.scramble")
-    design_seed = data.get("seed")
-    if design_seed is not None:
-        design_seed = _check.integer(design_seed, f"{where}.seed", minimum=0)
+    scramble = _check.field(Design, "scramble", data.get("scramble", True), f"{where}.scramble")
+    design_seed = _check.field(Design, "seed", data.get("seed"), f"{where}.seed")
     if kind in ("grid", "vertices"):
         count = math.prod(len(f.unit_points(kind)) for f in factors)
         what = "each range's levels" if kind == "grid" else "2 ends per range"
         if "samples" in data:
-            given = _check.integer(data["samples"], f"{where}.samples", minimum=1)
+            given = _check.field(Design, "samples", data["samples"], f"{where}.samples")
             if given != count:
                 _check.fail(
                     f"{where}.samples",
@@ -825,7 +825,7 @@ def _design(data: dict, factors: tuple[Factor, ...], seed: int, where: str) -> D
         return Design(kind, count, scramble=False, seed=None)
     if "samples" not in data:
         _check.fail(f"{where}.samples", "missing required key")
-    count = _check.integer(data["samples"], f"{where}.samples", minimum=1)
+    count = _check.field(Design, "samples", data["samples"], f"{where}.samples")
     if kind == "sobol" and count & (count - 1):
         lower = 1 << (count.bit_length() - 1)
         _check.fail(

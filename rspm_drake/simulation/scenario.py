@@ -35,7 +35,7 @@ import yaml
 
 from rspm_drake.control.laws import get_law
 from rspm_drake.errors import ParameterError, ScenarioError
-from rspm_drake.io import read_yaml, write_text_atomic
+from rspm_drake.io import read_yaml_document, write_text_atomic
 from rspm_drake.model import protocols
 from rspm_drake.model.ankle import TABLE_V_CASES, AnkleParams, LinearPredictiveModel
 from rspm_drake.model.dynamics import jacobian_sigma_batch
@@ -49,7 +49,7 @@ from rspm_drake.model.params import (
 )
 from rspm_drake.model.signals import DisturbanceProfile
 from rspm_drake.model.trajectory import AXIS_NAMES, SmoothSinusoid
-from rspm_drake.schema import Checks
+from rspm_drake.schema import Checks, rule
 
 SCENARIO_DIR = Path(__file__).parents[1] / "scenarios"
 # The paper's experiments, in report order (Table IV rows, then the inversion/eversion run).
@@ -71,18 +71,20 @@ _check = Checks(ScenarioError)
 
 @dataclass(frozen=True)
 class _Section:
-    """A scenario section: dataclass fields are the YAML keys (one comment each, with unit)."""
+    """A scenario section: dataclass fields are the YAML keys (one comment each, with unit),
+    each checked by its ``rule`` (unit, range, choices: ``rspm_drake.schema``) or, for the
+    few that need more, by the section's ``_parse``."""
 
     KEY: ClassVar[str] = ""
 
     @classmethod
     def from_dict(cls, data, where: str):
-        data = _check.section(cls, data, where)
-        return cls(**{k: cls._parse(k, v, f"{where}.{k}") for k, v in data.items()})
+        return cls(**_check.fields(cls, data, where, cls._parse))
 
     @classmethod
     def _parse(cls, key: str, value, where: str):
-        return value
+        """The checked value of a field without a rule."""
+        raise TypeError(f"{cls.__name__}.{key} has neither a rule nor a custom check")
 
     def to_dict(self) -> dict:
         out = {}
@@ -100,25 +102,15 @@ class PlantConfig(_Section):
 
     # "prototype" (Drake closed-chain MultibodyPlant), "explicit" (Eq. (35)) or "mujoco"
     # (the MJCF export on MuJoCo: pip install -e '.[mujoco]')
-    kind: str = "prototype"
+    kind: str = rule("prototype", choices=PLANT_KINDS, what="a plant")
     # Prototype and MuJoCo: the plant's step (s). Explicit: the integrator's maximum step (s).
-    time_step_s: float = 5e-4
+    time_step_s: float = rule(5e-4, unit="s", gt=0.0)
     # Explicit plant only: the error-controlled integrator's target accuracy.
-    integrator_accuracy: float = 1e-6
+    integrator_accuracy: float = rule(1e-6, gt=0.0)
     # MuJoCo plant only: its integrator, one of MUJOCO_INTEGRATORS.
-    mujoco_integrator: str = "rk4"
+    mujoco_integrator: str = rule("rk4", choices=MUJOCO_INTEGRATORS, what="a MuJoCo integrator")
     # Every plant: the motors' torque limit, N·m per motor (null: unlimited, as the paper)
-    motor_torque_limit_nm: float | None = None
-
-    @classmethod
-    def _parse(cls, key, value, where):
-        if key == "motor_torque_limit_nm" and value is None:
-            return None
-        if key == "kind":
-            return _check.choice(value, PLANT_KINDS, "a plant", where)
-        if key == "mujoco_integrator":
-            return _check.choice(value, MUJOCO_INTEGRATORS, "a MuJoCo integrator", where)
-        return _check.number(value, where, minimum=0.0)
+    motor_torque_limit_nm: float | None = rule(None, unit="N·m", gt=0.0)
 
 
 @dataclass(frozen=True)
@@ -127,22 +119,19 @@ class ModelConfig(_Section):
     body and each kinematic angle then scaled on its own by its ``*_scale`` field
     (``scaled_parameters``; Monte Carlo campaigns vary them one by one)."""
 
-    inertia_scale: float = 1.0  # every mass and inertia x this (upper 1.30, lower 0.70)
-    kinematic_scale: float = 1.0  # alpha1, alpha2, gamma, eta_2, eta_3 x this (1.15 / 0.85)
+    # Every scale is a multiplier (no unit), > 0.
+    inertia_scale: float = rule(1.0, gt=0.0)  # every mass and inertia x this (1.30 / 0.70)
+    kinematic_scale: float = rule(1.0, gt=0.0)  # alpha1, alpha2, gamma, eta_2, eta_3 x this
     # Per parameter, on top of the two above (1: as they say): a body's mass and inertia x
     # <body>_inertia_scale, an angle x <angle>_scale.
-    proximal_inertia_scale: float = 1.0
-    distal_inertia_scale: float = 1.0
-    platform_inertia_scale: float = 1.0
-    alpha1_scale: float = 1.0
-    alpha2_scale: float = 1.0
-    gamma_scale: float = 1.0
-    eta_2_scale: float = 1.0
-    eta_3_scale: float = 1.0
-
-    @classmethod
-    def _parse(cls, key, value, where):
-        return _check.number(value, where, minimum=0.0)
+    proximal_inertia_scale: float = rule(1.0, gt=0.0)
+    distal_inertia_scale: float = rule(1.0, gt=0.0)
+    platform_inertia_scale: float = rule(1.0, gt=0.0)
+    alpha1_scale: float = rule(1.0, gt=0.0)
+    alpha2_scale: float = rule(1.0, gt=0.0)
+    gamma_scale: float = rule(1.0, gt=0.0)
+    eta_2_scale: float = rule(1.0, gt=0.0)
+    eta_3_scale: float = rule(1.0, gt=0.0)
 
     def scales(self) -> dict[str, float]:
         """The factor of each parameter of ``MODEL_SCALES`` on the plant's robot.
@@ -175,21 +164,18 @@ class ModelConfig(_Section):
 class TrajectoryConfig(_Section):
     """x_d,axis = amplitude · s(t) · sin(2π f t), s the quintic smooth-step over ramp_s."""
 
-    axis: str  # "phi" (plantar/dorsiflexion), "theta" (inversion/eversion) or "psi"
-    amplitude_deg: float  # A, degrees
-    frequency_hz: float  # f, Hz
-    ramp_s: float = 1.0  # smooth-step rise time, s
+    # "phi" (plantar/dorsiflexion), "theta" (inversion/eversion) or "psi"
+    axis: str = rule(choices=AXIS_NAMES, what="an axis")
+    amplitude_deg: float  # A, degrees, 0 < |A| <= 30 (either sign: _parse)
+    frequency_hz: float = rule(unit="Hz", gt=0.0)  # f, Hz
+    ramp_s: float = rule(1.0, unit="s", gt=0.0)  # smooth-step rise time, s
 
     @classmethod
     def _parse(cls, key, value, where):
-        if key == "axis":
-            return _check.choice(value, AXIS_NAMES, "an axis", where)
-        if key == "amplitude_deg":
-            value = _check.number(value, where)
-            if not 0.0 < abs(value) <= 30.0:
-                _check.fail(where, f"{value!r}° is out of range; expected 0 < |A| <= 30°")
-            return value
-        return _check.number(value, where, minimum=0.0)
+        value = _check.number(value, where)  # amplitude_deg
+        if not 0.0 < abs(value) <= 30.0:
+            _check.fail(where, f"{value!r}° is out of range; expected 0 < |A| <= 30°")
+        return value
 
     def build(self) -> SmoothSinusoid:
         return SmoothSinusoid(
@@ -203,45 +189,35 @@ class NoiseConfig(_Section):
 
     # Amplitude in % of max ‖x_d‖ (for x) and of max ‖xdot_d‖ (for xdot) along the desired
     # trajectory; 0 = no noise. The paper's value: 0.01 %.
-    percent_of_peak: float = 0.0
-
-    @classmethod
-    def _parse(cls, key, value, where):
-        return _check.number(value, where, minimum=0.0, exclusive=False)
+    percent_of_peak: float = rule(0.0, unit="%", ge=0.0)
 
 
 @dataclass(frozen=True)
 class DisturbanceConfig(_Section):
     """Joint-space disturbance d_i(t) added to tau (scenarios.md, Fig. 17(a) stand-in)."""
 
-    enabled: bool = False
-    sine_amplitude_nm: float = 0.6  # N·m
-    sine_frequency_hz: float = 0.5  # Hz; joint i has phase 2π(i-1)/3
-    pulse_amplitude_nm: float = 2.0  # N·m, raised-cosine pulse peak
-    pulse_width_s: float = 0.2  # s
-    pulse_times_s: tuple = ((3.0, 7.5), (4.5, 9.0), (6.0, 10.5))  # per joint, s
+    enabled: bool = rule(False)
+    sine_amplitude_nm: float = rule(0.6, unit="N·m", ge=0.0)  # N·m
+    sine_frequency_hz: float = rule(0.5, unit="Hz", ge=0.0)  # Hz; joint i has phase 2π(i-1)/3
+    pulse_amplitude_nm: float = rule(2.0, unit="N·m", ge=0.0)  # N·m, raised-cosine pulse peak
+    pulse_width_s: float = rule(0.2, unit="s", gt=0.0)  # s
+    # per joint, s, each >= 0 (a list of 3 lists: _parse)
+    pulse_times_s: tuple = ((3.0, 7.5), (4.5, 9.0), (6.0, 10.5))
 
     @classmethod
     def _parse(cls, key, value, where):
-        if key == "enabled":
-            return _check.boolean(value, where)
-        if key == "pulse_times_s":
-            what = "a list of 3 lists of times (one per joint)"
-            rows = []
-            for i, row in enumerate(_check.sequence(value, where, what, length=3)):
-                if not isinstance(row, list):
-                    _check.fail(f"{where}[{i}]", f"{row!r} is not a list of times")
-                rows.append(
-                    tuple(
-                        _check.number(t, f"{where}[{i}][{k}]", minimum=0.0, exclusive=False)
-                        for k, t in enumerate(row)
-                    )
+        what = "a list of 3 lists of times (one per joint)"  # pulse_times_s
+        rows = []
+        for i, row in enumerate(_check.sequence(value, where, what, length=3)):
+            if not isinstance(row, list):
+                _check.fail(f"{where}[{i}]", f"{row!r} is not a list of times")
+            rows.append(
+                tuple(
+                    _check.number(t, f"{where}[{i}][{k}]", minimum=0.0, exclusive=False)
+                    for k, t in enumerate(row)
                 )
-            return tuple(rows)
-        minimum = 0.0 if key == "pulse_width_s" else None
-        if key.endswith("amplitude_nm") or key == "sine_frequency_hz":
-            return _check.number(value, where, minimum=0.0, exclusive=False)
-        return _check.number(value, where, minimum=minimum)
+            )
+        return tuple(rows)
 
     def build(self) -> DisturbanceProfile:
         return DisturbanceProfile(
@@ -257,13 +233,10 @@ class DisturbanceConfig(_Section):
 class LimitsConfig(_Section):
     """When a run stops and is reported unstable (checked on the plant's true state)."""
 
-    operating_box_deg: float = 30.0  # |phi|, |theta|, |psi| must stay within this, degrees
-    max_error_deg: float = 10.0  # ‖e_x‖ above this counts as diverged, degrees
-    cond_limit: float = 20.0  # cond(J_sigma) above this counts as (near) singular
-
-    @classmethod
-    def _parse(cls, key, value, where):
-        return _check.number(value, where, minimum=0.0)
+    # |phi|, |theta|, |psi| must stay within this, degrees
+    operating_box_deg: float = rule(30.0, unit="°", gt=0.0)
+    max_error_deg: float = rule(10.0, unit="°", gt=0.0)  # ‖e_x‖ above this: diverged, degrees
+    cond_limit: float = rule(20.0, gt=0.0)  # cond(J_sigma) above this counts as (near) singular
 
 
 @dataclass(frozen=True)
@@ -271,19 +244,13 @@ class SupervisorConfig(_Section):
     """The ``supervisor`` section: the safety supervisor between controller and plant
     (``rspm_drake.systems.supervisor``): torque shaping and sensor checks every tick."""
 
-    enabled: bool = False  # put the supervisor between the controller and the plant
+    enabled: bool = rule(False)  # put the supervisor between the controller and the plant
     # the robot limits it enforces (a YAML file with a robot_limits mapping); None: the
     # shipped rspm_drake/limits/robot_limits.yaml
-    limits_file: str | None = None
+    limits_file: str | None = rule(None, text="path")
     # the patient whose ROM, speed and interaction limits it enforces (a YAML file with a
     # patient mapping); None: the protocol's patient, else the default patient
-    patient_file: str | None = None
-
-    @classmethod
-    def _parse(cls, key, value, where):
-        if key == "enabled":
-            return _check.boolean(value, where)
-        return _check.path(value, where)
+    patient_file: str | None = rule(None, text="path")
 
     def robot_limits(self) -> RobotLimits:
         """The limits of ``limits_file`` (the shipped defaults without one)."""
@@ -299,41 +266,28 @@ class ProtocolConfig(_Section):
     the ``trajectory`` section's sinusoid (``rspm_drake.model.protocols``). Checked against
     the patient's ROM and speed and the robot's limits before the run starts."""
 
-    kind: str  # rom_exercise | continuous_passive_motion | stepwise_rom
+    # rom_exercise | continuous_passive_motion | stepwise_rom
+    kind: str = rule(choices=PROTOCOL_KINDS, what="a protocol")
     # anatomical directions, in order (rom_exercise, stepwise_rom): dorsiflexion,
-    # plantarflexion, inversion, eversion, adduction, abduction
+    # plantarflexion, inversion, eversion, adduction, abduction (a non-empty list: _parse)
     directions: tuple = ("dorsiflexion", "plantarflexion")
-    axis: str = "phi"  # continuous_passive_motion: its axis (phi, theta or psi)
-    repetitions: int = 2  # repetitions (cycles of continuous passive motion)
-    speed_deg_s: float | None = None  # peak speed, deg/s; None: 3/4 of the patient's limit
-    hold_s: float = 0.5  # hold at each end, s
-    start_fraction: float | None = None  # of the range at the first repetition; None: 1
-    # (stepwise_rom: 0.4)
-    patient_file: str | None = None  # YAML with a patient mapping; None: the default patient
+    # continuous_passive_motion: its axis (phi, theta or psi)
+    axis: str = rule("phi", choices=AXIS_NAMES, what="an axis")
+    repetitions: int = rule(2, ge=1)  # repetitions (cycles of continuous passive motion)
+    # peak speed, deg/s; None: 3/4 of the patient's limit
+    speed_deg_s: float | None = rule(None, unit="deg/s", gt=0.0)
+    hold_s: float = rule(0.5, unit="s", ge=0.0)  # hold at each end, s
+    # of the range at the first repetition; None: 1 (stepwise_rom: 0.4)
+    start_fraction: float | None = rule(None, gt=0.0, le=1.0)
+    # YAML with a patient mapping; None: the default patient
+    patient_file: str | None = rule(None, text="path")
 
     @classmethod
     def _parse(cls, key, value, where):
-        if key == "kind":
-            return _check.choice(value, PROTOCOL_KINDS, "a protocol", where)
-        if key == "directions":
-            _check.sequence(value, where, "a non-empty list of directions")
-            for i, item in enumerate(value):
-                _check.choice(item, DIRECTIONS, "a direction", f"{where}[{i}]")
-            return tuple(value)
-        if key == "axis":
-            return _check.choice(value, AXIS_NAMES, "an axis", where)
-        if key == "repetitions":
-            return _check.integer(value, where, minimum=1)
-        if key == "patient_file":
-            return _check.path(value, where)
-        if value is None and key in ("speed_deg_s", "start_fraction"):
-            return None
-        if key == "start_fraction":
-            value = _check.number(value, where, minimum=0.0)
-            if value > 1.0:
-                _check.fail(where, f"{value!r} is out of range; expected 0 < start_fraction <= 1")
-            return value
-        return _check.number(value, where, minimum=0.0, exclusive=key != "hold_s")
+        _check.sequence(value, where, "a non-empty list of directions")  # directions
+        for i, item in enumerate(value):
+            _check.choice(item, DIRECTIONS, "a direction", f"{where}[{i}]")
+        return tuple(value)
 
     def patient(self) -> PatientProfile:
         """The patient of ``patient_file`` (the default patient without one)."""
@@ -376,7 +330,7 @@ def _ankle_field(key: str, value, where: str):
     try:
         AnkleParams(**{key: value})
     except ParameterError as e:
-        _check.fail(where, str(e))
+        _check.fail(where, str(e), cause=e)
     return value
 
 
@@ -399,9 +353,10 @@ class AnkleConfig(_Section):
     actual: dict = field(default_factory=dict)
     # The LPM of Eq. (58): a Table V case (1-4), or explicit parameters
     # {f0_nm, k_dorsi_nm_per_deg, k_plantar_nm_per_deg}; one of the two (neither: case 1).
-    lpm_case: int | None = None
+    lpm_case: int | None = rule(None, choices=tuple(TABLE_V_CASES), what="a Table V case")
     lpm: dict | None = None
-    observer_gain: float = 50.0  # K of Eq. (60) (K I), 1/s: the estimate's time constant 1/K
+    # K of Eq. (60) (K I), 1/s: the estimate's time constant 1/K
+    observer_gain: float = rule(50.0, unit="1/s", gt=0.0)
 
     @classmethod
     def from_dict(cls, data, where: str):
@@ -420,12 +375,6 @@ class AnkleConfig(_Section):
             parsed = {k: _ankle_field(k, v, f"{where}.{k}") for k, v in value.items()}
             AnkleParams(**parsed)  # each field is valid alone; so are they together
             return parsed
-        if key == "lpm_case":
-            if value is None:
-                return None
-            case = _check.integer(value, where)
-            _check.choice(value, TABLE_V_CASES, "a Table V case", where)
-            return case
         if key == "lpm":
             if value is None:
                 return None
@@ -439,9 +388,9 @@ class AnkleConfig(_Section):
                 try:
                     LinearPredictiveModel(**({n: 0.0 for n in names} | {name: parsed[name]}))
                 except ParameterError as e:
-                    _check.fail(here, str(e))
+                    _check.fail(here, str(e), cause=e)
             return parsed
-        return _check.number(value, where, minimum=0.0)
+        raise TypeError(f"{cls.__name__}.{key} has neither a rule nor a custom check")
 
     def ankle_params(self) -> AnkleParams:
         """The actual ankle (and foot) of the plant."""
@@ -466,38 +415,30 @@ class AnkleConfig(_Section):
 class ControllerConfig(_Section):
     """One controller of a scenario: a law, its gains and its sampling period."""
 
-    name: str  # unique within the file; names the run folder
+    name: str = rule(text="name")  # unique within the file; names the run folder
     # the law: a registered kind ("ctc", "smc", "smc_tde", "pc", an entry point's name) or a
-    # reference package.module:NAME to a ControlLaw (rspm_drake.control.laws)
+    # reference package.module:NAME to a ControlLaw (rspm_drake.control.laws); _parse
     kind: str
-    period_s: float = 1e-3  # control period T (zero-order hold), s
+    period_s: float = rule(1e-3, unit="s", gt=0.0)  # control period T (zero-order hold), s
     # Gains of the law (keys = the fields of its gains dataclass in control_laws.py: scalars
     # for c · I or lists of 3 for a diagonal); absent keys take the Table III defaults.
     gains: dict = field(default_factory=dict)
     # False: listed and runnable (``rspm run FILE --controller NAME``) but not part of the
     # default set (e.g. SMC + TDE in the disturbance row, absent from the paper's table).
-    run_by_default: bool = True
+    run_by_default: bool = rule(True)
     # Against the ankle resistance (needs an ``ankle`` section): "none", "lpm" (Eq. (59))
     # or "rlpm" (LPM + the observer of Eq. (60), Eq. (69)); added to the law's torque.
-    compensation: str = "none"
+    compensation: str = rule("none", choices=COMPENSATION_MODES, what="a compensation")
 
     @classmethod
     def _parse(cls, key, value, where):
-        if key == "name":
-            return _check.name(value, where)
         if key == "kind":
             try:
                 get_law(value)
             except ParameterError as e:
-                _check.fail(where, str(e))
+                _check.fail(where, str(e), cause=e)
             return value
-        if key == "period_s":
-            return _check.number(value, where, minimum=0.0)
-        if key == "run_by_default":
-            return _check.boolean(value, where)
-        if key == "compensation":
-            return _check.choice(value, COMPENSATION_MODES, "a compensation", where)
-        return dict(_check.mapping(value, where, "a mapping of gains"))
+        return dict(_check.mapping(value, where, "a mapping of gains"))  # gains
 
     def gains_fields(self) -> list[str]:
         gains_type = get_law(self.kind).gains_type
@@ -522,7 +463,7 @@ class ControllerConfig(_Section):
         try:
             return gains_type(**values)
         except ParameterError as e:
-            raise ScenarioError(f"{where}.gains: {e}") from e
+            _check.fail(f"{where}.gains", str(e), cause=e)
 
     def to_dict(self) -> dict:
         out = super().to_dict()
@@ -539,13 +480,13 @@ class Scenario:
     ``name`` is the row (e.g. "upper_bound"), ``run_name`` = "<name>/<controller name>".
     """
 
-    name: str
-    seed: int  # seeds the measurement noise (np.random.default_rng)
-    duration_s: float  # simulated time, s
+    name: str = rule(text="name")
+    seed: int = rule(ge=0)  # seeds the measurement noise (np.random.default_rng)
+    duration_s: float = rule(unit="s", gt=0.0)  # simulated time, s
     trajectory: TrajectoryConfig | None  # None: the protocol's
     controller: ControllerConfig
-    description: str = ""
-    robot_file: str | None = None  # robot YAML (None: RobotParams.paper())
+    description: str = rule("")
+    robot_file: str | None = rule(None, text="path")  # robot YAML (None: RobotParams.paper())
     plant: PlantConfig = field(default_factory=PlantConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
@@ -688,11 +629,14 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
     """
     _check.mapping(data, source, "a mapping at the top level")
     _check.keys(data, _TOP_LEVEL, source, required=_REQUIRED, joiner=": ")
-    name = _check.name(data["name"], f"{source}: name")
-    description = _check.text(data.get("description", "") or "", f"{source}: description")
-    seed = _check.integer(data["seed"], f"{source}: seed", minimum=0)
-    duration = _check.number(data["duration_s"], f"{source}: duration_s", minimum=0.0)
-    robot_file = _check.path(data.get("robot_file"), f"{source}: robot_file")
+    name = _check.field(Scenario, "name", data["name"], f"{source}: name")
+    description = data.get("description", "") or ""
+    description = _check.field(Scenario, "description", description, f"{source}: description")
+    seed = _check.field(Scenario, "seed", data["seed"], f"{source}: seed")
+    duration = _check.field(Scenario, "duration_s", data["duration_s"], f"{source}: duration_s")
+    robot_file = _check.field(
+        Scenario, "robot_file", data.get("robot_file"), f"{source}: robot_file"
+    )
     protocol = None
     if data.get("protocol") is not None:
         protocol = ProtocolConfig.from_dict(data["protocol"], f"{source}: protocol")
@@ -748,8 +692,17 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
 
 
 def load_scenario_file(path: str | os.PathLike) -> list[Scenario]:
-    """Every run of a scenario file (one per controller), in file order."""
-    return scenarios_from_dict(read_yaml(path, ScenarioError, "scenario"), str(Path(path)))
+    """Every run of a scenario file (one per controller), in file order.
+
+    Raises
+    ------
+    ScenarioError
+        A missing or malformed file, or a field :func:`scenarios_from_dict` refuses, named
+        with its line in the file.
+    """
+    document = read_yaml_document(path, ScenarioError, "scenario")
+    with document.located() as data:
+        return scenarios_from_dict(data, document.source)
 
 
 def load_scenario(path: str | os.PathLike, controller: str | None = None) -> Scenario:
