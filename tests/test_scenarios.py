@@ -98,9 +98,13 @@ def test_every_shipped_scenario_takes_the_default_gains_but_its_listed_changes()
     runs = paper_runs(include_optional=True) + table_v_runs(include_optional=True)
     assert {r.name for r in runs} == set(PAPER_SCENARIOS) | set(TABLE_V_SCENARIOS)
     changed = set()
+    listed = {}  # (file, controller) -> the gains its file lists
+    for name in set(PAPER_SCENARIOS) | set(TABLE_V_SCENARIOS):
+        for entry in yaml.safe_load(paper_scenario_path(name).read_text())["controllers"]:
+            listed[(name, entry["name"])] = entry.get("gains", {})
     for r in runs:
         changes = SHIPPED_GAIN_CHANGES.get(r.controller.name, {})
-        assert r.controller.gains == changes, r.run_name  # the file lists the changes only
+        assert listed[(r.name, r.controller.name)] == changes, r.run_name  # changes only
         assert_same_gains(r.gains(), LAWS[r.controller.kind].gains_type(**changes))
         assert r.controller.period_s == 1e-3
         changed |= {r.controller.name} & set(SHIPPED_GAIN_CHANGES)

@@ -23,6 +23,7 @@ import numpy as np
 
 from rspm_drake.errors import ParameterError
 from rspm_drake.io import parse_yaml
+from rspm_drake.model.kinematics import DEFAULT_BOX_DEG
 from rspm_drake.schema import Checks, rule
 
 LIMITS_DIR = Path(__file__).resolve().parent.parent / "limits"
@@ -118,7 +119,7 @@ class RobotLimits(_YamlSection):
     joint_speed_rad_s: float = rule(4.0, unit="rad/s", gt=0.0)  # actuated-joint speed, rad/s
     # |phi|, |theta|, |psi| limit, degrees
     operating_box_deg: float = rule(
-        30.0, unit="°", gt=0.0, lt=90.0, reason="the Euler angles' singularity"
+        DEFAULT_BOX_DEG, unit="°", gt=0.0, lt=90.0, reason="the Euler angles' singularity"
     )
     cond_limit: float = rule(20.0, ge=1.0)  # cond(J_sigma) limit (conditioning), dimensionless
 

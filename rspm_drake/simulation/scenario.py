@@ -39,6 +39,7 @@ from rspm_drake.io import read_yaml_document, write_text_atomic
 from rspm_drake.model import protocols
 from rspm_drake.model.ankle import TABLE_V_CASES, AnkleParams, LinearPredictiveModel
 from rspm_drake.model.dynamics import jacobian_sigma_batch
+from rspm_drake.model.kinematics import DEFAULT_BOX_DEG
 from rspm_drake.model.limits import DIRECTIONS, ROBOT_LIMITS_FILE, PatientProfile, RobotLimits
 from rspm_drake.model.params import (
     INERTIA_SCALES,
@@ -166,15 +167,17 @@ class TrajectoryConfig(_Section):
 
     # "phi" (plantar/dorsiflexion), "theta" (inversion/eversion) or "psi"
     axis: str = rule(choices=AXIS_NAMES, what="an axis")
-    amplitude_deg: float  # A, degrees, 0 < |A| <= 30 (either sign: _parse)
+    amplitude_deg: float  # A, degrees, 0 < |A| <= the operating box (either sign: _parse)
     frequency_hz: float = rule(unit="Hz", gt=0.0)  # f, Hz
     ramp_s: float = rule(1.0, unit="s", gt=0.0)  # smooth-step rise time, s
 
     @classmethod
     def _parse(cls, key, value, where):
         value = _check.number(value, where)  # amplitude_deg
-        if not 0.0 < abs(value) <= 30.0:
-            _check.fail(where, f"{value!r}° is out of range; expected 0 < |A| <= 30°")
+        if not 0.0 < abs(value) <= DEFAULT_BOX_DEG:
+            _check.fail(
+                where, f"{value!r}° is out of range; expected 0 < |A| <= {DEFAULT_BOX_DEG:g}°"
+            )
         return value
 
     def build(self) -> SmoothSinusoid:
@@ -234,7 +237,7 @@ class LimitsConfig(_Section):
     """When a run stops and is reported unstable (checked on the plant's true state)."""
 
     # |phi|, |theta|, |psi| must stay within this, degrees
-    operating_box_deg: float = rule(30.0, unit="°", gt=0.0)
+    operating_box_deg: float = rule(DEFAULT_BOX_DEG, unit="°", gt=0.0)
     max_error_deg: float = rule(10.0, unit="°", gt=0.0)  # ‖e_x‖ above this: diverged, degrees
     cond_limit: float = rule(20.0, gt=0.0)  # cond(J_sigma) above this counts as (near) singular
 
@@ -465,12 +468,30 @@ class ControllerConfig(_Section):
         except ParameterError as e:
             _check.fail(f"{where}.gains", str(e), cause=e)
 
+    def with_every_gain(self, where: str = "controller") -> ControllerConfig:
+        """The section with every gain of its law as the run uses it (the defaults
+        included), a matrix c I as c and a diagonal as its list; ScenarioError naming the
+        gain on a bad value."""
+        gains = self.build_gains(where)
+        every = {name: _gain_value(getattr(gains, name)) for name in self.gains_fields()}
+        return dataclasses.replace(self, gains=every)
+
     def to_dict(self) -> dict:
         out = super().to_dict()
         out["gains"] = {
             k: (list(v) if isinstance(v, list | tuple) else v) for k, v in self.gains.items()
         }
         return out
+
+
+def _gain_value(value):
+    """A gain for YAML: c for c I, the diagonal's list for a diagonal, else the value."""
+    if not isinstance(value, np.ndarray):
+        return value
+    if value.ndim == 2 and np.count_nonzero(value - np.diag(np.diag(value))) == 0:
+        diagonal = np.diag(value)
+        return float(diagonal[0]) if np.all(diagonal == diagonal[0]) else diagonal.tolist()
+    return value.tolist()
 
 
 @dataclass(frozen=True)
@@ -663,7 +684,8 @@ def scenarios_from_dict(data, source: str = "scenario") -> list[Scenario]:
         if config.name in seen:
             _check.fail(f"{where}.name", f"{config.name!r} is used twice; names must be unique")
         seen.add(config.name)
-        config.build_gains(where)  # validate now, before any run starts
+        # validated now, before any run starts, and kept whole: every gain as the run uses it
+        config = config.with_every_gain(where)
         if config.compensation != "none" and ankle is None:
             _check.fail(
                 f"{where}.compensation",
