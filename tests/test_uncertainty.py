@@ -260,3 +260,36 @@ def test_a_proved_covering_of_the_tube_holds_at_random_points_of_it(paper):
     family = error_model.error_family("ctc", deltas)
     lmi = np.swapaxes(family.A, 1, 2) @ result.P + result.P @ family.A
     assert np.linalg.eigvalsh(lmi).max() < 0.0
+
+
+def test_a_robot_whose_box_is_partly_unreachable_gets_that_part_named(tmp_path):
+    """alpha1 = alpha2 = 60°: some sampled orientations of the ±25° box are out of its
+    workspace; they are left out of every certificate and named, each truly unreachable."""
+    from rspm_drake.analysis.scenario_verification import render_markdown, to_json
+    from rspm_drake.errors import WorkspaceError
+    from rspm_drake.model.kinematics import inverse_kinematics
+    from rspm_drake.model.params import RobotParams
+
+    data = yaml.safe_load(PAPER_YAML.read_text())
+    data["geometry"]["alpha1_deg"] = data["geometry"]["alpha2_deg"] = 60.0
+    robot_file = tmp_path / "short_links.yaml"
+    robot_file.write_text(yaml.safe_dump(data))
+    scenario = yaml.safe_load(paper_scenario_path("ideal").read_text())
+    scenario["controllers"] = [c for c in scenario["controllers"] if c["name"] == "ctc"]
+    scenario_file = tmp_path / "ctc.yaml"
+    scenario_file.write_text(yaml.safe_dump(scenario))
+    config = dataclasses.replace(
+        ScenarioVerifyConfig.quick(), n_box=48, continuum_budget_s=0.0, saturation=None,
+        margin_times=(),
+    )  # fmt: skip
+    result = verify_scenario(scenario_file, robot_file=robot_file, config=config, quiet=True)
+    robot = RobotParams.from_yaml(robot_file)
+    assert len(result.unreachable_deg) > 0
+    for x_deg in result.unreachable_deg:
+        with pytest.raises(WorkspaceError):
+            inverse_kinematics(robot, np.radians(x_deg))
+    assert f"{len(result.unreachable_deg)} sampled orientations are unreachable" in (
+        render_markdown(result)
+    )
+    assert len(to_json(result)["unreachable_deg"]) == len(result.unreachable_deg)
+    assert {r.family for r in findings(result)} == {"ctc", "ctc_sampled"}
