@@ -16,7 +16,15 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from rspm_drake.errors import CampaignError, ParameterError, ScenarioError
 from rspm_drake.model.ankle import AnkleParams
-from rspm_drake.model.params import MODEL_SCALES, RobotParams, perturbed, scaled_parameters
+from rspm_drake.model.params import (
+    INERTIA_SCALES,
+    KINEMATIC_SCALES,
+    MODEL_SCALES,
+    RobotParams,
+    perturbed,
+    scaled_parameters,
+    uniform_scale,
+)
 from rspm_drake.simulation.campaign import (
     FACTORS,
     SHIPPED_CAMPAIGNS,
@@ -67,8 +75,8 @@ def one_value(name: str, value: float, units: str, base: str = "ideal", controll
 
 
 def factor_value(name: str, values: dict) -> float:
-    """Model factor ``name`` in ``FACTORS[name].unit`` (kg or deg) from ``model_values``."""
-    return values[name] if name.endswith("_inertia") else math.degrees(values[name])
+    """Model factor ``name`` in ``FACTORS[name].unit`` (kg, m or deg) from ``model_values``."""
+    return values[name] if name.endswith(("_inertia", "_com")) else math.degrees(values[name])
 
 
 def model_values(params: RobotParams) -> dict[str, float]:
@@ -80,8 +88,9 @@ def model_values(params: RobotParams) -> dict[str, float]:
         "eta_1": params.eta[0],
         "eta_2": params.eta[1],
         "eta_3": params.eta[2],
-        "proximal_com_radius": params.proximal_com_radius,
-        "distal_com_radius": params.distal_com_radius,
+        "proximal_com": params.proximal_com_radius,
+        "distal_com": params.distal_com_radius,
+        "platform_com": float(np.linalg.norm(params.platform_com)),
     }
     for body in ("proximal", "distal", "platform"):
         values[f"{body}_inertia"] = getattr(params, body).mass
@@ -112,7 +121,7 @@ def test_the_table_iv_box_is_four_controllers_over_1024_sobol_samples_of_the_box
     spec = load_campaign(shipped_campaign_path("table_iv_box"))
     assert spec.controllers == ("ctc", "smc", "smc_tde", "pc")
     assert (spec.design.kind, spec.sample_count) == ("sobol", 1024)
-    assert spec.factor_names == MODEL_SCALES
+    assert spec.factor_names == INERTIA_SCALES + KINEMATIC_SCALES  # Table IV: no centres of mass
     for factor in spec.factors:
         half_width = 0.30 if factor.name.endswith("_inertia") else 0.15
         assert (factor.units, factor.low, factor.high) == (
@@ -289,13 +298,10 @@ def test_a_model_factor_changes_exactly_its_parameter_of_the_controllers_model(
     run = sample_scenario(spec, 0, "pc")
     after = model_values(run.controller_model())
     changed = {k for k in before if after[k] != before[k]}
-    if name.endswith("_inertia"):
-        assert changed == {k for k in before if k.startswith(name) and before[k] != 0.0}
-        for k in changed:
-            assert_allclose(after[k], scale * before[k], rtol=1e-14)
-    else:
-        assert changed == {name}
-        assert_allclose(after[name], scale * before[name], rtol=1e-14)
+    own = {k for k in before if k in (name, f"{name}_inertia") or k.startswith(f"{name}[")}
+    assert changed == {k for k in own if before[k] != 0.0}
+    for k in changed:
+        assert_allclose(after[k], scale * before[k], rtol=1e-14)
     assert_allclose(factor_value(name, after), spec.samples()[0, 0], rtol=1e-14)
     # the rest of the scenario is the base's: the plant robot, noise, disturbance, the ankle
     assert run.robot().packed.tobytes() == base.robot().packed.tobytes()
@@ -378,7 +384,7 @@ def test_a_sample_runs_with_its_model_in_the_closed_loop():
 def test_per_parameter_scaling_with_equal_scales_is_perturbed_to_the_last_bit(
     paper, inertia, kinematic
 ):
-    scales = {n: inertia if n.endswith("_inertia") else kinematic for n in MODEL_SCALES}
+    scales = {n: uniform_scale(n, inertia, kinematic) for n in MODEL_SCALES}
     expected = perturbed(paper, inertia, kinematic)
     for got in (
         scaled_parameters(paper, **scales),
@@ -641,7 +647,8 @@ def test_an_uncertainty_set_is_the_campaigns_factors(tmp_path):
 
     table_iv = load_uncertainty()
     listed = campaign_dict(factors=[
-        {"name": f.name, "range": [f.low, f.high], "units": "relative"} for f in table_iv.factors
+        {"name": f.name, "range": [f.low, f.high], "units": "relative"}
+        for f in table_iv.factors if f.low < f.high
     ])  # fmt: skip
     by_set = campaign_dict(uncertainty="table_iv_box")
     del by_set["factors"]

@@ -18,7 +18,13 @@ from rspm_drake.analysis.scenario_verification import (
 )
 from rspm_drake.errors import ParameterError
 from rspm_drake.model.dynamics import inertia_mismatch, task_space_dynamics
-from rspm_drake.model.params import INERTIA_SCALES, MODEL_SCALES, PAPER_YAML, perturbed
+from rspm_drake.model.params import (
+    INERTIA_SCALES,
+    KINEMATIC_SCALES,
+    MODEL_SCALES,
+    PAPER_YAML,
+    perturbed,
+)
 from rspm_drake.model.uncertainty import (
     UncertaintySet,
     load_uncertainty,
@@ -34,7 +40,8 @@ ROOT_CAMPAIGNS = Path(__file__).resolve().parents[1] / "rspm_drake" / "campaigns
 def test_the_table_iv_set_has_the_paper_box_as_its_uniform_slice_and_corners_as_vertices():
     assert_allclose(TABLE_IV.uniform_slice(), setups.paper_box(), atol=1e-12)
     vertices = {tuple(np.round(v, 12)) for v in TABLE_IV.vertices()}
-    assert len(vertices) == 2 ** len(MODEL_SCALES)
+    assert TABLE_IV.varying == INERTIA_SCALES + KINEMATIC_SCALES  # the centres of mass kept
+    assert len(vertices) == 2 ** len(TABLE_IV.varying)
     for file in setups.BOX_SCENARIOS:
         scales = setups.paper_scenario(file).model.scales()
         point = np.array([scales[n] for n in MODEL_SCALES])
@@ -57,7 +64,7 @@ def test_scaled_sets_and_radii_round_trip():
         for vertex in scaled.vertices()[rng.choice(256, 8, replace=False)]:
             assert TABLE_IV.radius_of(vertex) == pytest.approx(radius, rel=1e-12)
             assert scaled.contains(vertex) and not TABLE_IV.scaled(0.99 * radius).contains(vertex)
-    assert TABLE_IV.radius_of(np.ones(8)) == 0.0
+    assert TABLE_IV.radius_of(np.ones(len(MODEL_SCALES))) == 0.0
 
 
 def test_delta_is_affine_in_the_inertia_factors(paper):
@@ -293,3 +300,36 @@ def test_a_robot_whose_box_is_partly_unreachable_gets_that_part_named(tmp_path):
     )
     assert len(to_json(result)["unreachable_deg"]) == len(result.unreachable_deg)
     assert {r.family for r in findings(result)} == {"ctc", "ctc_sampled"}
+
+
+def test_centre_of_mass_tolerances_in_metres_are_sampled_factors_without_a_uniform_slice(
+    tmp_path, paper
+):
+    """A set of centre-of-mass tolerances (absolute, metres): the model's distances are the
+    range's ends at its vertices, H changes with them (Δ ≠ I), the certificate points hold
+    the distances' vertices and interior samples, and the set has no uniform slice of the
+    paper's kind (which keeps every distance), said, not guessed."""
+    path = tmp_path / "com.yaml"
+    path.write_text(yaml.safe_dump({"name": "com", "factors": {
+        "distal_com": {"range": [0.18, 0.2], "units": "absolute"},
+        "platform_com": {"range": [0.9, 1.1]},
+    }}))  # fmt: skip
+    found = load_uncertainty(path, robot=paper)
+    assert found.varying == ("distal_com", "platform_com")
+    ends = sorted(found.model(paper, v).distal_com_radius for v in found.vertices())
+    assert ends[0] == pytest.approx(0.18, rel=1e-12) and ends[-1] == pytest.approx(0.2, rel=1e-12)
+    top = found.model(paper, found.vertices()[-1])
+    assert_allclose(top.platform_com, 1.1 * paper.platform_com, rtol=1e-15)
+    assert top.proximal_com_radius == paper.proximal_com_radius
+    points = found.certificate_points(n_random=3, seed=0)
+    assert len(points) == 4 + 1 + 3  # the distances' vertices, the nominal, the draws
+    assert all(found.contains(p) for p in points)
+    ops = error_model.operating_set(n_box=4, n_trajectory=2, n_tube=1, duration_s=4.0)
+    deltas = error_model.MismatchModel(paper, ops).delta(points).delta
+    assert np.abs(deltas - np.eye(3)).max() > 1e-3
+    with pytest.raises(ParameterError, match=r"no uniform slice.*\['distal_com', 'platform_com'\]"):
+        found.uniform_slice()
+    path.write_text(yaml.safe_dump(
+        {"name": "com", "factors": {"distal_com": {"range": [0.2, 0.3], "units": "absolute"}}}))
+    with pytest.raises(ParameterError, match=r"\[0.2, 0.3\] m does not hold the nominal 0.192 m"):
+        load_uncertainty(path, robot=paper)

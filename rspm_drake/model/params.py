@@ -312,8 +312,8 @@ class RobotParams:
 
 
 # The controller-model parameters that vary on their own (scenarios.md, per-parameter
-# uncertainty): each body's mass and inertia together, and each kinematic angle but eta_1
-# (the limb placement reference, 0 by definition).
+# uncertainty): each body's mass and inertia together, each kinematic angle but eta_1 (the
+# limb placement reference, 0 by definition), and each body's centre-of-mass distance from O.
 MODEL_SCALES = (
     "proximal_inertia",
     "distal_inertia",
@@ -323,9 +323,28 @@ MODEL_SCALES = (
     "gamma",
     "eta_2",
     "eta_3",
+    "proximal_com",
+    "distal_com",
+    "platform_com",
 )
-INERTIA_SCALES = MODEL_SCALES[:3]
-KINEMATIC_SCALES = MODEL_SCALES[3:]
+INERTIA_SCALES = MODEL_SCALES[:3]  # scaled together by perturbed's inertia_scale
+KINEMATIC_SCALES = MODEL_SCALES[3:8]  # scaled together by perturbed's kinematic_scale
+COM_SCALES = MODEL_SCALES[8:]  # kept by perturbed (the paper's uncertainty leaves them)
+
+
+def uniform_scale(name: str, inertia_scale: float, kinematic_scale: float) -> float:
+    """The factor ``perturbed(params, inertia_scale, kinematic_scale)`` gives the parameter
+    ``name`` of ``MODEL_SCALES`` (1 for a centre-of-mass distance)."""
+    if name in INERTIA_SCALES:
+        return inertia_scale
+    return kinematic_scale if name in KINEMATIC_SCALES else 1.0
+
+
+def com_distance(params: RobotParams, name: str) -> float:
+    """The centre-of-mass distance from O, m, of the factor ``name`` of ``COM_SCALES``."""
+    if name == "platform_com":
+        return float(np.linalg.norm(params.platform_com))
+    return float(getattr(params, f"{name}_radius"))
 
 
 def scaled_parameters(params: RobotParams, **scales: float) -> RobotParams:
@@ -333,8 +352,8 @@ def scaled_parameters(params: RobotParams, **scales: float) -> RobotParams:
 
     The per-parameter generalisation of :func:`perturbed`: ``perturbed(params, i, k)`` is
     ``scaled_parameters(params, proximal_inertia=i, distal_inertia=i, platform_inertia=i,
-    alpha1=k, alpha2=k, gamma=k, eta_2=k, eta_3=k)``, to the last bit. Centre-of-mass
-    distances, eta_1 and gravity are kept.
+    alpha1=k, alpha2=k, gamma=k, eta_2=k, eta_3=k)``, to the last bit. eta_1 and gravity
+    are kept.
 
     Parameters
     ----------
@@ -344,7 +363,9 @@ def scaled_parameters(params: RobotParams, **scales: float) -> RobotParams:
         Factors by name, each finite and > 0; absent names keep their value (factor 1).
         ``proximal_inertia``, ``distal_inertia``, ``platform_inertia``: that body's mass and
         rotational inertia together. ``alpha1``, ``alpha2``, ``gamma`` (Table II) and
-        ``eta_2``, ``eta_3`` (Eq. (1)): that angle.
+        ``eta_2``, ``eta_3`` (Eq. (1)): that angle. ``proximal_com``, ``distal_com``: the
+        links' centre-of-mass distance r_p, r_d from O; ``platform_com``: the MP's centre
+        of mass, along its own direction from O.
 
     Returns
     -------
@@ -375,6 +396,9 @@ def scaled_parameters(params: RobotParams, **scales: float) -> RobotParams:
         proximal=params.proximal.scaled(factor["proximal_inertia"]),
         distal=params.distal.scaled(factor["distal_inertia"]),
         platform=params.platform.scaled(factor["platform_inertia"]),
+        proximal_com_radius=params.proximal_com_radius * factor["proximal_com"],
+        distal_com_radius=params.distal_com_radius * factor["distal_com"],
+        platform_com=params.platform_com * factor["platform_com"],
     )
 
 
@@ -397,9 +421,7 @@ def perturbed(
         if not (np.isfinite(value) and value > 0.0):
             raise ParameterError(f"{name} = {value} is not valid; expected a finite value > 0")
     return scaled_parameters(
-        params,
-        **dict.fromkeys(INERTIA_SCALES, inertia_scale),
-        **dict.fromkeys(KINEMATIC_SCALES, kinematic_scale),
+        params, **{n: uniform_scale(n, inertia_scale, kinematic_scale) for n in MODEL_SCALES}
     )
 
 

@@ -1,10 +1,10 @@
 """The uncertain model, described once: an :class:`UncertaintySet` of named factors, each
 controller-model parameter of ``MODEL_SCALES`` (each body's mass and inertia together, each
-kinematic angle) in a range of its own.
+kinematic angle, each body's centre-of-mass distance from O) in a range of its own.
 
 A factor's range is given in multipliers of the nominal value ("relative", [0.70, 1.30] is
-±30 %) or in the parameter's unit ("absolute": degrees for an angle), and is kept as
-multipliers. The controller's model at a point of the set is
+±30 %) or in the parameter's unit ("absolute": degrees for an angle, metres for a
+centre-of-mass distance), and is kept as multipliers. The controller's model at a point of the set is
 ``scaled_parameters(robot, **point)``. The uniform scalings of the paper (one inertia
 factor, one kinematic factor) are a named slice of a set
 (:meth:`UncertaintySet.uniform_slice`); :func:`uniform_points` gives its points, to the last
@@ -18,9 +18,10 @@ Structure, for the certificates. Ĥ is linear in each body's mass and inertia (E
 body's contribution to H is its mass and inertia times terms of the geometry alone), so with
 the angles fixed, Δ = H⁻¹Ĥ is affine in the three inertia factors, and an LMI affine in Δ (or
 convex in it, as the discrete Lyapunov inequality) holds on their box when it holds at its 8
-vertices. The kinematic angles enter Ĥ nonlinearly: a certificate over sampled angles is
-proved for those samples only. :meth:`UncertaintySet.certificate_points` gives the inertia
-vertices at every kinematic sample.
+vertices. The kinematic angles and the centre-of-mass distances enter Ĥ nonlinearly (a
+distance d through m d²): a certificate over samples of them is proved for those samples
+only. :meth:`UncertaintySet.certificate_points` gives the inertia vertices at every sample
+of the others.
 """
 
 from __future__ import annotations
@@ -36,11 +37,14 @@ import numpy as np
 from rspm_drake.errors import ParameterError
 from rspm_drake.io import read_yaml_document
 from rspm_drake.model.params import (
+    COM_SCALES,
     INERTIA_SCALES,
     KINEMATIC_SCALES,
     MODEL_SCALES,
     RobotParams,
+    com_distance,
     scaled_parameters,
+    uniform_scale,
 )
 from rspm_drake.schema import Checks
 
@@ -62,8 +66,9 @@ _check = Checks(ParameterError)
 
 
 def nominal_value(robot: RobotParams, name: str) -> float:
-    """The nominal value of the angle ``name`` of ``MODEL_SCALES`` in degrees (an inertia
-    factor has no unit of its own: 1).
+    """The nominal value of the parameter ``name`` of ``MODEL_SCALES`` in its unit: degrees
+    for an angle, metres for a centre-of-mass distance (an inertia factor has no unit of its
+    own: 1).
 
     Raises
     ------
@@ -74,6 +79,8 @@ def nominal_value(robot: RobotParams, name: str) -> float:
         raise ParameterError(f"factor {name!r} is not valid; expected one of {list(MODEL_SCALES)}")
     if name in INERTIA_SCALES:
         return 1.0
+    if name in COM_SCALES:
+        return com_distance(robot, name)
     if name.startswith("eta_"):
         return math.degrees(robot.eta[int(name[-1]) - 1])
     return math.degrees(getattr(robot, name))
@@ -207,7 +214,7 @@ class UncertaintySet:
         )
 
     def vertices(self) -> np.ndarray:
-        """(2^m, 8) every vertex of the box over its m varying factors."""
+        """(2^m, len(MODEL_SCALES)) every vertex of the box over its m varying factors."""
         return self._corners(self.varying)
 
     def _corners(self, names) -> np.ndarray:
@@ -222,40 +229,50 @@ class UncertaintySet:
         return np.array(corners)
 
     def samples(self, n: int, seed: int = 0) -> np.ndarray:
-        """(n, 8) seeded uniform draws in the box."""
+        """(n, len(MODEL_SCALES)) seeded uniform draws in the box."""
         rng = np.random.default_rng(seed)
         return self.lows + (self.highs - self.lows) * rng.uniform(0.0, 1.0, (n, len(MODEL_SCALES)))
 
     def certificate_points(self, n_random: int = 4, seed: int = 0) -> np.ndarray:
         """The models a sampled certificate is checked at: the vertices of the inertia
-        factors (exact for an LMI affine in Δ, module docstring) at every kinematic sample:
-        the vertices of the varying angles, the nominal angles and ``n_random`` seeded
-        interior points. (K, 8) multipliers."""
+        factors (exact for an LMI affine in Δ, module docstring) at every sample of the
+        other factors (angles and centre-of-mass distances): the vertices of those that
+        vary, their nominal values and ``n_random`` seeded interior points. (K, m)
+        multipliers, m = len(MODEL_SCALES)."""
         inertia = [n for n in self.varying if n in INERTIA_SCALES]
-        kinematic = [n for n in self.varying if n in KINEMATIC_SCALES]
-        angle_points = self._corners(kinematic)
-        if kinematic:
+        others = [n for n in self.varying if n not in INERTIA_SCALES]
+        other_points = self._corners(others)
+        if others:
             draws = self.samples(n_random, seed)
             nominal = np.ones((1, len(MODEL_SCALES)))
-            angle_points = np.vstack([angle_points, nominal, draws])
-        kin = [MODEL_SCALES.index(n) for n in KINEMATIC_SCALES]
+            other_points = np.vstack([other_points, nominal, draws])
+        sampled = [i for i, n in enumerate(MODEL_SCALES) if n not in INERTIA_SCALES]
         points = []
         for vertex in self._corners(inertia):
-            for angles in angle_points:
+            for values in other_points:
                 point = vertex.copy()
-                point[kin] = angles[kin]
+                point[sampled] = values[sampled]
                 points.append(point)
         return np.unique(np.array(points), axis=0)
 
     def uniform_slice(self) -> tuple[float, float]:
         """The half-widths (inertia, kinematic) of the set's uniform slice: every inertia
-        factor in one symmetric range, every angle in another.
+        factor in one symmetric range, every angle in another (the centre-of-mass distances
+        at their nominal values: ``perturbed`` keeps them).
 
         Raises
         ------
         ParameterError
-            The factors of a kind do not share one range symmetric about 1.
+            The factors of a kind do not share one range symmetric about 1, or a
+            centre-of-mass distance varies.
         """
+        varying = [n for n in self.varying if n in COM_SCALES]
+        if varying:
+            raise ParameterError(
+                f"uncertainty set {self.name!r} has no uniform slice of the paper's kind: "
+                f"{varying} vary, and the paper's uniform scalings keep every centre-of-mass "
+                "distance"
+            )
         halves = []
         for group in (INERTIA_SCALES, KINEMATIC_SCALES):
             widths = np.array([self.factors[MODEL_SCALES.index(n)].half_widths for n in group])
@@ -303,9 +320,10 @@ def load_uncertainty(
         factors:                     # each factor of MODEL_SCALES at most once
           proximal_inertia: {range: [0.9, 1.1]}              # relative: multipliers
           alpha1: {range: [48.0, 52.0], units: absolute}     # absolute: degrees
+          distal_com: {range: [0.185, 0.2], units: absolute} # absolute: metres
 
     Factors not listed stay at their nominal value. ``robot`` (default: the paper's) gives
-    the nominal angles an absolute range is taken relative to.
+    the nominal angles and distances an absolute range is taken relative to.
 
     Raises
     ------
@@ -339,9 +357,10 @@ def _uncertainty_set(data, path: Path, robot: RobotParams) -> UncertaintySet:
         low, high = (_check.number(b, f"{here}.range") for b in bounds)
         if units == "absolute":
             nominal = nominal_value(robot, name)
+            unit = " m" if name in COM_SCALES else "°"
             if not low <= nominal <= high:
-                _check.fail(f"{here}.range", f"[{low:g}, {high:g}]° does not hold the nominal "
-                            f"{nominal:g}°; expected low <= nominal <= high")  # fmt: skip
+                _check.fail(f"{here}.range", f"[{low:g}, {high:g}]{unit} does not hold the "
+                            f"nominal {nominal:g}{unit}; expected low <= nominal <= high")  # fmt: skip
             low, high = low / nominal, high / nominal
         try:  # the range alone, so that the message has its line
             UncertaintySet.from_ranges(name, **{name: (low, high)})
@@ -366,9 +385,10 @@ def model_at(robot: RobotParams, point) -> RobotParams:
 
 def uniform_points(inertia, kinematic) -> np.ndarray:
     """Points of the uniform slice (``perturbed``'s models): every inertia factor
-    ``inertia``, every angle ``kinematic`` (arrays broadcast), (K, 8) multipliers."""
+    ``inertia``, every angle ``kinematic`` (arrays broadcast), (K, len(MODEL_SCALES))
+    multipliers."""
     inertia, kinematic = np.broadcast_arrays(np.atleast_1d(inertia), np.atleast_1d(kinematic))
-    points = np.ones((inertia.size, len(MODEL_SCALES)))
-    points[:, : len(INERTIA_SCALES)] = inertia.reshape(-1, 1)
-    points[:, len(INERTIA_SCALES) :] = kinematic.reshape(-1, 1)
-    return points
+    return np.array([
+        [uniform_scale(n, i, k) for n in MODEL_SCALES]
+        for i, k in zip(inertia.ravel().tolist(), kinematic.ravel().tolist(), strict=True)
+    ]).reshape(inertia.size, len(MODEL_SCALES))

@@ -504,14 +504,13 @@ def corner_placements(spec: CampaignSpec, table) -> list[CornerPlacement]:
 
 
 def sample_radius(spec: CampaignSpec, index: int, controller: str) -> float:
-    """The sample's largest per-parameter deviation over the Table IV half-widths."""
+    """The sample's largest per-parameter deviation over the Table IV half-widths (inf if it
+    moves a factor the Table IV box holds fixed, a centre of mass)."""
     from rspm_drake.analysis.setups import paper_box
-    from rspm_drake.model.params import INERTIA_SCALES
+    from rspm_drake.model.uncertainty import UncertaintySet
 
-    inertia, kinematic = paper_box()
-    scales = sample_scenario(spec, index, controller).model.scales()
-    return max(abs(value - 1.0) / (inertia if name in INERTIA_SCALES else kinematic)
-               for name, value in scales.items())  # fmt: skip
+    box = UncertaintySet.uniform_box(*paper_box())
+    return box.radius_of(sample_scenario(spec, index, controller).model.scales())
 
 
 def _per_parameter_checks(spec: CampaignSpec, table, results: dict) -> list[CertificateCheck]:

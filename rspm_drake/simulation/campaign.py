@@ -49,7 +49,7 @@ from rspm_drake.errors import (
 )
 from rspm_drake.io import read_yaml_document
 from rspm_drake.model.kinematics import check_operating_pose
-from rspm_drake.model.params import INERTIA_SCALES, KINEMATIC_SCALES, RobotParams
+from rspm_drake.model.params import KINEMATIC_SCALES, RobotParams, com_distance, uniform_scale
 from rspm_drake.model.uncertainty import UNCERTAINTY_DIR, load_uncertainty
 from rspm_drake.schema import Checks, rule
 from rspm_drake.simulation.scenario import (
@@ -158,6 +158,11 @@ def _body(name: str) -> FactorInfo:
     )
 
 
+def _com(name: str, what: str) -> FactorInfo:
+    return FactorInfo(f"{name}_com", "model", "m", 0.0, None, True,
+                      f"{what}'s centre-of-mass distance from O in the controller's model")  # fmt: skip
+
+
 def _angle(name: str, maximum: float, meaning: str) -> FactorInfo:
     return FactorInfo(name, "model", "deg", 0.0, maximum, True, meaning)
 
@@ -177,6 +182,9 @@ FACTORS: dict[str, FactorInfo] = {
         _angle("gamma", 180.0, "base normal to actuated axes angle in the controller's model"),
         _angle("eta_2", 360.0, "placement angle of limb 2 (Eq. (1)) in the controller's model"),
         _angle("eta_3", 360.0, "placement angle of limb 3 (Eq. (1)) in the controller's model"),
+        _com("proximal", "the proximal links"),
+        _com("distal", "the distal links"),
+        _com("platform", "the MP"),
         _ankle("f0_nm", "N·m", "F0*, the actual ankle's resistance at theta_a = 0", None),
         _ankle("k_dorsi_nm_per_deg", "N·m/deg", "Kdf*, the actual ankle's dorsiflexion stiffness"),
         _ankle("k_plantar_nm_per_deg", "N·m/deg", "Kpf*, the actual ankle's plantar stiffness"),
@@ -864,9 +872,11 @@ def _check_index(spec: CampaignSpec, index) -> None:
 
 
 def _model_value(params: RobotParams, name: str) -> float:
-    """The model parameter ``name`` of ``params`` in ``FACTORS[name].unit`` (kg or deg)."""
+    """The model parameter ``name`` of ``params`` in ``FACTORS[name].unit`` (kg, deg or m)."""
     if name.endswith("_inertia"):
         return getattr(params, name.removesuffix("_inertia")).mass
+    if name.endswith("_com"):
+        return com_distance(params, name)
     if name.startswith("eta_"):
         return math.degrees(params.eta[int(name[-1]) - 1])
     return math.degrees(getattr(params, name))
@@ -894,7 +904,7 @@ def _apply(scenario: Scenario, robot: RobotParams, factor: Factor, draw: float) 
             scale = getattr(scenario.model, key) * draw
         else:
             model = scenario.model
-            common = model.inertia_scale if factor.name in INERTIA_SCALES else model.kinematic_scale
+            common = uniform_scale(factor.name, model.inertia_scale, model.kinematic_scale)
             scale = draw / (_model_value(robot, factor.name) * common)
         return scenario.replace(model=dataclasses.replace(scenario.model, **{key: scale}))
     if target == "ankle":

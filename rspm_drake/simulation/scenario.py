@@ -42,11 +42,11 @@ from rspm_drake.model.dynamics import jacobian_sigma_batch
 from rspm_drake.model.kinematics import DEFAULT_BOX_DEG
 from rspm_drake.model.limits import DIRECTIONS, ROBOT_LIMITS_FILE, PatientProfile, RobotLimits
 from rspm_drake.model.params import (
-    INERTIA_SCALES,
     MODEL_SCALES,
     RobotParams,
     perturbed,
     scaled_parameters,
+    uniform_scale,
 )
 from rspm_drake.model.signals import DisturbanceProfile
 from rspm_drake.model.trajectory import AXIS_NAMES, SmoothSinusoid
@@ -117,8 +117,9 @@ class PlantConfig(_Section):
 @dataclass(frozen=True)
 class ModelConfig(_Section):
     """The controller's model: ``perturbed(robot, inertia_scale, kinematic_scale)``, each
-    body and each kinematic angle then scaled on its own by its ``*_scale`` field
-    (``scaled_parameters``; Monte Carlo campaigns vary them one by one)."""
+    body's inertia, each kinematic angle and each centre-of-mass distance then scaled on its
+    own by its ``*_scale`` field (``scaled_parameters``; Monte Carlo campaigns vary them one
+    by one)."""
 
     # Every scale is a multiplier (no unit), > 0.
     inertia_scale: float = rule(1.0, gt=0.0)  # every mass and inertia x this (1.30 / 0.70)
@@ -133,6 +134,10 @@ class ModelConfig(_Section):
     gamma_scale: float = rule(1.0, gt=0.0)
     eta_2_scale: float = rule(1.0, gt=0.0)
     eta_3_scale: float = rule(1.0, gt=0.0)
+    # A body's centre-of-mass distance from O x <body>_com_scale (the common scales keep it).
+    proximal_com_scale: float = rule(1.0, gt=0.0)
+    distal_com_scale: float = rule(1.0, gt=0.0)
+    platform_com_scale: float = rule(1.0, gt=0.0)
 
     def scales(self) -> dict[str, float]:
         """The factor of each parameter of ``MODEL_SCALES`` on the plant's robot.
@@ -143,7 +148,7 @@ class ModelConfig(_Section):
             ``scaled_parameters`` keyword -> factor: the common scale times the parameter's.
         """
         return {
-            name: (self.inertia_scale if name in INERTIA_SCALES else self.kinematic_scale)
+            name: uniform_scale(name, self.inertia_scale, self.kinematic_scale)
             * getattr(self, f"{name}_scale")
             for name in MODEL_SCALES
         }
