@@ -40,7 +40,11 @@ def _vc_case(results: VerificationResults) -> tuple[str, bool]:
     """(scenario key, noisy) of the explicit-plant PC runs to plot: the upper-bound runs
     without noise if there, else the first real runs logged."""
     logged = [key for key, rep in results.explicit.decrease.items() if rep is not None]
-    case = ("upper", False) if ("upper", "pc", False) in logged else (logged or [("", "")])[0]
+    case = (
+        ("upper_bound", False)
+        if ("upper_bound", "pc", False) in logged
+        else (logged or [("", "")])[0]
+    )
     return case[0], case[-1]
 
 

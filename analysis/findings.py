@@ -25,7 +25,6 @@ from rspm_drake.analysis.verification_results import (
     VerificationResults,
     box_text,
     has_noise,
-    scenario_key,
 )
 from rspm_drake.control.common import format_gain
 from rspm_drake.paper import REDUCTION_CLAIMS, ReductionClaim
@@ -54,8 +53,9 @@ CHATTER_SHARE = 0.1
 # this share below their smallest: far above the numerical error of the comparison (both on
 # the same frequency grid; on decoupled loops they agree to 1e-9).
 OVERSTATEMENT = 0.01
-# The margin model the multiloop margins are "nominal" with (a key of MODEL_FILES).
-NOMINAL_MODEL = "nominal"
+# The margin model the multiloop margins are "nominal" with (the scenario file of the exact
+# controller model).
+NOMINAL_MODEL = "ideal"
 
 
 # -- the verdict table ----------------------------------------------------------------------------
@@ -239,7 +239,7 @@ def cross_term(r: VerificationResults) -> QuadraticFormFinding:
 
 def literal_law(r: VerificationResults) -> LiteralLawFinding:
     """Eq. (55) with the literal law: refuted where its leftover term in V̇_C is positive."""
-    key = ("upper", "pc_literal", has_noise("upper"))
+    key = ("upper_bound", "pc_literal", has_noise("upper_bound"))
     decrease = r.error_model.decrease.get(key)
     explicit_decrease = r.explicit.decrease.get(key)
     logged = decrease if decrease is not None else explicit_decrease
@@ -267,7 +267,7 @@ def assumption_1(r: VerificationResults) -> DecreaseFinding:
         form=form,
         decoupling_kp=r.equations.decoupling_kp,
         decoupled_max_eigenvalue=float(r.equations.decoupled_form.eigenvalues.max()),
-        explicit_decrease=r.explicit.decrease.get(("upper", "pc", False)),
+        explicit_decrease=r.explicit.decrease.get(("upper_bound", "pc", False)),
     )
 
 
@@ -440,7 +440,7 @@ def smc_tde(r: VerificationResults) -> TdeFinding | None:
     radius = r.robustness.radii["smc_tde"]
     sampled = {model: sampled_radius(r, "smc_tde", model) for model in r.config.margin_models}
     sampled = {model: rho for model, rho in sampled.items() if np.isfinite(rho)}
-    explicit = r.explicit.runs.get(("upper", "smc_tde", has_noise("upper")))
+    explicit = r.explicit.runs.get(("upper_bound", "smc_tde", has_noise("upper_bound")))
     step, share = torque_steps(explicit)
     chatter = explicit is not None and share > CHATTER_SHARE
     unstable = any(rho >= 1.0 for rho in sampled.values())
@@ -484,7 +484,7 @@ def disturbance_bound(r: VerificationResults) -> DisturbanceBoundFinding | None:
 def reduction(r: VerificationResults, claim: ReductionClaim) -> ReductionFinding | None:
     """A claimed reduction of the max error: supported by simulation when the runs' reduction
     meets the claim's rule (``paper.ReductionClaim.holds``, the rule of every report)."""
-    key = scenario_key(claim.row)
+    key = claim.row
     noisy = has_noise(key)
     model = [r.error_model.runs.get((key, name, noisy)) for name in (claim.better, claim.worse)]
     full = [r.explicit.runs.get((key, name, noisy)) for name in (claim.better, claim.worse)]

@@ -38,7 +38,6 @@ from rspm_drake.analysis.findings import (
     torque_steps,
 )
 from rspm_drake.analysis.verification_results import (
-    SCENARIO_FILES,
     VerificationResults,
     box_text,
     has_noise,
@@ -198,7 +197,8 @@ MULTILOOP_TEXT = (
     "implies a gain margin of ±20 log10((1 + α/2)/(1 - α/2)) dB and a phase margin of "
     "±2 atan(α/2) in every channel at once. Smallest over the margin points, with the nominal "
     "model and at the worst corner of the paper's box ({box}; corners named (inertia scale, "
-    "kinematic scale), 'upper' and 'lower' those of the scenario files): the corner with the "
+    "kinematic scale), 'upper_bound' and 'lower_bound' those of the scenario files): the "
+    "corner with the "
     "smallest {worst_by} disk margin, a corner where the loop is not asymptotically stable "
     "counting as 0. The loop-at-a-time margins overstate robustness where the multiloop α is "
     "more than {overstatement:g} % below their smallest (ratio in brackets)."
@@ -1130,7 +1130,7 @@ def _paper_cell(scenario: str, controller: str) -> str:
     """Table IV's max / mean ‖e‖ for a controller of the report (— for the literal PC, which
     the paper does not run, and where the paper has no entry)."""
     kind = setups.paper_controller(controller).kind
-    paper = TABLE_IV.get((SCENARIO_FILES.get(scenario, scenario), kind))
+    paper = TABLE_IV.get((scenario, kind))
     if paper is None or controller == "pc_literal":
         return MISSING
     return f"{paper[0]} / {paper[1]}"

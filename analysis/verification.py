@@ -50,10 +50,8 @@ from rspm_drake.analysis import (
 )
 from rspm_drake.analysis.families import family_of
 from rspm_drake.analysis.verification_results import (
-    MODEL_FILES,
     PC_CONTROLLERS,
     RUN_CONTROLLERS,
-    SCENARIO_FILES,
     BoundResults,
     EquationResults,
     ErrorModelResults,
@@ -68,6 +66,7 @@ from rspm_drake.analysis.verification_results import (
 )
 from rspm_drake.io import check_writable, staged_directory
 from rspm_drake.model.params import RobotParams, perturbed
+from rspm_drake.paper import TABLE_IV_ROWS
 from rspm_drake.simulation.scenario import paper_scenario_path
 
 __all__ = [
@@ -170,11 +169,13 @@ def run_error_model(duration_s: float, params: RobotParams) -> ErrorModelResults
     """Every controller of every Table IV scenario on the error model (the upper-bound one
     also without its noise), and V_C along the PC runs."""
     inputs, runs, decrease = {}, {}, {}
-    for key in SCENARIO_FILES:
+    for key in TABLE_IV_ROWS:
         inputs[key] = error_simulation.trajectory_inputs(
             scenario_run(key, "pc"), duration_s, params
         )
-        noise_cases = (True, False) if key == "upper" and has_noise(key) else (has_noise(key),)
+        noise_cases = (
+            (True, False) if key == "upper_bound" and has_noise(key) else (has_noise(key),)
+        )
         for noisy in noise_cases:
             for name in RUN_CONTROLLERS:
                 scenario = scenario_run(key, name, noisy)
@@ -187,7 +188,7 @@ def run_error_model(duration_s: float, params: RobotParams) -> ErrorModelResults
                 if name in PC_CONTROLLERS:
                     decrease[(key, name, noisy)] = _decrease(run, scenario.gains())
     tde_radius_along = {}
-    for key in ("upper", "lower"):
+    for key in setups.BOX_SCENARIOS:
         contraction = np.eye(3)[None] - inputs[key].delta
         tde_radius_along[key] = float(np.abs(np.linalg.eigvals(contraction)).max())
     return ErrorModelResults(inputs, runs, decrease, tde_radius_along)
@@ -338,7 +339,7 @@ def analyse_bounds(
     """(c) the invariant-ellipsoid bound of each family in each ``bound_scenarios`` model,
     against simulations of the same uncertain linear system."""
     initial_tube = (ops.tube_deg, ops.tube_rate_deg)
-    peak_x_deg = float(np.degrees(np.abs(inputs["upper"].x_d).max()))
+    peak_x_deg = float(np.degrees(np.abs(inputs["upper_bound"].x_d).max()))
     context = BoundContext(config, inputs, tubes, initial_tube, peak_x_deg)
     comparisons, nu_sensitivity, fits = {}, {}, {}
     for key in config.bound_scenarios:
@@ -364,7 +365,7 @@ def analyse_margins(config: VerifyConfig, params: RobotParams, quiet: bool) -> M
     each ``margin_models`` model and, with ``margin_corners``, at the corners of the paper's
     box that are not among those models (the ``corner_controllers`` there)."""
     _progress("verify: margins (continuous and sampled)", quiet)
-    files = {name: setups.paper_scenario(MODEL_FILES[name]) for name in config.margin_models}
+    files = {name: setups.paper_scenario(name) for name in config.margin_models}
     models = {name: scenario.controller_model(params) for name, scenario in files.items()}
     scales = {
         name: (scenario.model.inertia_scale, scenario.model.kinematic_scale)

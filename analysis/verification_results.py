@@ -3,9 +3,9 @@ the scenarios, models and controllers the stages run.
 
 The stages themselves run in :mod:`rspm_drake.analysis.verification`; the verdicts drawn from
 these results are :mod:`rspm_drake.analysis.findings`; the words are
-:mod:`rspm_drake.analysis.report`. Keys used throughout: a *scenario key* ("upper", "lower",
-"disturbance", or "ideal") names a shipped Table IV scenario file through
-``SCENARIO_FILES``; a run key is (scenario key, controller name, noisy).
+:mod:`rspm_drake.analysis.report`. Keys used throughout: a *scenario key* is the name of a
+shipped Table IV scenario file ("upper_bound", "lower_bound", "disturbance" or "ideal"); a
+run key is (scenario key, controller name, noisy).
 """
 
 from __future__ import annotations
@@ -16,37 +16,27 @@ from dataclasses import dataclass
 from rspm_drake.analysis import continuum, lyapunov, margins, saturation, setups
 from rspm_drake.analysis.families import paper_families
 from rspm_drake.control.laws import PcGains
+from rspm_drake.paper import TABLE_IV_ROWS
 from rspm_drake.simulation.scenario import Scenario
 
-# The report's scenario keys -> the shipped Table IV scenario files they are read from.
-SCENARIO_FILES = {"upper": "upper_bound", "lower": "lower_bound", "disturbance": "disturbance"}
-# The controller models of the margin study -> the scenario files that describe them.
-MODEL_FILES = {"nominal": "ideal", "upper": "upper_bound", "lower": "lower_bound"}
 # Every controller of the shipped Table IV files, by name (the PC twice: both delta_a).
 RUN_CONTROLLERS = ("ctc", "smc", "smc_tde", "pc", "pc_literal")
 PC_CONTROLLERS = ("pc", "pc_literal")
 
 
-def scenario_key(file: str) -> str:
-    """The report's scenario key of the shipped scenario file ``file`` (inverse of
-    ``SCENARIO_FILES``; a file without a key is its own key)."""
-    return {name: key for key, name in SCENARIO_FILES.items()}.get(file, file)
-
-
 def scenario_run(key: str, controller: str, noisy: bool = True) -> Scenario:
-    """The shipped scenario ``key`` (of ``SCENARIO_FILES``, or a file name such as "ideal")
-    for ``controller``.
+    """The shipped scenario file ``key`` (e.g. "upper_bound") for ``controller``.
 
     Parameters
     ----------
     key : str
-        Scenario key or file name.
+        Scenario key: the name of the shipped scenario file.
     controller : str
         The controller's name in the scenario file.
     noisy : bool
         False removes the scenario's measurement noise (to isolate the noise's effect).
     """
-    run = setups.paper_scenario(SCENARIO_FILES.get(key, key), controller)
+    run = setups.paper_scenario(key, controller)
     if not noisy:
         run = run.replace(noise=dataclasses.replace(run.noise, percent_of_peak=0.0))
     return run
@@ -97,9 +87,10 @@ class VerifyConfig:
     )
     ellipsoid_grid: int = 6  # decay rates α on the log grid, then a bounded refinement
     ellipsoid_refine: int = 6
-    bound_scenarios: tuple = tuple(SCENARIO_FILES)
+    bound_scenarios: tuple = TABLE_IV_ROWS
     margin_times: tuple = (3.0, 4.0, 5.0)
-    margin_models: tuple = tuple(MODEL_FILES)
+    # the controller models of the margin study, by the scenario file that describes each
+    margin_models: tuple = ("ideal", "upper_bound", "lower_bound")
     margin_controllers: tuple = margins.MARGIN_CONTROLLERS
     # Margins also at the corners of the paper's box that no margin model sits at (the worst
     # corner of the multiloop margins is chosen among all four).
@@ -110,9 +101,9 @@ class VerifyConfig:
     # Runs of the full explicit model (rspm_drake.simulation.run.simulate, plant="explicit"), s
     # (None: the scenarios' duration):
     explicit_duration_s: float | None = None
-    validation_scenarios: tuple = tuple(SCENARIO_FILES)  # every controller, as shipped
+    validation_scenarios: tuple = TABLE_IV_ROWS  # every controller, as shipped
     # (scenario, noisy) pairs whose PC runs (both variants) get V_C along the real log
-    vc_runs: tuple = (("upper", True), ("upper", False), ("ideal", False))
+    vc_runs: tuple = (("upper_bound", True), ("upper_bound", False), ("ideal", False))
     # (d) certificates on the continuum (None: the sampled analyses only, ``--quick``)
     continuum: continuum.ContinuumConfig | None = DEFAULT_CONTINUUM
     # the region of attraction under torque saturation (None: not run)
@@ -133,15 +124,15 @@ class VerifyConfig:
             ellipsoid_families=("ctc",),
             ellipsoid_grid=3,
             ellipsoid_refine=0,
-            bound_scenarios=("upper",),
+            bound_scenarios=("upper_bound",),
             margin_times=(4.0,),
-            margin_models=("upper",),
+            margin_models=("upper_bound",),
             margin_controllers=("ctc", "pc", "smc_tde"),
             corner_controllers=("ctc",),
             duration_s=1.0,
             explicit_duration_s=0.2,
-            validation_scenarios=("upper",),
-            vc_runs=(("upper", True),),
+            validation_scenarios=("upper_bound",),
+            vc_runs=(("upper_bound", True),),
             continuum=continuum.ContinuumConfig.smoke(),
             saturation=saturation.SaturationConfig.quick(),
         )

@@ -114,7 +114,7 @@ def test_certificate_checks_flag_unstable_samples_inside_the_certified_radius(tm
     certified = sorted(radius.values())[1]  # two of the three unstable ones inside it
     (tmp_path / "results.json").write_text(json.dumps({
         "certified_radius": {"ctc": certified},
-        "ellipsoid_bound_deg": {"upper/ctc": 0.5, "lower/ctc": 1.0},
+        "ellipsoid_bound_deg": {"upper_bound/ctc": 0.5, "lower_bound/ctc": 1.0},
     }))  # fmt: skip
     check = report.certificate_checks(SPEC, table, tmp_path)[0]
     assert set(check.unstable_inside) == {i for i, r in radius.items() if r <= certified}

@@ -192,7 +192,7 @@ def test_the_torque_residual_estimates_an_external_moment():
 
 def test_a_spasm_is_detected_from_the_torque_residual_without_the_rlpm():
     spasm = faults.Fault("spasm", 0.3, magnitude=6.0, rise_s=0.05)
-    outcome = matrix_runs.run_fault("nominal", spasm, after_fault_s=0.3, controller="pc_none")
+    outcome = matrix_runs.run_fault("ankle_case1", spasm, after_fault_s=0.3, controller="pc_none")
     assert outcome.first_cause == safety.INTERACTION
     assert outcome.detection_delay_ms <= 1e3 * matrix_runs.STATED_DETECTION_S["spasm"]
     assert outcome.peak_torque_nm <= 12.0 and outcome.finite

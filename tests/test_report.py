@@ -102,7 +102,7 @@ def test_without_slycot_the_report_says_so_and_the_rest_runs(monkeypatch, quick_
     monkeypatch.setattr(control.margins, "ab13md", None)
     monkeypatch.setattr(control.exception, "slycot_installed", False)
     config = report.VerifyConfig(
-        margin_times=(4.0,), margin_models=("upper",), margin_controllers=("ctc",)
+        margin_times=(4.0,), margin_models=("upper_bound",), margin_controllers=("ctc",)
     )
     without = report.analyse_margins(config, RobotParams.paper(), quiet=True)
     assert without.multiloop_note == margins.SLYCOT_MISSING

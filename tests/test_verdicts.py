@@ -15,7 +15,7 @@ from test_layers import MODULES
 
 from rspm_drake import tables, verdicts
 from rspm_drake.analysis import findings as verify_findings
-from rspm_drake.analysis.verification_results import has_noise, scenario_key
+from rspm_drake.analysis.verification_results import has_noise
 from rspm_drake.paper import REDUCTION_CLAIMS, REDUCTION_HOLDS_FROM, TABLE_IV
 from rspm_drake.reports import faults, table_iv
 from rspm_drake.reports import findings as reproduce_findings
@@ -133,7 +133,7 @@ def test_the_papers_own_table_iv_meets_each_reduction_claim(claim):
 def _verify_verdict(claim, measured: float) -> str:
     """The verdict of ``rspm verify`` on ``claim`` from explicit-plant runs whose max errors
     differ by ``measured``."""
-    key = scenario_key(claim.row)
+    key = claim.row
     noisy = has_noise(key)
 
     def run(max_error_deg):

@@ -63,8 +63,8 @@ def test_smc_tde_is_not_supported_over_the_box(findings):
     assert tde.verdict.startswith("not supported")
     # what the quick run shows it by: a pole of the sampled loop on or outside the unit
     # circle with the upper-bound model
-    assert tde.sampled_radii["upper"] >= 1.0
-    assert tde.unstable_models == ["upper"]
+    assert tde.sampled_radii["upper_bound"] >= 1.0
+    assert tde.unstable_models == ["upper_bound"]
 
 
 def test_the_quadratic_forms_of_vdot_are_indefinite_with_the_papers_gains(findings):
@@ -139,9 +139,9 @@ def test_the_worst_corner_is_the_corner_with_the_smallest_multiloop_margin(resul
     # SMC + TDE's sampled loop is unstable with the upper-bound model (the TDE finding's
     # spectral radius): that corner is its worst, with no margin
     tde = next(m for m in found.margins if m.controller == "smc_tde")
-    assert tde.loop == "sampled" and tde.worst_corner.model == "upper"
+    assert tde.loop == "sampled" and tde.worst_corner.model == "upper_bound"
     assert not tde.worst_corner.stable and tde.worst_corner.multiloop is None
-    assert findings.smc_tde.sampled_radii["upper"] >= 1.0
+    assert findings.smc_tde.sampled_radii["upper_bound"] >= 1.0
 
 
 def test_ctc_is_proved_on_the_continuum_of_both_tubes_and_every_verdict_is_known(findings):

@@ -571,7 +571,7 @@ def certificate_checks(spec: CampaignSpec, table, verification: Path) -> list[Ce
         family = found_family.name
         radius = float(radii[family])
         # the corner bounds of the same family (none for a delay estimate's contraction)
-        corner_keys = [f"{corner}/{family}" for corner in ("upper", "lower")]
+        corner_keys = [f"{corner}/{family}" for corner in BOX_SCENARIOS]
         corner_bound = max((float(bounds[k]) for k in corner_keys if k in bounds),
                            default=math.inf)  # fmt: skip
         rows = table[table.controller == controller]

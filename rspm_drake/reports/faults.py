@@ -121,7 +121,7 @@ def findings(outcomes) -> list[Finding]:
         found.append(Finding(claim=claim, verdict=_passing(of_kind), evidence=text + "."))
     found += [
         Finding(
-            claim=f"the {o.fault} run of the {o.model} model at {o.injected_s:g} s passes",
+            claim=f"the {o.fault} run of {o.model} at {o.injected_s:g} s passes",
             verdict=DOES_NOT_HOLD,
             evidence=f"FAILED: {o.model} {o.fault} at {o.injected_s:g} s: {o.why}.",
         )
@@ -163,7 +163,8 @@ def report_text(outcomes, after_fault_s: float, wall_s: float) -> str:
             "## Setup",
             "",
             "Table V case 1 (PC + RLPM, the actual ankle resisting, the foot on the MP) on the "
-            "explicit plant, nominal model (no noise) and upper-bound model (noise), on a ROM "
+            f"explicit plant, {matrix_runs.MODELS[0]} (the nominal model, no noise) and "
+            f"{matrix_runs.MODELS[1]} (the upper-bound model, noise), on a ROM "
             "exercise of the default patient (dorsiflexion then plantarflexion to 70 % of the "
             "ROM less the 2° margin); the supervisor, the protocol player, the brakes and the "
             f"fault injector in the loop; each run simulated {after_fault_s:g} s past the fault "
@@ -225,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     parser.add_argument(
         "--quick", action="store_true",
-        help=f"each fault once at {QUICK_TIMES_S[0]} s on the nominal model, "
+        help=f"each fault once at {QUICK_TIMES_S[0]} s on {matrix_runs.MODELS[0]}, "
         f"{QUICK_AFTER_S} s after it (the tests' version)",
     )  # fmt: skip
     parser.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
@@ -239,7 +240,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.jobs < 1:
         raise SystemExit(f"--jobs = {args.jobs} is not valid; expected >= 1")
     if args.quick:
-        cases = matrix_runs.matrix(QUICK_TIMES_S, ("nominal",))
+        cases = matrix_runs.matrix(QUICK_TIMES_S, matrix_runs.MODELS[:1])
         after = QUICK_AFTER_S
     else:
         cases, after = matrix_runs.matrix(), matrix_runs.AFTER_FAULT_S

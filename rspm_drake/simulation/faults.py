@@ -37,9 +37,9 @@ from rspm_drake.simulation.scenario import (
     paper_scenario_path,
 )
 
-# the models of the matrix: scenario file of Table V case 1 (nominal, no noise; upper-bound
-# model with noise)
-MODELS = {"nominal": "ankle_case1", "upper_bound": "ankle_case1_uncertain"}
+# the models of the matrix, by the scenario file of Table V case 1 that describes each (the
+# nominal model without noise; the upper-bound model with noise)
+MODELS = ("ankle_case1", "ankle_case1_uncertain")
 # injection times, s: moving toward dorsiflexion, holding there, moving back, moving toward
 # plantarflexion
 FAULT_TIMES_S = (0.3, 0.9, 1.3, 2.2)
@@ -63,13 +63,13 @@ LOGS = ("state", "supervised_tau", "desired", "ankle_resistance")
 def protocol_scenario(
     model: str, protocol: ProtocolConfig | None = None, controller: str = "pc_rlpm"
 ) -> Scenario:
-    """The matrix's closed loop for ``model`` ("nominal" or "upper_bound"): Table V case 1's
+    """The matrix's closed loop for ``model`` (a scenario file of ``MODELS``): Table V case 1's
     ``controller`` (default PC + RLPM; "pc_none" leaves the supervisor the torque residual
     for the interaction check) on the explicit plant, the exercise ``protocol`` (default: the
     matrix's), the supervisor on."""
     if model not in MODELS:
         raise ValueError(f"model = {model!r} is not valid; expected one of {list(MODELS)}")
-    base = load_scenario(paper_scenario_path(MODELS[model]), controller).with_plant("explicit")
+    base = load_scenario(paper_scenario_path(model), controller).with_plant("explicit")
     protocol = protocol or ProtocolConfig(kind="rom_exercise", repetitions=1, start_fraction=0.7)
     return base.replace(
         trajectory=None,
@@ -236,7 +236,7 @@ def _time_to_rest(t, xdot, detected_s: float, speed: float) -> float:
     return float(t[last + 1] - detected_s)
 
 
-def matrix(times=FAULT_TIMES_S, models=tuple(MODELS)) -> list[tuple[str, faults.Fault | None]]:
+def matrix(times=FAULT_TIMES_S, models=MODELS) -> list[tuple[str, faults.Fault | None]]:
     """Every run of the matrix: per model, no fault, then each fault at each time."""
     cases = []
     for model in models:
