@@ -7,6 +7,9 @@ and period) gets the families its law's structure gives (:mod:`.families`); each
 - (a) a common quadratic Lyapunov function at the uncertainty set itself (r = 1), and
 - (b) the largest radius r whose scaled set is certified, with the smallest frozen
   destabilizing radius found over the scaled set's vertices (``cqlf.robustness_margin``),
+- (b') for a continuous-time family, the invariant-ellipsoid bound on ‖e‖ per unit bound ν̄
+  of the mismatch input (``ellipsoid.invariant_ellipsoid``: ‖e(t)‖ <= G ν̄ from ξ(0) = 0)
+  over the same samples of the set scaled to min(1, certified r),
 
 and, on the continuum, (d) a common quadratic Lyapunov function of each controller's primary
 family over every orientation of a tube about the scenario's trajectory and every model of
@@ -51,7 +54,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from rspm_drake.analysis import continuum, cqlf, error_model, margins, saturation
+from rspm_drake.analysis import continuum, cqlf, ellipsoid, error_model, margins, saturation
 from rspm_drake.analysis.covering import CoveringResult
 from rspm_drake.analysis.families import (
     DELAY,
@@ -83,6 +86,7 @@ from rspm_drake.verdicts import (
 
 __all__ = [
     "ContinuumFinding",
+    "EllipsoidFinding",
     "FamilyCertificate",
     "MarginFinding",
     "SaturationFinding",
@@ -90,6 +94,7 @@ __all__ = [
     "ScenarioVerification",
     "ScenarioVerifyConfig",
     "continuum_findings",
+    "ellipsoid_findings",
     "findings",
     "margin_findings",
     "render_markdown",
@@ -117,6 +122,8 @@ class ScenarioVerifyConfig:
     radius_max: float = 2.0
     radius_tolerance: float = 0.01
     search_radii: tuple = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
+    ellipsoid_grid: int = 4  # (b'): decay rates on the log grid, then a bounded refinement
+    ellipsoid_refine: int = 3
     margin_times: tuple = (3.0, 4.0, 5.0)  # s on the trajectory (those within its duration)
     # (d): the covering's time budget per family, s (0: no covering), and its settings
     continuum_budget_s: float = 60.0
@@ -128,7 +135,8 @@ class ScenarioVerifyConfig:
     def quick(cls) -> ScenarioVerifyConfig:
         """Small sample sets and coarse searches (a smoke test)."""
         return cls(n_box=8, n_trajectory=4, n_tube=1, n_random=1, radius_tolerance=0.05,
-                   search_radii=(0.5, 1.0, 2.0), margin_times=(3.0,),
+                   search_radii=(0.5, 1.0, 2.0), margin_times=(3.0,), ellipsoid_grid=3,
+                   ellipsoid_refine=0,
                    continuum_budget_s=5.0, continuum=continuum.ContinuumConfig(max_depth=1),
                    saturation=saturation.SaturationConfig.quick())  # fmt: skip
 
@@ -138,7 +146,9 @@ class FamilyCertificate:
     """The certificates of one family on the set and on its uniform slice.
 
     ``common``: (a) at r = 1 on the set; ``radius``: (b) on the set; ``uniform_common``,
-    ``uniform_radius``: the same on the uniform slice (None when the set has none).
+    ``uniform_radius``: the same on the uniform slice (None when the set has none);
+    ``ellipsoid``: (b') over the set scaled to ``ellipsoid_radius`` for ν̄ = 1 rad/s² (None
+    for a discrete-time family or a certified radius of 0).
     """
 
     family: Family
@@ -147,6 +157,8 @@ class FamilyCertificate:
     uniform_common: cqlf.CqlfResult | None
     uniform_radius: cqlf.RadiusResult | None
     conditioning: dict | None  # singularity measures of the counterexample's model at its pose
+    ellipsoid: ellipsoid.EllipsoidResult | None = None
+    ellipsoid_radius: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -162,8 +174,8 @@ class ScenarioVerification:
         The orientation samples in words.
     unreachable_deg : (U, 3) array
         Sampled orientations the robot does not reach (left out of every certificate), deg.
-    n_orientations : int
-        Orientations Δ is sampled at.
+    orientations_deg : (N, 3) array
+        The orientations Δ is sampled at (the reachable ones), deg.
     n_models : int
         Controller models of the set a certificate at r = 1 is checked at.
     certificates : tuple of FamilyCertificate
@@ -185,7 +197,7 @@ class ScenarioVerification:
     uncertainty: UncertaintySet
     operating: str
     unreachable_deg: np.ndarray
-    n_orientations: int
+    orientations_deg: np.ndarray
     n_models: int
     certificates: tuple[FamilyCertificate, ...]
     unsupported: tuple[UnsupportedController, ...]
@@ -288,11 +300,13 @@ def verify_scenario(
                 )
                 uniform_radius = cqlf.robustness_margin(family, mismatch, box=uniform, **options)
             conditioning = cqlf.destabilizing_conditioning(params, radius)
+            bound, bound_radius = _ellipsoid(family, mismatch, uncertainty, radius, config)
             certificates.append(
                 FamilyCertificate(
-                    family, common, radius, uniform_common, uniform_radius, conditioning
+                    family, common, radius, uniform_common, uniform_radius, conditioning,
+                    bound, bound_radius,
                 )
-            )
+            )  # fmt: skip
         coverings, note = _coverings(
             params, runs[0].desired_trajectory(), registry, uniform, config, quiet
         )
@@ -321,7 +335,7 @@ def verify_scenario(
         uncertainty=uncertainty,
         operating=ops.description,
         unreachable_deg=unreachable,
-        n_orientations=len(ops.X),
+        orientations_deg=np.degrees(ops.X),
         n_models=len(uncertainty.certificate_points(config.n_random, config.seed)),
         certificates=tuple(certificates),
         unsupported=unsupported,
@@ -332,6 +346,21 @@ def verify_scenario(
         config=config,
         time_s=time.perf_counter() - start,
     )
+
+
+def _ellipsoid(family, mismatch, uncertainty, radius, config):
+    """(b') the unit-ν̄ invariant ellipsoid over the set scaled to min(1, certified r), and
+    that r; (None, 0) for a discrete-time family or nothing certified."""
+    scale = min(1.0, float(radius.radius))
+    if family.time != "continuous" or not scale > 0.0:
+        return None, 0.0
+    points = uncertainty.scaled(scale).certificate_points(config.n_random, config.seed)
+    errors = error_model.error_family(family, mismatch.delta(points).delta)
+    found = ellipsoid.invariant_ellipsoid(
+        errors, 1.0, n_grid=config.ellipsoid_grid, refine_evaluations=config.ellipsoid_refine,
+        seed=config.seed,
+    )  # fmt: skip
+    return found, scale
 
 
 def _coverings(params, trajectory, registry, uniform, config, quiet):
@@ -381,7 +410,8 @@ def _covers(v: ScenarioVerification) -> str:
     return (
         f"the set {v.uncertainty.name} ({v.uncertainty.describe()}) at {v.n_models} controller "
         f"models (exact in the inertia factors: their vertices; sampled in the angles) × "
-        f"{v.n_orientations} orientations ({v.operating}{left_out}): sampled, not the continuum"
+        f"{len(v.orientations_deg)} orientations ({v.operating}{left_out}): sampled, not the "
+        "continuum"
     )
 
 
@@ -436,6 +466,57 @@ def findings(v: ScenarioVerification) -> list[ScenarioFinding]:
                 radius=None,
                 destabilizing_radius=None,
                 uniform_radius=None,
+            )
+        )
+    return found
+
+
+@dataclass(frozen=True, kw_only=True)
+class EllipsoidFinding(Finding):
+    """(b') one family's invariant-ellipsoid bound per unit ν̄ and the set it covers."""
+
+    family: str
+    set_radius: float
+    gain_deg: float  # ‖e‖ bound in degrees for ν̄ = 1 rad/s²
+    rate_gain_deg: float  # the same for ‖ė‖, deg/s
+    alpha: float
+    covers: str
+
+
+def ellipsoid_findings(v: ScenarioVerification) -> list[EllipsoidFinding]:
+    """Proved (sampled set) when an ellipsoid was found and re-checks on every sample."""
+    found = []
+    for c in v.certificates:
+        result = c.ellipsoid
+        if result is None:
+            continue
+        ok = bool(np.isfinite(result.bound) and result.recheck < 0.0)
+        name = v.uncertainty.name if c.ellipsoid_radius == 1.0 else (
+            f"{v.uncertainty.name} × {c.ellipsoid_radius:.3g}"
+        )  # fmt: skip
+        found.append(
+            EllipsoidFinding(
+                claim=(
+                    f"{c.family.title}: ‖e(t)‖ <= G ν̄ from e = ė = 0 for every input "
+                    f"‖ν‖ <= ν̄ and every model of the set {name}"
+                ),
+                verdict=PROVED_SAMPLED if ok else NOT_PROVED,
+                evidence=(
+                    f"decay α = {result.alpha:.3g} 1/s, re-check {result.recheck:.2g}"
+                    if ok
+                    else "no invariant ellipsoid found on the decay-rate sweep"
+                ),
+                family=c.family.name,
+                set_radius=c.ellipsoid_radius,
+                gain_deg=float(np.degrees(result.bound)) if ok else float("inf"),
+                rate_gain_deg=(
+                    float(np.degrees(result.state_bound(slice(3, 6)))) if ok else float("inf")
+                ),
+                alpha=result.alpha,
+                covers=(
+                    f"the set {name} at the certificate's samples (models × orientations, "
+                    "as above): sampled, not the continuum"
+                ),
             )
         )
     return found
@@ -594,7 +675,8 @@ def render_markdown(v: ScenarioVerification) -> str:
         "",
         markdown_table(RESULT_COLUMNS, [_result_row(f) for f in rows]),
     ]
-    sections = [*lines, "", *_continuum_lines(v), "", *_saturation_lines(v), "", *_margin_lines(v)]
+    sections = [*lines, "", *_ellipsoid_lines(v), "", *_continuum_lines(v), "",
+                *_saturation_lines(v), "", *_margin_lines(v)]  # fmt: skip
     return "\n".join(sections) + "\n"
 
 
@@ -618,6 +700,30 @@ def _saturation_lines(v: ScenarioVerification) -> list[str]:
         "",
         markdown_table(("controller", "verdict", "certified ball of ‖e‖ (°)",
                         "headroom ū (N·m)", "boundary runs converged", "evidence"), rows),
+    ]  # fmt: skip
+
+
+def _ellipsoid_lines(v: ScenarioVerification) -> list[str]:
+    lines = ["## Invariant-ellipsoid bound on the error", ""]
+    rows = [
+        (f.family, f.verdict, format_number(f.set_radius), format_number(f.gain_deg),
+         format_number(f.rate_gain_deg), f.evidence)
+        for f in ellipsoid_findings(v)
+    ]  # fmt: skip
+    if not rows:
+        return [*lines, "No continuous-time family with a certified radius above 0."]
+    return [
+        *lines,
+        "For each continuous-time family, the S-procedure ellipsoid {ξᵀY⁻¹ξ <= 1} invariant "
+        "for every mismatch input ‖ν(t)‖ <= ν̄ (`ellipsoid.invariant_ellipsoid`), common to "
+        "the set scaled to r = min(1, the certified radius): from e = ė = 0, ‖e(t)‖ <= G ν̄ "
+        "and ‖ė(t)‖ <= G_rate ν̄ for all t. G is given per unit ν̄ (ν̄ = 1 rad/s²): ν̄ itself "
+        "depends on the trajectory's tube and the model, which this report does not bound. "
+        "Near the edge of the certified set the common decay rate tends to 0 and G grows "
+        "without bound: the per-parameter set's G is far above a single model's.",
+        "",
+        markdown_table(("family", "verdict", "set radius r", "G (° per rad/s²)",
+                        "G_rate (°/s per rad/s²)", "evidence"), rows),
     ]  # fmt: skip
 
 
@@ -672,7 +778,7 @@ def to_json(v: ScenarioVerification) -> dict:
             "name": v.uncertainty.name,
             "factors": {f.name: [f.low, f.high] for f in v.uncertainty.factors},
         },
-        "orientations": v.n_orientations,
+        "orientations": len(v.orientations_deg),
         "unreachable_deg": np.round(v.unreachable_deg, 6).tolist(),
         "models": v.n_models,
         "findings": [
@@ -683,6 +789,12 @@ def to_json(v: ScenarioVerification) -> dict:
                 "uniform_slice_radius": f.uniform_radius,
             }
             for f in findings(v)
+        ],
+        "ellipsoid": [
+            {"family": f.family, "verdict": f.verdict, "covers": f.covers,
+             "set_radius": f.set_radius, "gain_deg_per_rad_s2": f.gain_deg,
+             "rate_gain_deg_s_per_rad_s2": f.rate_gain_deg, "alpha": f.alpha}
+            for f in ellipsoid_findings(v)
         ],
         "continuum": [
             {"family": f.family, "verdict": f.verdict, "covers": f.covers,

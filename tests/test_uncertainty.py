@@ -23,6 +23,7 @@ from rspm_drake.model.params import (
     KINEMATIC_SCALES,
     MODEL_SCALES,
     PAPER_YAML,
+    RobotParams,
     perturbed,
 )
 from rspm_drake.model.uncertainty import (
@@ -172,7 +173,7 @@ def test_per_parameter_certificates_of_a_robot_of_ones_own(tmp_path):
     for row in rows:
         if row.family:
             assert "tolerances" in row.covers and row.radius is not None
-    assert result.n_orientations + len(result.unreachable_deg) == 8 + 4 * 2
+    assert len(result.orientations_deg) + len(result.unreachable_deg) == 8 + 4 * 2
     # margins for every controller, whatever its structure (the delay law and the literal PC)
     assert {row.controller for row in result.margins} == {
         "ctc",
@@ -329,7 +330,61 @@ def test_centre_of_mass_tolerances_in_metres_are_sampled_factors_without_a_unifo
     assert np.abs(deltas - np.eye(3)).max() > 1e-3
     with pytest.raises(ParameterError, match=r"no uniform slice.*\['distal_com', 'platform_com'\]"):
         found.uniform_slice()
-    path.write_text(yaml.safe_dump(
-        {"name": "com", "factors": {"distal_com": {"range": [0.2, 0.3], "units": "absolute"}}}))
+    path.write_text(
+        yaml.safe_dump(
+            {"name": "com", "factors": {"distal_com": {"range": [0.2, 0.3], "units": "absolute"}}}
+        )
+    )
     with pytest.raises(ParameterError, match=r"\[0.2, 0.3\] m does not hold the nominal 0.192 m"):
         load_uncertainty(path, robot=paper)
+
+
+def test_the_per_parameter_ellipsoid_bound_holds_along_simulations_of_its_models(tmp_path):
+    """(b') of the scenario verification: the invariant ellipsoid found on the set scaled to
+    min(1, certified r) bounds ‖e‖ along simulations of that set's sampled models driven by
+    inputs of norm 1 (rad/s²) from rest: an independent integration, not the LMI."""
+    from scipy.integrate import solve_ivp
+
+    from rspm_drake.analysis.scenario_verification import ellipsoid_findings, to_json
+
+    scenario = yaml.safe_load(paper_scenario_path("ideal").read_text())
+    scenario["controllers"] = [c for c in scenario["controllers"] if c["name"] == "ctc"]
+    path = tmp_path / "ctc.yaml"
+    path.write_text(yaml.safe_dump(scenario))
+    config = dataclasses.replace(
+        ScenarioVerifyConfig.quick(), continuum_budget_s=0.0, saturation=None, margin_times=()
+    )
+    result = verify_scenario(path, config=config, quiet=True)
+    (found,) = ellipsoid_findings(result)  # the sampled-data family is discrete: no ellipsoid
+    (certificate,) = [c for c in result.certificates if c.family.name == found.family]
+    assert found.verdict == "proved (sampled set)"
+    assert found.set_radius == min(1.0, certificate.radius.radius) > 0.0
+    assert to_json(result)["ellipsoid"][0]["gain_deg_per_rad_s2"] == found.gain_deg
+    ops = error_model.operating_set(n_box=1, n_trajectory=1, n_tube=0, duration_s=4.0)
+    ops = error_model.OperatingSet(**{**ops.__dict__, "X": np.radians(result.orientations_deg)})
+    points = TABLE_IV.scaled(found.set_radius).certificate_points(config.n_random, config.seed)
+    family = error_model.error_family(
+        certificate.family, error_model.MismatchModel(RobotParams.paper(), ops).delta(points).delta
+    )
+    gain = np.radians(found.gain_deg)
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for k in rng.choice(len(family.A), 6, replace=False):
+        a, b, c = family.A[k], family.B[k], family.C
+        omega = rng.uniform(0.5, 20.0, 3)
+
+        def rhs(t, xi, a=a, b=b, omega=omega):
+            nu = np.sin(omega * t + np.arange(3))
+            return a @ xi + b @ (nu / max(np.linalg.norm(nu), 1e-12))
+
+        run = solve_ivp(rhs, (0.0, 5.0), np.zeros(a.shape[0]), max_step=0.005, rtol=1e-8)
+        peak = float(np.linalg.norm(c @ run.y, axis=0).max())
+        worst = max(worst, peak)
+        assert peak <= gain * (1.0 + 1e-6), f"model #{k}: ‖e‖ = {peak:.3g} > G = {gain:.3g}"
+    assert worst > 0.0
+    # the S-procedure LMI of its Y, re-evaluated here at every sampled model (ν̄ = 1)
+    y, alpha = certificate.ellipsoid.Y, found.alpha
+    for a, b in zip(family.A, family.B, strict=True):
+        block = np.block([[a @ y + y @ a.T + alpha * y, b], [b.T, -alpha * np.eye(3)]])
+        assert np.linalg.eigvalsh(block).max() <= 1e-9 * np.abs(block).max()
+    assert np.isclose(np.sqrt(np.linalg.eigvalsh(family.C @ y @ family.C.T).max()), gain)

@@ -4,7 +4,8 @@ kinematic angle, each body's centre-of-mass distance from O) in a range of its o
 
 A factor's range is given in multipliers of the nominal value ("relative", [0.70, 1.30] is
 ±30 %) or in the parameter's unit ("absolute": degrees for an angle, metres for a
-centre-of-mass distance), and is kept as multipliers. The controller's model at a point of the set is
+centre-of-mass distance), and is kept as multipliers. The controller's model at a point of
+the set is
 ``scaled_parameters(robot, **point)``. The uniform scalings of the paper (one inertia
 factor, one kinematic factor) are a named slice of a set
 (:meth:`UncertaintySet.uniform_slice`); :func:`uniform_points` gives its points, to the last
@@ -359,8 +360,11 @@ def _uncertainty_set(data, path: Path, robot: RobotParams) -> UncertaintySet:
             nominal = nominal_value(robot, name)
             unit = " m" if name in COM_SCALES else "°"
             if not low <= nominal <= high:
-                _check.fail(f"{here}.range", f"[{low:g}, {high:g}]{unit} does not hold the "
-                            f"nominal {nominal:g}{unit}; expected low <= nominal <= high")  # fmt: skip
+                _check.fail(
+                    f"{here}.range",
+                    f"[{low:g}, {high:g}]{unit} does not hold the nominal {nominal:g}{unit};"
+                    " expected low <= nominal <= high",
+                )
             low, high = low / nominal, high / nominal
         try:  # the range alone, so that the message has its line
             UncertaintySet.from_ranges(name, **{name: (low, high)})
@@ -388,7 +392,9 @@ def uniform_points(inertia, kinematic) -> np.ndarray:
     ``inertia``, every angle ``kinematic`` (arrays broadcast), (K, len(MODEL_SCALES))
     multipliers."""
     inertia, kinematic = np.broadcast_arrays(np.atleast_1d(inertia), np.atleast_1d(kinematic))
-    return np.array([
-        [uniform_scale(n, i, k) for n in MODEL_SCALES]
-        for i, k in zip(inertia.ravel().tolist(), kinematic.ravel().tolist(), strict=True)
-    ]).reshape(inertia.size, len(MODEL_SCALES))
+    return np.array(
+        [
+            [uniform_scale(n, i, k) for n in MODEL_SCALES]
+            for i, k in zip(inertia.ravel().tolist(), kinematic.ravel().tolist(), strict=True)
+        ]
+    ).reshape(inertia.size, len(MODEL_SCALES))

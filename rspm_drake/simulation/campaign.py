@@ -159,8 +159,8 @@ def _body(name: str) -> FactorInfo:
 
 
 def _com(name: str, what: str) -> FactorInfo:
-    return FactorInfo(f"{name}_com", "model", "m", 0.0, None, True,
-                      f"{what}'s centre-of-mass distance from O in the controller's model")  # fmt: skip
+    meaning = f"{what}'s centre-of-mass distance from O in the controller's model"
+    return FactorInfo(f"{name}_com", "model", "m", 0.0, None, True, meaning)
 
 
 def _angle(name: str, maximum: float, meaning: str) -> FactorInfo:
