@@ -3,6 +3,7 @@ without an edit of the toolkit: the example package (examples/rspm_example_laws,
 its entry point or by reference), a law in plain numpy and a law whose structure the
 analysis cannot handle."""
 
+import dataclasses
 import importlib
 import json
 import os
@@ -65,6 +66,23 @@ def test_a_scenario_with_an_unknown_law_names_the_field(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(ScenarioError, match=r"controllers\[0\] \(pid_ctc\)\.kind: .*my_lab"):
+        load_scenario_file(path)
+
+
+def test_a_law_given_as_law_by_reference_loads_as_its_kind_and_not_twice(tmp_path, pid_law):
+    data = yaml.safe_load(EXAMPLE_SCENARIO.read_text())
+    entry = data["controllers"][0]
+    entry["law"] = "rspm_example_laws.pid:PID_CTC"
+    del entry["kind"]
+    path = tmp_path / "law.yaml"
+    path.write_text(yaml.safe_dump(data))
+    (run, *_) = load_scenario_file(path)
+    assert get_law(run.controller.kind) is pid_law
+    shipped = load_scenario_file(EXAMPLE_SCENARIO)[0].controller
+    assert dataclasses.replace(run.controller, kind=shipped.kind) == shipped
+    entry["kind"] = "ctc"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ScenarioError, match=r"controllers\[0\] \(pid_ctc\)\.law: .*given twice"):
         load_scenario_file(path)
 
 

@@ -425,7 +425,8 @@ class ControllerConfig(_Section):
 
     name: str = rule(text="name")  # unique within the file; names the run folder
     # the law: a registered kind ("ctc", "smc", "smc_tde", "pc", an entry point's name) or a
-    # reference package.module:NAME to a ControlLaw (rspm_drake.control.laws); _parse
+    # reference package.module:NAME to a ControlLaw (rspm_drake.control.laws); _parse. The
+    # file may spell the key ``law:``.
     kind: str
     period_s: float = rule(1e-3, unit="s", gt=0.0)  # control period T (zero-order hold), s
     # Gains of the law (keys = the fields of its gains dataclass in control_laws.py: scalars
@@ -437,6 +438,15 @@ class ControllerConfig(_Section):
     # Against the ankle resistance (needs an ``ankle`` section): "none", "lpm" (Eq. (59))
     # or "rlpm" (LPM + the observer of Eq. (60), Eq. (69)); added to the law's torque.
     compensation: str = rule("none", choices=COMPENSATION_MODES, what="a compensation")
+
+    @classmethod
+    def from_dict(cls, data, where: str):
+        """The section; ``law:`` is accepted as the spelling of ``kind:`` (one of the two)."""
+        if isinstance(data, dict) and "law" in data:
+            if "kind" in data:
+                _check.fail(f"{where}.law", "the law is given twice (law: and kind:); give one")
+            data = {("kind" if key == "law" else key): value for key, value in data.items()}
+        return super().from_dict(data, where)
 
     @classmethod
     def _parse(cls, key, value, where):
