@@ -12,7 +12,12 @@ from matplotlib.image import imread
 
 from rspm_drake.reports.animation import MOTIONS, main, record_animation, simulate
 
-CHROMIUM = Path("/usr/bin/chromium")
+# the browser: on PATH (Debian's chromium, chromium-browser, Chrome), else the snap's
+CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+CHROMIUM = next(
+    (Path(found) for found in map(shutil.which, CHROMIUM_NAMES) if found),
+    Path("/snap/bin/chromium"),
+)
 CHROMIUM_FLAGS = (
     "--headless",
     "--no-sandbox",
@@ -27,7 +32,7 @@ CHROMIUM_FLAGS = (
 )
 needs_chromium = pytest.mark.skipif(
     not CHROMIUM.exists(),
-    reason="headless Chromium (/usr/bin/chromium, Debian package 'chromium') is not installed",
+    reason=f"headless Chromium (one of {CHROMIUM_NAMES} on PATH, or the snap) is not installed",
 )
 
 

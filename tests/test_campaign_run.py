@@ -2,12 +2,10 @@
 two-worker Dask cluster with other chunks, a killed campaign resumed without recomputing,
 failing samples as rows, directories of other campaigns refused."""
 
-import os
 import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import pytest
 
@@ -46,23 +44,34 @@ def test_in_process_and_a_two_worker_cluster_give_the_same_table(tmp_path):
 
 
 def test_a_killed_campaign_resumes_without_recomputing(tmp_path):
+    """The campaign's process is killed at a point the test sets, not at a time: as its
+    fourth chunk is about to be renamed into place (three chunks whole, the fourth's
+    temporary file written)."""
     out = tmp_path / "killed"
     script = textwrap.dedent(f"""
+        import os, signal
         from rspm_drake.simulation.campaign import campaign_from_dict
         from rspm_drake.simulation.campaign_run import run_campaign
+
+        rename, renamed = os.replace, []
+
+        def rename_or_die(source, target):
+            if str(target).endswith(".parquet"):
+                if len(renamed) == 3:
+                    os.kill(os.getpid(), signal.SIGKILL)
+                renamed.append(target)
+            rename(source, target)
+
+        os.replace = rename_or_die
         if __name__ == "__main__":
             run_campaign(campaign_from_dict({SMALL!r}), {str(out)!r}, scheduler="inprocess",
                          chunk_size=1, progress=False)
     """)
-    process = subprocess.Popen([sys.executable, "-c", script])
+    process = subprocess.run([sys.executable, "-c", script], timeout=600)
+    assert process.returncode == -signal.SIGKILL
     samples = out / "samples"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list(samples.glob("*.parquet"))) < 3:
-        time.sleep(0.05)
-    os.kill(process.pid, signal.SIGKILL)
-    process.wait()
     before = {p.name: p.stat().st_mtime_ns for p in samples.glob("*.parquet")}
-    assert 3 <= len(before) < 16, "the campaign was not killed mid-way"
+    assert len(before) == 3 and len(list(samples.glob(".*.tmp"))) == 1
     spec = campaign_from_dict(SMALL)
     resumed = run_campaign(spec, out, scheduler="inprocess", chunk_size=1, progress=False)
     after = {p.name: p.stat().st_mtime_ns for p in samples.glob("*.parquet")}

@@ -1,6 +1,5 @@
 """The code base is ruff-clean (lint and format), as style.md asks."""
 
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -11,8 +10,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _ruff(*args):
-    command = [shutil.which("ruff")] if shutil.which("ruff") else [sys.executable, "-m", "ruff"]
-    return subprocess.run([*command, *args], cwd=ROOT, capture_output=True, text=True)
+    """ruff of this interpreter's environment (not whichever is first on PATH)."""
+    return subprocess.run(
+        [sys.executable, "-m", "ruff", *args], cwd=ROOT, capture_output=True, text=True
+    )
 
 
 @pytest.mark.parametrize("args", [("check", "."), ("format", "--check", ".")])
@@ -32,10 +33,14 @@ def _collected(command: list[str]) -> str:
     return result.stdout.strip().splitlines()[-1].split(" in ")[0]  # without the time taken
 
 
+# plain ``pytest`` with this interpreter: its console entry point, the checkout not on sys.path
+PLAIN_PYTEST = "import sys; sys.path.pop(0); import pytest; sys.exit(pytest.console_main())"
+
+
 def test_pytest_and_python_m_pytest_collect_the_same_suite():
     """``python -m pytest`` puts the checkout on sys.path and plain ``pytest`` does not: a
-    test that imports from the checkout instead of the installed package shows up here."""
-    pytest_executable = shutil.which("pytest") or pytest.skip("no pytest executable on PATH")
-    plain = _collected([pytest_executable])
+    test that imports from the checkout instead of the installed package shows up here. Both
+    run with this interpreter (the ``pytest`` first on PATH may be another environment's)."""
+    plain = _collected([sys.executable, "-c", PLAIN_PYTEST])
     module = _collected([sys.executable, "-m", "pytest"])
     assert plain == module and "collected" in plain, (plain, module)
