@@ -298,3 +298,35 @@ def test_every_registered_law_has_its_registry_entry_once(pid_law):
     laws = registered_laws()
     assert laws["pid_ctc"] is pid_law and set(LAWS) <= set(laws)
     assert importlib.import_module("rspm_example_laws.pid").PID_CTC is pid_law
+
+
+def test_example_law_goes_through_the_fault_matrix(pid_law, tmp_path):
+    """``rspm faults --scenario FILE --controller NAME``: the example law with the RLPM on a
+    scenario of one's own (Table V case 1's robot and ankle): every fault detected as
+    stated, each row naming the law's controller and the file."""
+    import csv
+
+    from rspm_drake.reports import faults as fault_report
+    from rspm_drake.simulation import faults as matrix_runs
+    from rspm_drake.simulation.scenario import paper_scenario_path
+
+    data = yaml.safe_load(paper_scenario_path("ankle_case1").read_text())
+    pid = yaml.safe_load(EXAMPLE_SCENARIO.read_text())["controllers"][0]
+    data["controllers"] = [dict(pid, name="pid_rlpm", compensation="rlpm")]
+    path = tmp_path / "lab_ankle.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "faults"
+    argv = ["--quick", "--scenario", str(path), "--controller", "pid_rlpm", "--out", str(out)]
+    status = fault_report.main([*argv, "--no-progress", "--jobs", "1"])
+    with open(out / "faults.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [row["fault"] for row in rows][1:] == list(matrix_runs.EXPECTED)
+    for row in rows:
+        assert (row["controller"], row["model"]) == ("pid_rlpm", str(path))
+        if row["fault"] != "none":
+            assert row["first_cause"] == matrix_runs.EXPECTED[row["fault"]][0], row
+    assert status == (0 if all(row["passed"] == "True" for row in rows) else 1)
+    assert "The controller pid_rlpm of the scenario file(s)" in (out / "faults.md").read_text()
+    with pytest.raises(SystemExit, match="no_such_controller"):
+        fault_report.main([*argv[:3], "--controller", "no_such_controller", "--out",
+                           str(tmp_path / "bad")])  # fmt: skip

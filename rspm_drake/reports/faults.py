@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from rspm_drake.control import safety
+from rspm_drake.errors import ScenarioError
 from rspm_drake.io import check_writable, staged_directory, write_text_atomic
 from rspm_drake.reports.formatting import pyplot, save_png, write_records_csv
 from rspm_drake.simulation import faults as matrix_runs
@@ -44,13 +45,16 @@ RUNS_HEADER = (
 
 
 def _run(case):
-    model, fault, after = case
-    return matrix_runs.run_fault(model, fault, after)
+    model, fault, after, controller = case
+    return matrix_runs.run_fault(model, fault, after, controller=controller)
 
 
-def run_matrix(cases, after_fault_s: float, jobs: int, progress: bool = True) -> list:
-    """The outcome of every (model, fault) case, in order, on ``jobs`` processes."""
-    work = [(model, fault, after_fault_s) for model, fault in cases]
+def run_matrix(
+    cases, after_fault_s: float, jobs: int, progress: bool = True, controller: str = "pc_rlpm"
+) -> list:
+    """The outcome of every (model, fault) case with ``controller``, in order, on ``jobs``
+    processes."""
+    work = [(model, fault, after_fault_s, controller) for model, fault in cases]
     outcomes, start = [], time.perf_counter()
     if jobs <= 1:
         iterator = map(_run, work)
@@ -130,6 +134,23 @@ def findings(outcomes) -> list[Finding]:
     return found
 
 
+def _setup_text(outcomes) -> str:
+    """What ran: the shipped Table V case 1 or the scenario files and controller given."""
+    models = list(dict.fromkeys(o.model for o in outcomes))
+    controllers = sorted({o.controller for o in outcomes})
+    if set(models) <= set(matrix_runs.MODELS) and controllers == ["pc_rlpm"]:
+        return (
+            "Table V case 1 (PC + RLPM, the actual ankle resisting, the foot on the MP) on "
+            f"the explicit plant, {matrix_runs.MODELS[0]} (the nominal model, no noise) and "
+            f"{matrix_runs.MODELS[1]} (the upper-bound model, noise),"
+        )
+    return (
+        f"The controller {', '.join(controllers)} of the scenario file(s) "
+        f"{', '.join(f'`{m}`' for m in models)} (its robot, model, ankle and noise) on the "
+        "explicit plant,"
+    )
+
+
 def report_text(outcomes, after_fault_s: float, wall_s: float) -> str:
     """The Markdown report."""
     rows = [
@@ -162,13 +183,11 @@ def report_text(outcomes, after_fault_s: float, wall_s: float) -> str:
             "",
             "## Setup",
             "",
-            "Table V case 1 (PC + RLPM, the actual ankle resisting, the foot on the MP) on the "
-            f"explicit plant, {matrix_runs.MODELS[0]} (the nominal model, no noise) and "
-            f"{matrix_runs.MODELS[1]} (the upper-bound model, noise), on a ROM "
-            "exercise of the default patient (dorsiflexion then plantarflexion to 70 % of the "
-            "ROM less the 2° margin); the supervisor, the protocol player, the brakes and the "
-            f"fault injector in the loop; each run simulated {after_fault_s:g} s past the fault "
-            f"(wall time of the matrix {wall_s:.0f} s).",
+            _setup_text(outcomes),
+            "on a ROM exercise of the default patient (dorsiflexion then plantarflexion to "
+            "70 % of the ROM less the 2° margin); the supervisor, the protocol player, the "
+            f"brakes and the fault injector in the loop; each run simulated {after_fault_s:g} s "
+            f"past the fault (wall time of the matrix {wall_s:.0f} s).",
             "",
             f"Passing: detected within the stated time ({stated}; a spasm's from the moment "
             "the true interaction torque crosses the patient's limit), or not detected and "
@@ -226,8 +245,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     parser.add_argument(
         "--quick", action="store_true",
-        help=f"each fault once at {QUICK_TIMES_S[0]} s on {matrix_runs.MODELS[0]}, "
-        f"{QUICK_AFTER_S} s after it (the tests' version)",
+        help=f"each fault once at {QUICK_TIMES_S[0]} s on the first model "
+        f"({matrix_runs.MODELS[0]} or the first --scenario), {QUICK_AFTER_S} s after it (the "
+        "tests' version)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--scenario", action="append", metavar="FILE",
+        help="a scenario file of your own in place of the shipped Table V case 1 files "
+        "(repeatable; its ankle section gives the resistance)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--controller", default="pc_rlpm", metavar="NAME",
+        help="the controller of the scenario files to run (default pc_rlpm)",
     )  # fmt: skip
     parser.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
     parser.add_argument("--no-progress", action="store_true", help="no progress line")
@@ -239,14 +268,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.jobs < 1:
         raise SystemExit(f"--jobs = {args.jobs} is not valid; expected >= 1")
+    models = tuple(args.scenario) if args.scenario else matrix_runs.MODELS
+    for model in models:  # a bad file or controller named before anything runs
+        try:
+            matrix_runs.protocol_scenario(model, controller=args.controller)
+        except (ValueError, ScenarioError) as e:
+            raise SystemExit(f"rspm faults: {e}") from e
     if args.quick:
-        cases = matrix_runs.matrix(QUICK_TIMES_S, matrix_runs.MODELS[:1])
+        cases = matrix_runs.matrix(QUICK_TIMES_S, models[:1])
         after = QUICK_AFTER_S
     else:
-        cases, after = matrix_runs.matrix(), matrix_runs.AFTER_FAULT_S
+        cases, after = matrix_runs.matrix(models=models), matrix_runs.AFTER_FAULT_S
     check_writable(args.out, args.overwrite)  # before anything runs
     start = time.perf_counter()
-    outcomes = run_matrix(cases, after, args.jobs, progress=not args.no_progress)
+    outcomes = run_matrix(
+        cases, after, args.jobs, progress=not args.no_progress, controller=args.controller
+    )
     wall = time.perf_counter() - start
     out = write_matrix(args.out, outcomes, after, wall, args.overwrite)
     for finding in findings(outcomes):

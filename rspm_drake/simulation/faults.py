@@ -1,6 +1,7 @@
 """The fault-injection matrix: each fault of ``model.faults`` injected at several times of an
 exercise protocol, on the nominal and the upper-bound model, with the ankle resisting; each
-run measured against the supervisor's stated reactions.
+run measured against the supervisor's stated reactions. A lab's own scenario file (its
+robot, ankle and controller, a plug-in law included) takes the place of the shipped ones.
 
 A run is the Table V closed loop (explicit plant, PC + RLPM, the patient's ankle) on a ROM
 exercise of the default patient (dorsiflexion then plantarflexion, 70 % of the ROM less the
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -60,16 +62,25 @@ NOT_IN_CSV = {"csv": False}
 LOGS = ("state", "supervised_tau", "desired", "ankle_resistance")
 
 
+def scenario_file(model: str) -> Path:
+    """The scenario file of ``model``: a name of ``MODELS`` or the path of a scenario file."""
+    if model in MODELS:
+        return paper_scenario_path(model)
+    if Path(model).is_file():
+        return Path(model)
+    raise ValueError(
+        f"model = {model!r} is not valid; expected one of {list(MODELS)} or a scenario file"
+    )
+
+
 def protocol_scenario(
     model: str, protocol: ProtocolConfig | None = None, controller: str = "pc_rlpm"
 ) -> Scenario:
-    """The matrix's closed loop for ``model`` (a scenario file of ``MODELS``): Table V case 1's
-    ``controller`` (default PC + RLPM; "pc_none" leaves the supervisor the torque residual
-    for the interaction check) on the explicit plant, the exercise ``protocol`` (default: the
-    matrix's), the supervisor on."""
-    if model not in MODELS:
-        raise ValueError(f"model = {model!r} is not valid; expected one of {list(MODELS)}")
-    base = load_scenario(paper_scenario_path(model), controller).with_plant("explicit")
+    """The matrix's closed loop for ``model`` (a scenario file of ``MODELS``, or a path):
+    its ``controller`` (default Table V case 1's PC + RLPM; "pc_none" leaves the supervisor
+    the torque residual for the interaction check) on the explicit plant, the exercise
+    ``protocol`` (default: the matrix's), the supervisor on."""
+    base = load_scenario(scenario_file(model), controller).with_plant("explicit")
     protocol = protocol or ProtocolConfig(kind="rom_exercise", repetitions=1, start_fraction=0.7)
     return base.replace(
         trajectory=None,
@@ -85,6 +96,7 @@ class FaultOutcome:
 
     fault: str  # kind, or "none"
     model: str
+    controller: str
     injected_s: float  # NaN for no fault
     onset_s: float  # when the fault becomes a hazard (the injection; a spasm: see module)
     detected_s: float  # first time of the expected cause (NaN: not detected)
@@ -200,6 +212,7 @@ def judge(scenario: Scenario, model: str, fault, t, data, events, supervisor) ->
     return FaultOutcome(
         fault="none" if fault is None else fault.kind,
         model=model,
+        controller=scenario.controller.name,
         injected_s=injected,
         onset_s=onset,
         detected_s=detected,
