@@ -29,6 +29,7 @@ engines): :func:`check_batchable` names what a scenario needs.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 
@@ -58,13 +59,36 @@ _jit = njit(cache=True, error_model="numpy", nogil=True)
 
 _READ_ONLY = types.Array(types.float64, 1, "C", readonly=True)
 _VECTOR, _MATRIX = types.float64[::1], types.float64[:, ::1]
+# The resistance compensator's tick (``ankle_kernels.compensator_tick``) as an argument of
+# function type: only a run with a compensator compiles it (its observer is most of the
+# loop's compile time).
+_COMPENSATOR_SIGNATURE = types.UniTuple(types.int64, 2)(
+    _READ_ONLY, types.int64, _VECTOR, types.float64, types.float64, _VECTOR, _VECTOR, _VECTOR,
+    _VECTOR, _VECTOR,
+)  # fmt: skip
 # The loop's exact signature: the law's tick is an argument of function type, so the loop is
 # compiled (and cached) once for every law.
 _RUN_SIGNATURE = types.UniTuple(types.int64, 2)(
     TickFunction, _READ_ONLY, _READ_ONLY, _READ_ONLY, _MATRIX, _MATRIX, _MATRIX, types.float64,
     types.int64, types.float64, types.float64, types.float64, types.float64, _VECTOR, _VECTOR,
-    _VECTOR, _VECTOR, types.int64, _VECTOR, types.float64, _MATRIX, _MATRIX, _MATRIX,
+    _VECTOR, _VECTOR, types.int64, types.FunctionType(_COMPENSATOR_SIGNATURE), _VECTOR,
+    types.float64, _MATRIX, _MATRIX, _MATRIX,
 )  # fmt: skip
+
+
+@njit(_COMPENSATOR_SIGNATURE, cache=True, error_model="numpy", nogil=True)
+def _no_compensator(p_model, mode, lpm, gain, period_s, x, xd, tau_controller, old, new):
+    """The compensator of a run without one (never called: the loop checks the mode)."""
+    new[:] = 0.0
+    return model_kernels.OK, -1
+
+
+@functools.cache
+def _compensator():
+    """``ankle_kernels.compensator_tick`` compiled as a first-class function (once, cached)."""
+    return njit(_COMPENSATOR_SIGNATURE, cache=True, error_model="numpy", nogil=True)(
+        ankle_kernels.compensator_tick.py_func
+    )
 
 
 @_jit
@@ -110,7 +134,8 @@ def _condition(jacobian) -> float:
 @njit(_RUN_SIGNATURE, cache=True, error_model="numpy", nogil=True)
 def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, substeps,
          torque_limit, box_rad, max_error_rad, cond_limit, x0, xdot0, state0, ankle,
-         compensation, lpm, observer_gain, x_out, xdot_out, tau_out):  # fmt: skip
+         compensation, compensator_tick, lpm, observer_gain, x_out, xdot_out,
+         tau_out):  # fmt: skip
     """The compiled loop (module docstring). Returns (samples written, why it stopped)."""
     n = desired.shape[0]  # samples at t_k = k T, k = 0 .. n - 1
     h = period_s / substeps
@@ -151,7 +176,7 @@ def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, s
             tau_out[k] = tau
             return k + 1, MODEL_UNREACHABLE
         if compensation > 0:  # ticks with the law, reading its torque of the last period
-            status, _ = ankle_kernels.compensator_tick(
+            status, _ = compensator_tick(
                 p_model,
                 compensation,
                 lpm,
@@ -302,7 +327,8 @@ def simulate_batch(
         int(substeps), math.inf if limit is None else float(limit),
         math.radians(limits.operating_box_deg), math.radians(limits.max_error_deg),
         float(limits.cond_limit), x_d[0] - start_error[:3], xdot_d[0] - start_error[3:],
-        law.initial_state(), _vector(ankle), int(compensation), _vector(lpm), gain,
+        law.initial_state(), _vector(ankle), int(compensation),
+        _compensator() if compensation > 0 else _no_compensator, _vector(lpm), gain,
         x_out, xdot_out, tau_out,
     )  # fmt: skip
     t, x, xdot, tau = t[:written], x_out[:written], xdot_out[:written], tau_out[:written]
