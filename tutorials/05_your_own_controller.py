@@ -11,7 +11,7 @@
 # ---
 
 # %% [markdown]
-# # 3. Your own controller, your own uncertainty, and their certificates
+# # 5. Your own controller, your own uncertainty, and their certificates
 #
 # A lab's controller goes through everything the paper's four laws go through without an
 # edit of the toolkit: it is declared once as a `ControlLaw` (its gains, its internal
