@@ -57,7 +57,7 @@ class Region:
 
 
 def tube_region(trajectory, tube_deg: float, cell_deg: float) -> Region:
-    """The box holding the tube {x_d(t) + e : |e_k| <= tube_deg} of a desired trajectory."""
+    """The box holding the tube {x_d(t) + e : ``|e_k|`` <= tube_deg} of a desired trajectory."""
     t = np.linspace(0.0, 4.0 / trajectory.frequency_hz + trajectory.ramp_s, 2001)
     x = np.degrees(trajectory.evaluate(t)[0])
     bounds = tuple((float(x[:, k].min() - tube_deg), float(x[:, k].max() + tube_deg))

@@ -4,7 +4,7 @@ The sampled certificates of :mod:`~rspm_drake.analysis.cqlf` and
 :mod:`~rspm_drake.analysis.ellipsoid` hold at the sampled Δ only. Here the operating region ×
 the uncertainty box is cut into cells (orientation × kinematic scale; the inertia scale is
 exact through its two end points, see :mod:`~rspm_drake.analysis.enclosure`), Δ is enclosed
-rigorously on each cell (|Δ - C| <= R elementwise), and each LMI, affine in Δ with rank-two
+rigorously on each cell (``|Δ - C|`` <= R elementwise), and each LMI, affine in Δ with rank-two
 slopes F(Δ) = F_0 + Σ_ij Δ_ij (U_ij V_ijᵀ + V_ij U_ijᵀ), is proved on the whole box by the
 S-procedure with one multiplier s_ij > 0 per entry (the robust LMI lemma for a norm-bounded,
 entrywise uncertainty; :class:`AffineLmi`):
@@ -107,8 +107,8 @@ class AffineLmi:
     """F(Δ) = base + Σ_ij Δ_ij (U_ij V_ijᵀ + V_ij U_ijᵀ) ≺ 0 for each vertex v, a
     certificate's condition with rank-two slopes (base (V, m, m), U and V (V, 3, 3, m)).
 
-    On a box |Δ - C| <= R the S-procedure with one multiplier s_ij > 0 per entry proves it:
-    Young's inequality 2 w (Vᵀx)(Uᵀx) <= s R² (Vᵀx)² + (Uᵀx)²/s for |w| <= R gives
+    On a box ``|Δ - C|`` <= R the S-procedure with one multiplier s_ij > 0 per entry proves it:
+    Young's inequality 2 w (Vᵀx)(Uᵀx) <= s R² (Vᵀx)² + (Uᵀx)²/s for ``|w|`` <= R gives
 
         F(C) + Σ_ij (s_ij R_ij² V_ij V_ijᵀ + U_ij U_ijᵀ / s_ij) ≺ 0   ⇒   F ≺ 0 on the box.
     """

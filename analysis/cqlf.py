@@ -157,11 +157,16 @@ class RadiusResult:
     """Largest certified radius (lower bound) and the smallest destabilizing one (upper bound).
 
     radius : the largest r at which a CQLF was certified (r = 1: the paper's box).
+
     failed_radius : the smallest r tried at which no CQLF was found (inf if none failed).
+
     steps : (r, certified, t_opt, n_matrices) per bisection step.
+
     records : every SDP solved.
+
     destabilizing : the frozen perturbation with an unstable error system found by search,
         as a dict (radius, inertia_scale, kinematic_scale, x, growth) or None.
+
     searched_to : the largest radius the search covered.
     """
 

@@ -8,7 +8,7 @@ implementation of the dynamics is used, nothing is re-derived here.
 A ``Taylor`` number is a second-order Taylor model over a batch of cells: for every point z
 of cell n (z = (phi, theta, psi, s_k), ξ = (z - centre) / half-width in [-1, 1]^4)
 
-    q(z) = c_n + Σ_j g_nj ξ_j + Σ_{j<=k} q_njk ξ_j ξ_k + r,   |r| <= e_n.
+    q(z) = c_n + Σ_j g_nj ξ_j + Σ_{j<=k} q_njk ξ_j ξ_k + r,   ``|r|`` <= e_n.
 
 Every operation keeps this true: polynomial parts to second order exactly, the third- and
 higher-order terms bounded by Lagrange remainders over the operand's whole range, and every
@@ -127,23 +127,23 @@ class Taylor:
 
     # bounds -------------------------------------------------------------------------------
     def linear_bound(self) -> np.ndarray:
-        """Σ_j |g_j| per cell (cached)."""
+        """Σ_j ``|g_j|`` per cell (cached)."""
         if self._linear is None:
             self._linear = np.abs(self.g).sum(axis=0)
         return self._linear
 
     def quadratic_bound(self) -> np.ndarray:
-        """Σ |q_jk| per cell (cached)."""
+        """Σ ``|q_jk|`` per cell (cached)."""
         if self._quadratic is None:
             self._quadratic = np.abs(self.q).sum(axis=0)
         return self._quadratic
 
     def deviation(self) -> np.ndarray:
-        """Upper bound of |q(z) - c| over each cell."""
+        """Upper bound of ``|q(z) - c|`` over each cell."""
         return (self.linear_bound() + self.quadratic_bound() + self.e) * _INFLATE
 
     def magnitude(self) -> np.ndarray:
-        """Upper bound of |q(z)| over each cell."""
+        """Upper bound of ``|q(z)|`` over each cell."""
         return (np.abs(self.c) + self.deviation()) * _INFLATE
 
     def lower(self) -> np.ndarray:
@@ -210,8 +210,8 @@ class Taylor:
 
     def _compose(self, f0, f1, f2, error0, error1, error2, third) -> Taylor:
         """f(self) from f(c) = f0, f'(c) = f1, f''(c) = f2 (arrays, with absolute errors
-        error0-2) and ``third`` >= |f'''|/6 over each cell's range:
-        f(c) + f1 δ + f2/2 δ² + R, |R| <= third |δ|³, δ = L + Q + E."""
+        error0-2) and ``third`` >= ``|f'''|``/6 over each cell's range:
+        f(c) + f1 δ + f2/2 δ² + R, ``|R|`` <= third ``|δ|³``, δ = L + Q + E."""
         lin, quad, err = self.linear_bound(), self.quadratic_bound(), self.e
         d = self.deviation()
         half2 = 0.5 * f2
@@ -306,7 +306,7 @@ class Taylor:
 
 
 class _Magnitude:
-    """|q| for the kernels' one use of abs, a comparison (``abs(ratio) <= 1``)."""
+    """``|q|`` for the kernels' one use of abs, a comparison (``abs(ratio) <= 1``)."""
 
     def __init__(self, value: Taylor):
         self.value = value
@@ -508,7 +508,7 @@ def _mismatch_slope(params: RobotParams, x, scale) -> np.ndarray:
     D(x, s) = I + (s - 1) H⁻¹ ∫₀¹ ∂Ĥ/∂s (x, 1 + t (s - 1)) dt = I + (s - 1) K̄ with K̄ an
     average of the matrices K(x, ŝ), ŝ between 1 and s, one common ŝ per matrix (what the
     Taylor numbers bound): K̄ lies in the elementwise enclosure of K over X × hull(1, S), so
-    D lies in I + [s - 1] K. Its error shrinks with |s - 1| and vanishes at the nominal
+    D lies in I + [s - 1] K. Its error shrinks with ``|s - 1|`` and vanishes at the nominal
     model.
     """
     flags = x[0].flags
@@ -601,7 +601,7 @@ def grid_cells(box_deg, scale_range, divisions) -> list[Cell]:
 # -- the enclosure --------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Enclosure:
-    """D = Δ/s_I over a cell, rigorously: |D(x, s_k) - centre| <= radius elementwise for every
+    """D = Δ/s_I over a cell, rigorously: ``|D(x, s_k) - centre|`` <= radius elementwise for every
     (x, s_k) of the cell (float arrays (3, 3), rounded outward).
 
     ``singular``: the cell may contain an unreachable or singular pose (then the arrays are

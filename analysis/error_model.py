@@ -27,7 +27,7 @@ bounded input ν:
 - SMC + TDE: the delayed estimate's acceleration error ε_k = xddot_k - u_k obeys
   ε_k = (I - Δ) ε_{k-1} + (terms of order one period), a discrete-time system
   ("smc_tde": contraction of I - Δ).
-- Sampled-data variants ("*_sampled"): the same laws evaluated every T = 1 ms with a
+- Sampled-data variants (``*_sampled``): the same laws evaluated every T = 1 ms with a
   zero-order hold (exact discretization of ë = -Δ a_k + Δ ν over a tick, Δ and ν held; PC's
   etâ updated by forward Euler as the digital law does).
 
@@ -44,6 +44,7 @@ against the resulting bound); the sampled-data model holds Δ and ν over a tick
 
 What is computed, each SDP re-verified in numpy (eigenvalues of every LMI at the solution,
 over the *whole* sample set, not only the constraints handed to the solver):
+
 (a) a common quadratic Lyapunov function over the set (feasp-style: minimise t with
     A_kᵀP + PA_k ⪯ tI, I ⪯ P ⪯ p_max I; certified iff t* < 0 and the re-check passes);
 (b) the largest certified uncertainty radius r (the box scaled by r about the nominal model,

@@ -412,7 +412,7 @@ def saturation(r: VerificationResults) -> list[SaturationFinding]:
 
 
 def sampled_radius(r: VerificationResults, controller: str, model: str) -> float:
-    """max |z| of the sampled loops of ``controller`` with ``model`` over the margin points
+    """max ``|z|`` of the sampled loops of ``controller`` with ``model`` over the margin points
     (nan if none was linearized)."""
     values = [
         row.sampled.spectral_radius
@@ -423,7 +423,7 @@ def sampled_radius(r: VerificationResults, controller: str, model: str) -> float
 
 
 def torque_steps(result) -> tuple[float, float]:
-    """(largest |tau_i(k+1) - tau_i(k)| (N·m), share of ticks with a step above
+    """(largest ``|tau_i(k+1) - tau_i(k)|`` (N·m), share of ticks with a step above
     ``TORQUE_STEP_NM``) of a run: a torque that alternates from tick to tick is a
     sampled-data limit cycle. (nan, nan) for a missing or one-sample run."""
     if result is None or len(result.tau) < 2:
@@ -705,7 +705,9 @@ def multiloop_margins(m: MarginResults) -> MultiloopFinding:
 
 
 def sdp_groups(r: VerificationResults) -> list[SdpGroup]:
-    """Every SDP solved, grouped as :meth:`VerificationResults.sdp_records` names them."""
+    """Every SDP solved, grouped as
+    :meth:`~rspm_drake.analysis.verification_results.VerificationResults.sdp_records` names
+    them."""
     grouped: dict = {}
     for group, record in r.sdp_records():
         grouped.setdefault(group, []).append(record)

@@ -6,7 +6,7 @@ phi(z1) = -B z1), h = P z̄, E = etâ - eta, and the error dynamics of Eqs. (42)
     z1dot = z2,   z2dot = -Kd z2 - Kp z1 + delta_a + eta,
 
 in which eta (Eq. (38): xddot = a_r + eta) is *defined* as the residual of Eq. (43). From
-these, exactly (no assumption):
+these, exactly (no assumption)::
 
     z̄dot = (B - Kd) z̄ + N z1 + delta_a + eta,   N = Kd B - Kp - B²,
     V_C = ½ z1ᵀz1 + z̄ᵀP z̄ + ½ Eᵀ Ga⁻¹ E                                     # Eq. (51)
@@ -81,8 +81,8 @@ class LyapunovSolution:
     Attributes
     ----------
     P : (n, n) symmetric solution.
-    residual : max |(-B)ᵀP + P(-B) + Υ| (absolute).
-    relative_residual : residual / max|Υ|.
+    residual : max ``|(-B)ᵀP + P(-B) + Υ|`` (absolute).
+    relative_residual : residual / max ``|Υ|``.
     eigenvalues : eigenvalues of P (ascending).
     positive_definite : every eigenvalue > 0.
     """
@@ -142,7 +142,7 @@ class PrintedEquationAnalysis:
     ----------
     unique : the linear map X -> BᵀX + XBᵀ is invertible (λ_i(B) + λ_j(B) ≠ 0 for all i, j).
     solution : the unique solution X (None when the map is singular).
-    symmetric_error : max |X - Xᵀ| / max |X| of that solution.
+    symmetric_error : max ``|X - Xᵀ|`` / max ``|X|`` of that solution.
     eigenvalues : eigenvalues of the symmetric part of X.
     has_pd_solution : whether any symmetric positive-definite solution exists.
     argument : the reason, in words (the proof used).
@@ -410,7 +410,7 @@ def lyapunov_decrease(
     eta : (N, 3) the uncertainty eta of Eq. (38), e.g. xddot - a_r (rad/s²).
     gains : the PC's ``PcGains`` (Table III defaults if None); ``gains.variant`` says
         which delta_a the run used.
-    tolerance : V_dot above this counts as an increase (default 1e-6 · max |V_dot|, so
+    tolerance : V_dot above this counts as an increase (default 1e-6 · max ``|V_dot|``, so
         round-off of a decreasing V_C does not count).
 
     Raises

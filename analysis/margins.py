@@ -37,7 +37,7 @@ loop-at-a-time (SISO) disk margins are given.
 
 Disk margins (balanced, skew 0) follow the convention of python-control and of Seiler,
 Packard and Gahinet, "An introduction to disk margins", IEEE Control Systems Magazine 2020:
-each channel's gain may become f = (1 + δ/2)/(1 - δ/2) with |δ| < α, and
+each channel's gain may become f = (1 + δ/2)/(1 - δ/2) with ``|δ|`` < α, and
 α = 1 / max_ω μ(S - I/2), S = (I + L)⁻¹ (S - I/2 = (S - T)/2). The multiloop α lets every
 channel take such an f at once and independently: the structure is three complex scalars,
 for which μ equals its D-scaled upper bound (at most three complex blocks), so the only
@@ -75,13 +75,18 @@ class LinearizedLoop:
     """A closed loop linearized at one operating point, continuous and sampled.
 
     plant : (A_p, B_p) of (δx, δxdot) with input δtau (output: the full state), continuous.
+
     sampled_plant : (Φ, Γ) = its zero-order-hold discretization at ``period_s``.
+
     digital : (A_k, B_k, C_k, D_k) of the law itself: δc_{k+1} = A_k δc_k + B_k δy_k,
         δtau_k = C_k δc_k + D_k δy_k (c the law's internal state, y = (x, xdot) measured).
+
     controller : the continuous reading (A_c, B_c, C_c, D_c), δcdot = A_c δc + B_c δy,
         A_c = (A_k - I)/T, B_c = B_k/T; None for SMC + TDE (a delay law).
+
     A_cl, eigenvalues, loop : the continuous closed-loop matrix, its eigenvalues and
         L(s) = -K(s) P(s) at the actuator inputs (None without a continuous controller).
+
     A_cl_sampled, eigenvalues_sampled, loop_sampled : the same for the sampled loop
         (eigenvalues in z; L(z) with dt = T).
     """
@@ -255,7 +260,7 @@ class LoopMargins:
     gain_margin_low (the largest crossing gain below 1: the loop gain may drop by this
     factor; 0 if none, which happens when the open loop is stable) and gain_margin_high
     (the smallest above 1; inf if none); phase_margin (deg, the smallest in magnitude; inf
-    if |L| never crosses 1) at gain_crossover (rad/s); stability_margin = min |1 + L|.
+    if ``|L|`` never crosses 1) at gain_crossover (rad/s); stability_margin = min ``|1 + L|``.
     disk_margin, disk_gain_margin (dB, as python-control returns it), disk_phase_margin
     (deg): the balanced SISO disk margin (python-control ``disk_margins``). check_*: the
     same quantities from this module's own frequency sweep (:func:`frequency_margins`), an
@@ -414,7 +419,7 @@ def _python_control_margins(siso: control.StateSpace, omega: np.ndarray):
     method on an FRD of ``omega`` (the polynomial method in z is numerically unreliable here:
     the closed-loop poles cluster near z = 1, and for CTC it returned a 29° phase margin
     where the frequency response has 83°), with the points z = 1 and z = -1, where L is
-    real and the FRD has no crossing to detect, added to the gains; sm = min |1 + L| on the
+    real and the FRD has no crossing to detect, added to the gains; sm = min ``|1 + L|`` on the
     grid (python-control's FRD value is not a distance to -1 here)."""
     dt = _dt(siso)
     with warnings.catch_warnings():  # python-control's NaN comparisons at ω = 0
@@ -512,10 +517,13 @@ class DiskMargin:
     """A balanced (skew 0) disk margin and the gain and phase margins it implies.
 
     disk_margin : α, the smallest over the frequency grid; every channel's gain may take any
-        f = (1 + δ/2)/(1 - δ/2), |δ| < α, at once (multiloop) or alone (loop at a time).
+        f = (1 + δ/2)/(1 - δ/2), ``|δ|`` < α, at once (multiloop) or alone (loop at a time).
+
     gain_margin_db : 20 log10((1 + α/2)/(1 - α/2)), the gain may grow or shrink by this
         factor (inf for α >= 2), as python-control returns it.
+
     phase_margin_deg : 2 atan(α/2), in degrees: the phase each channel may take.
+
     frequency : rad/s, the grid point where α is smallest.
     """
 
@@ -554,7 +562,7 @@ def slycot_importable() -> bool:
 
 def closed_loop_stability(loop: control.StateSpace) -> float:
     """max Re λ (1/s) of the loop closed with u = -y, or for a sampled loop the continuous
-    equivalent max log|z| / T (< 0: asymptotically stable)."""
+    equivalent max log ``|z|`` / T (< 0: asymptotically stable)."""
     a, b, c, d = (np.asarray(m) for m in (loop.A, loop.B, loop.C, loop.D))
     closed = a - b @ np.linalg.solve(np.eye(d.shape[0]) + d, c)
     eigenvalues = np.linalg.eigvals(closed)
@@ -603,8 +611,8 @@ class LoopSummary:
     """Margins of one loop (continuous or sampled) of a :class:`MarginRow`.
 
     stability : max Re λ (1/s) of the continuous loop, or the continuous equivalent
-    max log|z| / T of the sampled loop (< 0: asymptotically stable); spectral_radius: max |z|
-    (sampled only, nan otherwise).
+    max log ``|z|`` / T of the sampled loop (< 0: asymptotically stable); spectral_radius:
+    max ``|z|`` (sampled only, nan otherwise).
     """
 
     kind: str  # "continuous" or "sampled"

@@ -37,8 +37,10 @@ class EstimateLog:
     """The PC's estimate along a run: the etâ the law used at each tick, and how it was read.
 
     eta_hat : (N, 3) etâ used at tick k (rad/s²).
+
     lag : 0 if ``signals["internal_state"][k]`` is the etâ used at tick k, 1 if it is the
         one after tick k (the update's result); found by replaying the law's update.
+
     replay_difference : max ‖logged - replayed‖ / max(‖logged‖) at that lag (the replay
         uses the logged measured state; it differs from the controller's own sample by the
         1 us sampling lead).
@@ -89,8 +91,8 @@ class ModelValidation:
     """The error model against a run of the full explicit model (same law, gains, model,
     trajectory, disturbance and noise sequence: one shipped scenario).
 
-    full_stable / full_reason : the explicit run's verdict. *_deg : max ‖e‖ of each, the
-    largest |‖e_full‖ - ‖e_model‖| and the largest ‖e_full - e_model‖, degrees, over the
+    full_stable / full_reason : the explicit run's verdict. ``*_deg`` : max ‖e‖ of each, the
+    largest ``|‖e_full‖ - ‖e_model‖|`` and the largest ‖e_full - e_model‖, degrees, over the
     samples both have. PC only (else nan): eta_hat_peak, the largest ‖etâ‖ of the explicit
     run, and eta_hat_difference, the largest ‖etâ_full - etâ_model‖ (rad/s²); estimate, how
     the logged etâ was aligned (:func:`run_estimate`).

@@ -33,7 +33,7 @@ class ModelMismatch:
 
 def model_mismatch(scenario: Scenario) -> ModelMismatch:
     """How the scenario's controller model differs from its robot: the gravity error at
-    home, the largest |eig(H⁻¹Ĥ)| along the first 5 s of the desired trajectory and the
+    home, the largest ``|eig(H⁻¹Ĥ)|`` along the first 5 s of the desired trajectory and the
     eigenvalues of I - ĤH⁻¹ at home."""
     robot = scenario.robot()
     model = scenario.controller_model(robot)

@@ -18,8 +18,8 @@ J_a⁻ᵀ m gives
 
 The generalized sector condition (Tarbouriech, Garcia, Gomes da Silva and Queinnec, *Stability
 and Stabilization of Linear Systems with Saturating Actuators*, 2011, Lemma 1.6), with the
-offset: if |c_i| <= c̄_i < τ̄, the dead zone of sat(c_i + ·) - c_i contains [-ū_i, ū_i],
-ū_i = τ̄ - c̄_i, so for any Γ and every ξ with |(H K ξ - Γ ξ)_i| <= ū_i: ψ_i (ψ_i - (Γ ξ)_i)
+offset: if ``|c_i|`` <= c̄_i < τ̄, the dead zone of sat(c_i + ·) - c_i contains [-ū_i, ū_i],
+ū_i = τ̄ - c̄_i, so for any Γ and every ξ with ``|(H K ξ - Γ ξ)_i|`` <= ū_i: ψ_i (ψ_i - (Γ ξ)_i)
 <= 0. With W = P⁻¹, Y = Γ W and S = T⁻¹ diagonal positive, at every sampled state x:
 
     [[A W + W Aᵀ + 2 λ W, B S + Yᵀ], [S Bᵀ + Y, -2 S]] ⪯ 0        (V̇ <= -2λV in the set)
@@ -28,11 +28,12 @@ offset: if |c_i| <= c̄_i < τ̄, the dead zone of sat(c_i + ·) - c_i contains 
 so E = {ξᵀ P ξ <= 1} is a region of attraction of ξ = 0 (V̇ < 0 in E\\{0}: the constraints hold
 for every x the samples stand for, P is one matrix). The SDP maximises the ball of position
 errors {‖e‖ <= β, edot = 0, etâ = 0} inside E, with E's extent in e_j held to the room left in
-the operating box along the protocol (box - max|x_d,j|, at most ``ERROR_ROOM_CAP_DEG``) and its
+the operating box along the protocol (box - max ``|x_d,j|``, at most ``ERROR_ROOM_CAP_DEG``) and its
 extent in edot to ``rate_margin_deg_s``, the states c̄, H and the samples were taken over.
-The headroom c̄ is the largest |c_i| over a dense sample of that set: |H xddot_d + C xdot + G|
-plus the resistance at the patient's interaction-torque limit (the supervisor stops the
-exercise above it) through the largest row norm of J_a⁻ᵀ, one number r̄ for all motors.
+The headroom c̄ is the largest ``|c_i|`` over a dense sample of that set:
+``|H xddot_d + C xdot + G|`` plus the resistance at the patient's interaction-torque limit
+(the supervisor stops the exercise above it) through the largest row norm of J_a⁻ᵀ, one
+number r̄ for all motors.
 
 Assumptions (stated in the report): the model is exact and the resistance compensated (with
 model error the origin is no equilibrium: the mismatch torque is a persistent input, the
@@ -212,7 +213,7 @@ class SaturationProblem:
     ``A`` (n, n) the unsaturated error dynamics; ``K`` (3, n) the law's feedback;
     ``H`` (N, 3, 3) at the LMI's sample states, ``H_check`` at the re-check's, ``H_start``
     (3, 3) at the protocol's start;
-    ``headroom`` ū (3,) N·m; ``feedforward`` max|H xddot_d + C xdot + G| (3,), ``resistance``
+    ``headroom`` ū (3,) N·m; ``feedforward`` max ``|H xddot_d + C xdot + G|`` (3,), ``resistance``
     r̄ N·m; ``error_room`` (3,) E's allowed extent in e, rad; ``rate_room`` in edot, rad/s;
     ``base`` the scenario run whose controller it is (its runs from the boundary start there).
     """
@@ -527,7 +528,7 @@ class BoundaryRun:
 
     ``start_deg`` ‖e(0)‖ (deg), ``start_rate_deg_s`` ‖edot(0)‖; ``final_error_deg`` ‖e‖ at
     the end; ``saturated_s`` how long a motor command exceeded the limit;
-    ``peak_command_nm`` the largest |τ_cmd|; ``failure`` why a run stopped early ("" none).
+    ``peak_command_nm`` the largest ``|τ_cmd|``; ``failure`` why a run stopped early ("" none).
     """
 
     controller: str

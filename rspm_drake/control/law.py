@@ -67,7 +67,7 @@ class ControlLaw:
     acceleration : callable
         ``(gains, x, xdot, desired, state) -> a``: the commanded task-space acceleration of
         Eq. (36), rad/s² (a delay law: its u, before the delayed estimate).
-    layout : StateLayout
+    layout : rspm_drake.control.state.StateLayout
         The named fields of the internal state (default: none).
     kernel : numba dispatcher, optional
         The compiled tick (:data:`~rspm_drake.control.kernels.TICK_SIGNATURE`, compiled with

@@ -2,14 +2,14 @@
 any law a user declares, found by name.
 
 Every built-in law is tau = Ĥ a + Ĉ xdot + Ĝ (Eq. (36), :mod:`rspm_drake.control.common`)
-with a law-specific commanded acceleration a:
+with a law-specific commanded acceleration a::
 
-| law | a (task space) | module |
-|---|---|---|
-| CTC | xddot_d + Kd edot + Kp e | ``ctc`` |
-| SMC | the CTC a + gamma sat((A e + edot) / phi_b) | ``smc`` |
-| SMC + TDE | u = the SMC a; tau adds [tau(t-L) - Ĥ(x(t-L)) xddot(t-L)] | ``tde`` |
-| PC (STBC) | xddot_d + Kd edot + Kp e + delta_a (Eqs. (36)-(37), (53)-(54)) | ``pc`` |
+    | law | a (task space) | module |
+    |---|---|---|
+    | CTC | xddot_d + Kd edot + Kp e | ctc |
+    | SMC | the CTC a + gamma sat((A e + edot) / phi_b) | smc |
+    | SMC + TDE | u = the SMC a; tau adds [tau(t-L) - Ĥ(x(t-L)) xddot(t-L)] | tde |
+    | PC (STBC) | xddot_d + Kd edot + Kp e + delta_a (Eqs. (36)-(37), (53)-(54)) | pc |
 
 Each law is declared once, in its module, as a :class:`~rspm_drake.control.law.ControlLaw`
 (gains, named state, compiled tick, structure); this registry is the one place the rest of

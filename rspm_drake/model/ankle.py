@@ -6,6 +6,7 @@ must supply to move the ankle: the ankle's moment on the MP is -F, so the plant 
 H xddot + C xdot + G = tau - J_a^-T F (rspm-model.md §5).
 
 Sign conventions of the compensation (the paper's are inconsistent, see ``ObserverState``):
+
 - LPM, Eqs. (58)-(59): tau_rl = J_a^-T (F_rl, 0, 0) is added to the controller's torque.
 - The observer of Eq. (60) estimates tau_e = tau_rl - tau_r (Section 7.1, Eq. (61)) as xi_e;
   the torque that cancels it is -xi_e, so the RLPM adds tau_rl - xi_e (Eq. (69) prints
@@ -120,7 +121,7 @@ def elastic_sagittal(theta_a_deg, f0: float, k_dorsi: float, k_plantar: float):
 
 
 def bouc_wen_rate(z: float, theta_a_dot_deg: float, ankle: AnkleParams) -> float:
-    """zdot = (thetadot / theta_y) (1 - |z| (beta sgn(thetadot z) + 1 - beta)), 1/s."""
+    """zdot = (thetadot / theta_y) (1 - ``|z|`` (beta sgn(thetadot z) + 1 - beta)), 1/s."""
     return ankle_kernels.bouc_wen_rate(ankle.packed, float(z), float(theta_a_dot_deg))
 
 

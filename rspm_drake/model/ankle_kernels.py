@@ -36,7 +36,7 @@ _jit = njit(cache=True, error_model="numpy", nogil=True)
 
 @_jit
 def bouc_wen_rate(a, z, theta_a_dot_deg):
-    """zdot = (thetadot / theta_y) (1 - |z| (beta sgn(thetadot z) + 1 - beta)), 1/s."""
+    """zdot = (thetadot / theta_y) (1 - ``|z|`` (beta sgn(thetadot z) + 1 - beta)), 1/s."""
     beta = a[6]
     product = theta_a_dot_deg * z
     sign = 0.0 if product == 0.0 else math.copysign(1.0, product)

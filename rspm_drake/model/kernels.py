@@ -243,7 +243,7 @@ def limb(p, i, q_cols, e_cols, ed_cols, omega, xd):
 def zeta_rows(lk):
     """Row of zetadot = J_zeta xdot (MP about v_i relative to distal i) and its rate.
 
-    zetadot = k . (omega + Thetadot u) with k = -(w x n) / |n|^2.
+    zetadot = k . (omega + Thetadot u) with k = -(w x n) / ``|n|^2``.
     """
     w, n = lk[4], lk[9]
     r_cols, rd_cols, w_dot, n_dot = lk[15], lk[16], lk[17], lk[19]
@@ -520,12 +520,15 @@ def kinematics_into(p, x, xd, ints, vecs, mats, bodies):
     """Full kinematic state at (x, xdot) for the public API (not the hot path).
 
     ints (2,): status, failing limb.
+
     vecs (12, 3): theta, ratio, J_theta diag, beta, zeta, theta_dot, beta_dot, zeta_dot,
-                  theta_ddot_bias, beta_ddot_bias, zeta_ddot_bias, omega.
+    theta_ddot_bias, beta_ddot_bias, zeta_ddot_bias, omega.
+
     mats (13, 3, 3): u, w, v, J_x, E, J_sigma, J_p, J_zeta, sigma_dot, rho_dot, zeta_dot rows,
-                     Q, E_dot.
+    Q, E_dot.
+
     bodies (7, 4, 3, 3): per body (p1, d1, p2, d2, p3, d3, MP): J_w, J_v, J_w_dot, J_v_dot,
-                         stored by columns ([body, kind, column, component]).
+    stored by columns ([body, kind, column, component]).
     """
     q_cols, e_cols, ed_cols, omega = euler_terms(x, xd)
     ints[0], ints[1] = OK, -1

@@ -140,7 +140,7 @@ def kinematic_state(params: RobotParams, x, xdot=None, check: bool = True) -> Ki
     WorkspaceError
         A limb has no real inverse-kinematic solution.
     SingularityError
-        |J_theta,ii| or |det J_x| below the tolerances of this module.
+        ``|J_theta,ii|`` or ``|det J_x|`` below the tolerances of this module.
     """
     x = as_vector3(x, "x")
     xdot = np.zeros(3) if xdot is None else as_vector3(xdot, "xdot")
@@ -313,7 +313,7 @@ def singularity_measures(params: RobotParams, x) -> dict[str, float]:
     """Serial and parallel singularity measures at x (rspm-model.md §2).
 
     Returns ``serial`` = min_i (w_i x u_i) . v_i (> 0 in the working mode), ``parallel`` =
-    |det J_x| and ``cond`` = cond(J_sigma).
+    ``|det J_x|`` and ``cond`` = cond(J_sigma).
     """
     state = kinematic_state(params, x, check=False)
     return {
@@ -332,7 +332,7 @@ def check_operating_pose(
     """Raise WorkspaceError unless x is in the operating box and well conditioned.
 
     The IK alone does not bound the workspace (rspm-model.md §2): motion is limited to
-    |phi|, |theta|, |psi| <= ``box_deg`` and cond(J_sigma) <= ``cond_limit``.
+    ``|phi|``, ``|theta|``, ``|psi|`` <= ``box_deg`` and cond(J_sigma) <= ``cond_limit``.
     """
     x = as_vector3(x, "x")
     worst = int(np.argmax(np.abs(x)))

@@ -1,7 +1,7 @@
 """Robot and patient limits: typed, validated, from YAML (scenarios.md, "Limits, patients and
 populations").
 
-Anatomical directions on the MP's XYZ Euler angles x = (phi, theta, psi) (rspm-model.md §1):
+Anatomical directions on the MP's XYZ Euler angles x = (phi, theta, psi) (rspm-model.md §1)::
 
     +phi   dorsiflexion     -phi   plantarflexion
     +theta inversion        -theta eversion

@@ -109,8 +109,8 @@ class SoftStop:
         cls, start_s: float, desired, deceleration_rad_s2: float, min_duration_s: float = 0.05
     ) -> SoftStop:
         """The stop from the stacked (x_d, xdot_d, xddot_d) (9,) at ``start_s``: T = max(
-        ``min_duration_s``, 1.5 max|v0| / deceleration) (the v0 term's peak deceleration is
-        1.5 |v0| / T)."""
+        ``min_duration_s``, 1.5 max ``|v0|`` / deceleration) (the v0 term's peak deceleration is
+        1.5 ``|v0|`` / T)."""
         desired = np.asarray(desired, dtype=float)
         v0 = desired[3:6]
         duration = max(

@@ -73,7 +73,7 @@ class DisturbanceProfile:
     d_i(t) = a_s sin(2π f_s t + 2π (i-1)/3) + sum_k a_p p(t - t_ik),
 
     p a raised-cosine pulse of width w centred on t_ik: p(τ) = (1 + cos(2π τ / w)) / 2 for
-    |τ| <= w / 2, else 0 (peak 1 at τ = 0).
+    ``|τ|`` <= w / 2, else 0 (peak 1 at τ = 0).
     """
 
     sine_amplitude_nm: float = 0.6

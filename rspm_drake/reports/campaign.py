@@ -152,7 +152,7 @@ class CrossCheck:
 class EngineAgreement(Finding):
     """Whether the batch and diagram engines agree on the cross-checked samples.
 
-    The verdict: ``HOLDS`` when every sample agrees (:attr:`CrossCheck.agrees`),
+    The verdict: ``HOLDS`` when every sample agrees (``CrossCheck.agrees``),
     ``DOES_NOT_HOLD`` when one does not, ``NOT_RUN`` when no sample was cross-checked.
     """
 
@@ -847,7 +847,7 @@ def render_markdown(found: CampaignFindings) -> str:
 
 
 def figures(table, found: CampaignFindings, directory: Path) -> None:
-    """cdf.png (empirical CDF of max ‖e‖ per controller) and importance.png (|ρ| per
+    """cdf.png (empirical CDF of max ‖e‖ per controller) and importance.png (``|ρ|`` per
     factor and controller)."""
     plt = pyplot()
     figure, ax = plt.subplots(figsize=(6.4, 4.0))

@@ -1,10 +1,11 @@
 """Workspace figure: reachability and conditioning of the RSPM over orientation grids.
 
 Writes ``workspace.png`` and ``workspace.md`` (a summary table) into --out:
+
 - cond(J_sigma) over (phi, theta) at psi = 0 and over (phi, psi) at theta = 0, with the
   unreachable region and the default ±30° operating box drawn;
 - cond(J_sigma) along single-axis rotations, which reach much further than combined ones;
-- the worst conditioning in growing cubes |phi|, |theta|, |psi| <= a (rspm-model.md §2).
+- the worst conditioning in growing cubes ``|phi|``, ``|theta|``, ``|psi|`` <= a (rspm-model.md §2).
 
 Usage: python -m rspm_drake.reports.workspace --out results/workspace [--overwrite]
 """
@@ -30,7 +31,7 @@ CUBE_HEADER = ("cube half width (deg)", "reachable fraction", "worst cond(J_sigm
 
 
 def cube_conditioning(params: RobotParams, half_widths_deg, points: int = 13):
-    """(half width, fraction reachable, worst cond) for cubes |x_i| <= a."""
+    """(half width, fraction reachable, worst cond) for cubes ``|x_i|`` <= a."""
     rows = []
     for a in half_widths_deg:
         grid = np.linspace(-a, a, points)

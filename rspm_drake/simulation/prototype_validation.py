@@ -270,7 +270,7 @@ def _discrete_open_loop(simulator, loop: ClosedLoop, name, time_step, duration_s
 def orientation_difference(
     reference: OpenLoopRun, run: OpenLoopRun
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Times and max_axis |x_run - x_reference| (rad) at the samples the two runs share.
+    """Times and max_axis ``|x_run - x_reference|`` (rad) at the samples the two runs share.
 
     Raises
     ------
@@ -356,8 +356,9 @@ class DynamicValidation:
 
     @property
     def reference_row(self) -> dict:
-        """The explicit run's numbers: its duration (s), peak |x| per axis (deg, to 0.1°),
-        energy-balance residual max |E - E0 - W| (mJ), largest |W| (mJ) and wall time (s)."""
+        """The explicit run's numbers: its duration (s), peak ``|x|`` per axis (deg, to 0.1°),
+        energy-balance residual max ``|E - E0 - W|`` (mJ), largest ``|W|`` (mJ) and wall time
+        (s)."""
         ref = self.reference
         return {
             "duration_s": float(ref.t[-1]),
@@ -379,7 +380,7 @@ def dynamic_validation(
 
     Each row: time step, max orientation difference (deg) over the run, its observed order
     against the next coarser step, max loop-closure error (um), energy-balance residual
-    max |E - E0 - W| (mJ), the largest motor work |W| (mJ), wall time (s) and steps/s.
+    max ``|E - E0 - W|`` (mJ), the largest motor work ``|W|`` (mJ), wall time (s) and steps/s.
     """
     reference = simulate_open_loop(params, plant="explicit", duration_s=duration_s, payload=payload)
     runs, rows = [], []
@@ -516,7 +517,7 @@ def mujoco_validation(
 
 
 def _difference_deg(reference: OpenLoopRun | None, run: OpenLoopRun) -> float:
-    """max |x_run - x_reference| (deg) over the shared samples; NaN without a reference."""
+    """max ``|x_run - x_reference|`` (deg) over the shared samples; NaN without a reference."""
     if reference is None:
         return float("nan")
     return float(np.degrees(orientation_difference(reference, run)[1].max()))
