@@ -43,7 +43,8 @@ def test_the_documentation_builds_without_a_warning(site):
 
 def test_a_reference_to_a_missing_object_fails_the_build(tmp_path):
     shutil.copytree(ROOT / "docs", tmp_path / "docs", ignore=shutil.ignore_patterns("_build"))
-    (tmp_path / "tutorials").symlink_to(ROOT / "tutorials")
+    for source in ("tutorials", "README.md"):  # what the generated pages are made from
+        (tmp_path / source).symlink_to(ROOT / source)
     index = tmp_path / "docs" / "index.md"
     index.write_text(
         index.read_text() + "\nSee {py:func}`rspm_drake.model.kinematics.no_such_function`.\n"
