@@ -43,7 +43,7 @@ def test_the_documentation_builds_without_a_warning(site):
 
 def test_a_reference_to_a_missing_object_fails_the_build(tmp_path):
     shutil.copytree(ROOT / "docs", tmp_path / "docs", ignore=shutil.ignore_patterns("_build"))
-    for source in ("tutorials", "README.md"):  # what the generated pages are made from
+    for source in ("tutorials", "README.md"):  # what the pages are made from
         (tmp_path / source).symlink_to(ROOT / source)
     index = tmp_path / "docs" / "index.md"
     index.write_text(

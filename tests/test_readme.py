@@ -1,5 +1,6 @@
-"""The README says what is true: its Python examples run, every ``rspm`` command it names
-exists, and every path of its layout table is in the tree."""
+"""The README and the written pages of docs/ say what is true: their Python examples run,
+every ``rspm`` command they name exists, every path they name is in the tree, and the
+README stays short (what it is, the two commands, a picture, where to go next)."""
 
 from __future__ import annotations
 
@@ -11,24 +12,43 @@ import pytest
 from rspm_drake.cli import COMMANDS
 
 ROOT = Path(__file__).resolve().parents[1]
-README = (ROOT / "README.md").read_text()
+PAGES = {path.relative_to(ROOT).as_posix(): path.read_text()
+         for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]}  # fmt: skip
+BLOCKS = [(name, block) for name, text in PAGES.items()
+          for block in re.findall(r"```python\n(.*?)```", text, re.S)]  # fmt: skip
+README = PAGES["README.md"]
+TEST_COMMAND = "pip install -e '.[test,mujoco]' && python -m pytest"
+MAIN_JOB = "pip install -e . && rspm reproduce --out reproduction"
 
 
-@pytest.mark.parametrize("index", range(len(re.findall(r"```python\n", README))))
+@pytest.mark.parametrize("index", range(len(BLOCKS)))
 def test_python_examples_run(index):
-    block = re.findall(r"```python\n(.*?)```", README, re.S)[index]
-    exec(compile(block, f"README.md python block {index}", "exec"), {})
+    name, block = BLOCKS[index]
+    exec(compile(block, f"{name} python block {index}", "exec"), {})
 
 
 def test_every_rspm_command_named_exists():
-    named = set(re.findall(r"\brspm ([a-z][a-z-]+)", README))
-    assert named, "the README names no rspm command"
-    assert named <= set(COMMANDS), f"unknown commands in the README: {named - set(COMMANDS)}"
+    for name, text in PAGES.items():
+        named = set(re.findall(r"\brspm ([a-z][a-z-]+)", text))
+        assert named <= set(COMMANDS), f"unknown commands in {name}: {named - set(COMMANDS)}"
+    assert set(re.findall(r"\brspm ([a-z][a-z-]+)", PAGES["docs/guide.md"])) >= set(COMMANDS)
 
 
-def test_every_path_in_the_layout_table_exists():
-    table = README[README.index("## Layout") :].split("\n## ")[0]
-    paths = set(re.findall(r"`((?:rspm_drake|analysis|diagrams|benchmarks|tests)/[\w./]*)`", table))
-    assert len(paths) > 5
-    missing = sorted(p for p in paths if not (ROOT / p).exists())
-    assert not missing, f"paths in the README's layout table that do not exist: {missing}"
+def test_every_path_named_exists():
+    pattern = (
+        r"`((?:rspm_drake|analysis|diagrams|benchmarks|tests|tutorials|docs|examples)/[\w./-]*)`"
+    )
+    for name, text in PAGES.items():
+        paths = {p for p in re.findall(pattern, text) if "*" not in p}
+        missing = sorted(p for p in paths if not (ROOT / p).exists())
+        assert not missing, f"paths named in {name} that do not exist: {missing}"
+    layout = set(re.findall(pattern, PAGES["docs/architecture.md"]))
+    assert len(layout) > 10
+
+
+def test_the_readme_is_short_and_gives_the_two_commands_and_a_picture():
+    assert len(README.splitlines()) <= 60
+    assert f"```bash\n{MAIN_JOB}\n```" in README and f"```bash\n{TEST_COMMAND}\n```" in README
+    (picture,) = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", README)
+    assert (ROOT / picture).is_file()
+    assert TEST_COMMAND in (ROOT / ".ci" / "run").read_text().replace("\n", " ")

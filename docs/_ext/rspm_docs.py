@@ -6,8 +6,7 @@ At ``builder-inited`` it writes into ``docs/generated/`` (not under version cont
 - ``formats.md``: the YAML formats (scenario, campaign, limits, uncertainty) from the
   dataclasses that are their schemas (``rspm_drake.schema`` rules: type, default, unit,
   range, choices) and the comment above each field;
-- ``tutorials/NN_name.md``: each tutorial's jupytext percent script as a MyST page;
-- ``architecture.md``: the README's layer map (written there once).
+- ``tutorials/NN_name.md``: each tutorial's jupytext percent script as a MyST page.
 
 ``.. pydrake_system::`` (the block Drake's own docs draw a system from) is shown as the
 system's name with its input and output ports.
@@ -19,6 +18,7 @@ import dataclasses
 import inspect
 import pkgutil
 import re
+import shutil
 import typing
 from pathlib import Path
 
@@ -166,21 +166,13 @@ def _tutorial_pages(root: Path, out: Path) -> None:
         (out / f"{path.stem}.md").write_text(jupytext.writes(notebook, fmt="md"))
 
 
-def _architecture_page(root: Path) -> str:
-    readme = (root / "README.md").read_text()
-    start = readme.index("## Layout")
-    end = readme.find("\n## ", start + 1)
-    section = readme[start : end if end >= 0 else None]
-    return section.replace("## Layout", "# Architecture: the layers", 1).strip() + "\n"
-
-
 def _generate(app) -> None:
     docs = Path(app.srcdir)
     generated = docs / "generated"
-    generated.mkdir(exist_ok=True)
+    shutil.rmtree(generated, ignore_errors=True)  # no page left over from an earlier build
+    generated.mkdir()
     (generated / "api.md").write_text(_api_page())
     (generated / "formats.md").write_text(_formats_page())
-    (generated / "architecture.md").write_text(_architecture_page(docs.parent))
     _tutorial_pages(docs.parent, generated / "tutorials")
 
 
