@@ -38,3 +38,13 @@ def assert_scenario_error(data: dict, field: str, tmp_path) -> None:
     with pytest.raises(ScenarioError, match=field) as info:
         load_scenario_file(path)
     assert str(path) in str(info.value)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _result_cache(tmp_path_factory):
+    """The suite's own result cache (``rspm_drake.cache``), empty at the start: no test reuses
+    a result of the developer's runs, and none leaves an entry behind."""
+    import os
+
+    os.environ["RSPM_CACHE_DIR"] = str(tmp_path_factory.mktemp("rspm_cache"))
+    yield

@@ -28,6 +28,7 @@ LAYERS = {
     "rspm_drake.verdicts": 0,
     "rspm_drake.paper": 0,
     "rspm_drake.allocator": 0,
+    "rspm_drake.cache": 0,
     "rspm_drake": 1,  # the package's front door re-exports the model
     "rspm_drake.model": 1,
     "rspm_drake.control": 2,

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rspm_drake import cache
 from rspm_drake.analysis import verification
 from rspm_drake.control.common import format_gain
 from rspm_drake.control.laws import PcGains
@@ -434,8 +435,14 @@ def run_verification_into(out: Path, overwrite: bool, quiet: bool) -> Path:
     """``rspm verify`` into ``out / "verification"``, which the report then links."""
     target = out / "verification"
     check_writable(target, overwrite)  # before minutes of work
-    results = verification.run_verification(verification.VerifyConfig(), quiet=quiet)
-    return verification.write_report(results, target, overwrite=overwrite)
+    config = verification.VerifyConfig()
+    key = cache.entry_key("verify", repr(config))
+    if cache.restore("verify", key, target):  # the same code and configuration: reused
+        return target
+    results = verification.run_verification(config, quiet=quiet)
+    report = verification.write_report(results, target, overwrite=overwrite)
+    cache.store("verify", key, target)
+    return report
 
 
 def _report_from_args(args, out: Path) -> Path:

@@ -9,6 +9,7 @@ folders back as ``{(scenario name, controller name): RunResult}``.
 from __future__ import annotations
 
 import dataclasses
+import json
 import multiprocessing
 import sys
 from collections.abc import Sequence
@@ -17,6 +18,7 @@ from pathlib import Path
 
 from threadpoolctl import threadpool_limits
 
+from rspm_drake import cache
 from rspm_drake.model.ankle import TABLE_V_CASES
 from rspm_drake.paper import CONTROLLERS
 from rspm_drake.simulation.run import load_run, run_directory, save_run, simulate
@@ -85,11 +87,24 @@ def all_runs() -> list[Scenario]:
     return paper_runs() + companion_runs() + table_v_runs() + ankle_companion_runs()
 
 
+def run_key(scenario: Scenario, duration_s, plant) -> str:
+    """The run's key in the result cache: every field of the scenario, its robot and the
+    overrides (and the code, ``rspm_drake.cache``)."""
+    inputs = {"scenario": scenario.to_dict(), "robot": scenario.robot().packed.tolist(),
+              "duration_s": duration_s, "plant": plant}  # fmt: skip
+    return cache.entry_key("run", inputs)
+
+
 def _run_one(scenario: Scenario, directory: str, duration_s, plant, overwrite) -> dict:
-    """Simulate one run and save its folder (in a worker process); returns its summary."""
+    """Simulate one run and save its folder (in a worker process), or copy the folder of the
+    same run from the result cache; returns its summary."""
+    key = run_key(scenario, duration_s, plant)
+    if cache.restore("run", key, Path(directory)):
+        return json.loads((Path(directory) / "metrics.json").read_text())
     with threadpool_limits(limits=1):  # two workers on two cores: no BLAS threads on top
         result = simulate(scenario, duration_s=duration_s, plant=plant, progress=False)
     save_run(result, directory, overwrite=overwrite)
+    cache.store("run", key, Path(directory))
     return result.summary()
 
 
