@@ -55,7 +55,8 @@ DEFAULT_SUBSTEPS = 1  # RK4 steps per control period (the error is measured by t
 # why the compiled loop stopped
 RAN_TO_END, OUT_OF_LIMITS, PLANT_UNREACHABLE, MODEL_UNREACHABLE, BAD_CONDITIONING = range(5)
 
-_jit = njit(cache=True, error_model="numpy", nogil=True)
+_OPTIONS = {"cache": True, "error_model": "numpy", "nogil": True}  # every kernel of the engine
+_jit = njit(**_OPTIONS)
 
 _READ_ONLY = types.Array(types.float64, 1, "C", readonly=True)
 _VECTOR, _MATRIX = types.float64[::1], types.float64[:, ::1]
@@ -76,7 +77,7 @@ _RUN_SIGNATURE = types.UniTuple(types.int64, 2)(
 )  # fmt: skip
 
 
-@njit(_COMPENSATOR_SIGNATURE, cache=True, error_model="numpy", nogil=True)
+@njit(_COMPENSATOR_SIGNATURE, **_OPTIONS)
 def _no_compensator(p_model, mode, lpm, gain, period_s, x, xd, tau_controller, old, new):
     """The compensator of a run without one (never called: the loop checks the mode)."""
     new[:] = 0.0
@@ -86,9 +87,7 @@ def _no_compensator(p_model, mode, lpm, gain, period_s, x, xd, tau_controller, o
 @functools.cache
 def _compensator():
     """``ankle_kernels.compensator_tick`` compiled as a first-class function (once, cached)."""
-    return njit(_COMPENSATOR_SIGNATURE, cache=True, error_model="numpy", nogil=True)(
-        ankle_kernels.compensator_tick.py_func
-    )
+    return njit(_COMPENSATOR_SIGNATURE, **_OPTIONS)(ankle_kernels.compensator_tick.py_func)
 
 
 @_jit
@@ -131,7 +130,7 @@ def _condition(jacobian) -> float:
     return math.sqrt(largest / smallest) if smallest > 0.0 else np.inf
 
 
-@njit(_RUN_SIGNATURE, cache=True, error_model="numpy", nogil=True)
+@njit(_RUN_SIGNATURE, **_OPTIONS)
 def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, substeps,
          torque_limit, box_rad, max_error_rad, cond_limit, x0, xdot0, state0, ankle,
          compensation, compensator_tick, lpm, observer_gain, x_out, xdot_out,
