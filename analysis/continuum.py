@@ -46,7 +46,28 @@ class Region:
     ) -> list[enclosure.Cell]:
         """The first grid of cells: edges about ``cell_deg`` in x and ``scale_slice`` in the
         kinematic scale over the box scaled by ``radius`` (or the one ``kinematic_scale``);
-        ``kinematic_half``: the box's kinematic half-width (default the paper's)."""
+        ``kinematic_half``: the box's kinematic half-width (default the paper's).
+
+        Parameters
+        ----------
+        radius : float
+            r: the kinematic half-width is scaled by it, s_k in [1 - r h, 1 + r h] (r = 1
+            the paper's box).
+        scale_slice : float
+            The largest edge of a cell in the kinematic scale (dimensionless); the number of
+            cells across the scaled range is rounded up.
+        kinematic_scale : float, optional
+            One kinematic scale s_k instead of the range: one layer of cells at s_k
+            (``radius`` and ``scale_slice`` are then unused).
+        kinematic_half : float, optional
+            h, the box's kinematic half-width at r = 1 (default ``setups.paper_box()``'s,
+            0.15).
+
+        Returns
+        -------
+        list of Cell
+            The grid (orientations in rad), depth 0.
+        """
         half = radius * (paper_box()[1] if kinematic_half is None else kinematic_half)
         bounds = np.asarray(self.bounds_deg, dtype=float)
         divisions = [max(1, int(np.ceil((hi - lo) / self.cell_deg))) for lo, hi in bounds]
@@ -57,7 +78,23 @@ class Region:
 
 
 def tube_region(trajectory, tube_deg: float, cell_deg: float) -> Region:
-    """The box holding the tube {x_d(t) + e : ``|e_k|`` <= tube_deg} of a desired trajectory."""
+    """The box holding the tube {x_d(t) + e : ``|e_k|`` <= tube_deg} of a desired trajectory.
+
+    Parameters
+    ----------
+    trajectory : SmoothSinusoid
+        The desired trajectory; its range is read on 2001 points of [0, 4 periods + ramp].
+    tube_deg : float
+        The tube's half-width on every angle, deg.
+    cell_deg : float
+        The edge of the region's first cells, deg.
+
+    Returns
+    -------
+    Region
+        Named after the trajectory (:func:`~rspm_drake.analysis.error_model.trajectory_label`)
+        and the half-width.
+    """
     t = np.linspace(0.0, 4.0 / trajectory.frequency_hz + trajectory.ramp_s, 2001)
     x = np.degrees(trajectory.evaluate(t)[0])
     bounds = tuple((float(x[:, k].min() - tube_deg), float(x[:, k].max() + tube_deg))
@@ -216,7 +253,34 @@ def cover_regions(
     """A common P per family on the trajectory tubes (``tubes``: indices into the shipped
     trajectories, default all) and on the centred boxes (``boxes``) × the paper's box; then
     larger boxes on the first tube while they are proved (``radii``: the covered certified
-    radius)."""
+    radius).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The plant's robot (nominal); Δ is enclosed for the controller models about it.
+    tube_deg : float
+        The tubes' half-width about each trajectory on every angle, deg (the operating set's
+        ``tube_deg``).
+    config : ContinuumConfig
+        The families per region, cell sizes, budgets and the radius bisection.
+    quiet : bool
+        No progress messages on stderr.
+    tubes : tuple of int, optional
+        Indices into ``scenario_trajectories()`` of the tubes covered at r = 1 (default all).
+    boxes : bool
+        Also cover the centred boxes of ``config.boxes`` with ``config.box_families``.
+    radii : bool
+        Also bisect on r in [1, ``config.radius_max``] (``config.radius_steps`` coverings per
+        family of ``config.radius_families``) on the first shipped trajectory's tube,
+        whatever ``tubes`` holds.
+
+    Returns
+    -------
+    Coverings
+        Per (region name, family) at r = 1, the larger radii tried per family, the regions,
+        and the enclosure count and time.
+    """
     start = time.perf_counter()
     mismatch = CachedMismatch(params)
     source = mismatch.source()
@@ -265,7 +329,26 @@ def cover_tube(
 ) -> covering.CoveringResult:
     """A common P for ``family`` (a ``families.Family`` or a paper family's name) over every
     orientation of the tube ±``tube_deg`` about ``trajectory`` and every model of the uniform
-    box of ``half_widths`` (inertia, kinematic) about ``params``, at r = 1."""
+    box of ``half_widths`` (inertia, kinematic) about ``params``, at r = 1.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The plant's robot; the box of controller models is taken about it.
+    trajectory : SmoothSinusoid
+        The desired trajectory whose tube is covered (:func:`tube_region`).
+    family : Family or str
+        The error family (``covering.affine_family`` takes either).
+    half_widths : tuple of float
+        (inertia, kinematic) half-widths of the uniform box, e.g. ``setups.paper_box()``.
+    config : ContinuumConfig
+        ``tube_cell_deg``, ``scale_slice``, ``tube_budget_s``, ``max_cells`` and
+        ``max_depth`` of the covering (its family lists are not used).
+    tube_deg : float
+        The tube's half-width on every angle, deg.
+    quiet : bool
+        No progress message on stderr.
+    """
     region = tube_region(trajectory, tube_deg, config.tube_cell_deg)
     cells = region.cells(1.0, config.scale_slice, kinematic_half=half_widths[1])
     scales = covering.inertia_vertices(1.0, half_widths[0])
@@ -277,7 +360,15 @@ def cover_tube(
 
 def cover_regions_limited(params, tube_deg, config, quiet=False, **parts) -> Coverings:
     """``cover_regions`` with single-threaded BLAS (for a worker process beside the sampled
-    analyses)."""
+    analyses).
+
+    Parameters
+    ----------
+    params, tube_deg, config, quiet
+        As :func:`cover_regions`.
+    **parts
+        Its keywords ``tubes``, ``boxes`` and ``radii``.
+    """
     with threadpool_limits(limits=1):
         return cover_regions(params, tube_deg, config, quiet, **parts)
 
@@ -296,7 +387,22 @@ def check_ellipsoids(
     quiet: bool = False,
 ) -> dict:  # fmt: skip
     """Each sampled ellipsoid's LMI (fixed Y and α) on the cells of its scenario's tube at
-    its model: (scenario, family) -> CoveringResult."""
+    its model: (scenario, family) -> CoveringResult.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The plant's robot.
+    checks : list of EllipsoidCheck
+        The sampled ellipsoids of (c). Skipped: a family not in
+        ``config.ellipsoid_families``, an ellipsoid without Y or with ν̄ not > 0, and a
+        trajectory label that is not one of the shipped trajectories'.
+    config : ContinuumConfig
+        ``ellipsoid_families``, ``tube_cell_deg``, ``scale_slice``, ``ellipsoid_budget_s``,
+        ``max_cells`` and ``max_depth``.
+    quiet : bool
+        No progress messages on stderr.
+    """
     mismatch = CachedMismatch(params)
     source = mismatch.source()
     trajectories = {trajectory_label(tr): tr for tr in scenario_trajectories()}

@@ -132,6 +132,20 @@ class AffineLmi:
         The multipliers s_ij (N, V, 3, 3) are given (an SDP's) or, where NaN or not given,
         μ ‖U_ij‖ / (R_ij ‖V_ij‖) (the two terms' norms in the ratio μ²), the best μ of a
         log grid per cell: any s > 0 gives a valid bound.
+
+        Parameters
+        ----------
+        centres : (N, 3, 3) array
+            The centres C of the cells' Δ boxes.
+        radii : (N, 3, 3) array
+            Their elementwise radii R, ``|Δ - C|`` <= R.
+        multipliers : (N, V, 3, 3) array, optional
+            s_ij per cell and vertex; NaN entries (or None) take the balanced ones above.
+
+        Returns
+        -------
+        (N,) array
+            The normalised bound per cell (< -MARGIN proves it).
         """
         worst = np.full(len(centres), -np.inf)
         for vertex in range(self.base.shape[0]):
@@ -189,7 +203,17 @@ def lyapunov_lmi(family: AffineFamily, p: np.ndarray) -> AffineLmi:
 
 def ellipsoid_lmi(family: AffineFamily, y: np.ndarray, alpha: float) -> AffineLmi:
     """[[AY + YAᵀ + αY, B], [Bᵀ, -α I]] ≺ 0 (the invariant ellipsoid of ν̄ = 1 for a fixed Y
-    and decay rate α), affine in Δ: U = [u; 0], V = [Y a; b]."""
+    and decay rate α), affine in Δ: U = [u; 0], V = [Y a; b].
+
+    Parameters
+    ----------
+    family : AffineFamily
+        A continuous-time family.
+    y : (n, n) array
+        Y of the ellipsoid {ξᵀY⁻¹ξ <= 1} at ν̄ = 1 (an ``EllipsoidResult.Y`` divided by ν̄²).
+    alpha : float
+        The decay rate α, 1/s.
+    """
     u, a, b = rank_one_factors(family)
     top = family.base @ y + y @ np.swapaxes(family.base, -1, -2) + alpha * y
     corner = np.broadcast_to(-alpha * np.eye(3), (family.base.shape[0], 3, 3))
@@ -225,7 +249,24 @@ def box_margins(
     """Worst margin over the inertia end points ``scales`` per enclosure (inf if singular).
 
     ``multipliers``: optional s_ij per end point, enclosure and vertex (len(scales), N, V, 3,
-    3), NaN where the balanced ones of ``AffineLmi.margins`` are to be used."""
+    3), NaN where the balanced ones of ``AffineLmi.margins`` are to be used.
+
+    Parameters
+    ----------
+    lmi : AffineLmi
+        The certificate's condition, affine in Δ.
+    enclosures : list of Enclosure
+        D = Δ/s_I over each cell.
+    scales : (S,) array
+        The inertia scale's end points s_I (Δ = s_I D), e.g. :func:`inertia_vertices`.
+    multipliers : (S, N, V, 3, 3) array, optional
+        As above.
+
+    Returns
+    -------
+    (N,) array
+        Per enclosure (< -MARGIN proves the cell).
+    """
     ok = np.array([not e.singular for e in enclosures], dtype=bool)
     out = np.full(len(enclosures), np.inf)
     if ok.any():
@@ -312,6 +353,25 @@ def robust_lyapunov(
     Solved and re-checked in balanced coordinates (ξ = T ξ', P = T⁻ᵀ P' T⁻¹): the LMI there
     is a congruence of the original, so its sign proves the original; P is returned in the
     original coordinates.
+
+    Parameters
+    ----------
+    family : AffineFamily
+        The error dynamics, affine in Δ.
+    enclosures : list of Enclosure
+        The cells. Singular ones and those wider than ``RADIUS_CAP`` are left out of the
+        SDP; the wide ones are still re-checked.
+    scales : (S,) array
+        The inertia scale's end points s_I (:func:`inertia_vertices`).
+    p_max : float
+        The bound P ⪯ p_max I (balanced coordinates).
+    initial : int
+        About this many cells in the first SDP: the ``initial // 2`` widest and a spread of
+        the rest by width.
+    batch : int
+        At most this many violators (the worst) added per round.
+    max_rounds : int
+        SDP solves at most.
     """
     t_scale = _scaling(family)
     scaled = _scaled_family(family, t_scale)
@@ -434,7 +494,30 @@ def frozen_counterexample(
 ) -> dict | None:  # fmt: skip
     """The most unstable frozen point found at the centres and ``n_points`` random
     orientations of ``cells`` (at the centre and both ends of each cell's kinematic scale,
-    both inertia end points): its (x deg, s_k, s_I) and growth; None if all are stable."""
+    both inertia end points): its (x deg, s_k, s_I) and growth; None if all are stable.
+
+    Parameters
+    ----------
+    family : AffineFamily
+        The error dynamics, affine in Δ.
+    source : MismatchSource
+        Its float ``evaluate`` gives D at the points (a cell where it raises
+        ``WorkspaceError`` is skipped).
+    cells : list of Cell
+        The cells searched.
+    scales : (S,) array
+        The inertia scale's end points s_I.
+    n_points : int
+        Random orientations per cell beside its centre.
+    seed : int
+        Seed of the random orientations.
+
+    Returns
+    -------
+    dict or None
+        ``x_deg``, ``kinematic_scale``, ``inertia_scale`` and ``growth`` (spectral abscissa,
+        or spectral radius - 1 for a discrete family; >= 0) of the worst point.
+    """
     rng = np.random.default_rng(seed)
     best = None
     for cell in cells:
@@ -477,7 +560,36 @@ def cover(
     """Branch and bound: enclose the cells, find the certificate (default: a common P over
     them, :func:`robust_lyapunov`), check every cell, split the failing and singular ones,
     repeat until all are proved, ``max_cells`` cells were enclosed, ``max_depth`` is reached,
-    the time budget is spent, or a frozen counterexample is found."""
+    the time budget is spent, or a frozen counterexample is found.
+
+    Parameters
+    ----------
+    name : str
+        The certificate's name (in the result and the progress lines).
+    region : str
+        The region's name.
+    cells : list of Cell
+        The first grid of the region × the kinematic range (already scaled by ``radius``).
+    family : AffineFamily
+        The error dynamics, affine in Δ.
+    source : MismatchSource
+        The enclosures over cells and the values at points.
+    scales : (S,) array
+        The inertia scale's end points s_I (already scaled by ``radius``).
+    radius : float
+        r, the scale of the uncertainty box the cells and scales stand for (recorded).
+    certificate : callable, optional
+        A fixed certificate (e.g. the sampled ellipsoid): enclosures -> (margins (N,),
+        SDP records); default a common P by :func:`robust_lyapunov`.
+    max_cells : int
+        No split that would take the cells enclosed beyond this.
+    max_depth : int
+        Cells at this depth are not split.
+    time_budget_s : float
+        s; no further round once one more as long as the last would pass it.
+    quiet : bool
+        No progress line per round on stdout.
+    """
     start = time.perf_counter()
     bounds = np.array([c.bounds for c in cells])
     extent = bounds[:, :, 1].max(axis=0) - bounds[:, :, 0].min(axis=0)

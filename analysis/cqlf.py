@@ -94,6 +94,22 @@ def common_lyapunov(
     I ⪯ P' ⪯ p_max I, in balanced and time-scaled coordinates A' = T⁻¹AT/c. Cutting planes:
     solve on a subset, re-check every matrix in numpy, add the worst violators, repeat. A
     subset's t* >= 0 already proves the whole family has no such P (within p_max).
+
+    Parameters
+    ----------
+    family : ErrorFamily
+        The error systems (A_k) over the mismatch samples, continuous or discrete.
+    p_max : float
+        The bound P' ⪯ p_max I (balanced coordinates).
+    initial : int
+        LMIs of the first solve, at most: half the frozen samples with the largest growth,
+        the rest a seeded random spread.
+    batch : int
+        At most this many violators (the worst) added per round.
+    max_rounds : int
+        SDP solves at most.
+    seed : int
+        Seed of the first active set's random part.
     """
     scale, c = _state_scaling(family)
     a_scaled = (1.0 / scale)[None, :, None] * family.A * scale[None, None, :] / c
@@ -193,6 +209,21 @@ def certified_radius(
     """(b) Bisection on r for the largest r whose family ``build(r)`` has a certified CQLF.
 
     Returns (radius, failed_radius, steps, records); ``tolerance`` is relative to the radius.
+
+    Parameters
+    ----------
+    build : callable
+        r -> the ErrorFamily over the uncertainty box scaled by r (r = 1 the paper's box).
+    r_max : float
+        The largest r tried; certified there, the result is (r_max, inf, ...). Not
+        certified at r = 0, it is (0, 0, ...).
+    tolerance : float
+        Bisection stops when the bracket is at most ``tolerance`` · max(low, 1e-3), low the
+        largest radius certified so far.
+    max_steps : int
+        Bisection steps at most (after r = 0 and r_max).
+    **cqlf_options
+        Keywords of :func:`common_lyapunov`.
     """
     steps, records = [], []
 
@@ -224,7 +255,18 @@ def destabilizing_search(
     refine_steps: int = 8,
 ) -> tuple[dict | None, float]:
     """(b) Upper bound: the smallest r in ``radii`` (increasing) at which some frozen sample of
-    ``build_frozen(r)`` is unstable, refined by bisection. Returns (perturbation, searched_to)."""
+    ``build_frozen(r)`` is unstable, refined by bisection. Returns (perturbation, searched_to).
+
+    Parameters
+    ----------
+    build_frozen : callable
+        r -> (ErrorFamily, MismatchSamples) of the frozen samples at radius r (the family's
+        matrices stack gain vertices over the samples).
+    radii : iterable of float
+        The radii tried, increasing.
+    refine_steps : int
+        Bisection steps between the last stable radius and the first unstable one.
+    """
     radii = list(radii)
 
     def worst(r: float):
@@ -285,7 +327,22 @@ def destabilizing_conditioning(params: RobotParams, radius: RadiusResult) -> dic
 
 def perimeter_points(radius: float, n: int = 16, box=None) -> np.ndarray:
     """``n`` (inertia_scale, kinematic_scale) points on the boundary of the box scaled by
-    ``radius`` (where a frozen destabilizing perturbation is looked for first)."""
+    ``radius`` (where a frozen destabilizing perturbation is looked for first).
+
+    Parameters
+    ----------
+    radius : float
+        r, the scale of the box about the nominal model.
+    n : int
+        Points, at equal angles about the nominal model, pushed out to the boundary.
+    box : tuple of float, optional
+        The half-widths (inertia, kinematic) at r = 1 (default ``setups.paper_box()``).
+
+    Returns
+    -------
+    (n, 2) array
+        (inertia_scale, kinematic_scale) rows.
+    """
     angle = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
     square = np.stack([np.cos(angle), np.sin(angle)], axis=1)
     square /= np.abs(square).max(axis=1, keepdims=True)
@@ -314,6 +371,28 @@ def robustness_margin(
     per-parameter set scaled by r: the CQLF at its certificate points (the inertia vertices
     at every kinematic sample, ``UncertaintySet.certificate_points``) and the search over its
     vertices.
+
+    Parameters
+    ----------
+    family_name : str or Family
+        The family (``error_family``; a name is resolved with ``setup``).
+    mismatch : MismatchModel
+        The plant's H at the operating-set orientations Δ is sampled at.
+    r_max, tolerance : float
+        The bisection's largest radius and relative tolerance (:func:`certified_radius`).
+    search_radii : tuple of float
+        The radii of the destabilizing search, increasing (:func:`destabilizing_search`).
+    n_random : int
+        Seeded interior points of the set beside its grid or certificate points.
+    seed : int
+        Seed of those points.
+    setup : ControllerSetup, optional
+        The controller of a family given by name (default the shipped scenario's).
+    uncertainty : UncertaintySet, optional
+        A per-parameter set instead of the uniform slice.
+    box : tuple of float, optional
+        The uniform slice's half-widths (inertia, kinematic) at r = 1 (default
+        ``setups.paper_box()``); unused with ``uncertainty``.
     """
 
     def samples(r: float) -> MismatchSamples:

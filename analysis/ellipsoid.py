@@ -101,6 +101,39 @@ def invariant_ellipsoid(
     canonicalization per active set); cutting planes as in :func:`common_lyapunov`, the
     active set kept across α. Each solution is re-checked on the whole family in the
     original coordinates; one that fails is not accepted.
+
+    Parameters
+    ----------
+    family : ErrorFamily
+        A continuous-time family over the mismatch samples.
+    nu_bar : float
+        ν̄, the bound on ‖ν‖, rad/s² (finite, >= 0).
+    n_grid : int
+        Decay rates α on the log grid from 2e-3 d to 1.98 d.
+    refine_evaluations : int
+        Evaluations of the bounded search on log α between the best grid point's
+        neighbours (0: the grid only).
+    margin : float
+        Every decrease LMI strict by this (⪯ -margin I, scaled coordinates).
+    initial : int
+        LMIs of the first active set, at most (half the slowest-decaying samples, the rest
+        a seeded random spread).
+    batch : int
+        At most this many violators (the worst) added per round.
+    max_rounds : int
+        SDP solves per α at most.
+    seed : int
+        Seed of the first active set's random part.
+
+    Returns
+    -------
+    EllipsoidResult
+        With bound inf and no Y when a frozen sample is not asymptotically stable.
+
+    Raises
+    ------
+    ParameterError
+        A discrete-time family, or ``nu_bar`` not finite and >= 0.
     """
     if family.time != "continuous":
         raise ParameterError(f"family {family.name} is {family.time}; expected continuous")

@@ -107,7 +107,18 @@ class Taylor:
     @classmethod
     def variable(cls, lower, upper, index: int, flags: _Flags) -> Taylor:
         """z_index over [lower, upper] per cell (arrays (N,)): centre + half ξ_index, the
-        half-width rounded up so the model covers the cell."""
+        half-width rounded up so the model covers the cell.
+
+        Parameters
+        ----------
+        lower, upper : (N,) array
+            The coordinate's bounds on each cell (rad for an angle, the kinematic scale
+            itself for s_k).
+        index : int
+            Which coordinate: 0, 1, 2 for phi, theta, psi, 3 for s_k.
+        flags : _Flags
+            The batch's record of refused cells, shared by all its Taylor numbers.
+        """
         lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
         c = 0.5 * (lower + upper)
         half = np.maximum(upper - c, c - lower)
@@ -584,6 +595,20 @@ def grid_cells(box_deg, scale_range, divisions) -> list[Cell]:
 
     ``box_deg``: a half-width in degrees (the box ±box_deg on each angle) or three
     (lower, upper) pairs in degrees.
+
+    Parameters
+    ----------
+    box_deg : float or (3, 2) array_like
+        The orientation box, deg, as above.
+    scale_range : tuple of float
+        (lower, upper) of the kinematic scale s_k.
+    divisions : sequence of int
+        The number of cells along phi, theta, psi and s_k.
+
+    Returns
+    -------
+    list of Cell
+        Orientations in rad, depth 0.
     """
     box = [(-box_deg, box_deg)] * 3 if np.ndim(box_deg) == 0 else [tuple(b) for b in box_deg]
     edges = [

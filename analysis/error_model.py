@@ -260,6 +260,29 @@ def operating_set(
     The tube must contain the tracking error for ν's bound to hold (checked by the report).
     ``trajectories``: SmoothSinusoid objects (default :func:`scenario_trajectories`);
     ``duration_s`` default: the shipped scenarios' duration.
+
+    Parameters
+    ----------
+    n_box : int
+        Seeded orientations uniform in the box, for Δ.
+    box_deg : float
+        The box's half-width on every angle, deg.
+    n_trajectory : int
+        Points of each trajectory for Δ, evenly spaced over [0, ``duration_s``].
+    tube_deg : float
+        The tube's half-width in x, deg.
+    tube_rate_deg : float
+        The tube's half-width in xdot, deg/s (for ν).
+    n_tube : int
+        Perturbed copies in the tube of each trajectory point (for Δ and for ν).
+    tube_step_s : float
+        The spacing of ν's samples along each trajectory, s.
+    duration_s : float, optional
+        The span of the trajectories sampled, s.
+    seed : int
+        Seed of the box sample and the tube perturbations.
+    trajectories : sequence of SmoothSinusoid, optional
+        The desired trajectories.
     """
     trajectories = scenario_trajectories() if trajectories is None else list(trajectories)
     if duration_s is None:
@@ -302,7 +325,22 @@ def operating_set(
 
 
 def dynamics_rows(params: RobotParams, X, Xdot):
-    """H, C, G at each row; rows the model cannot reach come back as NaN (mask False)."""
+    """H, C, G at each row; rows the model cannot reach come back as NaN (mask False).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The plant's robot or a controller's model.
+    X : (N, 3) array
+        Orientations, rad.
+    Xdot : (N, 3) array
+        Rates, rad/s.
+
+    Returns
+    -------
+    tuple
+        H (N, 3, 3), C (N, 3, 3), G (N, 3) (Eq. (35)) and the mask (N,) of reached rows.
+    """
     try:
         h, c, g = task_space_dynamics_batch(params, X, Xdot)
         return h, c, g, np.ones(len(X), dtype=bool)
@@ -323,7 +361,23 @@ def dynamics_rows(params: RobotParams, X, Xdot):
 def uncertainty_points(radius: float, n_random: int = 4, seed: int = 0, box=None) -> np.ndarray:
     """(inertia_scale, kinematic_scale) samples of the box scaled by ``radius``: the 3 x 3 grid
     of {-1, 0, 1}² (vertices, edge midpoints, nominal) plus ``n_random`` seeded interior
-    points."""
+    points.
+
+    Parameters
+    ----------
+    radius : float
+        r, the scale of the box about the nominal model (r = 1 the paper's box).
+    n_random : int
+        Seeded points uniform inside the scaled box.
+    seed : int
+        Their seed.
+    box : tuple of float, optional
+        The half-widths (inertia, kinematic) at r = 1 (default ``setups.paper_box()``).
+
+    Returns
+    -------
+    (9 + n_random, 2) array
+    """
     grid = np.array([(a, b) for a in (-1.0, 0.0, 1.0) for b in (-1.0, 0.0, 1.0)])
     rng = np.random.default_rng(seed)
     sigma = np.vstack([grid, rng.uniform(-1.0, 1.0, (n_random, 2))])

@@ -28,6 +28,19 @@ def simulate_error_system(a_blocks, b_blocks, nu, dt: float, steps_per_block: in
     step ends, (J · steps_per_block + 1, n). Each block is stepped in the modal coordinates
     of its transition matrix Φ = e^{A dt} (one first-order recursion per mode, scipy's
     lfilter), or step by step when Φ is not safely diagonalizable.
+
+    Parameters
+    ----------
+    a_blocks : (J, n, n) array
+        A_j of each block.
+    b_blocks : (J, n, m) array
+        B_j of each block.
+    nu : (J · steps_per_block, m) array
+        The input at each step (rad/s² for the error families).
+    dt : float
+        The step, s.
+    steps_per_block : int
+        Steps each (A_j, B_j) holds over.
     """
     a_blocks, b_blocks = np.asarray(a_blocks), np.asarray(b_blocks)
     n_blocks, n, _ = a_blocks.shape
@@ -63,7 +76,23 @@ def simulate_error_system(a_blocks, b_blocks, nu, dt: float, steps_per_block: in
 
 def impulse_rows(a: np.ndarray, b: np.ndarray, row: np.ndarray, taus: np.ndarray) -> np.ndarray:
     """g(τ) = row e^{Aτ} B at the times ``taus`` (N, m), by eigendecomposition (a loop of
-    matrix powers when A is defective)."""
+    matrix powers when A is defective).
+
+    Parameters
+    ----------
+    a : (n, n) array
+        A.
+    b : (n, m) array
+        B.
+    row : (n,) array
+        The output row, e.g. directionᵀ C.
+    taus : (N,) array
+        The times τ, s; evenly spaced when A is defective (the loop steps by their spacing).
+
+    Returns
+    -------
+    (N, m) array
+    """
     eig, vectors = np.linalg.eig(a)
     if np.linalg.cond(vectors) < 1e8:
         left = row @ vectors  # (n,)
@@ -90,7 +119,25 @@ def worst_case_input(
 ) -> np.ndarray:
     """The input of norm ν̄ that maximises directionᵀ e(T) for the frozen LTI system (A, B),
     held over steps of ``dt``: ν(t) = ν̄ g(T - t)/‖g(T - t)‖, g(τ) = directionᵀ C e^{Aτ} B
-    (the peak-to-peak worst case). (N, m), N = horizon/dt."""
+    (the peak-to-peak worst case). (N, m), N = horizon/dt.
+
+    Parameters
+    ----------
+    a : (n, n) array
+        A of the frozen system.
+    b : (n, m) array
+        B of the frozen system.
+    c : (3, n) array
+        C, which picks e out of ξ.
+    nu_bar : float
+        ν̄, the input's norm, rad/s².
+    horizon_s : float
+        T, s.
+    dt : float
+        The hold step, s.
+    direction : (3,) array
+        The direction of e(T) maximised.
+    """
     steps = round(horizon_s / dt)
     taus = (np.arange(steps)[::-1] + 0.5) * dt  # time to go at each step's midpoint
     g = impulse_rows(a, b, direction @ c, taus)
@@ -127,6 +174,25 @@ def simulate_bound_cases(
       peak-to-peak worst case);
     - "switching": Δ switched at random among the samples every 50 ms, with ν the frozen
       worst-case input of the current sample.
+
+    Parameters
+    ----------
+    family : ErrorFamily
+        A continuous-time family over the mismatch samples.
+    nu_bar : float
+        ν̄, rad/s².
+    trajectory_blocks : tuple of arrays, optional
+        (A_blocks, B_blocks, nu) of :func:`trajectory_blocks`, stepped at ``dt``.
+    dt : float
+        The step of the run along the trajectory (its ticks), and the largest step of the
+        others, s.
+    seed : int
+        Seed of the switching case's samples and directions.
+
+    Returns
+    -------
+    dict
+        Case name -> max ‖e‖ (rad).
     """
     rng = np.random.default_rng(seed)
     out = {}
@@ -200,7 +266,17 @@ def trajectory_inputs(
 ) -> TrajectoryInputs:
     """Δ and ν at every control tick of ``scenario`` (its desired trajectory, its controller
     model, its joint disturbance if enabled, its control period) over ``duration_s``
-    (default the scenario's), for the plant ``params`` (default the scenario's robot)."""
+    (default the scenario's), for the plant ``params`` (default the scenario's robot).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        One controller's run of a scenario file.
+    duration_s : float, optional
+        The span of the ticks, s.
+    params : RobotParams, optional
+        The plant's robot; the controller model is the scenario's about it.
+    """
     params = scenario.robot() if params is None else params
     duration = scenario.duration_s if duration_s is None else float(duration_s)
     period = scenario.controller.period_s
@@ -229,7 +305,22 @@ def scenario_noise(scenario: Scenario) -> UniformNoiseSequence | None:
 
 def trajectory_blocks(family_name: str, inputs: TrajectoryInputs, block_steps: int = 10):
     """(A_blocks, B_blocks, nu) for :func:`simulate_error_system`: Δ held over blocks of
-    ``block_steps`` ticks, ν per tick (continuous linear families only)."""
+    ``block_steps`` ticks, ν per tick (continuous linear families only).
+
+    Parameters
+    ----------
+    family_name : str
+        The family (``error_family``, the shipped scenario's controller).
+    inputs : TrajectoryInputs
+        Δ and ν at the ticks.
+    block_steps : int
+        Ticks each Δ (that of the block's first tick) is held over.
+
+    Returns
+    -------
+    tuple
+        A_blocks (J, n, n), B_blocks (J, n, 3) and nu (J · block_steps, 3), rad/s².
+    """
     n_blocks = (len(inputs.t) - 1) // block_steps
     family = error_family(family_name, inputs.delta[: n_blocks * block_steps : block_steps])
     return family.A, family.B, inputs.nu[: n_blocks * block_steps]
@@ -282,6 +373,21 @@ def simulate_error_model(
     ë = xddot_d - xddot is constant: xddot = xddot_d + Δ_k (a_k - xddot_d,k) - Δ_k ν_k, and
     e, edot are propagated exactly. This is the model the certificates are about, with the
     sat and the literal PC's s(h) kept nonlinear.
+
+    Parameters
+    ----------
+    setup : ControllerSetup
+        The law, gains and period T.
+    inputs : TrajectoryInputs
+        The desired state, Δ_k and ν_k at the ticks (:func:`trajectory_inputs`).
+    noise : UniformNoiseSequence, optional
+        The measurement noise (:func:`scenario_noise`); None: none.
+
+    Returns
+    -------
+    ErrorModelRun
+        From e = 0, edot = 0; e and edot NaN after a divergence (a component of e of 10 rad
+        or more, or not finite).
     """
     law, gains, period = setup.law, setup.gains, setup.period_s
     n = len(inputs.t) - 1

@@ -413,7 +413,18 @@ def saturation(r: VerificationResults) -> list[SaturationFinding]:
 
 def sampled_radius(r: VerificationResults, controller: str, model: str) -> float:
     """max ``|z|`` of the sampled loops of ``controller`` with ``model`` over the margin points
-    (nan if none was linearized)."""
+    (nan if none was linearized).
+
+    Parameters
+    ----------
+    r : VerificationResults
+        The results judged.
+    controller : str
+        The controller's name in the scenario files (e.g. "smc_tde").
+    model : str
+        The margin model: a scenario file of ``config.margin_models`` (e.g. "upper_bound");
+        the rows of the extra box corners are not searched.
+    """
     values = [
         row.sampled.spectral_radius
         for row in r.margins.rows

@@ -257,7 +257,25 @@ def unit_direction_rows(h, epsilon: float) -> np.ndarray:
 
 # -- Eq. (51) and its derivative ----------------------------------------------------------------
 def composite_lyapunov(gains: PcGains, z1, z2, eta_hat, eta) -> np.ndarray:
-    """V_C of Eq. (51) for one state ((3,) arrays) or a log ((N, 3) arrays)."""
+    """V_C of Eq. (51) for one state ((3,) arrays) or a log ((N, 3) arrays).
+
+    Parameters
+    ----------
+    gains : PcGains
+        The PC's gains: B (``backstepping``), P and Ga (``adaptation``).
+    z1 : (3,) or (N, 3) array
+        x - x_d = -e, rad.
+    z2 : (3,) or (N, 3) array
+        xdot - xdot_d = -edot, rad/s.
+    eta_hat : (3,) or (N, 3) array
+        The adaptive estimate etâ, rad/s².
+    eta : (3,) or (N, 3) array
+        The uncertainty eta of Eq. (38), rad/s².
+
+    Returns
+    -------
+    float or (N,) array
+    """
     z1, z2 = np.asarray(z1, float), np.asarray(z2, float)
     z_bar = z2 + z1 @ gains.backstepping.T
     error = np.asarray(eta_hat, float) - np.asarray(eta, float)
@@ -488,6 +506,34 @@ def decrease_along_run(
     [t_k, t_k+1), exact for a zero-order-hold law whose torque acts from its tick t_k on; the
     last sample repeats) or "central" (np.gradient, for logs of a continuous law). All arrays
     (N, 3) at the times t (N,); rad, rad/s, rad/s².
+
+    Parameters
+    ----------
+    t : (N,) array
+        Strictly increasing times, s.
+    x, xdot : (N, 3) array
+        The plant's state, rad and rad/s.
+    x_d, xdot_d, xddot_d : (N, 3) array
+        The desired trajectory, rad, rad/s and rad/s².
+    eta_hat : (N, 3) array
+        The etâ the law used at each sample, rad/s² (e.g.
+        ``model_validation.run_estimate(result).eta_hat``).
+    gains : PcGains, optional
+        The PC's gains (Table III defaults if None); ``gains.variant`` says which delta_a
+        the run used.
+    measured : (N, 6) array, optional
+        The (x, xdot) the law saw.
+    tolerance : float, optional
+        As :func:`lyapunov_decrease`'s.
+    difference : str
+        "forward" or "central", as above.
+
+    Raises
+    ------
+    ValueError
+        ``measured`` of another shape, or the checks of :func:`lyapunov_decrease` fail.
+    ParameterError
+        ``difference`` is neither "forward" nor "central".
     """
     gains = gains or PcGains()
     t = np.asarray(t, dtype=float)

@@ -121,7 +121,22 @@ def _central_jacobian(function, point: np.ndarray, step: float) -> np.ndarray:
 
 def sample_plant(a_p: np.ndarray, b_p: np.ndarray, period_s: float) -> tuple:
     """(Φ, Γ): the zero-order-hold discretization of x' = A_p x + B_p u at ``period_s``
-    (``control.c2d(..., method="zoh")``)."""
+    (``control.c2d(..., method="zoh")``).
+
+    Parameters
+    ----------
+    a_p : (n, n) array
+        A_p.
+    b_p : (n, m) array
+        B_p.
+    period_s : float
+        The hold's period T, s.
+
+    Returns
+    -------
+    tuple of array
+        (Φ, Γ), (n, n) and (n, m).
+    """
     n = a_p.shape[0]
     sampled = control.c2d(control.ss(a_p, b_p, np.eye(n), 0.0), period_s, method="zoh")
     return np.asarray(sampled.A), np.asarray(sampled.B)
@@ -132,7 +147,17 @@ def actuator_loop(plant: tuple, controller: tuple, dt=None) -> control.StateSpac
     input u, output minus the controller's torque (D = 0: the plant is strictly proper).
     ``plant`` = (A, B) with the full state measured; ``controller`` = (A_c, B_c, C_c, D_c);
     ``dt`` None for continuous time, else the sampling period (then all matrices are the
-    discrete ones)."""
+    discrete ones).
+
+    Parameters
+    ----------
+    plant : tuple of array
+        (A, B) of the plant, its full state measured.
+    controller : tuple of array
+        (A_c, B_c, C_c, D_c) of the controller, its input the plant's state.
+    dt : float, optional
+        The sampling period, s; None for continuous time.
+    """
     a_p, b_p = plant
     a_c, b_c, c_c, d_c = controller
     n_p, n_c, m = a_p.shape[0], a_c.shape[0], b_p.shape[1]
@@ -189,9 +214,22 @@ def linearize_loop(
 
     Parameters
     ----------
-    setup : the controller (law, gains, period) of the shipped scenarios.
-    plant, model : the plant's robot and the controller's model.
-    eta_hat : the PC's etâ at the point (default zero).
+    setup : ControllerSetup
+        The controller (law, gains, period) of the shipped scenarios.
+    plant, model : RobotParams
+        The plant's robot and the controller's model.
+    x, xdot : (3,) array
+        The point, x = x_d and xdot = xdot_d, rad and rad/s.
+    xddot_d : (3,) array
+        The desired acceleration there (frozen), rad/s².
+    eta_hat : (3,) array, optional
+        The PC's etâ at the point (default zero); used by an adapted law only.
+    model_name : str
+        The model's name, recorded in the result.
+    t : float
+        The point's time on the trajectory, s, recorded in the result.
+    step : float
+        The step of the central differences (in rad, rad/s and the internal state's units).
     """
     law, gains, period = setup.law, setup.gains, setup.period_s
     x0, v0 = np.asarray(x, float), np.asarray(xdot, float)
@@ -643,7 +681,18 @@ class LoopSummary:
 def summarize_loop(kind: str, loop: control.StateSpace, eigenvalues: np.ndarray) -> LoopSummary:
     """Eigenvalues, loop-at-a-time margins, sensitivity peak and multiloop disk margin of a
     loop (``kind`` "continuous" or "sampled"; the multiloop one on the same grid as the
-    loop-at-a-time ones, and only for an asymptotically stable loop)."""
+    loop-at-a-time ones, and only for an asymptotically stable loop).
+
+    Parameters
+    ----------
+    kind : str
+        "sampled" (eigenvalues in z) or "continuous" (in s).
+    loop : control.StateSpace
+        L at the actuator inputs (``LinearizedLoop.loop`` or ``loop_sampled``).
+    eigenvalues : array
+        The closed loop's eigenvalues (``LinearizedLoop.eigenvalues`` or
+        ``eigenvalues_sampled``).
+    """
     if kind == "sampled":
         radius = float(np.abs(eigenvalues).max())
         stability = float(np.log(radius) / loop.dt)
@@ -704,7 +753,26 @@ def margin_study(
     :func:`paper_controller`) for every model in ``models`` (name -> RobotParams) at the
     points ``times`` (s) of the desired ``trajectory``. An adapted law's state is frozen at
     the value that cancels the model error there (``ControlLaw.equilibrium_state``; the PC:
-    etâ = -ν, the equilibrium of the proof variant)."""
+    etâ = -ν, the equilibrium of the proof variant).
+
+    Parameters
+    ----------
+    plant : RobotParams
+        The plant's robot.
+    models : dict
+        Model name -> the controller's model (RobotParams).
+    trajectory : SmoothSinusoid or another desired trajectory
+        Read by its ``evaluate(t)``, e.g. ``error_model.scenario_trajectories()[0]``.
+    times : tuple of float
+        The points' times on it, s.
+    controllers : tuple of ControllerSetup or str
+        The controllers (default ``MARGIN_CONTROLLERS``).
+
+    Returns
+    -------
+    list of MarginRow
+        Per model, time and controller, in that nesting.
+    """
     rows = []
     t = np.asarray(times, dtype=float)
     x_d, xdot_d, xddot_d = trajectory.evaluate(t)

@@ -118,7 +118,23 @@ def validate_error_model(
     scenario: Scenario, duration_s: float | None = None, result=None
 ) -> ModelValidation:
     """The error model of ``scenario`` (Δ and ν evaluated at x_d) against its explicit-plant
-    run (:func:`explicit_model_run`, or ``result`` if given) over ``duration_s``."""
+    run (:func:`explicit_model_run`, or ``result`` if given) over ``duration_s``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        One controller's run of a shipped scenario file.
+    duration_s : float, optional
+        The explicit run's duration, s (default the scenario's); unused with ``result``.
+    result : RunResult, optional
+        The explicit-plant run of ``scenario``, already made; the error model runs over its
+        duration.
+
+    Raises
+    ------
+    ParameterError
+        The explicit run and the error model are not on the same ticks.
+    """
     result = explicit_model_run(scenario, duration_s) if result is None else result
     duration = float(result.scenario.duration_s)
     setup = ControllerSetup.from_scenario(scenario)

@@ -167,6 +167,20 @@ def tde_spectral_radius(lam: complex, scenario: Scenario, outside_layer: bool = 
 
     :func:`sampled_tde_matrix` with the feedback of the law's u inside its boundary layer
     (or outside it, ``outside_layer``) and the scenario's control period.
+
+    Parameters
+    ----------
+    lam : complex
+        The mode λ (Λ = λ I in :func:`sampled_tde_matrix`).
+    scenario : Scenario
+        A run of an SMC + TDE controller: its gains and control period.
+    outside_layer : bool
+        The feedback outside the boundary layer (:func:`scenario_feedback`).
+
+    Returns
+    -------
+    float
+        max ``|z|`` of the one-tick map (< 1: the sampled loop is stable in that mode).
     """
     feedback = scenario_feedback(scenario, outside_layer).K
     matrix = sampled_tde_matrix(lam, feedback, scenario.controller.period_s)

@@ -279,6 +279,17 @@ def saturation_problem(
     the shipped Table III gains), or the controller of any scenario run whose primary family
     is linear (a static linear feedback at zero error, which the sector condition needs).
 
+    Parameters
+    ----------
+    controller : str or Scenario
+        A name of ``SATURATION_CONTROLLERS`` or a scenario run.
+    params : RobotParams
+        The plant's robot (the controller's model is exact).
+    config : SaturationConfig
+        The limits, protocol, rooms, sample sizes and seed.
+    speed_deg_s : float, optional
+        The protocol's peak speed, deg/s.
+
     Raises
     ------
     ParameterError
@@ -407,7 +418,26 @@ def _scaled_lmis(problem: SaturationProblem, w, y, s, h) -> tuple[np.ndarray, li
 
 def lmi_values(problem: SaturationProblem, w, y, s, h) -> tuple[np.ndarray, np.ndarray]:
     """Per state of the stack h: the worst normalised eigenvalue of the decrease LMI and of
-    the negated sector LMIs (each must be < 0; :func:`_scaled_lmis`)."""
+    the negated sector LMIs (each must be < 0; :func:`_scaled_lmis`).
+
+    Parameters
+    ----------
+    problem : SaturationProblem
+        The saturated loop.
+    w : (n, n) array
+        W = P⁻¹ in the SDP's scaled coordinates ζ = D⁻¹ξ (``problem.scale()``).
+    y : (3, n) array
+        Y = Γ W, scaled likewise.
+    s : (3,) array
+        The diagonal of S = T⁻¹.
+    h : (N, 3, 3) array
+        H at the states checked.
+
+    Returns
+    -------
+    tuple of array
+        The decrease LMIs' values (N,) and the worst of the three sector LMIs' (N,).
+    """
     decrease, sectors = _scaled_lmis(problem, w, y, s, h)
     sector = np.max([normalised_max_eig(-m) for m in sectors], axis=0)
     return normalised_max_eig(decrease), sector
@@ -484,6 +514,22 @@ def region_of_attraction(
     times); where only sector LMIs fail, E is shrunk until they hold (:func:`_sector_shrink`)
     before the re-check. No headroom (ū_i <= 0: the feed-forward and the resistance alone
     reach the limit) is no region.
+
+    Parameters
+    ----------
+    problem : SaturationProblem
+        The saturated loop and its samples.
+    max_rounds : int
+        SDP solves at most.
+    margin : float
+        Every LMI strict by this (scaled coordinates).
+    batch : int
+        At most this many failing states (the worst) added per round.
+
+    Returns
+    -------
+    Region
+        Without P (ball 0) when none is certified; ``status`` says how the last solve ended.
     """
     if problem.headroom.min() <= 0.0:
         return Region(problem, None, None, None, 0.0, np.inf, (), "no headroom")
@@ -517,7 +563,17 @@ def region_of_attraction(
 
 
 def dead_zone(command: np.ndarray, offset: np.ndarray, limit: float) -> np.ndarray:
-    """ψ = w - (sat(c + w) - c) for the feedback torque w = ``command`` about ``offset`` c."""
+    """ψ = w - (sat(c + w) - c) for the feedback torque w = ``command`` about ``offset`` c.
+
+    Parameters
+    ----------
+    command : array
+        w, N·m per motor.
+    offset : array
+        c, N·m (broadcast against ``command``).
+    limit : float
+        τ̄, N·m: sat clips to ±τ̄.
+    """
     return command - (np.clip(offset + command, -limit, limit) - offset)
 
 
@@ -552,7 +608,25 @@ def boundary_starts(
     """(label, ξ0 (6,)) on the boundary of E's slice etâ = 0: for the first
     ``torque_directions`` motors the (e, edot) whose feedback torque at the protocol's start
     is largest there (where saturation bites most), and ``random_directions`` seeded
-    directions."""
+    directions.
+
+    Parameters
+    ----------
+    region : Region
+        A region with its P (a certified one).
+    torque_directions : int
+        Motors whose largest feedback torque gives a start (at most 3).
+    random_directions : int
+        Seeded random directions, scaled by E's extents.
+    seed : int
+        Their seed.
+
+    Returns
+    -------
+    list of tuple
+        (label, ξ0) with ξ0 = (e, edot) (6,), rad and rad/s, on the slice's boundary
+        (ξ0ᵀ P[:6, :6] ξ0 = 1).
+    """
     p = region.P[:6, :6]  # the slice etâ = 0 of E
     w_slice = np.linalg.inv(p)
     starts = []
@@ -586,7 +660,27 @@ def boundary_scenario(problem: SaturationProblem, config: SaturationConfig) -> S
 def run_from_boundary(
     problem: SaturationProblem, config: SaturationConfig, label: str, start, scale: float
 ) -> BoundaryRun:
-    """Run the closed loop from ``scale`` × the boundary point ``start`` (ξ0 (6,))."""
+    """Run the closed loop from ``scale`` × the boundary point ``start`` (ξ0 (6,)).
+
+    Parameters
+    ----------
+    problem : SaturationProblem
+        The saturated loop (its scenario, speed, limit and resistance).
+    config : SaturationConfig
+        The protocol and the operating box of the run (:func:`boundary_scenario`).
+    label : str
+        The start's name, recorded as the run's ``direction``.
+    start : (6,) array
+        ξ0 = (e, edot) on E's boundary, rad and rad/s (:func:`boundary_starts`).
+    scale : float
+        The multiple of ``start`` the run begins at.
+
+    Returns
+    -------
+    BoundaryRun
+        A start the batch engine refuses (a ValueError, e.g. outside the workspace) is a
+        failed run with the error's message.
+    """
     scenario = boundary_scenario(problem, config)
     xi0 = scale * np.asarray(start, dtype=float)
     try:
@@ -636,7 +730,18 @@ def largest_speed(
 ) -> SpeedSearch:
     """Double the speed from the protocol's until the certified ball shrinks below the
     required error, then bisect (each speed certified with ``SPEED_SEARCH_SAMPLES``, at most
-    ``config``'s); ``controller`` as :func:`saturation_problem` takes it."""
+    ``config``'s); ``controller`` as :func:`saturation_problem` takes it.
+
+    Parameters
+    ----------
+    controller : str or Scenario
+        A name of ``SATURATION_CONTROLLERS`` or a scenario run.
+    params : RobotParams
+        The plant's robot.
+    config : SaturationConfig
+        The required error, the search's limit and tolerance, ``max_rounds``; its sample
+        sizes capped by ``SPEED_SEARCH_SAMPLES``.
+    """
     required = config.required_error()
     name = controller if isinstance(controller, str) else controller.controller.name
     config = dataclasses.replace(
@@ -690,7 +795,17 @@ def analyse_saturation(
     params: RobotParams, config: SaturationConfig | None = None, progress=None
 ) -> SaturationResults:
     """The region of attraction of CTC and the PC under saturation, the runs from its boundary
-    and the largest certified speed (module docstring); ``progress(message)`` if given."""
+    and the largest certified speed (module docstring); ``progress(message)`` if given.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The plant's robot.
+    config : SaturationConfig, optional
+        Default ``SaturationConfig()``.
+    progress : callable, optional
+        Called with a message (str) before each stage.
+    """
     config = config or SaturationConfig()
     regions, runs, speeds = {}, {}, {}
     for controller in SATURATION_CONTROLLERS:
@@ -706,7 +821,20 @@ def analyse_controller(
 ) -> tuple[Region, list[BoundaryRun], SpeedSearch | None]:
     """One controller (as :func:`saturation_problem` takes it): its region at the protocol's
     speed, the runs from its boundary, and its largest certified speed (None without the
-    speed search)."""
+    speed search).
+
+    Parameters
+    ----------
+    controller : str or Scenario
+        A name of ``SATURATION_CONTROLLERS`` or a scenario run.
+    params : RobotParams
+        The plant's robot.
+    config : SaturationConfig
+        The analysis (the runs only for a certified region; the speed search if
+        ``speed_search``).
+    progress : callable, optional
+        Called with a message (str) before each stage.
+    """
     name = controller if isinstance(controller, str) else controller.controller.name
     if progress is not None:
         progress(f"verify: saturation region, {name}")
@@ -731,7 +859,23 @@ def region_verdict(region: Region, runs, config: SaturationConfig) -> str:
     """Proved on the sampled states when the region is certified (re-checked), holds the
     required ball and every run from its boundary (scale 1) converged; not supported by
     simulation when one of those runs did not (a contradiction of the certificate); not
-    proved without such a region."""
+    proved without such a region.
+
+    Parameters
+    ----------
+    region : Region
+        The region of one controller.
+    runs : list of BoundaryRun
+        The runs from its boundary; those at scale 1 count.
+    config : SaturationConfig
+        The required ball (``required_error()``, deg).
+
+    Returns
+    -------
+    str
+        ``PROVED_SAMPLED``, ``NOT_SUPPORTED_SIMULATION`` or ``NOT_PROVED`` of
+        ``rspm_drake.verdicts``.
+    """
     if not region.certified or region.ball_deg < config.required_error():
         return NOT_PROVED
     if any(not run.converged for run in runs if run.scale == 1.0):

@@ -822,7 +822,27 @@ def to_json(v: ScenarioVerification) -> dict:
 
 
 def write_report(v: ScenarioVerification, out, overwrite: bool = False) -> Path:
-    """``report.md`` and ``results.json`` into ``out``, atomically (staged, then renamed)."""
+    """``report.md`` and ``results.json`` into ``out``, atomically (staged, then renamed).
+
+    Parameters
+    ----------
+    v : ScenarioVerification
+        What the verification computed.
+    out : str or os.PathLike
+        The output directory.
+    overwrite : bool
+        Replace an existing non-empty ``out``.
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Raises
+    ------
+    FileExistsError
+        ``out`` is a file, or a non-empty directory without ``overwrite``.
+    """
     with staged_directory(out, overwrite) as staging:
         (staging / "report.md").write_text(render_markdown(v))
         (staging / "results.json").write_text(json.dumps(to_json(v), indent=1, allow_nan=True))

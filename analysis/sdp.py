@@ -36,7 +36,23 @@ class SdpRecord:
 
 
 def solve_recorded(problem: cp.Problem, name: str, recheck: Callable[[], float]) -> SdpRecord:
-    """Solve with Clarabel and record solver, status, times and the numpy re-check."""
+    """Solve with Clarabel and record solver, status, times and the numpy re-check.
+
+    Parameters
+    ----------
+    problem : cvxpy.Problem
+        The SDP.
+    name : str
+        What is solved, in words (the record's ``name``).
+    recheck : callable
+        () -> float, the worst normalised LMI eigenvalue at the returned point; called only
+        after an "optimal" or "optimal_inaccurate" status (else inf is recorded).
+
+    Returns
+    -------
+    SdpRecord
+        A solver error is recorded as the status "solver_error: ...", not raised.
+    """
     start = time.perf_counter()
     try:
         with warnings.catch_warnings():  # "may be inaccurate" is kept in the status instead
@@ -73,7 +89,21 @@ def normalised_max_eig(matrices: np.ndarray) -> np.ndarray:
 def initial_active(values: np.ndarray, size: int, rng: np.random.Generator) -> np.ndarray:
     """The first active set of a cutting-plane SDP over many LMIs: the ``size // 2`` samples
     with the largest ``values`` (the worst before the solve) and a random spread of the rest,
-    ``size`` indices at most, sorted."""
+    ``size`` indices at most, sorted.
+
+    Parameters
+    ----------
+    values : (K,) array
+        Per LMI, larger is worse (e.g. the frozen samples' growth).
+    size : int
+        The active set's size, at most.
+    rng : numpy.random.Generator
+        Draws the spread.
+
+    Returns
+    -------
+    array of int
+    """
     order = np.argsort(values)[::-1]
     worst = order[: size // 2]
     rest = np.setdiff1d(np.arange(values.size), worst)

@@ -127,7 +127,22 @@ def analyse_robustness(
     description: str,
     quiet: bool,
 ) -> RobustnessResults:
-    """(a) a CQLF over the paper's box and (b) the certified radius of each family."""
+    """(a) a CQLF over the paper's box and (b) the certified radius of each family.
+
+    Parameters
+    ----------
+    config : VerifyConfig
+        ``families``, ``n_random``, ``seed`` and the radius search (``radius_max``,
+        ``radius_tolerance``, ``search_radii``).
+    params : RobotParams
+        The plant's robot (the destabilizing models' conditioning is taken about it).
+    mismatch : MismatchModel
+        The plant's H at the operating set.
+    description : str
+        The operating set in words (``OperatingSet.description``), recorded.
+    quiet : bool
+        No progress messages on stderr.
+    """
     box = mismatch.delta(error_model.uncertainty_points(1.0, config.n_random, config.seed))
     common, radii, conditioning = {}, {}, {}
     for family in config.families:
@@ -269,7 +284,19 @@ def grow_tube(unit: ellipsoid.EllipsoidResult, tube: tuple, key: str, tubes: Tub
     """The tube must contain the error it bounds: grow it to the bounds (a fixed point, as
     the bound scales linearly in ν̄). It stops when the tube contains the bounds, or when it
     would pass ``TUBE_LIMIT`` (ν grows with the rate through C xdot: the fixed point need not
-    exist). Returns (tube, ν̄ over it, whether it contains the bounds)."""
+    exist). Returns (tube, ν̄ over it, whether it contains the bounds).
+
+    Parameters
+    ----------
+    unit : EllipsoidResult
+        The ellipsoid at ν̄ = 1 (its bounds on e and edot scale with ν̄).
+    tube : tuple of float
+        The first tube, (±deg, ±deg/s).
+    key : str
+        The scenario file (e.g. "upper_bound") whose PC run's ν is bounded.
+    tubes : TubeInputs
+        ν̄ over a tube.
+    """
     nu_bar = tubes.nu_bar(tube, key)
     for _ in range(6):
         e_deg = float(np.degrees(unit.bound * nu_bar))
@@ -304,7 +331,19 @@ def bound_of_family(
     context: BoundContext,
 ) -> tuple[error_simulation.BoundComparison, TubeFit]:
     """(c) for one family in scenario ``key``'s model: the invariant ellipsoid for ‖ν‖ <= ν̄
-    over the tube grown to contain it, and the simulations of the same uncertain system."""
+    over the tube grown to contain it, and the simulations of the same uncertain system.
+
+    Parameters
+    ----------
+    family : str
+        The family's name.
+    key : str
+        The scenario file (a ``bound_scenarios`` entry) whose model and PC run are bounded.
+    samples : MismatchSamples
+        Δ at the operating set for that model.
+    context : BoundContext
+        The configuration, inputs along the trajectories, tubes and the first tube.
+    """
     config = context.config
     errors = error_model.error_family(family, samples.delta)
     unit = ellipsoid.invariant_ellipsoid(
@@ -337,7 +376,24 @@ def analyse_bounds(
     quiet: bool,
 ) -> BoundResults:
     """(c) the invariant-ellipsoid bound of each family in each ``bound_scenarios`` model,
-    against simulations of the same uncertain linear system."""
+    against simulations of the same uncertain linear system.
+
+    Parameters
+    ----------
+    config : VerifyConfig
+        ``bound_scenarios``, ``ellipsoid_families``, the ellipsoid's sweep and the seed.
+    ops : OperatingSet
+        Its tube (``tube_deg``, ``tube_rate_deg``) is the first tube.
+    mismatch : MismatchModel
+        The plant's H at the operating set.
+    inputs : dict
+        Scenario key -> TrajectoryInputs (:func:`run_error_model`'s), "upper_bound"
+        among them (its x_d's peak is checked against the sampled box).
+    tubes : TubeInputs
+        ν̄ over a tube.
+    quiet : bool
+        No progress messages on stderr.
+    """
     initial_tube = (ops.tube_deg, ops.tube_rate_deg)
     peak_x_deg = float(np.degrees(np.abs(inputs["upper_bound"].x_d).max()))
     context = BoundContext(config, inputs, tubes, initial_tube, peak_x_deg)
@@ -363,7 +419,18 @@ def corner_name(scales: tuple[float, float]) -> str:
 def analyse_margins(config: VerifyConfig, params: RobotParams, quiet: bool) -> MarginResults:
     """Continuous and sampled margins (loop at a time and multiloop) of each controller with
     each ``margin_models`` model and, with ``margin_corners``, at the corners of the paper's
-    box that are not among those models (the ``corner_controllers`` there)."""
+    box that are not among those models (the ``corner_controllers`` there).
+
+    Parameters
+    ----------
+    config : VerifyConfig
+        ``margin_models``, ``margin_times``, ``margin_controllers``, ``margin_corners`` and
+        ``corner_controllers``.
+    params : RobotParams
+        The plant's robot; the models are taken about it.
+    quiet : bool
+        No progress message on stderr.
+    """
     _progress("verify: margins (continuous and sampled)", quiet)
     files = {name: setups.paper_scenario(name) for name in config.margin_models}
     models = {name: scenario.controller_model(params) for name, scenario in files.items()}

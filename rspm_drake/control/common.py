@@ -60,6 +60,15 @@ def model_terms(model: RobotParams, x, xdot) -> ModelTerms:
 
     The one place where every law evaluates its model (Eq. (35)).
 
+    Parameters
+    ----------
+    model : RobotParams
+        The controller's (possibly perturbed) robot description.
+    x : (3,) array
+        Measured orientation (phi, theta, psi), rad.
+    xdot : (3,) array
+        Measured Euler-angle rates, rad/s.
+
     Raises
     ------
     WorkspaceError, SingularityError
@@ -80,7 +89,20 @@ def saturation(y) -> np.ndarray:
 
 
 def tracking_errors(x, xdot, desired: Desired) -> tuple[np.ndarray, np.ndarray]:
-    """e = x_d - x, edot = xdot_d - xdot."""
+    """e = x_d - x, edot = xdot_d - xdot.
+
+    Parameters
+    ----------
+    x, xdot : (3,) array
+        Measured orientation (rad) and its rates (rad/s).
+    desired : Desired
+        The desired state; its ``x`` and ``xdot`` are used.
+
+    Returns
+    -------
+    e, edot : (3,) array
+        Tracking errors, rad and rad/s.
+    """
     return desired.x - x, desired.xdot - xdot
 
 
@@ -88,6 +110,20 @@ def gain_matrix(value, name: str, allow_zero: bool = False) -> np.ndarray:
     """A gain as a (3, 3) matrix: a scalar (times I), a diagonal (3,) or a full (3, 3).
 
     The matrix must be symmetric positive definite (semidefinite when ``allow_zero``).
+
+    Parameters
+    ----------
+    value : float, (3,) or (3, 3) array
+        The gain as given.
+    name : str
+        The gain's name, for the error messages.
+    allow_zero : bool
+        Accept a positive semidefinite matrix (e.g. a zero gain).
+
+    Returns
+    -------
+    (3, 3) array
+        Read-only.
 
     Raises
     ------

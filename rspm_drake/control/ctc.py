@@ -63,6 +63,17 @@ def ctc_acceleration(gains, x, xdot, desired: Desired, state=None) -> np.ndarray
 
     ``state`` is unused (CTC is stateless); every law's acceleration takes it, so that the
     registry can call them alike.
+
+    Parameters
+    ----------
+    gains : CtcGains
+        Kp (1/s²) and Kd (1/s).
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d, xdot_d, xddot_d.
+    state : (0,) array or None
+        Unused.
     """
     return call_compiled(_acceleration, CTC.packed_gains(gains), x, xdot, desired, state)
 
@@ -71,6 +82,28 @@ def ctc_law(model, gains: CtcGains, x, xdot, desired: Desired, state, period_s):
     """Computed-torque control: tau = Ĥ (xddot_d + Kd edot + Kp e) + Ĉ xdot + Ĝ.
 
     Stateless: ``state`` is empty and returned as is (the compiled tick).
+
+    Parameters
+    ----------
+    model : RobotParams
+        The controller's model (Ĥ, Ĉ, Ĝ of Eq. (36)).
+    gains : CtcGains
+        Kp (1/s²) and Kd (1/s).
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d, xdot_d, xddot_d.
+    state : (0,) array
+        The (empty) internal state.
+    period_s : float
+        Control period, s (unused by CTC).
+
+    Returns
+    -------
+    tau : (3,) array
+        Motor torques, N·m.
+    new_state : (0,) array
+        The internal state after the tick (empty).
     """
     return CTC.compiled_tick(model, gains, x, xdot, desired, state, period_s)
 

@@ -68,7 +68,19 @@ def law_acceleration_kernel(function):
 
 @_jit
 def matrix_vector(g, offset, v, out):
-    """out = M v for the row-major (3, 3) M at g[offset:offset + 9]."""
+    """out = M v for the row-major (3, 3) M at g[offset:offset + 9].
+
+    Parameters
+    ----------
+    g : (n,) array
+        A law's packed gains.
+    offset : int
+        Where M starts in ``g``.
+    v : (3,) array
+        The vector multiplied.
+    out : (3,) array
+        Written with M v.
+    """
     for r in range(3):
         row = offset + 3 * r
         out[r] = g[row] * v[0] + g[row + 1] * v[1] + g[row + 2] * v[2]
@@ -77,7 +89,21 @@ def matrix_vector(g, offset, v, out):
 @_jit
 def pd_acceleration(g, kp_at, kd_at, x, xd, desired, out):
     """out = xddot_d + Kd edot + Kp e (e = x_d - x, edot = xdot_d - xdot), Kp and Kd the
-    row-major matrices at g[kp_at:] and g[kd_at:]."""
+    row-major matrices at g[kp_at:] and g[kd_at:].
+
+    Parameters
+    ----------
+    g : (n,) array
+        A law's packed gains.
+    kp_at, kd_at : int
+        Where Kp (1/s²) and Kd (1/s) start in ``g``.
+    x, xd : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : (9,) array
+        (x_d, xdot_d, xddot_d), rad, rad/s, rad/s².
+    out : (3,) array
+        Written with the commanded acceleration, rad/s².
+    """
     e = np.empty(3)
     edot = np.empty(3)
     for k in range(3):
@@ -94,7 +120,19 @@ def pd_acceleration(g, kp_at, kd_at, x, xd, desired, out):
 @_jit
 def model_torque(p_model, x, xd, a, tau_out):
     """tau = Ĥ a + Ĉ xdot + Ĝ (Eq. (36)) of the controller's model into ``tau_out``.
-    Returns the model's (status, limb) at x; nothing written on a failure."""
+    Returns the model's (status, limb) at x; nothing written on a failure.
+
+    Parameters
+    ----------
+    p_model : (n,) array
+        The controller's model, ``RobotParams.packed``.
+    x, xd : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    a : (3,) array
+        Commanded task-space acceleration, rad/s².
+    tau_out : (3,) array
+        Written with the torques, N·m.
+    """
     h = np.empty((3, 3))
     c = np.empty((3, 3))
     grav = np.empty(3)

@@ -164,6 +164,28 @@ class ControlLaw:
                       period_s: float) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
         """One tick of the compiled kernel: (tau, new internal state).
 
+        Parameters
+        ----------
+        model : RobotParams
+            The controller's model.
+        gains : gains_type
+            The law's gains (packed once per object by :meth:`packed_gains`).
+        x, xdot : (3,) array
+            Measured orientation (rad) and Euler-angle rates (rad/s).
+        desired : Desired
+            x_d, xdot_d, xddot_d.
+        state : (n,) array or None
+            The internal state, the flat vector of ``layout`` (None: empty).
+        period_s : float
+            Control period, s.
+
+        Returns
+        -------
+        tau : (3,) array
+            Motor torques, N·m.
+        new_state : (n,) array
+            The internal state after the tick.
+
         Raises
         ------
         ValueError
@@ -258,7 +280,26 @@ class ControlLaw:
 
 def call_compiled(kernel, packed_gains: np.ndarray, x, xdot, desired: Desired, state) -> np.ndarray:
     """``out`` of a compiled acceleration or adaptation rate
-    (:func:`~rspm_drake.control.kernels.law_acceleration_kernel`) at one measured state."""
+    (:func:`~rspm_drake.control.kernels.law_acceleration_kernel`) at one measured state.
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        The compiled acceleration or rate, ``(g, x, xd, desired, state, out) -> None``.
+    packed_gains : (n,) array
+        The law's packed gains (:meth:`ControlLaw.packed_gains`).
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d, xdot_d, xddot_d.
+    state : (n,) array or None
+        The law's internal state (None: empty).
+
+    Returns
+    -------
+    (3,) array
+        The kernel's ``out`` (rad/s² for an acceleration).
+    """
     out = np.empty(3)
     kernel(
         packed_gains, as_vector3(x, "x"), as_vector3(xdot, "xdot"), desired_vector(desired),

@@ -163,7 +163,17 @@ class BacksteppingErrors(NamedTuple):
 
 
 def backstepping_errors(gains: PcGains, x, xdot, desired: Desired) -> BacksteppingErrors:
-    """z1, z2, z̄ and h at the measured state."""
+    """z1, z2, z̄ and h at the measured state.
+
+    Parameters
+    ----------
+    gains : PcGains
+        B (Eq. (44)) and P (the corrected Eq. (50)) are used.
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d and xdot_d are used.
+    """
     e, edot = tracking_errors(x, xdot, desired)
     z1, z2 = -e, -edot
     z_bar = z2 + gains.backstepping @ z1
@@ -177,7 +187,17 @@ def unit_direction(h, epsilon: float) -> np.ndarray:
 
 
 def pc_delta_a(gains: PcGains, h, eta_hat) -> np.ndarray:
-    """delta_a: -h - etâ ("proof") or -h - etâ ⊙ s(h) ("literal", Eq. (53))."""
+    """delta_a: -h - etâ ("proof") or -h - etâ ⊙ s(h) ("literal", Eq. (53)).
+
+    Parameters
+    ----------
+    gains : PcGains
+        Its ``variant`` chooses the law; ``epsilon`` is s(h)'s threshold.
+    h : (3,) array
+        The backstepping variable P^T z̄ (Eq. (52)).
+    eta_hat : (3,) array
+        The adaptive estimate etâ, rad/s².
+    """
     if gains.variant == "proof":
         return -h - eta_hat
     return -h - eta_hat * unit_direction(h, gains.epsilon)
@@ -277,7 +297,24 @@ def pc_acceleration_and_rate(
     """a_r of Eq. (37) and etâdot of Eq. (54) at one measured state: a_r = xddot_d
     + Kd edot + Kp e + delta_a, with the estimate etâ of ``state`` (:data:`PC_STATE`) and
     delta_a of ``gains.variant`` (:func:`pc_delta_a`); etâdot = 2 G_a h (rad/s², rad/s³)
-    (compiled)."""
+    (compiled).
+
+    Parameters
+    ----------
+    gains : PcGains
+        The PC's gains.
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d, xdot_d, xddot_d.
+    state : (3,) array
+        The internal state (:data:`PC_STATE`): etâ, rad/s².
+
+    Returns
+    -------
+    a_r, eta_hat_rate : (3,) array
+        rad/s² and rad/s³.
+    """
     packed = PC.packed_gains(gains)
     return (
         call_compiled(_acceleration, packed, x, xdot, desired, state),
@@ -287,20 +324,67 @@ def pc_acceleration_and_rate(
 
 def pc_acceleration(gains: PcGains, x, xdot, desired: Desired, state) -> np.ndarray:
     """a_r of Eq. (37), the PC's commanded acceleration (rad/s²)
-    (:func:`pc_acceleration_and_rate`)."""
+    (:func:`pc_acceleration_and_rate`).
+
+    Parameters
+    ----------
+    gains : PcGains
+        The PC's gains.
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d, xdot_d, xddot_d.
+    state : (3,) array
+        The internal state (:data:`PC_STATE`): etâ, rad/s².
+    """
     return pc_acceleration_and_rate(gains, x, xdot, desired, state)[0]
 
 
 def pc_adaptation(gains: PcGains, x, xdot, desired: Desired, state) -> np.ndarray:
     """etâdot = 2 G_a h at the measured state (Eq. (54), :func:`pc_acceleration_and_rate`);
-    the rate does not depend on etâ."""
+    the rate does not depend on etâ.
+
+    Parameters
+    ----------
+    gains : PcGains
+        The PC's gains (G_a, B and P are used).
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d and xdot_d are used.
+    state : (3,) array
+        The internal state (:data:`PC_STATE`); not used by the rate.
+    """
     return pc_acceleration_and_rate(gains, x, xdot, desired, state)[1]
 
 
 def pc_law(model, gains: PcGains, x, xdot, desired: Desired, state, period_s):
     """The proposed controller (the module docstring): tau = Ĥ a_r + Ĉ xdot + Ĝ, and etâ
     (``state``) integrated by forward Euler over one period: etâ_{k+1} = etâ_k + T · 2 G_a h_k
-    (the compiled tick)."""
+    (the compiled tick).
+
+    Parameters
+    ----------
+    model : RobotParams
+        The controller's model (Ĥ, Ĉ, Ĝ of Eq. (36)).
+    gains : PcGains
+        The PC's gains.
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d, xdot_d, xddot_d.
+    state : (3,) array
+        etâ before the tick (:data:`PC_STATE`), rad/s².
+    period_s : float
+        Control period T, s (the Euler step of etâ).
+
+    Returns
+    -------
+    tau : (3,) array
+        Motor torques, N·m.
+    new_state : (3,) array
+        etâ after the tick.
+    """
     return PC.compiled_tick(model, gains, x, xdot, desired, state, period_s)
 
 

@@ -152,7 +152,25 @@ class MotionMonitor:
         self.spasm = patient.spasm_threshold_nm
 
     def inspect(self, x, xdot, x_desired, interaction_nm: float, time_s: float) -> list[Event]:
-        """The events of this reading (degrees and N·m in their values)."""
+        """The events of this reading (degrees and N·m in their values).
+
+        Parameters
+        ----------
+        x, xdot : sequence of 3 floats
+            The measured orientation (rad) and Euler-angle rates (rad/s).
+        x_desired : sequence of >= 3 floats
+            x_d (rad) in its first three entries (the supervisor passes the desired
+            9-vector).
+        interaction_nm : float
+            The estimated interaction torque, N·m (the supervisor: the component of
+            largest magnitude); NaN when none is estimated (no interaction check).
+        time_s : float
+            Time of the reading, s (stamped on the events).
+
+        Returns
+        -------
+        list of Event
+        """
         events = []
         lower, upper, degrees = self.lower, self.upper, math.degrees
         for i in range(3):
@@ -216,7 +234,31 @@ class ActuatorMonitor:
         ``counters`` (6-tuple): per motor, the ticks in a row its torque differed from the
         command, then the ticks in a row it gave next to nothing while told more. A motor
         whose difference lasts ``mismatch_s`` is lost if it gave next to nothing all that
-        time, else it has a torque fault (e.g. a spike the controller is fighting)."""
+        time, else it has a torque fault (e.g. a spike the controller is fighting).
+
+        Parameters
+        ----------
+        applied : sequence of 3 floats
+            The torque applied over the last tick, N·m.
+        measured : sequence of 3 floats or None
+            The motors' measured torque over it, N·m; None: no torque sensing (the motor
+            checks skipped, ``counters`` returned as is).
+        counters : 6-tuple of int
+            The per-motor counts above, as returned by the previous call.
+        deadline_met : bool
+            Whether the controller's last tick met its deadline.
+        overruns : int
+            Missed deadlines in a row before this tick.
+        time_s : float
+            Time of the tick, s (stamped on the events).
+
+        Returns
+        -------
+        events : list of Event
+        counters : 6-tuple of int
+        overruns : int
+            Missed deadlines in a row, this tick included (0 once one is met).
+        """
         th = self.thresholds
         events = []
         if measured is not None:
@@ -264,7 +306,28 @@ class TorqueShaper:
         torque applied over the last tick) with the running ``mean_square`` (3-tuples).
 
         Plain floats, unrolled over the three motors: numpy's per-call overhead on 3-vectors
-        would cost more than the arithmetic (the supervisor runs every tick)."""
+        would cost more than the arithmetic (the supervisor runs every tick).
+
+        Parameters
+        ----------
+        command : (3,) array-like
+            The controller's torque command, N·m (non-finite or not 3 values: zero torque
+            and a :data:`NON_FINITE_COMMAND` event).
+        previous : 3-tuple of float
+            The torque applied over the last tick, N·m (the slew limit's start).
+        mean_square : 3-tuple of float
+            The running exponential mean of τ² per motor, (N·m)².
+        time_s : float
+            Time of the tick, s (stamped on the events).
+
+        Returns
+        -------
+        applied : 3-tuple of float
+            N·m.
+        mean_square : 3-tuple of float
+            Updated with ``applied``.
+        events : list of Event
+        """
         values = np.asarray(command, dtype=float).ravel().tolist()
         events = []
         finite = math.isfinite
@@ -326,7 +389,22 @@ class SensorMonitor:
 
     def inspect(self, x, last, same: int, desired_speed_rad_s: float, time_s: float):
         """(the fault of this reading or None, the reading to compare with next, the count of
-        identical readings while moving), after ``last`` (None at the start) and ``same``."""
+        identical readings while moving), after ``last`` (None at the start) and ``same``.
+
+        Parameters
+        ----------
+        x : (3,) array-like
+            The measured orientation, rad.
+        last : tuple of 3 floats or None
+            The last finite reading, as returned by the previous call (None at the start).
+        same : int
+            The count of identical readings while moving so far.
+        desired_speed_rad_s : float
+            The desired speed (the supervisor: the largest ``|xdot_d,i|``), rad/s; a stuck
+            reading counts only while it exceeds ``moving_speed_deg_s``.
+        time_s : float
+            Time of the reading, s (stamped on the event).
+        """
         values = tuple(np.asarray(x, dtype=float).ravel().tolist())
         if not all(math.isfinite(v) for v in values):
             return Event(time_s, SENSOR_NON_FINITE, values), last, same
@@ -342,7 +420,17 @@ class SensorMonitor:
         return None, values, same
 
     def check(self, x, desired_speed_rad_s: float, time_s: float) -> Event | None:
-        """The fault of this reading, or None, the state kept here."""
+        """The fault of this reading, or None, the state kept here.
+
+        Parameters
+        ----------
+        x : (3,) array-like
+            The measured orientation, rad.
+        desired_speed_rad_s : float
+            The desired speed, rad/s (as :meth:`inspect`'s).
+        time_s : float
+            Time of the reading, s.
+        """
         event, self.last, self.same = self.inspect(
             x, self.last, self.same, desired_speed_rad_s, time_s
         )

@@ -101,7 +101,21 @@ def pack_smc_gains(gains: SmcGains) -> np.ndarray:
 
 @law_acceleration_kernel
 def smc_acceleration_into(g, x, xd, desired, state, out):
-    """The SMC's a: the PD acceleration + gamma sat((A e + edot) / phi_b), into ``out``."""
+    """The SMC's a: the PD acceleration + gamma sat((A e + edot) / phi_b), into ``out``.
+
+    Parameters
+    ----------
+    g : (n,) array
+        The packed gains (:data:`SMC_GAINS`, :func:`pack_smc_gains`).
+    x, xd : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : (9,) array
+        (x_d, xdot_d, xddot_d), rad, rad/s, rad/s².
+    state : (n,) array
+        The law's internal state; unused.
+    out : (3,) array
+        Written with a, rad/s².
+    """
     pd_acceleration(g, KP, KD, x, xd, desired, out)
     e = np.empty(3)
     for k in range(3):
@@ -130,6 +144,17 @@ def smc_acceleration(gains: SmcGains, x, xdot, desired: Desired, state=None) -> 
     """a = xddot_d + Kd edot + Kp e + gamma sat((A e + edot) / phi_b) (rad/s²).
 
     ``state`` is unused (SMC is stateless; SMC + TDE has a history, which its u ignores).
+
+    Parameters
+    ----------
+    gains : SmcGains
+        Kp, Kd, A, gamma and phi_b.
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d, xdot_d, xddot_d.
+    state : array or None
+        Unused.
     """
     return call_compiled(smc_acceleration_into, SMC.packed_gains(gains), x, xdot, desired, None)
 
@@ -138,6 +163,28 @@ def smc_law(model, gains: SmcGains, x, xdot, desired: Desired, state, period_s):
     """Sliding-mode control: the CTC law with a boundary-layer switching term in the bracket.
 
     Stateless: ``state`` is empty and returned as is (the compiled tick).
+
+    Parameters
+    ----------
+    model : RobotParams
+        The controller's model (Ĥ, Ĉ, Ĝ of Eq. (36)).
+    gains : SmcGains
+        Kp, Kd, A, gamma and phi_b.
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d, xdot_d, xddot_d.
+    state : (0,) array
+        The (empty) internal state.
+    period_s : float
+        Control period, s (unused by SMC).
+
+    Returns
+    -------
+    tau : (3,) array
+        Motor torques, N·m.
+    new_state : (0,) array
+        The internal state after the tick (empty).
     """
     return SMC.compiled_tick(model, gains, x, xdot, desired, state, period_s)
 

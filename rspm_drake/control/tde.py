@@ -84,7 +84,15 @@ def tde_initial_state() -> np.ndarray:
 
 def backward_difference(xdot, xdot_prev, period_s: float) -> np.ndarray:
     """xddot(t-L) = (xdot(t) - xdot(t-L)) / L: the mean acceleration over the hold interval
-    in which tau(t-L) acted (rad/s²)."""
+    in which tau(t-L) acted (rad/s²).
+
+    Parameters
+    ----------
+    xdot, xdot_prev : (3,) array
+        The measured rates at t and t - L, rad/s.
+    period_s : float
+        L, the control period, s.
+    """
     return (xdot - xdot_prev) / period_s
 
 
@@ -133,6 +141,29 @@ def smc_tde_law(model, gains: SmcTdeGains, x, xdot, desired: Desired, state, per
     is no history and the delayed term is the model's own Ĉ xdot + Ĝ. ``state`` is the flat
     vector of :data:`TDE_STATE` (:class:`TdeState`); the compiled tick keeps
     (tau, xdot, x, 1, Ĥ(x)) in it for the next.
+
+    Parameters
+    ----------
+    model : RobotParams
+        The controller's model (Ĥ, and Ĉ, Ĝ on the first tick).
+    gains : SmcTdeGains
+        The SMC gains of u.
+    x, xdot : (3,) array
+        Measured orientation (rad) and Euler-angle rates (rad/s).
+    desired : Desired
+        x_d, xdot_d, xddot_d.
+    state : (n,) array
+        The history at t - L (:data:`TDE_STATE`; :func:`tde_initial_state` before the
+        first tick).
+    period_s : float
+        L, the control period, s.
+
+    Returns
+    -------
+    tau : (3,) array
+        Motor torques, N·m.
+    new_state : (n,) array
+        The history for the next tick.
     """
     return SMC_TDE.compiled_tick(model, gains, x, xdot, desired, state, period_s)
 
@@ -140,7 +171,20 @@ def smc_tde_law(model, gains: SmcTdeGains, x, xdot, desired: Desired, state, per
 def held_model_acceleration(u, a_prev, xdot, xdot_prev, period_s: float) -> np.ndarray:
     """The TDE's commanded acceleration when Ĥ and Ĉ xdot + Ĝ are held over a tick (the
     error model's form of the law): a_k = u_k + a_{k-1} - xddot_{k-1}, the torque law divided
-    through by Ĥ with tau(t-L) = Ĥ a_{k-1} + Ĉ xdot + Ĝ (rad/s²)."""
+    through by Ĥ with tau(t-L) = Ĥ a_{k-1} + Ĉ xdot + Ĝ (rad/s²).
+
+    Parameters
+    ----------
+    u : (3,) array
+        The SMC acceleration u_k, rad/s².
+    a_prev : (3,) array
+        The previous tick's commanded acceleration a_{k-1}, rad/s².
+    xdot, xdot_prev : (3,) array
+        The measured rates at ticks k and k-1, rad/s (their backward difference is
+        xddot_{k-1}).
+    period_s : float
+        L, the control period, s.
+    """
     return u + a_prev - backward_difference(xdot, xdot_prev, period_s)
 
 

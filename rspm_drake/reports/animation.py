@@ -84,6 +84,24 @@ def simulate(
 ) -> AnimationRun:
     """Run one Fig. 18 motion on the prototype; with ``meshcat`` it is drawn there too.
 
+    Parameters
+    ----------
+    motion : str
+        "dorsiflexion" or "inversion" (:data:`MOTIONS`).
+    duration_s : float
+        Simulated time, s (> 0).
+    controller : str
+        The controller's kind ("ctc", "smc", "smc_tde", "pc"), with its default gains and
+        period.
+    params : RobotParams, optional
+        The robot of both the prototype and the controller's model; default: the paper's.
+    time_step : float
+        The prototype's time step, s.
+    foot : bool
+        Weld the foot of scenarios.md to the MP (the controller's model does not know it).
+    meshcat : pydrake.geometry.Meshcat, optional
+        Draws the prototype there.
+
     Raises
     ------
     ValueError
@@ -148,6 +166,28 @@ def record_animation(
     """Simulate ``motion`` while recording it in Meshcat; write the self-contained HTML.
 
     Refuses to replace an existing file unless ``overwrite``; writes atomically.
+
+    Parameters
+    ----------
+    motion : str
+        "dorsiflexion" or "inversion" (:data:`MOTIONS`).
+    path : str or Path
+        The HTML file written.
+    duration_s, controller, params : optional
+        As :func:`simulate`'s (the foot welded to the MP).
+    overwrite : bool
+        Replace an existing file at ``path``.
+
+    Returns
+    -------
+    path : Path
+    run : AnimationRun
+        The recorded motion's log.
+
+    Raises
+    ------
+    FileExistsError
+        ``path`` exists and not ``overwrite``.
     """
     path = Path(path)
     if path.exists() and not overwrite:

@@ -366,7 +366,29 @@ def judge(
     certificates=(),
 ) -> CampaignFindings:
     """The findings of a campaign's ``table`` (and its cross-checks, worst-sample reruns,
-    corner runs and certificate checks)."""
+    corner runs and certificate checks).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign (its factors, controllers, name and seed).
+    table : pandas.DataFrame
+        The campaign's rows, one per sample and controller
+        (``simulation.campaign_run.run_campaign``).
+    engine : str
+        The engine the table ran on (``campaign_run.ENGINES``), for the report.
+    checks : sequence of CrossCheck
+        The cross-checked samples (:func:`cross_check`); empty: the cross-check did not run.
+    worst : sequence of WorstSample, optional
+        Each controller's worst sample (re-run on the prototype, :func:`rerun_worst`);
+        default: read from ``table``, without the prototype run.
+    wall_s : float
+        This invocation's campaign time, s.
+    corners : sequence of CornerPlacement
+        :func:`corner_placements`.
+    certificates : sequence of CertificateCheck
+        :func:`certificate_checks`.
+    """
     factors = spec.factor_names
     controllers = list(spec.controllers)
     worst = worst if worst is not None else [_worst(table, c, factors) for c in controllers]
@@ -395,7 +417,28 @@ def cross_check(
 ):
     """Re-run a random subset (``fraction`` of each controller's samples, at least
     ``minimum``) on the diagram engine (explicit plant) and the batch engine, on ``workers``
-    processes."""
+    processes.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    table : pandas.DataFrame
+        The campaign's rows (their ``controller`` and ``sample`` columns are read).
+    fraction : float
+        Share of each controller's samples re-run.
+    minimum : int
+        At least this many per controller (all of them when it has fewer).
+    seed : int
+        Seed of the random choice of samples.
+    workers : int
+        Processes (1: in this one).
+
+    Returns
+    -------
+    list of CrossCheck
+        One per re-run sample, controller by controller, samples in increasing order.
+    """
     rng = np.random.default_rng(seed)
     picked = []
     for controller in spec.controllers:
@@ -505,7 +548,17 @@ def corner_placements(spec: CampaignSpec, table) -> list[CornerPlacement]:
 
 def sample_radius(spec: CampaignSpec, index: int, controller: str) -> float:
     """The sample's largest per-parameter deviation over the Table IV half-widths (inf if it
-    moves a factor the Table IV box holds fixed, a centre of mass)."""
+    moves a factor the Table IV box holds fixed, a centre of mass).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    index : int
+        The sample's index in the campaign.
+    controller : str
+        The controller the sample is drawn for (its model's scales are read).
+    """
     from rspm_drake.analysis.setups import paper_box
     from rspm_drake.model.uncertainty import UncertaintySet
 
@@ -554,7 +607,22 @@ def _per_parameter_checks(spec: CampaignSpec, table, results: dict) -> list[Cert
 def certificate_checks(spec: CampaignSpec, table, verification: Path) -> list[CertificateCheck]:
     """Each controller's samples against the certified radius and the corner bounds of a
     ``rspm verify`` directory's results.json: per parameter (``rspm verify --scenario``) or
-    of the paper's report (uniform scalings)."""
+    of the paper's report (uniform scalings).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign; one that varies more than the controller's model gets no checks.
+    table : pandas.DataFrame
+        The campaign's rows (``controller``, ``sample``, ``stable``, ``max_error_deg``).
+    verification : Path
+        An ``rspm verify`` output directory (its results.json is read).
+
+    Returns
+    -------
+    list of CertificateCheck
+        One per controller with a certificate there.
+    """
     import json
 
     if not _model_campaign(spec):
@@ -848,7 +916,17 @@ def render_markdown(found: CampaignFindings) -> str:
 
 def figures(table, found: CampaignFindings, directory: Path) -> None:
     """cdf.png (empirical CDF of max ‖e‖ per controller) and importance.png (``|ρ|`` per
-    factor and controller)."""
+    factor and controller).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The campaign's rows (``controller``, ``stable``, ``max_error_deg``).
+    found : CampaignFindings
+        The findings (:func:`judge`); their factor importance is drawn.
+    directory : Path
+        Where the two PNG files are written.
+    """
     plt = pyplot()
     figure, ax = plt.subplots(figsize=(6.4, 4.0))
     for controller in dict.fromkeys(table.controller):

@@ -53,7 +53,27 @@ def run_matrix(
     cases, after_fault_s: float, jobs: int, progress: bool = True, controller: str = "pc_rlpm"
 ) -> list:
     """The outcome of every (model, fault) case with ``controller``, in order, on ``jobs``
-    processes."""
+    processes.
+
+    Parameters
+    ----------
+    cases : sequence of (str, Fault or None)
+        The runs (``simulation.faults.matrix``): a model (a name of ``MODELS`` or a scenario
+        file) and the fault injected (None: a run without a fault).
+    after_fault_s : float
+        Simulated time past each fault's injection, s.
+    jobs : int
+        Processes (1: in this one).
+    progress : bool
+        Print a progress line on stderr.
+    controller : str
+        The controller of the scenario files run (default Table V case 1's PC + RLPM).
+
+    Returns
+    -------
+    list of FaultOutcome
+        In the order of ``cases``.
+    """
     work = [(model, fault, after_fault_s, controller) for model, fault in cases]
     outcomes, start = [], time.perf_counter()
     if jobs <= 1:
@@ -152,7 +172,17 @@ def _setup_text(outcomes) -> str:
 
 
 def report_text(outcomes, after_fault_s: float, wall_s: float) -> str:
-    """The Markdown report."""
+    """The Markdown report.
+
+    Parameters
+    ----------
+    outcomes : sequence of FaultOutcome
+        The matrix's runs (:func:`run_matrix`).
+    after_fault_s : float
+        Simulated time past each fault, s (stated in the setup).
+    wall_s : float
+        Wall time of the matrix, s (stated in the setup).
+    """
     rows = [
         [
             o.fault,
@@ -230,7 +260,24 @@ def figure(outcomes, path: Path) -> str:
 
 
 def write_matrix(out, outcomes, after_fault_s: float, wall_s: float, overwrite: bool) -> Path:
-    """faults.csv, faults.md and faults.png into ``out``, staged and renamed at once."""
+    """faults.csv, faults.md and faults.png into ``out``, staged and renamed at once.
+
+    Parameters
+    ----------
+    out : str or Path
+        The output directory (new or empty unless ``overwrite``).
+    outcomes : sequence of FaultOutcome
+        The matrix's runs (:func:`run_matrix`).
+    after_fault_s, wall_s : float
+        Simulated time past each fault and wall time of the matrix, s (:func:`report_text`).
+    overwrite : bool
+        Replace a non-empty ``out``.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
     with staged_directory(out, overwrite) as staging:
         write_records_csv(outcomes, staging / "faults.csv")
         figure(outcomes, staging / "faults.png")

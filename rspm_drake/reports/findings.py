@@ -98,7 +98,19 @@ def by_parts(
     claim: str, source: str, parts: Sequence[ClaimFinding], evidence: str = ""
 ) -> ClaimFinding:
     """A claim judged part by part: its verdict combines the parts'; the evidence, unless
-    given, lists each part's as "part: evidence"."""
+    given, lists each part's as "part: evidence".
+
+    Parameters
+    ----------
+    claim : str
+        The whole claim, in words.
+    source : str
+        Where the paper makes it ("Table IV").
+    parts : sequence of ClaimFinding
+        The parts' findings (each with its ``part``); their verdicts are :func:`combined`.
+    evidence : str
+        The whole claim's evidence; "" lists the parts' (those that have one).
+    """
     if not evidence:
         evidence = "; ".join(f"{p.part}: {p.evidence}" for p in parts if p.evidence)
     verdict = combined([p.verdict for p in parts])

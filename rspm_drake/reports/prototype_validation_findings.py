@@ -80,7 +80,23 @@ def validation_findings(
     mujoco: MujocoValidation | None = None,
 ) -> ValidationFindings:
     """Judge the numbers of ``static_validation``, ``dynamic_validation``, the speed runs and
-    (optionally) ``mujoco_validation``."""
+    (optionally) ``mujoco_validation``.
+
+    Parameters
+    ----------
+    static_rows : sequence of dict
+        ``static_validation``'s rows (nominal, with the foot), each checked against
+        ``TARGET_STATIC_RELATIVE``.
+    dynamic : DynamicValidation
+        ``dynamic_validation``'s runs; its 0.5 ms row is checked against
+        ``TARGET_ORIENTATION_DEG`` and ``TARGET_LOOP_ERROR_M``.
+    foot_row : dict or None
+        The row of the prototype run with the foot welded to the MP (reported, not checked).
+    realtime : sequence of dict
+        ``realtime_run``'s records, each checked against ``TARGET_REALTIME_FACTOR``.
+    mujoco : MujocoValidation, optional
+        ``mujoco_validation``'s rows; None: not run.
+    """
     static_checks = tuple(
         _below(
             f"largest relative error of Eq. (35), {'with foot' if row['payload'] else 'nominal'}",

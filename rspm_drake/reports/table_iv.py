@@ -214,7 +214,17 @@ def _detail_cells(r: TableIvRecord) -> list[str]:
 
 def markdown_table(records: Sequence[TableIvRecord], rows: Sequence[str], with_paper: bool) -> str:
     """The records of ``rows`` as a Markdown table: beside the paper's numbers
-    (``with_paper``) or with the error's details (time of the max, RMS, max after 2 s)."""
+    (``with_paper``) or with the error's details (time of the max, RMS, max after 2 s).
+
+    Parameters
+    ----------
+    records : sequence of TableIvRecord
+        The runs, in the table's order.
+    rows : sequence of str
+        The scenario names (Table IV rows) whose records are kept.
+    with_paper : bool
+        The paper's numbers beside the run's; else the details.
+    """
     cells = _paper_cells if with_paper else _detail_cells
     lines = [
         [

@@ -36,7 +36,23 @@ COLORS = {
 
 
 def plot_error_norms(ax, results: Mapping, row: str, controllers, title: str, log=False) -> None:
-    """‖e_x‖ over time of the runs of ``row`` with ``controllers``, one curve each."""
+    """‖e_x‖ over time of the runs of ``row`` with ``controllers``, one curve each.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Drawn into.
+    results : Mapping
+        The runs (RunResult) by (scenario name, controller name).
+    row : str
+        The scenario name (Table IV row).
+    controllers : sequence of str
+        Controller names, one curve each; a run missing from ``results`` is skipped.
+    title : str
+        The axes' title.
+    log : bool
+        A logarithmic error axis (from 1e-4°).
+    """
     for name in controllers:
         result = results.get((row, name))
         if result is None:

@@ -112,7 +112,25 @@ class TableVRecord:
 
 
 def table_v_record(result, case: int, compensation: str, model: str, variant: str):
-    """The record of one Table V run (``case`` is that of its key)."""
+    """The record of one Table V run (``case`` is that of its key).
+
+    Parameters
+    ----------
+    result : RunResult
+        The run against the ankle.
+    case : int
+        Its Table V case (its LPM); recorded as "any" for the PC alone.
+    compensation : str
+        One of ``COMPENSATIONS``.
+    model : str
+        One of ``MODELS``.
+    variant : str
+        The PC's variant, "proof" or "literal".
+
+    Returns
+    -------
+    TableVRecord
+    """
     m = result.metrics
     nan = float("nan")
     lpm = TABLE_V_CASES[case] if compensation != "none" else None
@@ -208,7 +226,18 @@ def _model_cells(record: TableVRecord | None) -> list[str]:
 
 def table_v_markdown(records: Sequence[TableVRecord], variant: str = "proof", models=MODELS) -> str:
     """Table V results of ``variant``: per case and compensation, one group of columns per
-    model (nominal next to uncertain + noise)."""
+    model (nominal next to uncertain + noise).
+
+    Parameters
+    ----------
+    records : sequence of TableVRecord
+        The runs (:func:`table_v_records`); the rows follow their order.
+    variant : str
+        The PC's variant whose records are shown, "proof" or "literal".
+    models : sequence of str
+        Names of ``MODELS``, one group of columns each ("not run" cells where a model has no
+        record).
+    """
     by_key = {(r.case, r.compensation, r.model): r for r in records if r.variant == variant}
     header = ["case (F0 N·m, Kdf, Kpf N·m/deg)", "compensation"]
     for m in models:

@@ -31,7 +31,23 @@ CUBE_HEADER = ("cube half width (deg)", "reachable fraction", "worst cond(J_sigm
 
 
 def cube_conditioning(params: RobotParams, half_widths_deg, points: int = 13):
-    """(half width, fraction reachable, worst cond) for cubes ``|x_i|`` <= a."""
+    """(half width, fraction reachable, worst cond) for cubes ``|x_i|`` <= a.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot.
+    half_widths_deg : sequence of float
+        The cubes' half widths a, deg.
+    points : int
+        Grid values per axis (a cube's grid: points × points × points orientations).
+
+    Returns
+    -------
+    list of (float, float, float)
+        Per cube: a (deg), the share of its grid reachable in the working mode and the
+        largest cond(J_sigma) over the reachable points.
+    """
     rows = []
     for a in half_widths_deg:
         grid = np.linspace(-a, a, points)

@@ -67,6 +67,16 @@ def model_mismatch_torque(loop: ClosedLoop, t, x, xdot) -> np.ndarray:
     The plant is the explicit model of the nominal robot with the foot; xddot is the central
     difference of the logged xdot. The observer of Eq. (60), with the controller's model,
     sees tau_e - d: its xi_e converges to that, not to tau_e alone (unless the model is exact).
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The run's loop: its scenario (the foot), the plant's robot and the controller's
+        model are read.
+    t : (N,) array
+        The logged sample times, s.
+    x, xdot : (N, 3) array
+        The logged orientation (rad) and Euler-angle rates (rad/s).
     """
     payload = foot_payload(loop.scenario)
     plant_robot = loop.robot if payload is None else with_payload(loop.robot, *payload)

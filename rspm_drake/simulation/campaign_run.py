@@ -98,7 +98,22 @@ def _row(spec: CampaignSpec, index: int, controller: str, seed: int, values, eng
 
 
 def run_chunk(spec: CampaignSpec, chunk: Chunk, engine: str = "batch"):
-    """The rows of one chunk, as a pandas DataFrame (one per sample, in order)."""
+    """The rows of one chunk, as a pandas DataFrame (one per sample, in order).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    chunk : Chunk
+        Its samples and controller (:func:`campaign_chunks`).
+    engine : str
+        One of ``ENGINES``: "batch", "diagram" (explicit plant) or "prototype".
+
+    Raises
+    ------
+    CampaignError
+        Unknown ``engine``. A sample whose run fails is a row with ``stable`` False.
+    """
     import pandas as pd
 
     if engine not in ENGINES:

@@ -161,6 +161,20 @@ class ClosedLoop:
         noise sample, both rebuilt after the run (the controllers evaluate them
         SAMPLE_LEAD_S before the loggers, so logging them would cost a second evaluation
         per tick).
+
+        Parameters
+        ----------
+        builder : DiagramBuilder
+            The builder the loop was added to (not yet built).
+        period_s : float
+            The loggers' publish period, s (a scenario run's: the control period).
+        names : sequence of str, optional
+            Names of ``loggable_ports()``; None: a scenario run's logs.
+
+        Returns
+        -------
+        dict
+            ``loggers``: every VectorLogSink of the loop by name (these and earlier ones).
         """
         ports = self.loggable_ports()
         if names is None:
@@ -174,7 +188,16 @@ class ClosedLoop:
         return self.loggers
 
     def set_initial_state(self, root_context, x, xdot) -> None:
-        """Start the plant at (x, xdot) (rad, rad/s) in the diagram's context."""
+        """Start the plant at (x, xdot) (rad, rad/s) in the diagram's context.
+
+        Parameters
+        ----------
+        root_context : Context
+            The built diagram's (root) context, e.g. the simulator's.
+        x, xdot : (3,) array
+            The initial orientation (rad) and Euler-angle rates (rad/s); the plant
+            assembles its mechanism there (``RspmPlant.set_initial_state``).
+        """
         self.plant.set_initial_state(self.plant.GetMyMutableContextFromRoot(root_context), x, xdot)
 
     def plant_state(self, root_context):
@@ -254,7 +277,17 @@ def foot_payload(scenario: Scenario):
 
 
 def scenario_plant(scenario: Scenario, robot: RobotParams, meshcat=None) -> RspmPlant:
-    """``make_plant`` of the scenario's plant section; with an ankle, the foot rides on the MP."""
+    """``make_plant`` of the scenario's plant section; with an ankle, the foot rides on the MP.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its plant section (kind, time step, MuJoCo integrator) and ankle (the foot) are read.
+    robot : RobotParams
+        The plant's description (the scenario's nominal robot).
+    meshcat : pydrake.geometry.Meshcat, optional
+        Draws the prototype there.
+    """
     payload = foot_payload(scenario)
     return make_plant(
         scenario.plant.kind,
@@ -477,6 +510,28 @@ def add_scenario_closed_loop(
     and disturbance as the scenario says; an ankle section adds ``ankle_extension`` before
     ``extensions``. A protocol is checked first (``Scenario.check_protocol``). ``fault``
     (a ``model.faults.Fault``, optional) is injected by a ``FaultInjector``.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        Not yet built.
+    scenario : Scenario
+        The run.
+    extensions : sequence of callables
+        ``extension(builder, loop) -> ExtensionPorts``, after the ankle's
+        (:func:`add_closed_loop`).
+    meshcat : pydrake.geometry.Meshcat, optional
+        Draws the prototype there.
+    fault : Fault, optional
+        Injected by a ``FaultInjector`` at the control period.
+
+    Raises
+    ------
+    ProtocolError
+        The scenario's protocol would leave the patient's ROM or exceed their speed or the
+        robot's limits (``Scenario.check_protocol``).
+    ScenarioError
+        The plant cannot be built (:func:`make_plant`).
     """
     scenario.check_protocol()
     robot = scenario.robot()
@@ -570,6 +625,15 @@ def build_diagram(
 
     Returns the built Diagram and the loop's handles (``loop.loggers`` by name:
     ``ClosedLoop.add_loggers``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run.
+    extensions, meshcat, fault : optional
+        As :func:`add_scenario_closed_loop`'s.
+    logs : sequence of str, optional
+        The names logged; None: a scenario run's logs.
     """
     builder = DiagramBuilder()
     loop = add_scenario_closed_loop(

@@ -79,7 +79,29 @@ def protocol_scenario(
     """The matrix's closed loop for ``model`` (a scenario file of ``MODELS``, or a path):
     its ``controller`` (default Table V case 1's PC + RLPM; "pc_none" leaves the supervisor
     the torque residual for the interaction check) on the explicit plant, the exercise
-    ``protocol`` (default: the matrix's), the supervisor on."""
+    ``protocol`` (default: the matrix's), the supervisor on.
+
+    Parameters
+    ----------
+    model : str
+        A name of ``MODELS`` or the path of a scenario file (:func:`scenario_file`).
+    protocol : ProtocolConfig, optional
+        The exercise; default: one ROM exercise of the default patient from 70 % of its ROM.
+    controller : str
+        The controller of the scenario file to run.
+
+    Returns
+    -------
+    Scenario
+        Its duration the protocol's.
+
+    Raises
+    ------
+    ValueError
+        ``model`` names neither a model of ``MODELS`` nor a file.
+    ScenarioError
+        The file is malformed or does not list ``controller``.
+    """
     base = load_scenario(scenario_file(model), controller).with_plant("explicit")
     protocol = protocol or ProtocolConfig(kind="rom_exercise", repetitions=1, start_fraction=0.7)
     return base.replace(
@@ -125,7 +147,22 @@ def run_fault(
     controller: str = "pc_rlpm",
 ) -> FaultOutcome:
     """Simulate one run of the matrix (``controller`` of ``protocol_scenario``) and judge
-    it."""
+    it.
+
+    Parameters
+    ----------
+    model : str
+        A name of ``MODELS`` or the path of a scenario file.
+    fault : Fault or None
+        The fault injected (its kind and time); None: the whole protocol without a fault.
+    after_fault_s : float
+        Simulated time past the fault's injection, s (the run's end; unused without a
+        fault).
+    protocol : ProtocolConfig, optional
+        The exercise (:func:`protocol_scenario`'s default).
+    controller : str
+        The controller of the scenario file to run.
+    """
     scenario = protocol_scenario(model, protocol, controller)
     if fault is not None:
         scenario = scenario.replace(duration_s=fault.time_s + after_fault_s)
@@ -148,7 +185,28 @@ def run_fault(
 
 
 def judge(scenario: Scenario, model: str, fault, t, data, events, supervisor) -> FaultOutcome:
-    """The row of one run from its logs and the supervisor's events."""
+    """The row of one run from its logs and the supervisor's events.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run's closed loop (:func:`protocol_scenario`): its patient's ROM and limits and
+        its controller's name are read.
+    model : str
+        The model's name, for the row.
+    fault : Fault or None
+        The fault injected (None: none).
+    t : (N,) array
+        The log's sample times, s.
+    data : dict of str to (N, k) array
+        The logs of ``LOGS`` by name: ``state`` (x, xdot; rad, rad/s), ``supervised_tau``
+        (the torque command to the motors, N·m), ``desired`` (x_d, xdot_d, xddot_d) and
+        ``ankle_resistance`` (N·m).
+    events : sequence of Event
+        The supervisor's events, in time order.
+    supervisor : Supervisor
+        The run's supervisor (its motion thresholds and the robot's peak torque are read).
+    """
     state, desired = data["state"], data["desired"]
     x, xdot = state[:, :3], state[:, 3:]
     patient = scenario.patient()

@@ -54,6 +54,15 @@ def error_norm_deg(x, x_d) -> np.ndarray:
 def tracking_metrics(t, x, x_d, tau) -> TrackingMetrics:
     """Metrics of a run sampled at times ``t`` (N,), with x, x_d, tau each (N, 3).
 
+    Parameters
+    ----------
+    t : (N,) array
+        Sample times, s (uniform: time averages are sample averages).
+    x, x_d : (N, 3) array
+        The orientation and the desired one, rad.
+    tau : (N, 3) array
+        Motor torques, N·m.
+
     Raises
     ------
     ValueError
@@ -95,6 +104,17 @@ def first_violation(
     """The first sample that is non-finite, outside the operating box or past the error limit.
 
     Returns (index, reason) or None when every sample is within the limits.
+
+    Parameters
+    ----------
+    t : (N,) array
+        Sample times, s (for the reason's words).
+    x, x_d : (N, 3) array
+        The orientation and the desired one, rad.
+    operating_box_deg : float
+        The box: a sample with some ``|x_j|`` above it is outside, deg.
+    max_error_deg : float
+        The divergence limit on ‖x_d - x‖, deg.
     """
     x = np.asarray(x, dtype=float)
     x_d = np.asarray(x_d, dtype=float)

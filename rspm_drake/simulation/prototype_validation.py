@@ -310,6 +310,26 @@ def static_validation(
     S^T M S vs J_sigma^T H, S^T (M Sdot xdot + bias) vs J_sigma^T C xdot and
     -S^T tau_g vs J_sigma^T G are returned (norms over each matrix/vector, relative to the
     explicit value's norm), with the poses' ranges.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot (with ``payload``, the explicit terms are those of the prototype's rigid
+        bodies, foot included).
+    count : int
+        Random poses.
+    box_deg : float
+        Each Euler angle uniform in ±``box_deg``, deg; the rates uniform in ±2 rad/s.
+    seed : int
+        Seed of the random poses and rates.
+    payload : (mass, com, inertia), optional
+        A foot welded to the MP (``FOOT``).
+
+    Returns
+    -------
+    dict
+        ``poses``, ``box_deg``, ``seed``, ``payload`` (bool) and the largest relative errors
+        ``mass_matrix``, ``coriolis``, ``gravity``.
     """
     rng = np.random.default_rng(seed)
     prototype = make_prototype(params, payload=payload)
@@ -381,6 +401,17 @@ def dynamic_validation(
     Each row: time step, max orientation difference (deg) over the run, its observed order
     against the next coarser step, max loop-closure error (um), energy-balance residual
     max ``|E - E0 - W|`` (mJ), the largest motor work ``|W|`` (mJ), wall time (s) and steps/s.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot.
+    time_steps : sequence of float
+        The prototype's SAP steps, s (run coarsest first).
+    duration_s : float
+        Simulated time of each run, s.
+    payload : (mass, com, inertia), optional
+        A foot welded to the MP, on both plants (:func:`simulate_open_loop`).
     """
     reference = simulate_open_loop(params, plant="explicit", duration_s=duration_s, payload=payload)
     runs, rows = [], []
@@ -431,6 +462,19 @@ def mujoco_stage_law_run(
     ``simulate_open_loop``'s law (gravity compensation + ``excitation_torque``), applied by
     MuJoCo's control callback (``mujoco_plant.run_with_stage_law``); sampled at every step.
     The motor work is the running integral of tau · Thetadot (``cumulative_integral``).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot.
+    time_step : float
+        MuJoCo's step, s.
+    integrator : str
+        MuJoCo's integrator (``MUJOCO_VALIDATION_INTEGRATORS``).
+    duration_s : float
+        Simulated time, s.
+    payload : (mass, com, inertia), optional
+        A foot welded to the MP.
     """
     plant = make_plant(
         "mujoco", params, time_step_s=time_step, payload=payload, mujoco_integrator=integrator
@@ -485,6 +529,22 @@ def mujoco_validation(
     ``reference`` is the explicit run (``dynamic_validation(...).reference``) and
     ``prototype_runs`` the prototype's runs of the same law, by time step. Without the
     ``mujoco`` package: no rows, and ``skipped`` says so.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot.
+    reference : OpenLoopRun
+        The explicit run the orientation differences are taken against.
+    prototype_runs : sequence of OpenLoopRun
+        The prototype's runs; a MuJoCo run with no prototype run at its step gets NaN as
+        ``max_difference_to_prototype_deg``.
+    time_steps : sequence of float
+        MuJoCo's steps, s (run coarsest first).
+    duration_s : float
+        Simulated time of each run, s.
+    integrators : sequence of str
+        MuJoCo's integrators.
     """
     if not mujoco_available():
         return MujocoValidation([], f"mujoco is not installed ({MUJOCO_EXTRA})")
@@ -561,6 +621,28 @@ def realtime_run(
     the prototype the SAP solve and Drake's stepping, no Python per step), to show where the
     time goes.
 
+    Parameters
+    ----------
+    params : RobotParams
+        The robot of the plant and of the controller.
+    duration_s : float
+        Simulated time of each repeat, s.
+    time_step : float
+        The plant's step, s.
+    repeats : int
+        Runs timed; the medians are reported.
+    controller : str
+        "ctc" or "pd_gravity" (``SPEED_CONTROLLERS``).
+    plant : str
+        A name of ``SPEED_PLANTS``.
+
+    Returns
+    -------
+    dict
+        The allocator, the case, the wall times of each repeat and their median, the median
+        CPU time, the real-time factors (wall and CPU), the largest tracking error (deg) and
+        the plant alone's CPU time per step (µs) and share of the run's.
+
     Raises
     ------
     ValueError
@@ -614,7 +696,25 @@ def realtime_run_on(
     name: str, *, duration_s, time_step, repeats, controller, plant="prototype"
 ) -> dict:
     """``realtime_run`` on the paper's robot in a fresh process on allocator ``name``
-    (this module's ``main``)."""
+    (this module's ``main``).
+
+    Parameters
+    ----------
+    name : str
+        The C allocator of the fresh process (``rspm_drake.allocator``).
+    duration_s, time_step, repeats, controller, plant
+        As :func:`realtime_run`'s.
+
+    Returns
+    -------
+    dict
+        :func:`realtime_run`'s record, read from the process's JSON.
+
+    Raises
+    ------
+    RuntimeError
+        The process failed or printed no JSON.
+    """
     args = [
         "-m",
         "rspm_drake.simulation.prototype_validation",

@@ -145,7 +145,22 @@ def _with_overrides(scenario: Scenario, duration_s, plant) -> Scenario:
 
 
 def explicit_integrator(simulator: Simulator, max_step_s: float, accuracy: float):
-    """RK3 with error control, its maximum step the plant's time step, throwing below 1e-7 s."""
+    """RK3 with error control, its maximum step the plant's time step, throwing below 1e-7 s.
+
+    Parameters
+    ----------
+    simulator : Simulator
+        Its integrator is replaced.
+    max_step_s : float
+        The largest step, s (the plant section's ``time_step_s``).
+    accuracy : float
+        The integrator's target accuracy (the plant section's ``integrator_accuracy``).
+
+    Returns
+    -------
+    IntegratorBase
+        The simulator's new integrator.
+    """
     integrator = ResetIntegratorFromFlags(simulator, "runge_kutta3", max_step_s)
     integrator.set_target_accuracy(accuracy)
     integrator.set_requested_minimum_step_size(MIN_EXPLICIT_STEP_S)
@@ -357,7 +372,15 @@ def time_prototype_alone(
     robot: RobotParams, *, time_step_s: float = 5e-4, duration_s: float = 2.0
 ) -> PlantAloneTiming:
     """``time_plant_alone`` of the prototype: the cost of Drake's SAP solve with the two ball
-    constraints and of the sensor."""
+    constraints and of the sensor.
+
+    Parameters
+    ----------
+    robot : RobotParams
+        The prototype's description.
+    time_step_s, duration_s : float
+        The SAP step and the simulated time, s.
+    """
     return time_plant_alone(
         robot, plant="prototype", time_step_s=time_step_s, duration_s=duration_s
     )

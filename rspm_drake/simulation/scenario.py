@@ -743,7 +743,22 @@ def load_scenario_file(path: str | os.PathLike) -> list[Scenario]:
 
 
 def load_scenario(path: str | os.PathLike, controller: str | None = None) -> Scenario:
-    """The run of ``path`` for ``controller`` (a controller name; optional if only one)."""
+    """The run of ``path`` for ``controller`` (a controller name; optional if only one).
+
+    Examples
+    --------
+    The PC's run of Table IV's upper-bound row, as shipped (loaded, not simulated):
+
+    >>> from rspm_drake.simulation.scenario import load_scenario, paper_scenario_path
+    >>> scenario = load_scenario(paper_scenario_path("upper_bound"), "pc")
+    >>> scenario.run_name
+    'upper_bound/pc'
+    >>> controller = scenario.controller
+    >>> print(f"{scenario.duration_s} s of {controller.kind}, T = {controller.period_s} s")
+    12.0 s of pc, T = 0.001 s
+    >>> scenario.model.inertia_scale, scenario.model.kinematic_scale  # the model's error
+    (1.3, 1.15)
+    """
     runs = load_scenario_file(path)
     if controller is None:
         if len(runs) != 1:

@@ -33,7 +33,17 @@ SAMPLE_LEAD_S = 1e-6
 
 
 def declare_sampling(system: LeafSystem, period_s: float, update) -> None:
-    """Tick ``update`` at t = 0 (initialization) and at k T - SAMPLE_LEAD_S, k = 1, 2, ..."""
+    """Tick ``update`` at t = 0 (initialization) and at k T - SAMPLE_LEAD_S, k = 1, 2, ...
+
+    Parameters
+    ----------
+    system : LeafSystem
+        The sampled system (during its construction).
+    period_s : float
+        T, the sampling period, s (> SAMPLE_LEAD_S).
+    update : callable
+        ``update(context, discrete_state) -> EventStatus``: the discrete update of one tick.
+    """
     system.DeclareInitializationDiscreteUpdateEvent(update)
     system.DeclarePeriodicDiscreteUpdateEvent(period_s, period_s - SAMPLE_LEAD_S, update)
 

@@ -61,7 +61,16 @@ class ExplicitRspmPlant(RspmPlant, LeafSystem):
 
     def set_initial_state(self, context, x, xdot) -> None:
         """Set (x, xdot) in this system's context, unchecked: the model integrates x itself,
-        so there is nothing to assemble (a study may start outside the operating box)."""
+        so there is nothing to assemble (a study may start outside the operating box).
+
+        Parameters
+        ----------
+        context : Context
+            This system's own context (in a diagram,
+            ``plant.GetMyMutableContextFromRoot(root)``).
+        x, xdot : (3,) array
+            The orientation (phi, theta, psi) (rad) and its rates (rad/s).
+        """
         self._set_plant_state(context, x, xdot)
 
     def mechanical_energy(self, context) -> float:

@@ -134,6 +134,20 @@ def tree_joint_state(params: RobotParams, home, x, xdot) -> tuple[dict, dict]:
     as ``multibody.RspmTree.joint_angles``; the rates are S xdot, S = dq/dx (the natural
     orthogonal complement), so the loop constraints hold exactly at the start.
 
+    Parameters
+    ----------
+    params : RobotParams
+        The robot.
+    home : KinematicState
+        ``params``' state at home (the joints' zero).
+    x, xdot : (3,) array
+        The MP's orientation (rad) and Euler-angle rates (rad/s).
+
+    Returns
+    -------
+    angles, rates : dict of str to float
+        By joint name ("actuated_i", "passive_i", "platform_1"), rad and rad/s.
+
     Raises
     ------
     WorkspaceError, SingularityError

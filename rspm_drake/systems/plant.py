@@ -196,6 +196,14 @@ class RspmPlant:
         ``context`` is the plant's context (in a diagram,
         ``plant.GetMyMutableContextFromRoot(root)``). See ``assembled_state`` for what is
         set and what is raised.
+
+        Parameters
+        ----------
+        context : Context
+            This system's own context.
+        x, xdot : (3,) array
+            The MP's orientation (phi, theta, psi) (rad) and its rates (rad/s); x in the
+            default operating box.
         """
         self._set_plant_state(context, *self.assembled_state(x, xdot))
 
@@ -205,6 +213,15 @@ class RspmPlant:
         x = forward_kinematics(Theta), xdot = J_sigma(x)^-1 Thetadot (Eq. (11)), then as
         ``set_initial_state``. Raises ConvergenceError when Theta admits no assembly in the
         working mode, and what ``set_initial_state`` raises.
+
+        Parameters
+        ----------
+        context : Context
+            This system's own context.
+        theta : (3,) array
+            The actuated angles Theta, rad.
+        theta_dot : (3,) array, optional
+            Their rates, rad/s; default zero.
         """
         theta = kinematics.as_vector3(theta, "theta")
         theta_dot = (

@@ -65,7 +65,18 @@ class PlatformChain:
         return out
 
     def platform_state_into(self, state, q_index, v_index, out) -> None:
-        """``platform_state`` of the joints at ``q_index``/``v_index`` of ``state``, into out."""
+        """``platform_state`` of the joints at ``q_index``/``v_index`` of ``state``, into out.
+
+        Parameters
+        ----------
+        state : (n,) float array
+            A plant's state vector (q, v).
+        q_index, v_index : (3,) int64 array
+            Where the chain's three joint angles (rad) and rates (rad/s) are in ``state``, in
+            the order of the chain's axes.
+        out : (6,) float array
+            Written with (x, xdot), rad and rad/s.
+        """
         kern.chain_state_into(self._axes, state, q_index, v_index, out)
 
 
