@@ -107,10 +107,24 @@ def run_json(args, allocator: str, timeout_s: float | None = None):
 
     For benchmarks that compare allocators side by side (one process can hold only one).
 
+    Parameters
+    ----------
+    args : sequence
+        What follows ``python`` on the command line (a script and its arguments), each
+        passed as ``str(arg)``.
+    allocator : str
+        "mimalloc" or "system" (:func:`environment_for`).
+    timeout_s : float, optional
+        Stop the child after this long, s (default: no limit).
+
     Raises
     ------
     RuntimeError
         The child failed (its stderr tail is in the message) or printed no JSON.
+    ValueError
+        An unknown ``allocator``.
+    TimeoutExpired
+        From ``subprocess.run``: the child ran longer than ``timeout_s``.
     """
     command = [sys.executable, *[str(a) for a in args]]
     result = subprocess.run(

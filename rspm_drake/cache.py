@@ -83,7 +83,23 @@ def _entry(kind: str, key: str) -> Path:
 
 def restore(kind: str, key: str, target: Path) -> bool:
     """Copy the entry into ``target`` (replaced, through a staging folder); whether there
-    was one."""
+    was one.
+
+    Parameters
+    ----------
+    kind : str
+        The kind of result (its folder under :func:`root`).
+    key : str
+        The entry's key (:func:`entry_key`).
+    target : path
+        The folder to fill; an existing one is replaced, a missing parent is created.
+
+    Returns
+    -------
+    bool
+        False, leaving ``target`` as it was, when there is no such entry or the cache is
+        off (``RSPM_CACHE=0``).
+    """
     entry = _entry(kind, key)
     if not (enabled() and entry.is_dir()):
         return False
@@ -101,7 +117,18 @@ def restore(kind: str, key: str, target: Path) -> bool:
 
 
 def store(kind: str, key: str, source: Path) -> None:
-    """Keep a copy of the folder ``source`` as the entry (written whole, then renamed)."""
+    """Keep a copy of the folder ``source`` as the entry (written whole, then renamed).
+
+    Parameters
+    ----------
+    kind : str
+        The kind of result (its folder under :func:`root`).
+    key : str
+        The entry's key (:func:`entry_key`).
+    source : path
+        The result folder to copy. An entry already stored under ``key`` is kept; nothing
+        is stored when the cache is off (``RSPM_CACHE=0``).
+    """
     if not enabled():
         return
     entry = _entry(kind, key)

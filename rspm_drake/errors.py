@@ -48,6 +48,17 @@ class ModelFileError(ValueError):
 def positive_number(name: str, value, unit: str = "", *, allow_zero: bool = False) -> float:
     """``value`` as a float, checked finite and > 0 (>= 0 with ``allow_zero``).
 
+    Parameters
+    ----------
+    name : str
+        The quantity's name, for the message.
+    value : object
+        Anything ``float`` accepts.
+    unit : str
+        The value's unit, for the message ("" for none).
+    allow_zero : bool
+        Accept 0.
+
     Raises
     ------
     ParameterError

@@ -28,13 +28,36 @@ __all__ = [
 
 def read_yaml(path: str | os.PathLike, error: type[Exception], kind: str):
     """The parsed YAML of ``path``; ``error`` (e.g. ScenarioError) names the file when it is
-    missing ("no such ``kind`` file") or malformed."""
+    missing ("no such ``kind`` file") or malformed.
+
+    Parameters
+    ----------
+    path : path
+        The YAML file.
+    error : type of Exception
+        Raised, naming the file, when it is missing or not valid YAML.
+    kind : str
+        What the file is, for the message: "scenario" gives "no such scenario file".
+    """
     return read_yaml_document(path, error, kind).data
 
 
 def read_yaml_document(path: str | os.PathLike, error: type[Exception], kind: str) -> Document:
     """The YAML of ``path`` with the line of each of its values (:func:`parse_yaml`); named
     ``str(path)`` in messages.
+
+    Parameters
+    ----------
+    path : path
+        The YAML file.
+    error : type of Exception
+        Raised, naming the file, when it is missing or not valid YAML.
+    kind : str
+        What the file is, for the message: "scenario" gives "no such scenario file".
+
+    Returns
+    -------
+    rspm_drake.schema.Document
 
     Raises
     ------

@@ -291,7 +291,19 @@ class Checks:
 
     def refuse(self, where: str, value, problem: str, *, shown: str | None = None) -> NoReturn:
         """Raise ``error`` with "<where><separator><value!r> <problem>" (``shown`` in place
-        of the repr: "13 N·m")."""
+        of the repr: "13 N·m").
+
+        Parameters
+        ----------
+        where : str
+            The field's path, the start of the message (and the line it gets).
+        value : object
+            The bad value, shown by its repr.
+        problem : str
+            What is wrong with it: "is not a number".
+        shown : str, optional
+            The text shown in place of the repr.
+        """
         self._raise(f"{where}{self.separator}{shown or repr(value)} {problem}", where)
 
     # -- single values ------------------------------------------------------------------
@@ -342,6 +354,15 @@ class Checks:
         """``value`` as an int: a whole YAML number (3 or 3.0; not 1.5, a bool, inf or nan),
         >= ``minimum``.
 
+        Parameters
+        ----------
+        value : object
+            The field's value as parsed.
+        where : str
+            The field's path, for the message.
+        minimum : int, optional
+            The lower bound, inclusive (none without it).
+
         Raises
         ------
         error
@@ -363,6 +384,15 @@ class Checks:
 
     def boolean(self, value, where: str, *, optional: bool = False) -> bool | None:
         """``value`` if it is true or false (or null, when ``optional``).
+
+        Parameters
+        ----------
+        value : object
+            The field's value as parsed.
+        where : str
+            The field's path, for the message.
+        optional : bool
+            Accept null (None is returned).
 
         Raises
         ------
@@ -470,6 +500,15 @@ class Checks:
     def mapping(self, value, where: str, what: str = "a mapping") -> dict:
         """``value`` if it is a YAML mapping.
 
+        Parameters
+        ----------
+        value : object
+            The value as parsed.
+        where : str
+            Its path, for the message.
+        what : str
+            What it must be, for the message: "a mapping of factors".
+
         Raises
         ------
         error
@@ -526,6 +565,15 @@ class Checks:
         """The mapping of a dataclass section: its keys are the init fields of ``cls``, those
         without a default required; null or absent is the empty mapping.
 
+        Parameters
+        ----------
+        cls : type
+            The dataclass the section describes.
+        data : object
+            The section's value as parsed (None: empty).
+        where : str
+            The section's path.
+
         Raises
         ------
         error
@@ -546,6 +594,17 @@ class Checks:
         """``value`` checked by the rule of the field ``name`` of ``cls`` (its type from the
         annotation: a float is a number, an int an integer, then the bounds, the choices,
         the kind of text; null where the annotation allows None).
+
+        Parameters
+        ----------
+        cls : type
+            A dataclass declaring its fields' rules (:func:`rule`).
+        name : str
+            The field, one declared with a rule.
+        value : object
+            The field's value as parsed.
+        where : str
+            The field's path, for the message.
 
         Raises
         ------
@@ -580,6 +639,24 @@ class Checks:
         """The checked values of a YAML section of the dataclass ``cls``, in file order: its
         keys checked by :meth:`section`, each field with a rule by :meth:`field`, the others
         by ``custom(key, value, where)``.
+
+        Parameters
+        ----------
+        cls : type
+            The dataclass the section describes.
+        data : object
+            The section's value as parsed (None: empty).
+        where : str
+            The section's path; a field's is ``<where>.<key>``.
+        custom : callable, optional
+            ``custom(key, value, where)`` checks and returns the value of a field without a
+            rule.
+
+        Returns
+        -------
+        dict
+            The checked value of each key of ``data``, in file order (absent fields left
+            out).
 
         Raises
         ------

@@ -115,13 +115,39 @@ TABLE_V_CASES = {
 
 
 def elastic_sagittal(theta_a_deg, f0: float, k_dorsi: float, k_plantar: float):
-    """The piecewise-linear elastic part F0 + K theta_a (dorsi for theta_a >= 0)."""
+    """The piecewise-linear elastic part F0 + K theta_a (dorsi for theta_a >= 0).
+
+    Parameters
+    ----------
+    theta_a_deg : float or array
+        Sagittal ankle angle theta_a (= phi), deg.
+    f0 : float
+        F0, the value at theta_a = 0, N·m.
+    k_dorsi, k_plantar : float
+        The stiffness K for theta_a >= 0 (dorsiflexion) and theta_a < 0 (plantarflexion),
+        N·m/deg.
+
+    Returns
+    -------
+    float array
+        N·m, of the shape of ``theta_a_deg``.
+    """
     theta_a_deg = np.asarray(theta_a_deg, dtype=float)
     return f0 + np.where(theta_a_deg >= 0.0, k_dorsi, k_plantar) * theta_a_deg
 
 
 def bouc_wen_rate(z: float, theta_a_dot_deg: float, ankle: AnkleParams) -> float:
-    """zdot = (thetadot / theta_y) (1 - ``|z|`` (beta sgn(thetadot z) + 1 - beta)), 1/s."""
+    """zdot = (thetadot / theta_y) (1 - ``|z|`` (beta sgn(thetadot z) + 1 - beta)), 1/s.
+
+    Parameters
+    ----------
+    z : float
+        The Bouc-Wen hysteresis state (dimensionless).
+    theta_a_dot_deg : float
+        Sagittal ankle rate thetadot_a (= phidot), deg/s.
+    ankle : AnkleParams
+        Gives theta_y (``yield_angle_deg``) and beta (``bouc_wen_beta``).
+    """
     return ankle_kernels.bouc_wen_rate(ankle.packed, float(z), float(theta_a_dot_deg))
 
 
@@ -130,6 +156,16 @@ def resistance_moment(x, xdot, z: float, ankle: AnkleParams) -> np.ndarray:
 
     Sagittal: F0* + elastic + b thetadot_a + k_h z about the world x axis; inversion/eversion
     and axial: stiffness and damping about y and z.
+
+    Parameters
+    ----------
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad; theta_a = phi.
+    xdot : (3,) array
+        Euler-angle rates, rad/s.
+    z : float
+        The Bouc-Wen hysteresis state (dimensionless).
+    ankle : AnkleParams
     """
     out = np.empty(3)
     ankle_kernels.resistance_into(
@@ -146,7 +182,21 @@ def lpm_moment(x, lpm: LinearPredictiveModel) -> np.ndarray:
 
 
 def lpm_torque(moment_map: np.ndarray, x, lpm: LinearPredictiveModel) -> np.ndarray:
-    """tau_rl = J_a^-T (F_rl, 0, 0) (Eq. (59)), with the controller's J_a^-T."""
+    """tau_rl = J_a^-T (F_rl, 0, 0) (Eq. (59)), with the controller's J_a^-T.
+
+    Parameters
+    ----------
+    moment_map : (3, 3) array
+        The controller model's J_a^-T at ``x`` (``DynamicsTerms.moment_map``).
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad; theta_a = phi.
+    lpm : LinearPredictiveModel
+
+    Returns
+    -------
+    (3,) array
+        tau_rl, N·m, in actuator space.
+    """
     return moment_map @ lpm_moment(x, lpm)
 
 
@@ -192,6 +242,25 @@ def observer_update(
 
     ``terms`` is the controller model's ``DynamicsTerms`` at the measured (x, xdot);
     ``tau_applied`` the torque applied during the last period besides the LPM term.
+
+    Parameters
+    ----------
+    state : ObserverState
+        The state before the period; without ``momentum0`` (the first update) the current
+        H xdot becomes it.
+    gain : float or (3, 3) array
+        The observer gain K, or K I (:func:`scalar_gain`), 1/s.
+    period_s : float
+        The control period T, s.
+    terms : DynamicsTerms
+        The controller model's terms at the measured (x, xdot).
+    tau_applied : (3,) array
+        N·m, in actuator space.
+
+    Raises
+    ------
+    ParameterError
+        A gain matrix that is not a multiple of the identity.
     """
     momentum0 = terms.H @ terms.xdot if state.momentum0 is None else state.momentum0
     xi, integral = ankle_kernels.observer_step(

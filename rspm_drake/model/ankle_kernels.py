@@ -36,7 +36,17 @@ _jit = njit(cache=True, error_model="numpy", nogil=True)
 
 @_jit
 def bouc_wen_rate(a, z, theta_a_dot_deg):
-    """zdot = (thetadot / theta_y) (1 - ``|z|`` (beta sgn(thetadot z) + 1 - beta)), 1/s."""
+    """zdot = (thetadot / theta_y) (1 - ``|z|`` (beta sgn(thetadot z) + 1 - beta)), 1/s.
+
+    Parameters
+    ----------
+    a : (10,) array
+        The packed ankle (module docstring): theta_y is ``a[5]``, deg, and beta ``a[6]``.
+    z : float
+        The Bouc-Wen hysteresis state (dimensionless).
+    theta_a_dot_deg : float
+        Sagittal ankle rate thetadot_a (= phidot), deg/s.
+    """
     beta = a[6]
     product = theta_a_dot_deg * z
     sign = 0.0 if product == 0.0 else math.copysign(1.0, product)
@@ -46,7 +56,21 @@ def bouc_wen_rate(a, z, theta_a_dot_deg):
 @_jit
 def resistance_into(a, x, xd, z, out):
     """F (3,) into ``out``: F0* + elastic + b thetadot_a + k_h z about x (sagittal), and
-    stiffness and damping about y and z (scenarios.md)."""
+    stiffness and damping about y and z (scenarios.md).
+
+    Parameters
+    ----------
+    a : (10,) array
+        The packed ankle (module docstring).
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad; theta_a = phi.
+    xd : (3,) array
+        Euler-angle rates, rad/s.
+    z : float
+        The Bouc-Wen hysteresis state (dimensionless).
+    out : (3,) array
+        Receives F, world frame, N·m.
+    """
     theta = x[0] * DEG
     stiffness = a[1] if theta >= 0.0 else a[2]
     out[0] = a[0] + stiffness * theta + a[3] * (xd[0] * DEG) + a[4] * z
@@ -57,7 +81,17 @@ def resistance_into(a, x, xd, z, out):
 @_jit
 def lpm_into(lpm, x, out):
     """(F_rl, 0, 0) of Eqs. (58)-(59) into ``out`` (theta_a = 0 takes the plantar branch's
-    F0, which is the same F0)."""
+    F0, which is the same F0).
+
+    Parameters
+    ----------
+    lpm : (3,) array
+        The packed LPM (F0 N·m, Kdf and Kpf N·m/deg).
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad; theta_a = phi.
+    out : (3,) array
+        Receives (F_rl, 0, 0), N·m.
+    """
     theta = x[0] * DEG
     stiffness = lpm[1] if theta > 0.0 else lpm[2]
     out[0] = lpm[0] + stiffness * theta
@@ -69,7 +103,31 @@ def lpm_into(lpm, x, out):
 def observer_step(h, c, g, js, jsd, xd, applied, gain, period_s, xi, integral, momentum0):
     """One tick of the observer of Eq. (60): (xi, integral) after the period, from the
     controller model's H, C, G, J_sigma and its rate at the measured (x, xd) and the torque
-    applied besides the LPM term."""
+    applied besides the LPM term.
+
+    Parameters
+    ----------
+    h, c : (3, 3) arrays
+        The model's H and C (Eq. (35)) at (x, xd).
+    g : (3,) array
+        The model's G, N·m.
+    js, jsd : (3, 3) arrays
+        J_sigma and its time derivative along ``xd`` (for dH/dt, ``kernels.inertia_rate``).
+    xd : (3,) array
+        The measured Euler-angle rates, rad/s.
+    applied : (3,) array
+        The torque applied during the period besides the LPM term, N·m.
+    gain : float
+        The observer gain K, 1/s.
+    period_s : float
+        The control period T, s (the forward-Euler step of the integral).
+    xi : (3,) array
+        The estimate xi_e before the tick, N·m.
+    integral : (3,) array
+        The integral of Eq. (60) before the tick, N·m·s.
+    momentum0 : (3,) array
+        H xdot at the observer's start, N·m·s.
+    """
     momentum = h @ xd
     integrand = applied - c @ xd - g + model_kernels.inertia_rate(h, c, js, jsd) @ xd + xi
     integral = integral + period_s * integrand
@@ -93,7 +151,28 @@ def _moment_map(x, js):
 def compensator_tick(p_model, mode, lpm, gain, period_s, x, xd, tau_controller, old, new):
     """One tick of the compensator (``systems.ankle.ResistanceCompensator``): ``new`` (16)
     from ``old`` at the measured (x, xd), with the controller's torque of the last period.
-    Returns (status, limb) of the model at x; on a failure ``new`` is ``old``."""
+    Returns (status, limb) of the model at x; on a failure ``new`` is ``old``.
+
+    Parameters
+    ----------
+    p_model : array
+        The controller model's packed parameters (``RobotParams.packed``).
+    mode : int
+        0 none (``new`` all zero), 1 LPM, 2 RLPM (``MODES``).
+    lpm : (3,) array
+        The packed LPM.
+    gain : float
+        The observer gain K, 1/s (RLPM).
+    period_s : float
+        The control period T, s.
+    x, xd : (3,) arrays
+        The measured orientation, rad, and Euler-angle rates, rad/s.
+    tau_controller : (3,) array
+        The controller's torque during the last period, N·m (without the compensation).
+    old, new : (16,) arrays
+        The compensator state before and after the tick (layout: module docstring);
+        ``new[0:3]`` is the compensation torque to add, ``new[13:16]`` the estimated F.
+    """
     new[:] = old
     if mode == 0:
         new[:] = 0.0

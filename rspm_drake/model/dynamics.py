@@ -38,10 +38,50 @@ def task_space_dynamics(params: RobotParams, x, xdot) -> tuple[np.ndarray, np.nd
     H lives in actuator space and is not symmetric; J_sigma^T H is the symmetric positive
     definite task-space mass matrix.
 
+    Parameters
+    ----------
+    params : RobotParams
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xdot : (3,) array
+        Euler-angle rates, rad/s.
+
+    Returns
+    -------
+    H : (3, 3) array
+        kg·m² (N·m per rad/s² of xddot).
+    C : (3, 3) array
+        N·m·s (N·m per rad/s of xdot).
+    G : (3,) array
+        N·m, the motor torques that hold the pose against gravity.
+
     Raises
     ------
     ValueError
         NaN/inf or wrong shape. WorkspaceError for an unreachable orientation.
+
+    Examples
+    --------
+    H itself is not symmetric, but J_sigma^T H is symmetric positive definite:
+
+    >>> import numpy as np
+    >>> from rspm_drake.model.params import RobotParams
+    >>> from rspm_drake.model.dynamics import task_space_dynamics
+    >>> from rspm_drake.model.kinematics import jacobian_sigma
+    >>> robot = RobotParams.paper()
+    >>> x = np.radians([10.0, -5.0, 20.0])
+    >>> H, C, G = task_space_dynamics(robot, x, np.zeros(3))
+    >>> M = jacobian_sigma(robot, x).T @ H
+    >>> bool(np.allclose(H, H.T)), bool(np.allclose(M, M.T))
+    (False, True)
+    >>> bool(np.all(np.linalg.eigvalsh(M) > 0.0))
+    True
+
+    At home, the reference values of rspm-model.md §4:
+
+    >>> H, C, G = task_space_dynamics(robot, np.zeros(3), np.zeros(3))
+    >>> G.round(6).tolist()
+    [0.626753, 0.626753, 0.626753]
     """
     terms = dynamics_terms(params, x, xdot)
     return terms.H, terms.C, terms.G
@@ -76,7 +116,27 @@ class DynamicsTerms:
 
 
 def dynamics_terms(params: RobotParams, x, xdot) -> DynamicsTerms:
-    """H, C, G, J_sigma and J_sigma-dot at (x, xdot) (one compiled-kernel call)."""
+    """H, C, G, J_sigma and J_sigma-dot at (x, xdot) (one compiled-kernel call).
+
+    Parameters
+    ----------
+    params : RobotParams
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xdot : (3,) array
+        Euler-angle rates, rad/s (J_sigma-dot and C are along it).
+
+    Returns
+    -------
+    DynamicsTerms
+
+    Raises
+    ------
+    ValueError
+        NaN/inf or wrong shape.
+    WorkspaceError
+        A limb has no real inverse-kinematic solution at ``x``.
+    """
     x = as_vector3(x, "x")
     xdot = as_vector3(xdot, "xdot")
     h, c, g = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
@@ -92,6 +152,29 @@ def task_space_dynamics_batch(params: RobotParams, X, Xdot, return_jacobian: boo
 
     With ``return_jacobian`` also J_sigma (N, 3, 3). Raises WorkspaceError naming the first
     unreachable row.
+
+    Parameters
+    ----------
+    params : RobotParams
+    X : (N, 3) array
+        MP orientations (phi, theta, psi), rad, one a row.
+    Xdot : (N, 3) array
+        Euler-angle rates, rad/s, row by row with ``X``.
+    return_jacobian : bool
+        Also return J_sigma (N, 3, 3).
+
+    Returns
+    -------
+    tuple of arrays
+        (H, C, G), or (H, C, G, J_sigma) with ``return_jacobian``; units as
+        :func:`task_space_dynamics`.
+
+    Raises
+    ------
+    ValueError
+        NaN/inf, a shape other than (N, 3), or ``X`` and ``Xdot`` of different shapes.
+    WorkspaceError
+        The first unreachable row, as "X[k]: ...".
     """
     xs = as_states(X, "X")
     xds = as_states(Xdot, "Xdot")
@@ -120,6 +203,25 @@ def twist_jacobian(params: RobotParams, x, xdot=None) -> tuple[np.ndarray, np.nd
     """The 42 x 3 twist Jacobian J of Eq. (29) and its time derivative along xdot.
 
     Rows per body (order of ``BODY_NAMES``): [omega; v_com], world frame.
+
+    Parameters
+    ----------
+    params : RobotParams
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xdot : (3,) array, optional
+        Euler-angle rates, rad/s, along which J-dot is taken (default zero: J-dot = 0).
+
+    Returns
+    -------
+    J, J_dot : (42, 3) arrays
+        Six rows per body (angular, rad/s, then linear of the centre of mass, m/s, per unit
+        xdot), and their time derivative.
+
+    Raises
+    ------
+    ValueError, WorkspaceError, SingularityError
+        As :func:`rspm_drake.model.kinematics.kinematic_state`.
     """
     state = kinematic_state(params, x, xdot)
     j = np.concatenate(
@@ -152,7 +254,29 @@ def body_poses(params: RobotParams, x) -> tuple[list[np.ndarray], list[np.ndarra
 
 
 def block_inertia(params: RobotParams, x, xdot=None) -> tuple[np.ndarray, np.ndarray]:
-    """Block-diagonal M (42 x 42) and W (42 x 42) of Eqs. (18)-(19), world frame."""
+    """Block-diagonal M (42 x 42) and W (42 x 42) of Eqs. (18)-(19), world frame.
+
+    Parameters
+    ----------
+    params : RobotParams
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xdot : (3,) array, optional
+        Euler-angle rates, rad/s, that give each body's angular velocity in W (default zero:
+        W = 0).
+
+    Returns
+    -------
+    M, W : (42, 42) arrays
+        Per body (order of ``BODY_NAMES``) a 6 x 6 block: in M the body's inertia about its
+        centre of mass in the world frame (kg·m²), then its mass times the 3 x 3 identity
+        (kg); in W the cross-product matrix of its angular velocity (rad/s), then zeros.
+
+    Raises
+    ------
+    ValueError, WorkspaceError, SingularityError
+        As :func:`rspm_drake.model.kinematics.kinematic_state`.
+    """
     xdot = np.zeros(3) if xdot is None else xdot
     state = kinematic_state(params, x, xdot)
     rotations, _ = body_poses(params, x)
@@ -191,7 +315,16 @@ def potential_energy(params: RobotParams, x) -> float:
 
 
 def kinetic_energy(params: RobotParams, x, xdot) -> float:
-    """T = 1/2 xdot^T (J^T M J) xdot (J)."""
+    """T = 1/2 xdot^T (J^T M J) xdot (J).
+
+    Parameters
+    ----------
+    params : RobotParams
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xdot : (3,) array
+        Euler-angle rates, rad/s.
+    """
     j, _ = twist_jacobian(params, x, xdot)
     m, _ = block_inertia(params, x)
     t = j @ as_vector3(xdot, "xdot")
@@ -235,15 +368,41 @@ def forward_dynamics(
 
     Parameters
     ----------
-    tau : (3,) motor torques, N·m.
-    joint_disturbance : (3,) joint-space disturbance d added to tau, N·m.
-    platform_moment : (3,) external moment m on the MP about O, world frame, N·m.
+    params : RobotParams
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xdot : (3,) array
+        Euler-angle rates, rad/s.
+    tau : (3,) array
+        Motor torques, N·m.
+    joint_disturbance : (3,) array, optional
+        Joint-space disturbance d added to tau, N·m.
+    platform_moment : (3,) array, optional
+        External moment m on the MP about O, world frame, N·m.
+
+    Returns
+    -------
+    (3,) array
+        xddot, rad/s².
 
     Raises
     ------
     ValueError
         NaN/inf or wrong shape. WorkspaceError / SingularityError where the pose is
         unreachable or H is singular.
+
+    Examples
+    --------
+    At rest, the gravity torque G holds the pose: no acceleration.
+
+    >>> import numpy as np
+    >>> from rspm_drake.model.params import RobotParams
+    >>> from rspm_drake.model.dynamics import forward_dynamics, task_space_dynamics
+    >>> robot = RobotParams.paper()
+    >>> x, xdot = np.radians([10.0, -5.0, 20.0]), np.zeros(3)
+    >>> H, C, G = task_space_dynamics(robot, x, xdot)
+    >>> bool(np.allclose(forward_dynamics(robot, x, xdot, G), 0.0, atol=1e-9))
+    True
     """
     x = as_vector3(x, "x")
     total = as_vector3(tau, "tau")
@@ -266,6 +425,23 @@ def accelerations_unchecked(params: RobotParams, x, xdot, tau, moment) -> np.nda
     ``x``, ``xdot``, ``tau`` (total joint torque) and ``moment`` must be writable float arrays
     of shape (3,). Raises WorkspaceError for an unreachable pose; returns NaN where H is
     singular.
+
+    Parameters
+    ----------
+    params : RobotParams
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xdot : (3,) array
+        Euler-angle rates, rad/s.
+    tau : (3,) array
+        Total joint torque (motor torques plus any joint-space disturbance), N·m.
+    moment : (3,) array
+        External moment on the MP about O, world frame, N·m (enters as J_a^-T moment).
+
+    Returns
+    -------
+    (3,) array
+        xddot, rad/s² (NaN where H is singular).
     """
     xddot = np.empty(3)
     status, limb = kern.accelerations(params.packed, x, xdot, tau, moment, xddot)

@@ -91,7 +91,24 @@ class Fault:
 
 def sensor_reading(fault: Fault | None, measured, held):
     """What the sensor reads while ``fault`` acts (None: none does): ``measured`` (6,), or
-    the fault's version of it; ``held`` is the reading at the fault's onset (stuck)."""
+    the fault's version of it; ``held`` is the reading at the fault's onset (stuck).
+
+    Parameters
+    ----------
+    fault : Fault or None
+        The fault acting now (the caller decides whether it acts); kinds other than
+        sensor_nan, sensor_stuck and encoder_jump leave the reading as it is.
+    measured : (6,) array
+        The measured state (x, xdot), rad and rad/s.
+    held : (6,) array
+        The reading at the fault's onset, returned while sensor_stuck acts.
+
+    Returns
+    -------
+    (6,) array
+        ``measured``; all NaN (sensor_nan); ``held`` (sensor_stuck); or ``measured`` with the
+        angle ``fault.axis`` offset by ``fault.magnitude`` deg (encoder_jump).
+    """
     if fault is None:
         return measured
     if fault.kind == "sensor_nan":
@@ -129,7 +146,18 @@ def added_moment(fault: Fault | None, t: float) -> np.ndarray:
 
 def deadline_met(fault: Fault | None, tick_time_s: float, period_s: float) -> bool:
     """Whether the controller's tick at ``tick_time_s`` meets its deadline: not for the tick
-    nearest the overrun's time."""
+    nearest the overrun's time.
+
+    Parameters
+    ----------
+    fault : Fault or None
+        The scenario's fault; only an overrun misses a deadline.
+    tick_time_s : float
+        The time of the controller's tick, s.
+    period_s : float
+        The control period, s: the tick less than half a period from the overrun's
+        ``time_s`` misses its deadline.
+    """
     if fault is None or fault.kind != "overrun":
         return True
     return abs(tick_time_s - fault.time_s) >= 0.5 * period_s

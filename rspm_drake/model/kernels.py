@@ -73,7 +73,13 @@ def scale(s, a):
 
 @_jit
 def axpy(s, a, b):
-    """s * a + b."""
+    """s * a + b.
+
+    Parameters
+    ----------
+    s : float
+    a, b : 3-tuples
+    """
     return (s * a[0] + b[0], s * a[1] + b[1], s * a[2] + b[2])
 
 
@@ -154,7 +160,22 @@ def euler_terms(x, xd):
 
 @_jit
 def platform_axis(p, i, q_cols):
-    """v_i = Q v_i0 with v_i0 = u_(i-1) (cyclic), and v_i0 itself."""
+    """v_i = Q v_i0 with v_i0 = u_(i-1) (cyclic), and v_i0 itself.
+
+    Parameters
+    ----------
+    p : array
+        The packed parameters (``RobotParams.packed``).
+    i : int
+        The limb, 0-based.
+    q_cols : three 3-tuples
+        The columns of Q(x) (``euler_terms``).
+
+    Returns
+    -------
+    v, v0 : 3-tuples
+        v_i in the world and v_i0 in the MP frame (the world at home).
+    """
     k = 48 + 12 * i + 9
     v0 = (p[k], p[k + 1], p[k + 2])
     return combine3(v0, q_cols), v0
@@ -168,6 +189,26 @@ def solve_theta(p, u, a, b, v):
     roots are T = phi0 +- delta, cos delta = -D/R; the working mode (J_theta,ii =
     -R sin(T - phi0) > 0) is the minus root. cos T and sin T follow algebraically, and
     T = atan2(sin T, cos T) lies in (-pi, pi].
+
+    Parameters
+    ----------
+    p : array
+        The packed parameters (``RobotParams.packed``).
+    u : 3-tuple
+        u_i of Eq. (1).
+    a, b : 3-tuples
+        The in-plane basis (a_i, b_i) of Eq. (2) (``actuated_axis``).
+    v : 3-tuple
+        v_i at the orientation (``platform_axis``), world frame.
+
+    Returns
+    -------
+    cos_theta, sin_theta : float
+        NaN when unreachable.
+    ratio : float
+        cos delta = -D / R; ``|ratio|`` > 1 (or R = 0) means no real root.
+    status : int
+        OK or UNREACHABLE.
     """
     s1 = p[45]
     big_a = s1 * dot(a, v)
@@ -189,6 +230,19 @@ def limb(p, i, q_cols, e_cols, ed_cols, omega, xd):
     """Everything about limb i at (x, xdot): vectors, angles, Jacobian rows and their rates.
 
     Returns a tuple; see the unpacking in ``kinematics_into`` for its fields.
+
+    Parameters
+    ----------
+    p : array
+        The packed parameters (``RobotParams.packed``).
+    i : int
+        The limb, 0-based.
+    q_cols, e_cols, ed_cols : three 3-tuples each
+        The columns of Q(x), E(x) and dE/dt along xdot (``euler_terms``).
+    omega : 3-tuple
+        The MP's angular velocity E xdot, world frame, rad/s.
+    xd : (3,) array
+        xdot, rad/s.
     """
     u, a, b = actuated_axis(p, i)
     v, v0 = platform_axis(p, i, q_cols)
@@ -298,6 +352,23 @@ def body_terms(frame, inertia_body, mass, com, omega_b, jw, jw_dot, gravity):
     rows of the twist Jacobian are J_v = -CPM(c) J_w (the com moves on a sphere about O).
     Returns the upper triangle of J^T M J (6-tuple: 00 01 02 11 12 22), the 3 x 3 Coriolis
     share by rows (3-tuple of rows) and the gravity share.
+
+    Parameters
+    ----------
+    frame : three 3-tuples
+        The body's axes x, y, z in the world (the columns of its rotation).
+    inertia_body : (9,) array
+        Its rotational inertia about the centre of mass in the body frame, row-major, kg·m².
+    mass : float
+        kg.
+    com : 3-tuple
+        Its centre of mass in the world, from O, m.
+    omega_b : 3-tuple
+        Its angular velocity, world frame, rad/s.
+    jw, jw_dot : three 3-tuples each
+        The columns of d omega_b / d xdot and their time derivative.
+    gravity : 3-tuple
+        m/s², world frame.
     """
     inertia_world = rotated_inertia(frame, inertia_body)
     com_dot = cross(omega_b, com)
@@ -354,6 +425,21 @@ def rotor_terms(axial_inertia, mass, axis, com, sigma, sigma_dot, gravity):
 
     With J_w = -u sigma, every term collapses exactly: J^T M J = I_axis sigma^T sigma,
     J^T (W M J + M J-dot) = I_axis sigma^T sigma-dot, -J^T w_G = m sigma^T (u x c) . g.
+
+    Parameters
+    ----------
+    axial_inertia : float
+        I_axis, the link's inertia about u_i through O, kg·m² (``geometry_block``).
+    mass : float
+        kg.
+    axis : 3-tuple
+        u_i.
+    com : 3-tuple
+        The link's centre of mass in the world, from O, m.
+    sigma, sigma_dot : 3-tuples
+        Row i of J_sigma and its time derivative.
+    gravity : 3-tuple
+        m/s², world frame.
     """
     lever = mass * dot(cross(axis, com), gravity)
     s = scale(axial_inertia, sigma)
@@ -381,7 +467,24 @@ def add_terms(acc, terms):
 
 @_jit
 def limb_bodies(p, lk, omega_p, omega_d):
-    """Frames, coms and Jacobian columns of the proximal and distal links of one limb."""
+    """Frames, coms and Jacobian columns of the proximal and distal links of one limb.
+
+    Parameters
+    ----------
+    p : array
+        The packed parameters (``RobotParams.packed``).
+    lk : tuple
+        The limb's ``limb`` tuple.
+    omega_p, omega_d : 3-tuples
+        The links' angular velocities, rad/s (not used).
+
+    Returns
+    -------
+    tuple
+        frame_p, com_p, jw_p, jwd_p, frame_d, com_d, jw_d, jwd_d: for each link its axes
+        and centre of mass in the world and the columns of its angular-velocity Jacobian
+        and their rates.
+    """
     (_, _, _, u, w, v, _, in_plane, _, _, _, sigma, sigma_dot, rho, rho_dot) = lk[:15]
     w_dot = lk[17]
     c2 = p[46]
@@ -418,6 +521,21 @@ def dynamics_into(p, x, xd, h_out, c_out, g_out, js_out, jsd_out):
     """H, C, G (Eq. (35)), J_sigma and its rate at one state.
 
     Returns (status, limb) of the first failure (limb -1 when OK).
+
+    Parameters
+    ----------
+    p : array
+        The packed parameters (``RobotParams.packed``).
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xd : (3,) array
+        Euler-angle rates, rad/s.
+    h_out, c_out : (3, 3) arrays
+        Receive H (kg·m²) and C (N·m·s).
+    g_out : (3,) array
+        Receives G, N·m.
+    js_out, jsd_out : (3, 3) arrays
+        Receive J_sigma and its time derivative along ``xd``.
     """
     q_cols, e_cols, ed_cols, omega = euler_terms(x, xd)
     gravity = (p[41], p[42], p[43])
@@ -458,13 +576,36 @@ def accelerations(p, x, xd, tau, moment, xdd_out):
 
     J_a^-T = J_sigma^-T E^T. Returns (status, limb) like ``dynamics_into``; NaN where H is
     singular.
+
+    Parameters
+    ----------
+    p : array
+        The packed parameters (``RobotParams.packed``).
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xd : (3,) array
+        Euler-angle rates, rad/s.
+    tau : (3,) array
+        Total joint torque, N·m.
+    moment : (3,) array
+        External moment on the MP about O, world frame, N·m.
+    xdd_out : (3,) array
+        Receives xddot, rad/s².
     """
     return accelerations_jacobian(p, x, xd, tau, moment, xdd_out, np.empty((3, 3)))
 
 
 @_jit
 def accelerations_jacobian(p, x, xd, tau, moment, xdd_out, js_out):
-    """``accelerations``, and J_sigma at x into ``js_out`` (for a conditioning check)."""
+    """``accelerations``, and J_sigma at x into ``js_out`` (for a conditioning check).
+
+    Parameters
+    ----------
+    p, x, xd, tau, moment, xdd_out
+        As ``accelerations``.
+    js_out : (3, 3) array
+        Receives J_sigma at x.
+    """
     h, c, g = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
     jsd = np.empty((3, 3))
     status, limb_index = dynamics_into(p, x, xd, h, c, g, js_out, jsd)
@@ -493,7 +634,15 @@ def accelerations_jacobian(p, x, xd, tau, moment, xdd_out, js_out):
 def inertia_rate(h, c, js, jsd):
     """dH/dt along xdot: J_sigma^-T (C_x + C_x^T - J_sigma_dot^T H), C_x = J_sigma^T C (with
     M_x = J_sigma^T H = J^T M J, dM_x/dt = C_x + C_x^T, the angular blocks of dM/dt being
-    Omega I - I Omega)."""
+    Omega I - I Omega).
+
+    Parameters
+    ----------
+    h, c : (3, 3) arrays
+        H and C (Eq. (35)) at one state (x, xdot).
+    js, jsd : (3, 3) arrays
+        J_sigma there and its time derivative along xdot.
+    """
     c_x = js.T @ c
     return np.linalg.solve(js.T, c_x + c_x.T - jsd.T @ h)
 
@@ -502,7 +651,23 @@ def inertia_rate(h, c, js, jsd):
 def dynamics_batch(p, xs, xds, h_out, c_out, g_out, js_out, jsd_out, status_out, limb_out):
     """``dynamics_into`` for each state; ``status_out[s]`` (a ``Status`` value) and
     ``limb_out[s]`` (the failing limb, -1 when OK) per state. Returns the first failing
-    state's index, or -1."""
+    state's index, or -1.
+
+    Parameters
+    ----------
+    p : array
+        The packed parameters (``RobotParams.packed``).
+    xs, xds : (N, 3) arrays
+        Orientations, rad, and Euler-angle rates, rad/s, one state a row.
+    h_out, c_out : (N, 3, 3) arrays
+        Receive H and C per state.
+    g_out : (N, 3) array
+        Receives G per state.
+    js_out, jsd_out : (N, 3, 3) arrays
+        Receive J_sigma and its rate per state.
+    status_out, limb_out : (N,) int64 arrays
+        Receive each state's status and failing limb.
+    """
     first_bad = -1
     for s in range(xs.shape[0]):
         status, limb_index = dynamics_into(
@@ -529,6 +694,18 @@ def kinematics_into(p, x, xd, ints, vecs, mats, bodies):
 
     bodies (7, 4, 3, 3): per body (p1, d1, p2, d2, p3, d3, MP): J_w, J_v, J_w_dot, J_v_dot,
     stored by columns ([body, kind, column, component]).
+
+    Parameters
+    ----------
+    p : array
+        The packed parameters (``RobotParams.packed``).
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xd : (3,) array
+        Euler-angle rates, rad/s.
+    ints, vecs, mats, bodies : arrays
+        Receive the quantities above (int64 for ``ints``). On a failure ``ints`` names the
+        limb, and of the limbs only those before it are written (and its Theta and ratio).
     """
     q_cols, e_cols, ed_cols, omega = euler_terms(x, xd)
     ints[0], ints[1] = OK, -1
@@ -591,7 +768,21 @@ def _store_body(out, jw, jw_dot, com, omega_b):
 @_jit
 def theta_batch(p, xs, theta_out, jtheta_out, js_out, status_out, limb_out):
     """Actuated angles, J_theta,ii and J_sigma of many orientations; per state a ``Status``
-    value and the last failing limb (-1 when OK)."""
+    value and the last failing limb (-1 when OK).
+
+    Parameters
+    ----------
+    p : array
+        The packed parameters (``RobotParams.packed``).
+    xs : (N, 3) array
+        Orientations (phi, theta, psi), rad, one a row.
+    theta_out, jtheta_out : (N, 3) arrays
+        Receive Theta_i (rad) and J_theta,ii per limb; NaN for a limb without a root.
+    js_out : (N, 3, 3) array
+        Receives J_sigma per state (a NaN row for a limb without a root).
+    status_out, limb_out : (N,) int64 arrays
+        Receive each state's status and last failing limb.
+    """
     zero = (0.0, 0.0, 0.0)
     for s in range(xs.shape[0]):
         q_cols, e_cols, _, _ = euler_terms(xs[s], zero)
@@ -619,7 +810,17 @@ def theta_batch(p, xs, theta_out, jtheta_out, js_out, status_out, limb_out):
 # -- the prototype's sensor: the MP along one serial chain of joints --------------------------
 @_jit
 def rotate(axis, c, s, a):
-    """Rodrigues: ``a`` turned about the unit ``axis`` by the angle of cosine c and sine s."""
+    """Rodrigues: ``a`` turned about the unit ``axis`` by the angle of cosine c and sine s.
+
+    Parameters
+    ----------
+    axis : 3-tuple
+        The rotation's axis, unit length.
+    c, s : float
+        Cosine and sine of the angle (right-handed about ``axis``).
+    a : 3-tuple
+        The vector to turn.
+    """
     return axpy(1.0 - c, scale(dot(axis, a), axis), axpy(s, cross(axis, a), scale(c, a)))
 
 
@@ -629,6 +830,22 @@ def chain_pose(axes, q, qd):
 
     ``axes`` (3, 3): the joint axes a_k in the world at q = 0 (one row a joint), each fixed in
     the parent of its joint; omega = a_1 qd_1 + R_1 a_2 qd_2 + R_1 R_2 a_3 qd_3.
+
+    Parameters
+    ----------
+    axes : (3, 3) array
+        The unit joint axes, one a row.
+    q : 3-tuple
+        The joint angles, rad.
+    qd : 3-tuple
+        The joint rates, rad/s.
+
+    Returns
+    -------
+    columns : three 3-tuples
+        The columns of R_WM.
+    omega : 3-tuple
+        The MP's angular velocity, world frame, rad/s.
     """
     a1 = (axes[0, 0], axes[0, 1], axes[0, 2])
     a2 = (axes[1, 0], axes[1, 1], axes[1, 2])
@@ -651,6 +868,18 @@ def chain_state_into(axes, state, q_index, v_index, out):
 
     x = XYZ Euler angles of R_WM (``euler_from_columns``), xdot = E(x)^-1 omega
     (``euler_rates``).
+
+    Parameters
+    ----------
+    axes : (3, 3) array
+        The chain's unit joint axes in the world at q = 0, one a row (``chain_pose``).
+    state : (n,) array
+        A plant's state vector (q, v).
+    q_index, v_index : (3,) int arrays
+        Where the chain's three joint angles (rad) and rates (rad/s) are in ``state``, in
+        the order of ``axes``.
+    out : (6,) array
+        Receives (x, xdot), rad and rad/s.
     """
     q = (state[q_index[0]], state[q_index[1]], state[q_index[2]])
     qd = (state[v_index[0]], state[v_index[1]], state[v_index[2]])
@@ -685,7 +914,20 @@ def euler_rates(phi, theta, omega):
     """xdot = E(x)^-1 omega (Eq. (10)) in closed form, omega the MP's angular velocity in
     the world frame: with E = [e_x, Rx(phi) e_y, Rx(phi) Ry(theta) e_z], omega = (phidot +
     s2 psidot, c1 thetadot - s1 c2 psidot, s1 thetadot + c1 c2 psidot). Singular only at
-    theta = ±90°, far outside the workspace."""
+    theta = ±90°, far outside the workspace.
+
+    Parameters
+    ----------
+    phi, theta : float
+        The first two Euler angles of x, rad (E does not depend on psi).
+    omega : 3-tuple
+        The MP's angular velocity, world frame, rad/s.
+
+    Returns
+    -------
+    tuple of float
+        (phidot, thetadot, psidot), rad/s.
+    """
     s1, k1 = math.sin(phi), math.cos(phi)
     psi_dot = (k1 * omega[2] - s1 * omega[1]) / math.cos(theta)
     return omega[0] - math.sin(theta) * psi_dot, k1 * omega[1] + s1 * omega[2], psi_dot

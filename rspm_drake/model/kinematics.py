@@ -65,7 +65,25 @@ def as_states(value, name: str = "X") -> np.ndarray:
 
 
 def raise_for_status(status: int, limb: int, x, ratio: float | None = None) -> None:
-    """Raise the error for a kernel ``Status`` other than OK (``limb`` 0-based)."""
+    """Raise the error for a kernel ``Status`` other than OK (``limb`` 0-based).
+
+    Parameters
+    ----------
+    status : int
+        A ``kernels.Status`` value as a kernel returned it; OK returns without raising.
+    limb : int
+        The failing limb, 0-based (the message names limb ``limb + 1``).
+    x : (3,) array
+        The orientation (phi, theta, psi) that failed, rad, for the message.
+    ratio : float, optional
+        The failing limb's -D_i / R_i of the loop-closure solve (``kernels.solve_theta``;
+        ``|ratio|`` > 1: no real root), shown in the message when given.
+
+    Raises
+    ------
+    WorkspaceError
+        ``status`` is UNREACHABLE: the limb has no real solution of Eq. (4).
+    """
     if kern.Status(status) == kern.Status.UNREACHABLE:
         detail = f" (|cos| = {abs(ratio):.4f} > 1)" if ratio is not None else ""
         raise WorkspaceError(
@@ -187,7 +205,24 @@ def kinematic_state(params: RobotParams, x, xdot=None, check: bool = True) -> Ki
 
 
 def check_singularity(j_theta_diag, j_x, x) -> None:
-    """Raise SingularityError at a serial (J_theta) or parallel (J_x) singularity."""
+    """Raise SingularityError at a serial (J_theta) or parallel (J_x) singularity.
+
+    Parameters
+    ----------
+    j_theta_diag : (3,) array
+        The diagonal of J_theta, (w_i x u_i) . v_i per limb; a value <= ``SERIAL_SINGULARITY_TOL``
+        (or negative: out of the working mode) is a serial singularity.
+    j_x : (3, 3) array
+        J_x, rows (w_i x v_i)^T; ``|det J_x|`` <= ``PARALLEL_SINGULARITY_TOL`` is a parallel
+        singularity.
+    x : (3,) array
+        The orientation (phi, theta, psi), rad, for the message.
+
+    Raises
+    ------
+    SingularityError
+        Naming the limb (serial) or ``|det J_x|`` (parallel).
+    """
     limb = int(np.argmin(j_theta_diag))
     if j_theta_diag[limb] <= SERIAL_SINGULARITY_TOL:
         raise SingularityError(
@@ -269,7 +304,22 @@ def euler_rate_matrix(x) -> np.ndarray:
 
 
 def inverse_kinematics(params: RobotParams, x) -> np.ndarray:
-    """Actuated angles Theta (rad, shape (3,)) of orientation x in the working mode."""
+    """Actuated angles Theta (rad, shape (3,)) of orientation x in the working mode.
+
+    Examples
+    --------
+    At the home pose every limb has Theta_i = 57.2026° (rspm-model.md §4):
+
+    >>> import numpy as np
+    >>> from rspm_drake.model.params import RobotParams
+    >>> from rspm_drake.model.kinematics import inverse_kinematics
+    >>> robot = RobotParams.paper()
+    >>> np.degrees(inverse_kinematics(robot, np.zeros(3))).round(4).tolist()
+    [57.2026, 57.2026, 57.2026]
+    >>> x = np.radians([10.0, -5.0, 20.0])  # (phi, theta, psi)
+    >>> np.degrees(inverse_kinematics(robot, x)).round(3).tolist()
+    [39.522, 55.366, 45.348]
+    """
     return kinematic_state(params, x).theta
 
 
@@ -279,7 +329,26 @@ def passive_angles(params: RobotParams, x) -> np.ndarray:
 
 
 def passive_rates(params: RobotParams, x, xdot) -> np.ndarray:
-    """betadot_i = J_p xdot (Eq. (14))."""
+    """betadot_i = J_p xdot (Eq. (14)).
+
+    Parameters
+    ----------
+    params : RobotParams
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    xdot : (3,) array
+        Euler-angle rates, rad/s.
+
+    Returns
+    -------
+    (3,) array
+        The passive joints' rates betadot_i, rad/s, signed about w_i.
+
+    Raises
+    ------
+    ValueError, WorkspaceError, SingularityError
+        As :func:`kinematic_state`.
+    """
     return kinematic_state(params, x, xdot).beta_dot
 
 
@@ -333,6 +402,25 @@ def check_operating_pose(
 
     The IK alone does not bound the workspace (rspm-model.md §2): motion is limited to
     ``|phi|``, ``|theta|``, ``|psi|`` <= ``box_deg`` and cond(J_sigma) <= ``cond_limit``.
+
+    Parameters
+    ----------
+    params : RobotParams
+    x : (3,) array
+        MP orientation (phi, theta, psi), rad.
+    box_deg : float
+        Half-width of the operating box on each angle, deg (default ``DEFAULT_BOX_DEG``).
+    cond_limit : float
+        The largest cond(J_sigma) allowed (default ``DEFAULT_COND_LIMIT``).
+
+    Raises
+    ------
+    ValueError
+        NaN/inf or wrong shape.
+    WorkspaceError
+        Outside the box (checked first), unreachable, or cond(J_sigma) > ``cond_limit``.
+    SingularityError
+        At a serial or parallel singularity (:func:`kinematic_state`).
     """
     x = as_vector3(x, "x")
     worst = int(np.argmax(np.abs(x)))
@@ -362,6 +450,23 @@ def forward_kinematics(
     Warm-start with ``x_guess`` (e.g. the previous sample) for real-time use; the default
     guess is the home pose. Converges quadratically; typically 3-5 iterations.
 
+    Parameters
+    ----------
+    params : RobotParams
+    theta : (3,) array
+        Actuated angles Theta_i, rad (compared modulo 2 pi).
+    x_guess : (3,) array, optional
+        Where Newton starts, rad (default: the home pose x = 0); it must be reachable.
+    tol : float
+        Convergence tolerance on the norm of the angle-wrapped residual IK(x) - theta, rad.
+    max_iterations : int
+        Newton steps at most (each halved up to 30 times to keep the residual decreasing).
+
+    Returns
+    -------
+    (3,) array
+        The orientation (phi, theta, psi), rad, each angle wrapped to [-pi, pi).
+
     Raises
     ------
     ValueError
@@ -369,6 +474,19 @@ def forward_kinematics(
     ConvergenceError
         No x within ``tol`` rad of satisfying IK(x) = theta (the joint angles admit no
         assembly in the working mode, or the guess is too far off).
+
+    Examples
+    --------
+    The round trip of one orientation through the inverse kinematics:
+
+    >>> import numpy as np
+    >>> from rspm_drake.model.params import RobotParams
+    >>> from rspm_drake.model.kinematics import forward_kinematics, inverse_kinematics
+    >>> robot = RobotParams.paper()
+    >>> x = np.radians([10.0, -5.0, 20.0])
+    >>> theta = inverse_kinematics(robot, x)
+    >>> bool(np.allclose(forward_kinematics(robot, theta), x, rtol=0.0, atol=1e-10))
+    True
     """
     theta = as_vector3(theta, "theta")
     x = np.zeros(3) if x_guess is None else as_vector3(x_guess, "x_guess").copy()
@@ -428,7 +546,26 @@ class WorkspaceMap:
 
 
 def workspace_map(params: RobotParams, phi_deg, theta_deg, psi_deg) -> WorkspaceMap:
-    """Reachability (working mode) and cond(J_sigma) on a grid of orientations."""
+    """Reachability (working mode) and cond(J_sigma) on a grid of orientations.
+
+    Parameters
+    ----------
+    params : RobotParams
+    phi_deg, theta_deg, psi_deg : float or 1-D array
+        The grid's values of each Euler angle, deg (a scalar is a grid of one value).
+
+    Returns
+    -------
+    WorkspaceMap
+        Arrays of shape (len(phi_deg), len(theta_deg), len(psi_deg)), indexed (phi, theta,
+        psi); reachable means a real root in every limb with min J_theta,ii above
+        ``SERIAL_SINGULARITY_TOL`` (parallel singularities are not tested).
+
+    Raises
+    ------
+    ValueError
+        A grid value is NaN or inf.
+    """
     phi_deg, theta_deg, psi_deg = (
         np.atleast_1d(np.asarray(a, float)) for a in (phi_deg, theta_deg, psi_deg)
     )

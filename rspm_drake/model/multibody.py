@@ -122,6 +122,19 @@ def add_rspm_tree(plant: MultibodyPlant, params: RobotParams, prefix: str = "") 
     """Add the RSPM spanning tree (7 bodies, 7 revolute joints) to an unfinalized plant.
 
     Bodies, inertias and joint axes are those of ``tree_description(params)``.
+
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        Not yet finalized.
+    params : RobotParams
+    prefix : str
+        Put before the name of every body, joint and frame added (default none).
+
+    Returns
+    -------
+    RspmTree
+        The bodies and joints added, and the home values of the joint angles.
     """
     description = tree_description(params)
     home = description.home

@@ -135,7 +135,20 @@ class RobotParams:
     @classmethod
     def paper(cls) -> RobotParams:
         """The paper's robot (Tables I and II, rspm-model.md §3); read once (the description
-        is immutable), so a campaign's thousands of runs do not parse the file each."""
+        is immutable), so a campaign's thousands of runs do not parse the file each.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rspm_drake.model.params import RobotParams
+        >>> robot = RobotParams.paper()
+        >>> np.degrees([robot.alpha1, robot.alpha2, robot.gamma]).round(2).tolist()
+        [82.92, 82.92, 60.0]
+        >>> robot.proximal.mass, robot.distal.mass, robot.platform.mass  # kg, Table I
+        (0.51131, 0.37098, 0.52241)
+        >>> RobotParams.paper() is robot  # read once
+        True
+        """
         return _paper_robot() if cls is RobotParams else cls.from_yaml(PAPER_YAML)
 
     @classmethod
@@ -334,7 +347,17 @@ COM_SCALES = MODEL_SCALES[8:]  # kept by perturbed (the paper's uncertainty leav
 
 def uniform_scale(name: str, inertia_scale: float, kinematic_scale: float) -> float:
     """The factor ``perturbed(params, inertia_scale, kinematic_scale)`` gives the parameter
-    ``name`` of ``MODEL_SCALES`` (1 for a centre-of-mass distance)."""
+    ``name`` of ``MODEL_SCALES`` (1 for a centre-of-mass distance).
+
+    Parameters
+    ----------
+    name : str
+        A factor of ``MODEL_SCALES`` (a name outside it also gets 1).
+    inertia_scale : float
+        The factor of the names of ``INERTIA_SCALES`` (every body's mass and inertia).
+    kinematic_scale : float
+        The factor of the names of ``KINEMATIC_SCALES`` (alpha1, alpha2, gamma, eta_2, eta_3).
+    """
     if name in INERTIA_SCALES:
         return inertia_scale
     return kinematic_scale if name in KINEMATIC_SCALES else 1.0
@@ -416,6 +439,40 @@ def perturbed(
     eta_3 by ``kinematic_scale`` (eta_1 = 0 stays 0). Centre-of-mass distances are kept.
     Upper bound: (1.30, 1.15); lower bound: (0.70, 0.85). :func:`scaled_parameters` scales
     each of them on its own.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The description to perturb (usually the nominal robot).
+    inertia_scale : float
+        Factor of every body's mass and rotational inertia, finite and > 0.
+    kinematic_scale : float
+        Factor of the angles alpha1, alpha2, gamma, eta_2 and eta_3, finite and > 0.
+
+    Returns
+    -------
+    RobotParams
+        The perturbed description (validated).
+
+    Raises
+    ------
+    ParameterError
+        A factor that is not finite and > 0, or a perturbed description that is not
+        physical (e.g. an angle at or beyond 180°).
+
+    Examples
+    --------
+    The upper bound of Table IV's uncertainty:
+
+    >>> from rspm_drake.model.params import RobotParams, perturbed
+    >>> robot = RobotParams.paper()
+    >>> upper = perturbed(robot, inertia_scale=1.30, kinematic_scale=1.15)
+    >>> round(upper.platform.mass / robot.platform.mass, 9)
+    1.3
+    >>> round(upper.alpha1 / robot.alpha1, 9), float(upper.eta[0])
+    (1.15, 0.0)
+    >>> upper.proximal_com_radius == robot.proximal_com_radius
+    True
     """
     for name, value in (("inertia_scale", inertia_scale), ("kinematic_scale", kinematic_scale)):
         if not (np.isfinite(value) and value > 0.0):
@@ -432,6 +489,29 @@ def with_payload(
 
     ``com`` is the payload's centre of mass in the MP frame (m), ``inertia`` its rotational
     inertia about that point in the MP frame (kg·m²).
+
+    Parameters
+    ----------
+    params : RobotParams
+    mass : float
+        The payload's mass, kg, > 0.
+    com : (3,) array
+        Its centre of mass in the MP frame, m.
+    inertia : (3, 3) array
+        Its rotational inertia about ``com``, MP frame, kg·m² (physical: symmetric, positive
+        definite, triangle inequality).
+
+    Returns
+    -------
+    RobotParams
+        ``params`` whose MP is the merged body: the total mass, the combined centre of mass
+        and the inertia about it (parallel-axis theorem).
+
+    Raises
+    ------
+    ParameterError
+        A payload mass or inertia that is not physical, or a ``com`` that is not 3 finite
+        numbers.
     """
     payload = BodyParams(mass, inertia)
     payload.validate("payload")

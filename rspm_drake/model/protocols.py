@@ -110,7 +110,20 @@ class SoftStop:
     ) -> SoftStop:
         """The stop from the stacked (x_d, xdot_d, xddot_d) (9,) at ``start_s``: T = max(
         ``min_duration_s``, 1.5 max ``|v0|`` / deceleration) (the v0 term's peak deceleration is
-        1.5 ``|v0|`` / T)."""
+        1.5 ``|v0|`` / T).
+
+        Parameters
+        ----------
+        start_s : float
+            When the stop is requested, s.
+        desired : (9,) array
+            The desired (x_d, xdot_d, xddot_d) at ``start_s`` (rad, rad/s, rad/s²): the
+            stop's x0, v0 and a0.
+        deceleration_rad_s2 : float
+            The deceleration limit, rad/s², > 0.
+        min_duration_s : float
+            The shortest stop T, s.
+        """
         desired = np.asarray(desired, dtype=float)
         v0 = desired[3:6]
         duration = max(
@@ -162,7 +175,39 @@ def exercise(
     patient's protocol margin, times the repetition's fraction), holding ``hold_s`` there,
     back to neutral after each repetition. Repetition k reaches
     min(start_fraction + k step_fraction, 1) of that range; peak speed ``speed_deg_s``
-    (default 3/4 of the patient's maximum)."""
+    (default 3/4 of the patient's maximum).
+
+    Parameters
+    ----------
+    patient : PatientProfile
+        Gives each direction's ROM, the protocol margin and the maximum speed.
+    directions : sequence of str
+        Anatomical directions of ``limits.DIRECTIONS`` ("dorsiflexion", "plantarflexion",
+        "inversion", "eversion", "adduction", "abduction"), visited in this order in every
+        repetition.
+    repetitions : int
+        How many times, >= 1.
+    speed_deg_s : float, optional
+        Peak speed of each segment (on the angle that moves most), deg/s, > 0.
+    hold_s : float
+        Hold at the end of each direction, s, >= 0 (0: no hold).
+    start_fraction : float
+        The fraction of the range the first repetition reaches, in (0, 1].
+    step_fraction : float
+        What each further repetition adds to it, in [0, 1].
+    name : str
+        The trajectory's name.
+
+    Returns
+    -------
+    SegmentedTrajectory
+        Starting and ending at the neutral pose x = 0.
+
+    Raises
+    ------
+    ParameterError
+        An unknown direction or none, or a repetitions, speed, hold or fraction out of range.
+    """
     for direction in directions:
         if direction not in DIRECTIONS:
             raise ParameterError(
@@ -212,7 +257,19 @@ def exercise(
 
 def rom_exercise(patient: PatientProfile, directions, repetitions: int = 2, **options):
     """Range-of-motion exercise over ``directions``, scaled to the patient's ROM less the
-    margin."""
+    margin.
+
+    Parameters
+    ----------
+    patient : PatientProfile
+    directions : sequence of str
+        Anatomical directions, visited in order (:func:`exercise`).
+    repetitions : int
+        How many times, >= 1.
+    **options
+        The other keywords of :func:`exercise` (``speed_deg_s``, ``hold_s``,
+        ``start_fraction``, ``step_fraction``); the name is "ROM exercise".
+    """
     return exercise(patient, directions, repetitions, name="ROM exercise", **options)
 
 
@@ -220,7 +277,27 @@ def continuous_passive_motion(
     patient: PatientProfile, axis, cycles: int = 3, speed_deg_s: float = 20.0, hold_s: float = 2.0
 ) -> SegmentedTrajectory:
     """Continuous passive motion on one axis ('phi', 'theta', 'psi'): between its two ROM ends
-    at ``speed_deg_s``, holding ``hold_s`` at each end, for ``cycles`` cycles."""
+    at ``speed_deg_s``, holding ``hold_s`` at each end, for ``cycles`` cycles.
+
+    Parameters
+    ----------
+    patient : PatientProfile
+    axis : str or int
+        'phi', 'theta' or 'psi', or its index 0, 1, 2.
+    cycles : int
+        Each cycle goes to the positive end, to the negative end, and back to neutral; >= 1.
+    speed_deg_s : float
+        Peak speed, deg/s, > 0.
+    hold_s : float
+        Hold at each end, s, >= 0.
+
+    Raises
+    ------
+    ParameterError
+        An axis index other than 0, 1, 2, or values :func:`exercise` refuses.
+    ValueError
+        An unknown axis name.
+    """
     index = AXIS_NAMES.index(axis) if isinstance(axis, str) else int(axis)
     pair = (direction_of(index, +1), direction_of(index, -1))
     return exercise(
@@ -234,7 +311,21 @@ def stepwise_rom(
     **options,
 ) -> SegmentedTrajectory:  # fmt: skip
     """ROM increments across repetitions: from ``start_fraction`` of the range up to all of
-    it at the last repetition, in equal steps."""
+    it at the last repetition, in equal steps.
+
+    Parameters
+    ----------
+    patient : PatientProfile
+    directions : sequence of str
+        Anatomical directions, visited in order (:func:`exercise`).
+    repetitions : int
+        How many times, >= 1 (one repetition reaches only ``start_fraction``).
+    start_fraction : float
+        The fraction of the range the first repetition reaches, in (0, 1].
+    **options
+        The other keywords of :func:`exercise` (``speed_deg_s``, ``hold_s``); the name is
+        "stepwise ROM".
+    """
     step = (1.0 - start_fraction) / max(int(repetitions) - 1, 1)
     return exercise(
         patient, directions, repetitions, start_fraction=start_fraction, step_fraction=step,
@@ -254,9 +345,30 @@ def check_protocol(
     robot's operating box or (with ``jacobian``: x -> J_sigma (N, 3, 3)) exceed the actuated
     joints' speed, naming the first time and direction where it would.
 
+    Parameters
+    ----------
+    trajectory : object
+        Anything with ``evaluate(t)`` giving (x_d, xdot_d, xddot_d), (N, 3) each for N
+        times (rad, rad/s, rad/s²), e.g. a :class:`SegmentedTrajectory`.
+    patient : PatientProfile
+        The ROM (its full range, without the protocol margin) and the maximum speed.
+    robot : RobotLimits
+        The operating box and the actuated joints' speed limit.
+    duration_s : float, optional
+        How long to check, s (default: ``trajectory.duration_s``).
+    step_s : float
+        The sampling step, s.
+    jacobian : callable, optional
+        x (N, 3) -> J_sigma (N, 3, 3), e.g. ``lambda X: jacobian_sigma_batch(params, X)``;
+        without it the joint speeds are not checked.
+
     Raises
     ------
     ProtocolError
+        At the first sample that leaves a limit.
+    ParameterError
+        The patient's ROM leaves the robot's operating box, or no ``duration_s`` for a
+        trajectory without its own.
     """
     patient.check_against(robot)
     duration = getattr(trajectory, "duration_s", None) if duration_s is None else duration_s

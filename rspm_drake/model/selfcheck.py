@@ -36,7 +36,19 @@ def run_selfcheck(robot: str | None = None, n_poses: int = 200, seed: int = 0) -
     """``rspm selfcheck``: check the robot of ``robot`` (default: the paper's) against its
     reference values, its identities and Drake at ``n_poses`` seeded poses; print a table.
 
-    Returns 0 when every check passes, 1 otherwise."""
+    Returns 0 when every check passes, 1 otherwise.
+
+    Parameters
+    ----------
+    robot : str, optional
+        Path of a robot description file (default: the paper's robot, which alone is also
+        checked against the reference values of rspm-model.md §4).
+    n_poses : int
+        How many random states (x in the ±25° cube, xdot in [-1, 1] rad/s per angle) test
+        the identities and Drake; FK and the Jacobian are tested on the first 50.
+    seed : int
+        Seed of the random states.
+    """
     params = RobotParams.from_yaml(robot) if robot else RobotParams.paper()
     rng = np.random.default_rng(seed)
     rows = []  # (check, measured, limit, passed)

@@ -153,7 +153,24 @@ class UncertaintySet:
     @classmethod
     def uniform_box(cls, inertia: float, kinematic: float, name: str = "uniform") -> UncertaintySet:
         """Every inertia factor in [1 - inertia, 1 + inertia], every angle in
-        [1 - kinematic, 1 + kinematic] (each on its own)."""
+        [1 - kinematic, 1 + kinematic] (each on its own).
+
+        Parameters
+        ----------
+        inertia : float
+            Relative half-width of every body's mass-and-inertia factor (0.3: ±30 %), in
+            [0, 1).
+        kinematic : float
+            Relative half-width of the factor of alpha1, alpha2, gamma, eta_2 and eta_3, in
+            [0, 1).
+        name : str
+            The set's name.
+
+        Raises
+        ------
+        ParameterError
+            A half-width outside [0, 1).
+        """
         return cls.from_ranges(
             name,
             f"every body's mass and inertia ±{100 * inertia:g} %, every angle "

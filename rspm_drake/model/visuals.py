@@ -95,7 +95,17 @@ def link_arc_radius(com_radius: float, arc_angle: float) -> float:
 
 
 def great_circle_points(a, b, radius: float, count: int) -> np.ndarray:
-    """``count`` points (count, 3) on the great-circle arc from unit(a) to unit(b), at radius."""
+    """``count`` points (count, 3) on the great-circle arc from unit(a) to unit(b), at radius.
+
+    Parameters
+    ----------
+    a, b : (3,) array
+        Directions of the arc's two ends (any length > 0; not opposite).
+    radius : float
+        The sphere's radius about O, m.
+    count : int
+        Number of points, both ends included, evenly spaced in angle.
+    """
     a = np.asarray(a, float) / np.linalg.norm(a)
     b = np.asarray(b, float) / np.linalg.norm(b)
     angle = math.acos(float(np.clip(a @ b, -1.0, 1.0)))
@@ -115,7 +125,29 @@ def equivalent_box_size(mass: float, inertia) -> tuple[np.ndarray, np.ndarray]:
 
 
 def segment_shape(body, name, kind, radius, p0, p1, rgba) -> VisualShape:
-    """A capsule or cylinder of ``radius`` from point p0 to p1 (both in the body frame)."""
+    """A capsule or cylinder of ``radius`` from point p0 to p1 (both in the body frame).
+
+    Parameters
+    ----------
+    body : str
+        The body the shape is fixed to (``WORLD`` for the ground).
+    name : str
+        The shape's name, unique among the shapes.
+    kind : str
+        "capsule" or "cylinder".
+    radius : float
+        m.
+    p0, p1 : (3,) array
+        The ends of the shape's axis in the body frame, m (a capsule's caps go beyond them);
+        distinct points.
+    rgba : tuple of float
+        Colour, each in [0, 1].
+
+    Returns
+    -------
+    VisualShape
+        Centred at the midpoint, its frame's z along p1 - p0, size (radius, ``|p1 - p0|``).
+    """
     p0, p1 = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
     direction = p1 - p0
     length = float(np.linalg.norm(direction))
@@ -124,7 +156,28 @@ def segment_shape(body, name, kind, radius, p0, p1, rgba) -> VisualShape:
 
 
 def polyline_shapes(body, R_WB, points_W, radius, rgba, name) -> list[VisualShape]:
-    """Capsules along a polyline given in world coordinates at home, in the body's frame."""
+    """Capsules along a polyline given in world coordinates at home, in the body's frame.
+
+    Parameters
+    ----------
+    body : str
+        The body the capsules are fixed to.
+    R_WB : (3, 3) array
+        The body frame's orientation in the world at home (its origin is O).
+    points_W : (K, 3) array
+        The polyline's vertices in the world at home, m.
+    radius : float
+        The capsules' radius, m.
+    rgba : tuple of float
+        Colour, each in [0, 1].
+    name : str
+        The capsules are named ``<name>_0`` to ``<name>_<K-2>``.
+
+    Returns
+    -------
+    list of VisualShape
+        K - 1 capsules, one per segment.
+    """
     points_B = np.asarray(points_W) @ R_WB  # rows: R_WB^T p
     return [
         segment_shape(body, f"{name}_{k}", "capsule", radius, points_B[k], points_B[k + 1], rgba)

@@ -95,6 +95,17 @@ def add_checked_sdf(plant, path: str | os.PathLike, description: TreeDescription
     """Parse the SDFormat file at ``path`` into an unfinalized discrete SAP ``plant``, finalize
     the plant and check the file against ``description``.
 
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        Discrete, with the SAP contact approximation (ball constraints need it), not yet
+        finalized; the file's model is added to it, then it is finalized.
+    path : path
+        The SDFormat file (recognised by its root element).
+    description : TreeDescription
+        What the file must hold (``tree.tree_description`` of the robot, with the foot if
+        any).
+
     Returns
     -------
     model_instance : ModelInstanceIndex

@@ -74,6 +74,20 @@ def export_model(
 
     The file appears whole or not at all (a temporary file and a rename).
 
+    Parameters
+    ----------
+    params : RobotParams
+    format_name : str
+        "sdf", "mjcf" or "urdf" (:func:`model_text`).
+    path : path
+        The file to write (its folder is created if missing).
+    overwrite : bool
+        Replace an existing file.
+    foot : (mass, com, inertia), optional
+        The foot as its own body welded to the MP (``tree.tree_description``).
+    source : str
+        Where the description came from, for the file's header comment.
+
     Raises
     ------
     ModelFileError

@@ -82,7 +82,21 @@ def load_plant(path: str | Path) -> tuple[MultibodyPlant, object]:
 
 
 def drake_loaded_model(plant, context, format_name: str, loop_closures) -> LoadedModel:
-    """A ``LoadedModel`` of a finalized plant at ``context`` (the home pose)."""
+    """A ``LoadedModel`` of a finalized plant at ``context`` (the home pose).
+
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        Finalized, holding the model file's bodies and joints.
+    context : Context
+        The plant's context at home (its default context: every joint angle zero), where
+        poses, joint axes and points are evaluated.
+    format_name : str
+        "sdf" or "urdf", recorded as ``LoadedModel.format``.
+    loop_closures : tuple of LoopClosure, or None
+        The file's ball constraints as read from its text; None for a format without any
+        (URDF).
+    """
     bodies, origins = {}, {}
     for index in range(1, plant.num_bodies()):  # index 0 is the world
         body = plant.get_body(BodyIndex(index))

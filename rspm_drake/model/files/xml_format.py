@@ -45,7 +45,17 @@ def is_identity(R) -> bool:
 
 
 def header_lines(description: TreeDescription, format_name: str, source: str) -> list[str]:
-    """The conventions every exported file states at its top (lines of at most 88 characters)."""
+    """The conventions every exported file states at its top (lines of at most 88 characters).
+
+    Parameters
+    ----------
+    description : TreeDescription
+        The exported tree: its gravity, home Theta and loop closures are stated.
+    format_name : str
+        How the header names the file's format, e.g. "SDFormat for Drake".
+    source : str
+        Where the description came from (e.g. a robot file's path).
+    """
     theta_deg = ", ".join(f"{math.degrees(t):.6f}" for t in description.home.theta)
     paragraphs = [
         f"RSPM (3-RRR spherical parallel manipulator) as {format_name}, written by rspm-drake "
@@ -74,7 +84,17 @@ def wrapped(paragraphs: list[str]) -> list[str]:
 
 
 def xml_text(root: ET.Element, comment_lines: list[str], declaration: bool = True) -> str:
-    """``root`` as indented XML text, after an XML comment of ``comment_lines``."""
+    """``root`` as indented XML text, after an XML comment of ``comment_lines``.
+
+    Parameters
+    ----------
+    root : Element
+        The file's root element (indented in place, two spaces a level).
+    comment_lines : list of str
+        The comment's lines, each written indented by two spaces.
+    declaration : bool
+        Start with the XML declaration ``<?xml version="1.0"?>`` (the MJCF writer omits it).
+    """
     ET.indent(root, space="  ")
     body = ET.tostring(root, encoding="unicode")
     comment = "<!--\n" + "\n".join(f"  {line}" for line in comment_lines) + "\n-->\n"
