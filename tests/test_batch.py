@@ -9,7 +9,7 @@ import pytest
 
 from rspm_drake.errors import ScenarioError
 from rspm_drake.model.signals import UniformNoiseSequence
-from rspm_drake.simulation.batch import simulate_batch
+from rspm_drake.simulation.batch import INTEGRATORS, simulate_batch
 from rspm_drake.simulation.run import simulate
 from rspm_drake.simulation.scenario import load_scenario, paper_scenario_path
 
@@ -57,6 +57,22 @@ def test_more_substeps_change_the_run_by_less_than_the_agreement():
     assert np.degrees(np.abs(coarse.x - fine.x).max()) < 1e-5
 
 
+@pytest.mark.parametrize("name", sorted(INTEGRATORS))
+def test_each_scheme_converges_at_its_order(name):
+    # A 250 Hz controller (h = 4 ms) makes the error large against rounding; halving h
+    # divides the global error by 2^order (the torque is held, so each step is smooth).
+    scenario = load_scenario(paper_scenario_path("upper_bound"), "pc")
+    scenario = scenario.replace(controller=dataclasses.replace(scenario.controller, period_s=4e-3))
+    reference = simulate_batch(scenario, duration_s=2.0, substeps=32)
+    errors = [
+        np.abs(simulate_batch(scenario, duration_s=2.0, substeps=s, integrator=name).x
+               - reference.x).max()
+        for s in (1, 2)
+    ]  # fmt: skip
+    assert errors[0] / errors[1] == pytest.approx(2.0 ** INTEGRATORS[name].order, rel=0.2)
+    assert INTEGRATORS[name].nodes[0] == 0.0 and sum(INTEGRATORS[name].b) == pytest.approx(1.0)
+
+
 def test_noise_samples_are_the_sequence_of_single_samples():
     noise = UniformNoiseSequence(np.arange(1.0, 7.0), seed=3)
     block = noise.samples(5000)  # across a block boundary
@@ -73,6 +89,8 @@ def test_what_the_batch_engine_cannot_run_is_named():
         simulate_batch(supervised, duration_s=0.1)
     with pytest.raises(ScenarioError, match="substeps = 0"):
         simulate_batch(scenario, duration_s=0.1, substeps=0)
+    with pytest.raises(ScenarioError, match=r"integrator = 'euler'.*'ralston2'"):
+        simulate_batch(scenario, duration_s=0.1, integrator="euler")
 
 
 def test_the_compiled_condition_number_is_numpys():

@@ -1,7 +1,8 @@
 """The batch engine: a scenario's closed loop compiled (numba), many samples in one process.
 
 The explicit plant H xddot + C xdot + G = tau + d (Eq. (35), rspm-model.md §5) integrated by
-classical Runge-Kutta with ``substeps`` fixed steps per control period, the digital
+an explicit Runge-Kutta scheme (:data:`INTEGRATORS`; classical RK4 unless told) with
+``substeps`` fixed steps per control period, the digital
 controller ticking every period with a zero-order hold (the law's compiled tick,
 ``ControlLaw.kernel``, the same kernel the Drake LeafSystem runs, handed to the one compiled
 loop as a first-class function), the
@@ -20,8 +21,11 @@ controller's model, or with cond(J_sigma) above the limit; the stopping sample i
 verdict says why, in the same words.
 
 Differences from the diagram engine, by design: the ticks are at t_k = k T (the diagram's
-run 1 us before, ``controllers.SAMPLE_LEAD_S``), and the integrator is fixed-step RK4 (the
-diagram's is error-controlled); ``benchmarks/bench_batch.py`` measures both differences.
+run 1 us before, ``controllers.SAMPLE_LEAD_S``), and the integrator is fixed-step (the
+diagram's is error-controlled); ``benchmarks/bench_batch.py`` measures both differences, for
+each scheme. RK4 stays the default: the third-order scheme (a stage fewer) meets 1e-4 deg of
+the diagram on every law but SMC + TDE, whose acceleration estimate amplifies any difference
+above it.
 Not supported yet: the supervisor and faults (and the prototype plant, which is the diagram
 engine's), and laws without a compiled tick (a law written in plain numpy runs on the diagram
 engines): :func:`check_batchable` names what a scenario needs.
@@ -32,6 +36,7 @@ from __future__ import annotations
 import functools
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, types
@@ -48,9 +53,44 @@ from rspm_drake.simulation.metrics import StabilityVerdict, first_violation, tra
 from rspm_drake.simulation.result import RunResult
 from rspm_drake.simulation.scenario import Scenario
 
-__all__ = ["DEFAULT_SUBSTEPS", "check_batchable", "simulate_batch"]
+__all__ = [
+    "DEFAULT_INTEGRATOR",
+    "DEFAULT_SUBSTEPS",
+    "INTEGRATORS",
+    "RungeKutta",
+    "check_batchable",
+    "simulate_batch",
+]
 
-DEFAULT_SUBSTEPS = 1  # RK4 steps per control period (the error is measured by the benchmark)
+DEFAULT_SUBSTEPS = 1  # integration steps per control period
+
+
+@dataclass(frozen=True)
+class RungeKutta:
+    """An explicit Runge-Kutta scheme by its Butcher tableau: stage i evaluates the plant at
+    t + c_i h and (x, xdot) + h Σ_j a_ij k_j (j < i, c_i = Σ_j a_ij); the step adds
+    h Σ_i b_i k_i. ``order``: its order of accuracy on smooth right-hand sides (the
+    control torque is held within a period, so each step's right-hand side is smooth)."""
+
+    order: int
+    a: tuple[tuple[float, ...], ...]  # (stages, stages), zero on and above the diagonal
+    b: tuple[float, ...]  # (stages,) weights
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """c (stages,): the stages' times in the step, as fractions of h."""
+        return np.asarray(self.a, dtype=float).sum(axis=1)
+
+
+INTEGRATORS = {
+    "rk4": RungeKutta(4, ((0, 0, 0, 0), (0.5, 0, 0, 0), (0, 0.5, 0, 0), (0, 0, 1, 0)),
+                      (1 / 6, 1 / 3, 1 / 3, 1 / 6)),  # classical
+    "ralston3": RungeKutta(3, ((0, 0, 0), (0.5, 0, 0), (0, 0.75, 0)), (2 / 9, 1 / 3, 4 / 9)),
+    "ralston2": RungeKutta(2, ((0, 0), (2 / 3, 0)), (0.25, 0.75)),
+}  # fmt: skip
+# The scheme of every batch run unless told: the cheapest whose runs stay within 1e-4 deg of
+# the diagram's (error-controlled) integration; ``benchmarks/bench_batch.py`` measures it.
+DEFAULT_INTEGRATOR = "rk4"
 
 # why the compiled loop stopped
 RAN_TO_END, OUT_OF_LIMITS, PLANT_UNREACHABLE, MODEL_UNREACHABLE, BAD_CONDITIONING = range(5)
@@ -71,7 +111,8 @@ _COMPENSATOR_SIGNATURE = types.UniTuple(types.int64, 2)(
 # compiled (and cached) once for every law.
 _RUN_SIGNATURE = types.UniTuple(types.int64, 2)(
     TickFunction, _READ_ONLY, _READ_ONLY, _READ_ONLY, _MATRIX, _MATRIX, _MATRIX, types.float64,
-    types.int64, types.float64, types.float64, types.float64, types.float64, _VECTOR, _VECTOR,
+    types.int64, _MATRIX, _VECTOR, types.float64, types.float64, types.float64, types.float64,
+    _VECTOR, _VECTOR,
     _VECTOR, _VECTOR, types.int64, types.FunctionType(_COMPENSATOR_SIGNATURE), _VECTOR,
     types.float64, _MATRIX, _MATRIX, _MATRIX,
 )  # fmt: skip
@@ -91,13 +132,13 @@ def _compensator():
 
 
 @_jit
-def _stage(p, ankle, x, v, z, tau, disturbance, acceleration, jacobian):
+def _stage(p, ankle, x, v, z, tau, disturbance, acceleration, jacobian, total, moment):
     """xddot into ``acceleration`` (J_sigma into ``jacobian``) and zdot of the Bouc-Wen state;
-    the ankle's moment on the MP is -F(x, xdot, z) (no ankle: ``ankle`` is empty)."""
-    total = np.empty(3)
+    the ankle's moment on the MP is -F(x, xdot, z) (no ankle: ``ankle`` is empty).
+    ``total`` and ``moment`` (3) are scratch."""
     for k in range(3):
         total[k] = tau[k] + disturbance[k]
-    moment = np.zeros(3)
+    moment[:] = 0.0
     z_rate = 0.0
     if ankle.size:
         ankle_kernels.resistance_into(ankle, x, v, z, moment)
@@ -131,7 +172,7 @@ def _condition(jacobian) -> float:
 
 
 @njit(_RUN_SIGNATURE, **_OPTIONS)
-def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, substeps,
+def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, substeps, a, b,
          torque_limit, box_rad, max_error_rad, cond_limit, x0, xdot0, state0, ankle,
          compensation, compensator_tick, lpm, observer_gain, x_out, xdot_out,
          tau_out):  # fmt: skip
@@ -143,8 +184,9 @@ def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, s
     compensator, new_compensator = np.zeros(16), np.zeros(16)
     tau, tau_law, tau_law_held = np.zeros(3), np.zeros(3), np.zeros(3)
     measured_x, measured_v = np.empty(3), np.empty(3)
-    k1v, k2v, k3v, k4v = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-    xs, vs = np.empty(3), np.empty(3)
+    stages = b.size
+    kx, kv, kz = np.empty((stages, 3)), np.empty((stages, 3)), np.empty(stages)
+    xs, vs, forcing, moment = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     jacobian, scratch = np.empty((3, 3)), np.empty((3, 3))
     for k in range(n):
         x_out[k], xdot_out[k] = x, v
@@ -200,36 +242,31 @@ def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, s
         if k == n - 1:
             break
         for step in range(substeps):
-            j = 2 * (k * substeps + step)  # the disturbance at t, t + h/2, t + h
-            status, z1 = _stage(p_plant, ankle, x, v, z, tau, disturbance[j], k1v, jacobian)
-            if status != model_kernels.OK:
-                return k + 1, PLANT_UNREACHABLE
-            if step == 0 and _condition(jacobian) > cond_limit:
-                return k + 1, BAD_CONDITIONING
-            for i in range(3):
-                xs[i] = x[i] + 0.5 * h * v[i]
-                vs[i] = v[i] + 0.5 * h * k1v[i]
-            k2x = vs.copy()
-            status, z2 = _stage(p_plant, ankle, xs, vs, z + 0.5 * h * z1, tau,
-                                disturbance[j + 1], k2v, scratch)  # fmt: skip
-            for i in range(3):
-                xs[i] = x[i] + 0.5 * h * k2x[i]
-                vs[i] = v[i] + 0.5 * h * k2v[i]
-            k3x = vs.copy()
-            s3, z3 = _stage(p_plant, ankle, xs, vs, z + 0.5 * h * z2, tau, disturbance[j + 1],
-                            k3v, scratch)  # fmt: skip
-            for i in range(3):
-                xs[i] = x[i] + h * k3x[i]
-                vs[i] = v[i] + h * k3v[i]
-            k4x = vs.copy()
-            s4, z4 = _stage(p_plant, ankle, xs, vs, z + h * z3, tau, disturbance[j + 2], k4v,
-                            scratch)  # fmt: skip
-            if status != model_kernels.OK or s3 != model_kernels.OK or s4 != model_kernels.OK:
-                return k + 1, PLANT_UNREACHABLE
-            for i in range(3):
-                x[i] += h / 6.0 * (v[i] + 2.0 * k2x[i] + 2.0 * k3x[i] + k4x[i])
-                v[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
-            z += h / 6.0 * (z1 + 2.0 * z2 + 2.0 * z3 + z4)
+            first = (k * substeps + step) * stages  # the disturbance at t + c_i h
+            for i in range(stages):
+                xs[:] = x
+                vs[:] = v
+                zs = z
+                for j in range(i):
+                    if a[i, j] != 0.0:
+                        for m in range(3):
+                            xs[m] += h * a[i, j] * kx[j, m]
+                            vs[m] += h * a[i, j] * kv[j, m]
+                        zs += h * a[i, j] * kz[j]
+                kx[i] = vs
+                status, kz[i] = _stage(
+                    p_plant, ankle, xs, vs, zs, tau, disturbance[first + i], kv[i],
+                    jacobian if i == 0 else scratch, forcing, moment,
+                )  # fmt: skip
+                if status != model_kernels.OK:
+                    return k + 1, PLANT_UNREACHABLE
+                if i == 0 and step == 0 and _condition(jacobian) > cond_limit:
+                    return k + 1, BAD_CONDITIONING
+            for i in range(stages):
+                for m in range(3):
+                    x[m] += h * b[i] * kx[i, m]
+                    v[m] += h * b[i] * kv[i, m]
+                z += h * b[i] * kz[i]
     return n, RAN_TO_END
 
 
@@ -254,6 +291,7 @@ def simulate_batch(
     duration_s: float | None = None,
     substeps: int = DEFAULT_SUBSTEPS,
     initial_error=None,
+    integrator: str = DEFAULT_INTEGRATOR,
 ) -> RunResult:
     """Run ``scenario`` (explicit plant; see the module docstring) on the batch engine.
 
@@ -264,10 +302,12 @@ def simulate_batch(
     duration_s : float, optional
         Override the scenario's duration.
     substeps : int
-        RK4 steps per control period (>= 1).
+        Integration steps per control period (>= 1).
     initial_error : (6,) array, optional
         Start off the desired trajectory by (e, edot) (rad, rad/s), as
         ``simulation.run.simulate``'s.
+    integrator : str
+        The Runge-Kutta scheme, a key of :data:`INTEGRATORS`.
 
     Returns
     -------
@@ -278,7 +318,8 @@ def simulate_batch(
     Raises
     ------
     ScenarioError
-        What the batch engine does not run (:func:`check_batchable`), or a bad ``substeps``.
+        What the batch engine does not run (:func:`check_batchable`), a bad ``substeps`` or
+        an unknown ``integrator``.
     """
     check_batchable(scenario)
     start_error = np.zeros(6) if initial_error is None else np.asarray(initial_error, float)
@@ -289,6 +330,11 @@ def simulate_batch(
         )
     if int(substeps) != substeps or substeps < 1:
         raise ScenarioError(f"substeps = {substeps!r} is not valid; expected an integer >= 1")
+    if integrator not in INTEGRATORS:
+        raise ScenarioError(
+            f"integrator = {integrator!r} is not known; expected one of {sorted(INTEGRATORS)}"
+        )
+    scheme = INTEGRATORS[integrator]
     if duration_s is not None:
         scenario = scenario.replace(duration_s=float(duration_s))
     start = time.perf_counter()
@@ -312,7 +358,9 @@ def simulate_batch(
     if scenario.noise.percent_of_peak > 0.0:
         amplitude = noise_amplitudes(trajectory, scenario.noise.percent_of_peak)
         noise = np.ascontiguousarray(UniformNoiseSequence(amplitude, scenario.seed).samples(n))
-    stage_times = 0.5 * period / substeps * np.arange(2 * substeps * (n - 1) + 1)
+    h = period / substeps
+    step_times = h * np.arange(substeps * (n - 1))
+    stage_times = (step_times[:, None] + h * scheme.nodes[None, :]).ravel()
     disturbance = np.zeros((stage_times.size, 3))
     if scenario.disturbance.enabled:
         disturbance = np.ascontiguousarray(scenario.disturbance.build().evaluate(stage_times))
@@ -323,7 +371,8 @@ def simulate_batch(
     written, why = _run(
         law.kernel, plant.packed, model.packed,
         law.packed_gains(scenario.gains()), desired, noise, disturbance, period,
-        int(substeps), math.inf if limit is None else float(limit),
+        int(substeps), np.array(scheme.a, dtype=float), np.array(scheme.b, dtype=float),
+        math.inf if limit is None else float(limit),
         math.radians(limits.operating_box_deg), math.radians(limits.max_error_deg),
         float(limits.cond_limit), x_d[0] - start_error[:3], xdot_d[0] - start_error[3:],
         law.initial_state(), _vector(ankle), int(compensation),
