@@ -26,9 +26,13 @@ discussion is computed from the runs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
+import multiprocessing
+import os
 import platform
+import signal
 import subprocess
 import sys
 import time
@@ -42,11 +46,18 @@ from rspm_drake import cache
 from rspm_drake.analysis import verification
 from rspm_drake.control.common import format_gain
 from rspm_drake.control.laws import PcGains
+from rspm_drake.errors import SimulationError
 from rspm_drake.io import check_writable, write_text_atomic
 from rspm_drake.paper import TABLE_IV_ROWS
 from rspm_drake.reports.findings import ClaimFinding, claims_table, finding_as_dict
 from rspm_drake.reports.formatting import write_records_csv
-from rspm_drake.reports.runs import DEFAULT_WORKERS, all_runs, load_results, run_all
+from rspm_drake.reports.runs import (
+    DEFAULT_WORKERS,
+    all_runs,
+    check_run_folders,
+    load_results,
+    run_all,
+)
 from rspm_drake.reports.table_iv import (
     OTHER_ROWS,
     abstract_versus_table_note,
@@ -325,7 +336,24 @@ def _summary(table_iv: Section, table_v: Section, wall_time_s: float | None) -> 
 
 def write_report(out: Path, results: Mapping, wall_time_s: float | None = None) -> Path:
     """Tables, figures, report.md and summary.json from the runs in ``results`` (Table IV
-    and Table V); returns the path of report.md."""
+    and Table V).
+
+    Parameters
+    ----------
+    out : Path
+        The output folder (the report goes there, next to ``runs/``).
+    results : mapping
+        ``{(scenario name, controller name): RunResult}``
+        (:func:`~rspm_drake.reports.runs.load_results`).
+    wall_time_s : float, optional
+        The whole job's wall time, s, for the overview; None keeps that of an earlier
+        ``summary.json`` in ``out``.
+
+    Returns
+    -------
+    Path
+        The path of report.md.
+    """
     out.mkdir(parents=True, exist_ok=True)
     if wall_time_s is None and (out / "summary.json").exists():  # a rebuilt report keeps it
         wall_time_s = json.loads((out / "summary.json").read_text()).get("wall_time_s")
@@ -356,6 +384,7 @@ def reproduce(
     overwrite: bool = False,
     progress: bool = True,
     runs: Sequence[Scenario] | None = None,
+    niceness: int = 0,
 ) -> Path:
     """Run everything (or ``runs``) and write the report.
 
@@ -373,6 +402,9 @@ def reproduce(
         Show a progress bar on stderr.
     runs : sequence of Scenario, optional
         The runs to make; by default :func:`~rspm_drake.reports.runs.all_runs`.
+    niceness : int
+        > 0: the simulating processes yield the cores to a job beside them
+        (:func:`~rspm_drake.reports.runs.run_all`).
 
     Returns
     -------
@@ -394,6 +426,7 @@ def reproduce(
         plant=plant,
         overwrite=overwrite,
         progress=progress,
+        niceness=niceness,
     )
     results = load_results(out)
     return write_report(out, results, time.perf_counter() - start)
@@ -432,7 +465,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run_verification_into(out: Path, overwrite: bool, quiet: bool) -> Path:
-    """``rspm verify`` into ``out / "verification"``, which the report then links."""
+    """``rspm verify`` into ``out / "verification"``, which the report then links.
+
+    Parameters
+    ----------
+    out : Path
+        The reproduction's output folder.
+    overwrite : bool
+        Replace an existing ``verification`` folder instead of refusing.
+    quiet : bool
+        No progress messages on stderr.
+
+    Returns
+    -------
+    Path
+        The verification folder (restored from the result cache when the same code and
+        configuration made it before) or its report.
+    """
     target = out / "verification"
     check_writable(target, overwrite)  # before minutes of work
     config = verification.VerifyConfig()
@@ -445,29 +494,80 @@ def run_verification_into(out: Path, overwrite: bool, quiet: bool) -> Path:
     return report
 
 
+# The runs' niceness while the verification runs beside them: the verification (its main
+# process and its second-core worker) is the longer job, so the runs take what it leaves.
+RUNS_NICENESS = 10
+
+
+def _in_own_group(function, *args) -> None:
+    """``function(*args)`` in a process group of its own (a background process's target), so
+    that :func:`_stop` ends it with every process it started; SIGTERM ends it through its
+    clean-up (a staging folder is removed)."""
+    if hasattr(os, "setsid"):
+        os.setsid()
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
+    function(*args)
+
+
+def _stop(process) -> None:
+    """End a background process started on :func:`_in_own_group` and everything it started."""
+    if process.is_alive():
+        if hasattr(os, "killpg"):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGTERM)
+        else:
+            process.terminate()
+    process.join()
+
+
 def _report_from_args(args, out: Path) -> Path:
-    """Rebuild the report from the run folders (``--report-only``), or run and write it."""
+    """Rebuild the report from the run folders (``--report-only``), or run and write it:
+    the verification in a process of its own from the start, the runs beside it."""
     if args.report_only:
         results = load_results(out)
         if not results:
             raise ValueError(f"no run folders under {out / 'runs'}")
         return write_report(out, results)
-    report = reproduce(
+    start = time.perf_counter()
+    check_run_folders(out, all_runs(), args.overwrite)  # both refusals before any work
+    if args.no_verify:
+        return _reproduce_from_args(args, out, niceness=0)
+    check_writable(out / "verification", args.overwrite)
+    context = multiprocessing.get_context("spawn")  # a fresh interpreter, as the runs'
+    process = context.Process(
+        target=_in_own_group,
+        args=(run_verification_into, out, args.overwrite, args.no_progress),
+        name="rspm-verify",
+    )
+    process.start()
+    try:
+        _reproduce_from_args(args, out, niceness=RUNS_NICENESS)
+        process.join()
+    finally:
+        _stop(process)
+    if process.exitcode != 0:
+        raise SimulationError(
+            f"the verification stopped with exit code {process.exitcode} (its error is above); "
+            f"the runs and their report are in {out}"
+        )
+    return write_report(out, load_results(out), time.perf_counter() - start)  # with the link
+
+
+def _reproduce_from_args(args, out: Path, niceness: int) -> Path:
+    return reproduce(
         out,
         workers=args.workers,
         duration_s=args.duration,
         plant=args.plant,
         overwrite=args.overwrite,
         progress=not args.no_progress,
+        niceness=niceness,
     )
-    if not args.no_verify:
-        run_verification_into(out, args.overwrite, quiet=args.no_progress)
-        report = write_report(out, load_results(out))  # now with the link
-    return report
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``rspm reproduce --out DIR``: 0 on success, 2 on bad input or existing runs."""
+    """``rspm reproduce --out DIR``: 0 on success, 2 on bad input or existing runs, 1 when the
+    verification failed."""
     args = build_parser().parse_args(argv)
     out = Path(args.out)
     try:
@@ -477,6 +577,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileExistsError) as e:
         print(f"rspm reproduce: error: {e}", file=sys.stderr)
         return 2
+    except SimulationError as e:
+        print(f"rspm reproduce: error: {e}", file=sys.stderr)
+        return 1
     for table in ("table_iv.md", "table_v.md"):
         if (out / table).exists():
             print((out / table).read_text())

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import multiprocessing
+import os
 import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -35,6 +36,7 @@ __all__ = [
     "DEFAULT_WORKERS",
     "all_runs",
     "ankle_companion_runs",
+    "check_run_folders",
     "companion_runs",
     "load_results",
     "run_all",
@@ -89,7 +91,15 @@ def all_runs() -> list[Scenario]:
 
 def run_key(scenario: Scenario, duration_s, plant) -> str:
     """The run's key in the result cache: every field of the scenario, its robot and the
-    overrides (and the code, ``rspm_drake.cache``)."""
+    overrides (and the code, ``rspm_drake.cache``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run.
+    duration_s, plant : optional
+        The overrides it is run with (None: the scenario's own duration and plant).
+    """
     inputs = {"scenario": scenario.to_dict(), "robot": scenario.robot().packed.tolist(),
               "duration_s": duration_s, "plant": plant}  # fmt: skip
     return cache.entry_key("run", inputs)
@@ -106,6 +116,39 @@ def _run_one(scenario: Scenario, directory: str, duration_s, plant, overwrite) -
     save_run(result, directory, overwrite=overwrite)
     cache.store("run", key, Path(directory))
     return result.summary()
+
+
+def check_run_folders(out: Path, runs: Sequence[Scenario], overwrite: bool) -> list[Path]:
+    """The run folders of ``runs`` under ``out/runs``.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+    runs : sequence of Scenario
+        The runs to be made.
+    overwrite : bool
+        Whether existing run folders may be replaced.
+
+    Raises
+    ------
+    FileExistsError
+        A run folder exists and ``overwrite`` is false.
+    """
+    targets = [run_directory(out / "runs", r) for r in runs]
+    existing = [str(t) for t in targets if t.exists()]
+    if existing and not overwrite:
+        raise FileExistsError(
+            f"{len(existing)} run folder(s) exist under {out / 'runs'} (e.g. {existing[0]}); "
+            "choose another --out or pass --overwrite"
+        )
+    return targets
+
+
+def _lower_priority(niceness: int) -> None:
+    """A worker's initializer: run ``niceness`` steps below the jobs beside it (Unix)."""
+    if niceness and hasattr(os, "nice"):
+        os.nice(niceness)
 
 
 def _progress_bar(total: int, enabled: bool):
@@ -125,8 +168,28 @@ def run_all(
     plant: str | None = None,
     overwrite: bool = False,
     progress: bool = True,
+    niceness: int = 0,
 ) -> list[dict]:
     """Simulate ``runs`` in ``workers`` processes; one folder each under ``out/runs``.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder; the runs go to ``out/runs/<scenario>/<controller>``.
+    runs : sequence of Scenario
+        The runs to make (e.g. :func:`all_runs`).
+    workers : int
+        Processes that simulate in parallel (1: in this process, unless ``niceness``).
+    duration_s, plant : optional
+        Override every run's duration (s) and plant ("prototype", "explicit" or "mujoco").
+    overwrite : bool
+        Replace existing run folders instead of refusing.
+    progress : bool
+        Show a progress bar on stderr.
+    niceness : int
+        > 0: the workers run that much below normal priority (Unix ``nice``), so that a job
+        beside them (the verification of ``rspm reproduce``) goes first and they use what
+        it leaves of the cores.
 
     Returns
     -------
@@ -138,13 +201,7 @@ def run_all(
     FileExistsError
         When a run folder exists and ``overwrite`` is false (checked before any run).
     """
-    targets = [run_directory(out / "runs", r) for r in runs]
-    existing = [str(t) for t in targets if t.exists()]
-    if existing and not overwrite:
-        raise FileExistsError(
-            f"{len(existing)} run folder(s) exist under {out / 'runs'} (e.g. {existing[0]}); "
-            "choose another --out or pass --overwrite"
-        )
+    targets = check_run_folders(out, runs, overwrite)
     summaries = []
     bar = _progress_bar(len(runs), progress)
 
@@ -155,13 +212,18 @@ def run_all(
             bar.update()
 
     jobs = list(zip(runs, targets, strict=True))
-    if workers == 1:  # in this process: no start-up cost, easier to debug
+    if workers == 1 and not niceness:  # in this process: no start-up cost, easier to debug
         for run, target in jobs:
             finished(_run_one(run, str(target), duration_s, plant, overwrite), run)
     else:
         # spawn: fresh interpreters, no Drake or numba state inherited through fork.
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        with ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=context,
+            initializer=_lower_priority,
+            initargs=(niceness,),
+        ) as pool:
             futures = {
                 pool.submit(_run_one, run, str(target), duration_s, plant, overwrite): run
                 for run, target in jobs
