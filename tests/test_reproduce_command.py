@@ -92,3 +92,44 @@ def test_the_main_job_runs_the_verification_beside_the_runs(tmp_path, monkeypatc
     assert (out / "verification" / "report.md").read_text() == "# verification (stand-in)\n"
     assert "[verification/report.md](verification/report.md)" in (out / "report.md").read_text()
     assert len(list((out / "runs").glob("*/*/metrics.json"))) == len(all_runs())
+
+
+def _processes_with(marker: str) -> list[int]:
+    """The processes whose environment holds ``marker`` (this machine's /proc)."""
+    found = []
+    for environ in Path("/proc").glob("[0-9]*/environ"):
+        try:
+            if marker.encode() in environ.read_bytes():
+                found.append(int(environ.parent.name))
+        except OSError:  # gone, or not ours
+            continue
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="reads /proc")
+def test_sigterm_ends_the_job_with_every_process_it_started(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import uuid
+
+    marker = f"RSPM_TEST_JOB={uuid.uuid4().hex}"
+    env = {**os.environ, "RSPM_TEST_JOB": marker.split("=")[1], "RSPM_CACHE": "0"}
+    command = [sys.executable, "-m", "rspm_drake.cli", "reproduce", "--out", str(tmp_path)]
+    job = subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True)
+    for line in job.stderr:  # the verification has started beside the runs
+        if "verify:" in line:
+            break
+    drain = threading.Thread(target=job.stderr.read, daemon=True)  # from now on
+    drain.start()
+    job.send_signal(signal.SIGTERM)
+    assert job.wait(timeout=300) == 143
+    drain.join()
+    job.stderr.close()
+    deadline = time.monotonic() + 60
+    while _processes_with(marker):
+        assert time.monotonic() < deadline, f"left running: {_processes_with(marker)}"
+        time.sleep(0.2)
+    assert not (tmp_path / "verification").exists()  # nothing half-written
+    assert not list(tmp_path.glob(".verification.tmp-*"))

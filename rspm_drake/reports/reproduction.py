@@ -35,6 +35,7 @@ import platform
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -503,8 +504,8 @@ def _in_own_group(function, *args) -> None:
     """``function(*args)`` in a process group of its own (a background process's target), so
     that :func:`_stop` ends it with every process it started; SIGTERM ends it through its
     clean-up (a staging folder is removed)."""
-    if hasattr(os, "setsid"):
-        os.setsid()
+    if hasattr(os, "setpgid"):  # a group, not a session: one scheduling group with the runs,
+        os.setpgid(0, 0)  # so that their niceness counts against it (Linux autogroups)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
     function(*args)
 
@@ -518,6 +519,27 @@ def _stop(process) -> None:
         else:
             process.terminate()
     process.join()
+
+
+@contextlib.contextmanager
+def _terminate_as_exit(first=None):
+    """SIGTERM stops the job as Ctrl-C does: ``first()`` (ending the verification beside the
+    runs, so that the runs under way finish at full speed), then SystemExit (no new run
+    starts, nothing is left half-written); the handler before is restored after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(*_):
+        if first is not None:
+            first()
+        sys.exit(143)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _report_from_args(args, out: Path) -> Path:
@@ -540,11 +562,12 @@ def _report_from_args(args, out: Path) -> Path:
         name="rspm-verify",
     )
     process.start()
-    try:
-        _reproduce_from_args(args, out, niceness=RUNS_NICENESS)
-        process.join()
-    finally:
-        _stop(process)
+    with _terminate_as_exit(first=lambda: _stop(process)):
+        try:
+            _reproduce_from_args(args, out, niceness=RUNS_NICENESS)
+            process.join()
+        finally:
+            _stop(process)
     if process.exitcode != 0:
         raise SimulationError(
             f"the verification stopped with exit code {process.exitcode} (its error is above); "
@@ -573,7 +596,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.workers < 1:
             raise ValueError(f"--workers = {args.workers}; expected >= 1")
-        report = _report_from_args(args, out)
+        with _terminate_as_exit():
+            report = _report_from_args(args, out)
     except (ValueError, FileExistsError) as e:
         print(f"rspm reproduce: error: {e}", file=sys.stderr)
         return 2

@@ -228,8 +228,12 @@ def run_all(
                 pool.submit(_run_one, run, str(target), duration_s, plant, overwrite): run
                 for run, target in jobs
             }
-            for future in as_completed(futures):
-                finished(future.result(), futures[future])
+            try:
+                for future in as_completed(futures):
+                    finished(future.result(), futures[future])
+            except BaseException:  # a failed run, Ctrl-C, SIGTERM: no new run starts
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
     if bar is not None:
         bar.close()
     return summaries
