@@ -387,7 +387,7 @@ def uncertainty_points(radius: float, n_random: int = 4, seed: int = 0, box=None
 @dataclass(frozen=True)
 class MismatchSamples:
     """Δ = H⁻¹Ĥ samples with their origin: scales (K, 2) (inertia, kinematic: the uniform
-    slice) or (K, 8) (per parameter, ``MODEL_SCALES``) as asked for, x (K, 3)."""
+    slice) or (K, 11) (per parameter, ``MODEL_SCALES``) as asked for, x (K, 3)."""
 
     delta: np.ndarray
     scales: np.ndarray

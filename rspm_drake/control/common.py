@@ -71,8 +71,8 @@ def model_terms(model: RobotParams, x, xdot) -> ModelTerms:
 
     Raises
     ------
-    WorkspaceError, SingularityError
-        The measured orientation is unreachable or singular for ``model``.
+    WorkspaceError
+        The measured orientation is unreachable for ``model``.
     """
     h, c, g = task_space_dynamics(model, x, xdot)
     return ModelTerms(h, c @ np.asarray(xdot, dtype=float), g)

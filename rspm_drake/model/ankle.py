@@ -175,7 +175,7 @@ def resistance_moment(x, xdot, z: float, ankle: AnkleParams) -> np.ndarray:
 
 
 def lpm_moment(x, lpm: LinearPredictiveModel) -> np.ndarray:
-    """(F_rl, 0, 0) of Eq. (59), N·m (theta_a = 0 uses the dorsiflexion branch's F0)."""
+    """(F_rl, 0, 0) of Eq. (59), N·m (at theta_a = 0 both branches give F0)."""
     out = np.empty(3)
     ankle_kernels.lpm_into(lpm.packed, np.asarray(x, dtype=float), out)
     return out

@@ -103,7 +103,9 @@ def geometry_block(p_base):
     at 48 + 12 i: u_i (Eq. (1)), a_i, b_i (w_i = c1 u_i + s1 (cos T a_i + sin T b_i), Eq. (2)),
     and v_i0 = u_(i-1) (cyclic); 84: the proximal link's inertia about its axis u_i,
     I_zz + m r_p^2 sin^2(alpha1 / 2) (its com lies at r_p unit(u_i + w_i)); 85-87: the
-    constant norms of u + w, w + v and v - cos alpha2 w (the link arcs are rigid).
+    constant scale factors r_p / ``|u + w|``, r_d / ``|w + v|`` and 1 / sin alpha2 (the link arcs
+    are rigid): com_p = out[85] (u + w), com_d = out[86] (w + v), the distal x axis
+    (v - cos alpha2 w) out[87].
     """
     out = np.empty(44)
     out[0], out[1] = math.cos(p_base[0]), math.sin(p_base[0])

@@ -86,7 +86,9 @@ def protocol_scenario(
     model : str
         A name of ``MODELS`` or the path of a scenario file (:func:`scenario_file`).
     protocol : ProtocolConfig, optional
-        The exercise; default: one ROM exercise of the default patient from 70 % of its ROM.
+        The exercise; default: one repetition of the default patient's ROM exercise
+        (dorsiflexion, then plantarflexion) to 70 % of each direction's ROM less the
+        protocol margin.
     controller : str
         The controller of the scenario file to run.
 
