@@ -1,5 +1,6 @@
-"""The error model against the full explicit model: the same scenario run through the Drake
-diagram on the explicit plant, and the estimates compared."""
+"""The error model against the full explicit model: the same scenario run on the batch engine
+(the explicit plant and the law's compiled digital tick, within 1e-4 deg of the Drake diagram
+on the paper's runs: ``benchmarks/bench_batch.py``), and the estimates compared."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from rspm_drake.analysis.setups import ControllerSetup
 from rspm_drake.control import laws as control_laws
 from rspm_drake.control.laws import Desired
 from rspm_drake.errors import ParameterError
+from rspm_drake.simulation.batch import simulate_batch
 from rspm_drake.simulation.scenario import (
     Scenario,
 )
@@ -23,13 +25,12 @@ from rspm_drake.simulation.scenario import (
 
 # -- the error model against the full explicit model ---------------------------------------------
 def explicit_model_run(scenario: Scenario, duration_s: float | None = None):
-    """A run of ``scenario`` with the full explicit model as the plant:
-    ``rspm_drake.simulation.run.simulate(scenario, duration_s=..., plant="explicit")`` (the
-    digital controller of ``rspm_drake.systems.controllers``, its noise and disturbance).
-    Returns the ``RunResult``."""
-    from rspm_drake.simulation.run import simulate  # Drake diagrams: imported only when used
-
-    return simulate(scenario, duration_s=duration_s, plant="explicit", progress=False)
+    """A run of ``scenario`` with the full explicit model as the plant, on the batch engine
+    (``rspm_drake.simulation.batch.simulate_batch``: the nonlinear explicit plant, the law's
+    compiled tick at 1 kHz with its noise and disturbance, the signals logged as the Drake
+    diagram logs them; ``tests/test_batch.py`` holds it to the diagram). Returns the
+    ``RunResult``."""
+    return simulate_batch(scenario, duration_s=duration_s)
 
 
 @dataclass(frozen=True)

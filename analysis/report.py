@@ -52,9 +52,9 @@ INTRO = (
     "trajectories, model uncertainty, noise and disturbance of the shipped scenario files "
     "(`rspm_drake/scenarios/*.yaml`). Every SDP was solved with Clarabel (cvxpy) and "
     "accepted only after a numpy re-check of every LMI over the whole sample set "
-    "(`sdp_log.csv`). Runs of the full explicit model use "
-    '`rspm_drake.simulation.run.simulate(..., plant="explicit")`, the digital controllers of '
-    "the toolkit."
+    "(`sdp_log.csv`). Runs of the full explicit model use the batch engine "
+    "(`rspm_drake.simulation.batch.simulate_batch`: the nonlinear explicit plant and the "
+    "laws' compiled digital ticks, the Drake diagram's to 1e-4° on the paper's runs)."
 )
 MISPRINTS = [
     [
@@ -160,7 +160,7 @@ RUNS_TEXT = (
 )
 VALIDATION_TEXT = (
     "The error model (Δ and ν evaluated on x_d, not on x) against runs of the full "
-    'explicit model (`simulate(..., plant="explicit")`: the same digital law, gains, '
+    "explicit model (`simulate_batch`: the same digital law, gains, "
     "controller model, trajectory, disturbance and noise sequence), over the samples "
     "both have; for the PC also the estimate etâ (rad/s², largest difference of the "
     "largest value):"

@@ -50,6 +50,26 @@ def test_batch_engine_agrees_with_the_diagram(file, controller, duration_s):
         )
 
 
+@pytest.mark.parametrize(("file", "controller"), [("upper_bound", "pc"), ("ideal", "ctc")])
+def test_the_logged_signals_are_the_diagrams(file, controller):
+    scenario = load_scenario(paper_scenario_path(file), controller)
+    diagram = simulate(scenario, duration_s=1.0, plant="explicit", progress=False)
+    batch = simulate_batch(scenario, duration_s=1.0)
+    assert set(diagram.signals) <= set(batch.signals) == {"measured", "internal_state"}
+    for name in diagram.signals:  # the diagram logs "measured" only with noise
+        logged = np.asarray(diagram.signals[name])
+        assert batch.signals[name].shape == logged.shape
+        # the diagram samples 1 us earlier (SAMPLE_LEAD_S): x and etâ move that little
+        np.testing.assert_allclose(
+            batch.signals[name], logged, atol=1e-3 * max(1.0, np.abs(logged).max())
+        )
+    noise = batch.signals["measured"] - np.hstack([batch.x, batch.xdot])
+    if scenario.noise.percent_of_peak == 0.0:
+        assert np.abs(noise).max() == 0.0
+    else:
+        assert np.abs(noise).max() > 0.0
+
+
 def test_more_substeps_change_the_run_by_less_than_the_agreement():
     scenario = load_scenario(paper_scenario_path("upper_bound"), "pc")
     coarse = simulate_batch(scenario, duration_s=2.0, substeps=1)

@@ -200,8 +200,8 @@ def test_operating_set_is_reproducible_by_seed():
 
 @pytest.mark.parametrize("controller", ["ctc", "smc", "pc", "pc_literal"])
 def test_error_model_agrees_with_the_explicit_model(controller):
-    """The Δ/ν error model against a run of the full explicit model (simulate(...,
-    plant="explicit"): the digital law, ZOH, the shipped scenario with its noise sequence).
+    """The Δ/ν error model against a run of the full explicit model (on the batch engine:
+    the digital law, ZOH, the shipped scenario with its noise sequence).
 
     Not SMC + TDE: its acceleration-form error model holds Ĥ and Ĉ xdot + Ĝ over a tick and
     follows the law's period-2 torque oscillation under this model only roughly (the report
@@ -224,8 +224,9 @@ def test_logged_estimate_is_the_laws_update_replayed():
     scenario = setups.paper_scenario("upper_bound", "pc")
     result = model_validation.explicit_model_run(scenario, duration_s=0.3)
     estimate = model_validation.run_estimate(result)
-    # the replay uses the logged measured state, 1 us after the controller's own sample
-    assert estimate.replay_difference < 1e-4
+    # the replay uses the logged measured state, the controller's own sample: exact
+    assert estimate.lag == 1  # the state after each tick is logged, as the diagram logs it
+    assert estimate.replay_difference < 1e-12
     assert estimate.eta_hat.shape == result.x.shape
     np.testing.assert_array_equal(estimate.eta_hat[0], control_laws.pc_initial_state())
     with pytest.raises(ParameterError, match="not a PC run"):

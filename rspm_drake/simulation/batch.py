@@ -114,7 +114,7 @@ _RUN_SIGNATURE = types.UniTuple(types.int64, 2)(
     types.int64, _MATRIX, _VECTOR, types.float64, types.float64, types.float64, types.float64,
     _VECTOR, _VECTOR,
     _VECTOR, _VECTOR, types.int64, types.FunctionType(_COMPENSATOR_SIGNATURE), _VECTOR,
-    types.float64, _MATRIX, _MATRIX, _MATRIX,
+    types.float64, _MATRIX, _MATRIX, _MATRIX, _MATRIX, _MATRIX,
 )  # fmt: skip
 
 
@@ -175,7 +175,7 @@ def _condition(jacobian) -> float:
 def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, substeps, a, b,
          torque_limit, box_rad, max_error_rad, cond_limit, x0, xdot0, state0, ankle,
          compensation, compensator_tick, lpm, observer_gain, x_out, xdot_out,
-         tau_out):  # fmt: skip
+         tau_out, measured_out, state_out):  # fmt: skip
     """The compiled loop (module docstring). Returns (samples written, why it stopped)."""
     n = desired.shape[0]  # samples at t_k = k T, k = 0 .. n - 1
     h = period_s / substeps
@@ -190,6 +190,11 @@ def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, s
     jacobian, scratch = np.empty((3, 3)), np.empty((3, 3))
     for k in range(n):
         x_out[k], xdot_out[k] = x, v
+        for i in range(3):
+            measured_x[i] = x[i] + noise[k, i]
+            measured_v[i] = v[i] + noise[k, 3 + i]
+            measured_out[k, i], measured_out[k, 3 + i] = measured_x[i], measured_v[i]
+        state_out[k] = state  # replaced by the state after the tick, if it ticks
         error = 0.0
         for i in range(3):
             if not (math.isfinite(x[i]) and math.isfinite(v[i])) or abs(x[i]) > box_rad:
@@ -199,9 +204,6 @@ def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, s
         if math.sqrt(error) > max_error_rad:
             tau_out[k] = tau
             return k + 1, OUT_OF_LIMITS
-        for i in range(3):
-            measured_x[i] = x[i] + noise[k, i]
-            measured_v[i] = v[i] + noise[k, 3 + i]
         status, _ = tick(
             p_model,
             gains,
@@ -238,6 +240,7 @@ def _run(tick, p_plant, p_model, gains, desired, noise, disturbance, period_s, s
             tau[i] = min(max(total, -torque_limit), torque_limit)
         tau_law_held[:] = tau_law
         state[:] = new_state
+        state_out[k] = state
         tau_out[k] = tau
         if k == n - 1:
             break
@@ -312,8 +315,10 @@ def simulate_batch(
     Returns
     -------
     RunResult
-        Like ``simulation.run.simulate``'s (``signals`` empty), ``verdict.stable`` False with
-        the reason when the run stopped early.
+        Like ``simulation.run.simulate``'s, ``verdict.stable`` False with the reason when the
+        run stopped early; ``signals`` holds "measured" (N, 6: x and xdot as the law saw
+        them, noise included) and "internal_state" (N, the law's state layout: its state after
+        the tick at t_k), as the diagram engine logs them.
 
     Raises
     ------
@@ -368,6 +373,8 @@ def simulate_batch(
     limits = scenario.limits
     law = get_law(scenario.controller.kind)
     x_out, xdot_out, tau_out = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    initial_state = law.initial_state()
+    measured_out, state_out = np.empty((n, 6)), np.empty((n, initial_state.size))
     written, why = _run(
         law.kernel, plant.packed, model.packed,
         law.packed_gains(scenario.gains()), desired, noise, disturbance, period,
@@ -375,9 +382,9 @@ def simulate_batch(
         math.inf if limit is None else float(limit),
         math.radians(limits.operating_box_deg), math.radians(limits.max_error_deg),
         float(limits.cond_limit), x_d[0] - start_error[:3], xdot_d[0] - start_error[3:],
-        law.initial_state(), _vector(ankle), int(compensation),
+        initial_state, _vector(ankle), int(compensation),
         _compensator() if compensation > 0 else _no_compensator, _vector(lpm), gain,
-        x_out, xdot_out, tau_out,
+        x_out, xdot_out, tau_out, measured_out, state_out,
     )  # fmt: skip
     t, x, xdot, tau = t[:written], x_out[:written], xdot_out[:written], tau_out[:written]
     x_d, xdot_d = x_d[:written], xdot_d[:written]
@@ -386,7 +393,8 @@ def simulate_batch(
     metrics = tracking_metrics(t, x, x_d, tau) if t.size >= 2 else None
     verdict = StabilityVerdict(stable, float(t[-1]) if t.size else 0.0, reason)
     wall = time.perf_counter() - start
-    return RunResult(scenario, t, x, xdot, x_d, xdot_d, tau, verdict, metrics, {}, wall)
+    signals = {"measured": measured_out[:written], "internal_state": state_out[:written]}
+    return RunResult(scenario, t, x, xdot, x_d, xdot_d, tau, verdict, metrics, signals, wall)
 
 
 def _vector(values) -> np.ndarray:
