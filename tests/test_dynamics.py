@@ -133,6 +133,26 @@ def test_batch_equals_single(robot):
             assert_allclose(batch, one, rtol=0, atol=0)
 
 
+def test_jacobian_batch_equals_the_dynamics_batch(robot):
+    xs, xds = random_states(19, 64, box_deg=30.0)
+    js_dynamics = dyn.task_space_dynamics_batch(robot, xs, xds, return_jacobian=True)[3]
+    assert_allclose(dyn.jacobian_sigma_batch(robot, xs), js_dynamics, rtol=0, atol=1e-15)
+
+
+def test_jacobian_batch_names_the_first_unreachable_row_and_limb(paper):
+    xs, xds = random_states(19, 64, box_deg=30.0)
+    far = xs.copy()
+    far[5] = np.radians([-87.0, -60.3, 7.2])  # limbs 1 and 3 have no root
+    far[9] = np.radians([45.0, 45.0, 45.0])
+    with pytest.raises(WorkspaceError) as from_dynamics:
+        dyn.task_space_dynamics_batch(paper, far, xds)
+    with pytest.raises(WorkspaceError) as from_kinematics:
+        dyn.jacobian_sigma_batch(paper, far)
+    assert str(from_kinematics.value) == str(from_dynamics.value)
+    assert str(from_kinematics.value).startswith("X[5]: ")
+    assert "limb 1 " in str(from_kinematics.value)
+
+
 def test_drake_tree_projected_by_the_natural_orthogonal_complement(robot):
     """S^T M S = J_s^T H, S^T (M Sdot xdot + bias) = J_s^T C xdot, -S^T tau_g = J_s^T G."""
     model = make_tree_model(robot)

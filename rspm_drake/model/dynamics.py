@@ -194,9 +194,25 @@ def task_space_dynamics_batch(params: RobotParams, X, Xdot, return_jacobian: boo
 
 
 def jacobian_sigma_batch(params: RobotParams, X) -> np.ndarray:
-    """J_sigma (N, 3, 3) at N orientations."""
+    """J_sigma (N, 3, 3) at N orientations, from the kinematics alone (``kernels.theta_batch``).
+
+    Raises WorkspaceError naming the first unreachable row and its first limb without a root,
+    as :func:`task_space_dynamics_batch` does.
+    """
     xs = as_states(X, "X")
-    return task_space_dynamics_batch(params, xs, np.zeros_like(xs), return_jacobian=True)[3]
+    n = xs.shape[0]
+    theta, jtheta, js = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
+    status, limb = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    kern.theta_batch(params.packed, xs, theta, jtheta, js, status, limb)
+    bad = np.flatnonzero(status != kern.OK)
+    if bad.size:
+        k = int(bad[0])
+        first_limb = int(np.argmax(np.isnan(jtheta[k])))
+        try:
+            raise_for_status(status[k], first_limb, xs[k])
+        except WorkspaceError as e:
+            raise WorkspaceError(f"X[{k}]: {e}") from None
+    return js
 
 
 def twist_jacobian(params: RobotParams, x, xdot=None) -> tuple[np.ndarray, np.ndarray]:

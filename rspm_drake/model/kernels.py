@@ -114,12 +114,15 @@ def geometry_block(p_base):
     for i in range(3):
         se, ce = math.sin(p_base[3 + i]), math.cos(p_base[3 + i])
         k = 4 + 12 * i
-        out[k : k + 3] = (-se * sg, -ce * sg, cg)
-        out[k + 3 : k + 6] = (-ce, se, 0.0)
-        out[k + 6 : k + 9] = (cg * se, ce * cg, sg)
+        # Element by element: a tuple assigned to a slice compiles numba's shape-mismatch
+        # message (string formatting), seconds of compile time on a fresh install.
+        out[k], out[k + 1], out[k + 2] = -se * sg, -ce * sg, cg
+        out[k + 3], out[k + 4], out[k + 5] = -ce, se, 0.0
+        out[k + 6], out[k + 7], out[k + 8] = cg * se, ce * cg, sg
     for i in range(3):
         j = (i + 2) % 3
-        out[4 + 12 * i + 9 : 4 + 12 * i + 12] = out[4 + 12 * j : 4 + 12 * j + 3]
+        for r in range(3):
+            out[4 + 12 * i + 9 + r] = out[4 + 12 * j + r]
     out[40] = p_base[16] + p_base[6] * (p_base[7] * math.sin(0.5 * p_base[0])) ** 2
     out[41] = p_base[7] / math.sqrt(2.0 + 2.0 * out[0])  # com_p = out[41] (u + w)
     out[42] = p_base[18] / math.sqrt(2.0 + 2.0 * out[2])  # com_d = out[42] (w + v)
