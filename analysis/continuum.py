@@ -12,6 +12,7 @@ sampled invariant ellipsoids of (c), re-checked on the cells of their trajectory
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -24,9 +25,13 @@ from rspm_drake.analysis.error_model import scenario_trajectories, trajectory_la
 from rspm_drake.analysis.setups import paper_box
 from rspm_drake.model.kinematics import DEFAULT_BOX_DEG
 from rspm_drake.model.params import RobotParams
+from rspm_drake.model.uncertainty import UncertaintySet
 
 OPERATING_BOX_DEG = DEFAULT_BOX_DEG  # scenarios.md: the operating box
 OPERATING_BOX = f"operating box ±{OPERATING_BOX_DEG:g}°"
+# the two boxes of controller models the radii are tried on (keys of ``Coverings.radii``)
+UNIFORM_SLICE = "the uniform slice"
+PER_PARAMETER = "the per-parameter box"
 
 
 @dataclass(frozen=True)
@@ -37,44 +42,30 @@ class Region:
     bounds_deg: tuple
     cell_deg: float
 
-    def cells(
-        self,
-        radius: float,
-        scale_slice: float,
-        kinematic_scale: float | None = None,
-        kinematic_half: float | None = None,
-    ) -> list[enclosure.Cell]:
-        """The first grid of cells: edges about ``cell_deg`` in x and ``scale_slice`` in the
-        kinematic scale over the box scaled by ``radius`` (or the one ``kinematic_scale``);
-        ``kinematic_half``: the box's kinematic half-width (default the paper's).
+    def cells(self, box: enclosure.MismatchBox, scale_slice: float) -> list[enclosure.Cell]:
+        """The first grid of cells: edges about ``cell_deg`` in x and at most
+        ``scale_slice`` in each model coordinate of ``box``.
 
         Parameters
         ----------
-        radius : float
-            r: the kinematic half-width is scaled by it, s_k in [1 - r h, 1 + r h] (r = 1
-            the paper's box).
+        box : MismatchBox
+            The controller models (already scaled by the radius); its model coordinates are
+            the cells' coordinates after the orientation.
         scale_slice : float
-            The largest edge of a cell in the kinematic scale (dimensionless); the number of
-            cells across the scaled range is rounded up.
-        kinematic_scale : float, optional
-            One kinematic scale s_k instead of the range: one layer of cells at s_k
-            (``radius`` and ``scale_slice`` are then unused).
-        kinematic_half : float, optional
-            h, the box's kinematic half-width at r = 1 (default ``setups.paper_box()``'s,
-            0.15).
+            The largest edge of a cell in a model coordinate (a multiplier, dimensionless);
+            the number of cells across each range is rounded up (one for a range of zero
+            width).
 
         Returns
         -------
         list of Cell
             The grid (orientations in rad), depth 0.
         """
-        half = radius * (paper_box()[1] if kinematic_half is None else kinematic_half)
         bounds = np.asarray(self.bounds_deg, dtype=float)
         divisions = [max(1, int(np.ceil((hi - lo) / self.cell_deg))) for lo, hi in bounds]
-        if kinematic_scale is not None:
-            return enclosure.grid_cells(bounds, (kinematic_scale,) * 2, [*divisions, 1])
-        divisions.append(max(1, int(np.ceil(2 * half / scale_slice))))
-        return enclosure.grid_cells(bounds, (1.0 - half, 1.0 + half), divisions)
+        ranges = box.coordinate_ranges()
+        divisions += [max(1, int(np.ceil((hi - lo) / scale_slice))) for lo, hi in ranges]
+        return enclosure.grid_cells(bounds, ranges, divisions)
 
 
 def tube_region(trajectory, tube_deg: float, cell_deg: float) -> Region:
@@ -110,26 +101,27 @@ def box_region(half_width_deg: float, cell_deg: float) -> Region:
 
 
 class CachedMismatch:
-    """The robot's Δ/s_I enclosures, each cell enclosed once for every family and certificate;
-    counts the cells enclosed and the time spent."""
+    """The robot's Δ enclosures, each (cell, box) enclosed once for every family and
+    certificate; counts the cells enclosed and the time spent."""
 
     def __init__(self, params: RobotParams):
         self.params = params
         self.cache: dict = {}
         self.seconds = 0.0
 
-    def enclose(self, cells):
-        new = [c for c in cells if c not in self.cache]
+    def enclose(self, cells, box: enclosure.MismatchBox):
+        new = [c for c in cells if (c, box) not in self.cache]
         if new:
             start = time.perf_counter()
-            for chunk in range(0, len(new), 4096):
-                part = new[chunk : chunk + 4096]
+            chunk_size = max(256, 16384 // (3 + box.n_coordinates))
+            for chunk in range(0, len(new), chunk_size):
+                part = new[chunk : chunk + chunk_size]
                 for cell, found in zip(
-                    part, enclosure.enclose_cells(self.params, part), strict=True
+                    part, enclosure.enclose_cells(self.params, part, box), strict=True
                 ):
-                    self.cache[cell] = found
+                    self.cache[(cell, box)] = found
             self.seconds += time.perf_counter() - start
-        return [self.cache[c] for c in cells]
+        return [self.cache[(c, box)] for c in cells]
 
     METHOD = (
         "second-order Taylor models with rounding bounds, sin/cos centres in arb balls, "
@@ -137,10 +129,12 @@ class CachedMismatch:
         "in the kinematic scale"
     )
 
-    def source(self) -> covering.MismatchSource:
+    def source(self, box: enclosure.MismatchBox) -> covering.MismatchSource:
+        """Enclosures and float values at the inertia vertices of ``box``."""
         return covering.MismatchSource(
-            self.enclose, lambda points: enclosure.mismatch_at(self.params, points), self.METHOD
-        )
+            lambda cells: self.enclose(cells, box),
+            lambda points: enclosure.mismatch_at(self.params, points, box), self.METHOD, box,
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -165,13 +159,21 @@ class ContinuumConfig:
     radius_steps: int = 2
     radius_budget_s: float = 30.0
     radius_families: tuple = ("ctc", "pc")
+    # the covered certified radius of the per-parameter box (every body and angle on its own)
+    # on the first tube: from r = ``per_parameter_start``, bisection on log r in [0, 1]; the
+    # first grid has ``per_parameter_slice`` per angle (the splits refine where it matters)
+    per_parameter_families: tuple = ("ctc",)
+    per_parameter_start: float = 0.1
+    per_parameter_steps: int = 2
+    per_parameter_budget_s: float = 30.0
+    per_parameter_slice: float = 1.0
 
     @classmethod
     def smoke(cls) -> ContinuumConfig:
         """One family on the tubes, the ellipsoid re-check, no box and no larger radius (the
         tests' quick configuration)."""
         return cls(tube_families=("ctc",), box_families=(), boxes=(), radius_families=(),
-                   ellipsoid_families=("ctc",), tube_budget_s=5.0,
+                   per_parameter_families=(), ellipsoid_families=("ctc",), tube_budget_s=5.0,
                    ellipsoid_budget_s=5.0, max_depth=1)  # fmt: skip
 
 
@@ -191,8 +193,9 @@ class EllipsoidCheck:
 
 @dataclass(frozen=True)
 class Coverings:
-    """The Lyapunov coverings: per (region, family) at r = 1, and per family the larger
-    boxes tried on the first tube; the regions; the enclosure cost."""
+    """The Lyapunov coverings: per (region, family) at r = 1; per (box, family) the radii
+    tried on the first tube (``UNIFORM_SLICE``: the larger uniform boxes; ``PER_PARAMETER``:
+    the per-parameter box scaled by r); the regions; the enclosure cost."""
 
     coverings: dict
     radii: dict
@@ -225,16 +228,18 @@ def _progress(message: str, quiet: bool) -> None:
         print(message, file=sys.stderr, flush=True)
 
 
-def _run(region, family_name, cells, source, scales, radius, budget, config, quiet,
-         certificate=None, name=None) -> covering.CoveringResult:  # fmt: skip
+def _run(region, family_name, source, radius, budget, config, quiet, certificate=None,
+         name=None, scale_slice=None) -> covering.CoveringResult:  # fmt: skip
+    cells = region.cells(source.box, scale_slice or config.scale_slice)
     result = covering.cover(
         name or family_name, region.name, cells, covering.affine_family(family_name), source,
-        scales, radius=radius, certificate=certificate, max_cells=config.max_cells,
+        radius=radius, certificate=certificate, max_cells=config.max_cells,
         max_depth=config.max_depth, time_budget_s=budget,
     )  # fmt: skip
     verdict = "proved" if result.proved else "not proved"
     _progress(
-        f"verify: continuum {name or family_name}, {region.name}, r = {radius:g}: {verdict} "
+        f"verify: continuum {name or family_name}, {region.name}, "
+        f"{source.box.n_coordinates} model coordinates, r = {radius:g}: {verdict} "
         f"({result.n_proved} cells proved, {result.n_open} open, {result.n_singular} "
         f"singular, depth {result.max_depth}, {result.time_s:.0f} s)", quiet,
     )  # fmt: skip
@@ -271,29 +276,31 @@ def cover_regions(
     boxes : bool
         Also cover the centred boxes of ``config.boxes`` with ``config.box_families``.
     radii : bool
-        Also bisect on r in [1, ``config.radius_max``] (``config.radius_steps`` coverings per
-        family of ``config.radius_families``) on the first shipped trajectory's tube,
-        whatever ``tubes`` holds.
+        Also, on the first shipped trajectory's tube whatever ``tubes`` holds: bisect on r
+        in [1, ``config.radius_max``] over the uniform slice (``config.radius_steps``
+        coverings per family of ``config.radius_families``), and on log r in [0, 1] over the
+        per-parameter box from ``config.per_parameter_start`` (``config.per_parameter_steps``
+        coverings per family of ``config.per_parameter_families``).
 
     Returns
     -------
     Coverings
-        Per (region name, family) at r = 1, the larger radii tried per family, the regions,
+        Per (region name, family) at r = 1, the radii tried per (box, family), the regions,
         and the enclosure count and time.
     """
     start = time.perf_counter()
     mismatch = CachedMismatch(params)
-    source = mismatch.source()
     all_tubes = [tube_region(t, tube_deg, config.tube_cell_deg) for t in scenario_trajectories()]
     chosen = all_tubes if tubes is None else [all_tubes[k] for k in tubes]
-    inertia_half = paper_box()[0]
+    paper = uniform_slice(paper_box())
+    per_parameter = enclosure.MismatchBox.per_parameter(UncertaintySet.uniform_box(*paper_box()))
     coverings, tried_radii, regions = {}, {}, {}
 
-    def run(region, family_name, radius, budget):
+    def run(region, family_name, radius, budget, box=paper, scale_slice=None):
         regions[region.name] = region
-        cells = region.cells(radius, config.scale_slice)
-        scales = covering.inertia_vertices(radius, inertia_half)
-        return _run(region, family_name, cells, source, scales, radius, budget, config, quiet)
+        source = mismatch.source(box.scaled(radius))
+        return _run(region, family_name, source, radius, budget, config, quiet,
+                    scale_slice=scale_slice)  # fmt: skip
 
     for region in chosen:
         for family_name in config.tube_families:
@@ -311,25 +318,52 @@ def cover_regions(
             tried.append(run(all_tubes[0], family_name, radius, config.radius_budget_s))
             low, high = (radius, high) if tried[-1].proved else (low, radius)
             radius = 0.5 * (low + high)
-        tried_radii[family_name] = tried
+        tried_radii[(UNIFORM_SLICE, family_name)] = tried
+    for family_name in config.per_parameter_families if radii else ():
+        tried, low, high = [], 0.0, 1.0
+        radius = config.per_parameter_start
+        for _ in range(config.per_parameter_steps):
+            tried.append(run(all_tubes[0], family_name, radius, config.per_parameter_budget_s,
+                             per_parameter, config.per_parameter_slice))  # fmt: skip
+            low, high = (radius, high) if tried[-1].proved else (low, radius)
+            radius = math.sqrt(low * high) if low > 0.0 else 0.5 * high
+        tried_radii[(PER_PARAMETER, family_name)] = tried
     return Coverings(
         coverings, tried_radii, regions, len(mismatch.cache), mismatch.seconds,
         time.perf_counter() - start,
     )  # fmt: skip
 
 
+def covered_radius(tried: list, floor: float = 0.0) -> tuple[float, float | None]:
+    """The covered certified radius of a bisection: the largest r proved among ``tried``
+    (CoveringResults), at least ``floor`` (a radius proved before, or 0), and the smallest r
+    above it not proved (None if none)."""
+    covered = max([floor, *(x.radius for x in tried if x.proved)])
+    refused = [x.radius for x in tried if not x.proved and x.radius > covered]
+    return covered, min(refused) if refused else None
+
+
+def uniform_slice(half_widths) -> enclosure.MismatchBox:
+    """The uniform slice of the (inertia, kinematic) ``half_widths``: s_I in [1 - h_I,
+    1 + h_I], s_k in [1 - h_k, 1 + h_k]."""
+    inertia, kinematic = (float(h) for h in half_widths)
+    return enclosure.MismatchBox.uniform(
+        (1.0 - inertia, 1.0 + inertia), (1.0 - kinematic, 1.0 + kinematic)
+    )
+
+
 def cover_tube(
     params: RobotParams,
     trajectory,
     family,
-    half_widths: tuple[float, float],
+    box,
     config: ContinuumConfig,
     tube_deg: float,
     quiet: bool = False,
 ) -> covering.CoveringResult:
     """A common P for ``family`` (a ``families.Family`` or a paper family's name) over every
-    orientation of the tube ±``tube_deg`` about ``trajectory`` and every model of the uniform
-    box of ``half_widths`` (inertia, kinematic) about ``params``, at r = 1.
+    orientation of the tube ±``tube_deg`` about ``trajectory`` and every model of ``box``
+    about ``params``, at r = 1.
 
     Parameters
     ----------
@@ -339,23 +373,27 @@ def cover_tube(
         The desired trajectory whose tube is covered (:func:`tube_region`).
     family : Family or str
         The error family (``covering.affine_family`` takes either).
-    half_widths : tuple of float
-        (inertia, kinematic) half-widths of the uniform box, e.g. ``setups.paper_box()``.
+    box : MismatchBox or tuple of float
+        The controller models: a ``MismatchBox`` (e.g. ``MismatchBox.per_parameter`` of an
+        uncertainty set), or the (inertia, kinematic) half-widths of the uniform slice, e.g.
+        ``setups.paper_box()``.
     config : ContinuumConfig
-        ``tube_cell_deg``, ``scale_slice``, ``tube_budget_s``, ``max_cells`` and
-        ``max_depth`` of the covering (its family lists are not used).
+        ``tube_cell_deg``, ``scale_slice`` (``per_parameter_slice`` for a box with more than
+        one model coordinate), ``tube_budget_s``, ``max_cells`` and ``max_depth`` of the
+        covering (its family lists are not used).
     tube_deg : float
         The tube's half-width on every angle, deg.
     quiet : bool
         No progress message on stderr.
     """
     region = tube_region(trajectory, tube_deg, config.tube_cell_deg)
-    cells = region.cells(1.0, config.scale_slice, kinematic_half=half_widths[1])
-    scales = covering.inertia_vertices(1.0, half_widths[0])
-    source = CachedMismatch(params).source()
+    if not isinstance(box, enclosure.MismatchBox):
+        box = uniform_slice(box)
+    scale_slice = config.per_parameter_slice if box.n_coordinates > 1 else config.scale_slice
+    source = CachedMismatch(params).source(box)
     name = getattr(family, "name", family)
-    return _run(region, family, cells, source, scales, 1.0, config.tube_budget_s, config, quiet,
-                name=name)  # fmt: skip
+    return _run(region, family, source, 1.0, config.tube_budget_s, config, quiet, name=name,
+                scale_slice=scale_slice)  # fmt: skip
 
 
 def cover_regions_limited(params, tube_deg, config, quiet=False, **parts) -> Coverings:
@@ -404,7 +442,6 @@ def check_ellipsoids(
         No progress messages on stderr.
     """
     mismatch = CachedMismatch(params)
-    source = mismatch.source()
     trajectories = {trajectory_label(tr): tr for tr in scenario_trajectories()}
     out = {}
     for check in checks:
@@ -416,15 +453,17 @@ def check_ellipsoids(
         region = tube_region(trajectories[check.label], check.tube_deg, config.tube_cell_deg)
         family = covering.affine_family(check.family)
         lmi = covering.ellipsoid_lmi(family, found.Y / found.nu_bar**2, found.alpha)
-        scales = np.array([check.inertia_scale])
+        model = enclosure.MismatchBox.uniform(
+            (check.inertia_scale,) * 2, (check.kinematic_scale,) * 2
+        )
 
-        def fixed(enclosures, lmi=lmi, scales=scales):
-            return covering.box_margins(lmi, enclosures, scales), []
+        def fixed(enclosures, lmi=lmi):
+            return covering.box_margins(lmi, enclosures), []
 
-        cells = region.cells(1.0, config.scale_slice, kinematic_scale=check.kinematic_scale)
         out[(check.scenario, check.family)] = _run(
-            region, check.family, cells, source, scales, 1.0, config.ellipsoid_budget_s, config,
-            quiet, certificate=fixed, name=f"ellipsoid {check.family} ({check.scenario})",
+            region, check.family, mismatch.source(model), 1.0, config.ellipsoid_budget_s,
+            config, quiet, certificate=fixed,
+            name=f"ellipsoid {check.family} ({check.scenario})",
         )  # fmt: skip
     return out
 

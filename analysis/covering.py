@@ -2,9 +2,11 @@
 
 The sampled certificates of :mod:`~rspm_drake.analysis.cqlf` and
 :mod:`~rspm_drake.analysis.ellipsoid` hold at the sampled Δ only. Here the operating region ×
-the uncertainty box is cut into cells (orientation × kinematic scale; the inertia scale is
-exact through its two end points, see :mod:`~rspm_drake.analysis.enclosure`), Δ is enclosed
-rigorously on each cell (``|Δ - C|`` <= R elementwise), and each LMI, affine in Δ with rank-two
+the uncertainty box is cut into cells (orientation × the box's model coordinates: one
+kinematic scale on the uniform slice, every angle on its own on the per-parameter box; the
+inertia is exact through the vertices of its box, see
+:class:`~rspm_drake.analysis.enclosure.MismatchBox`), Δ is enclosed rigorously on each cell
+and inertia vertex (``|Δ - C|`` <= R elementwise), and each LMI, affine in Δ with rank-two
 slopes F(Δ) = F_0 + Σ_ij Δ_ij (U_ij V_ijᵀ + V_ij U_ijᵀ), is proved on the whole box by the
 S-procedure with one multiplier s_ij > 0 per entry (the robust LMI lemma for a norm-bounded,
 entrywise uncertainty; :class:`AffineLmi`):
@@ -17,7 +19,8 @@ planes: solve on the widest cells, check every cell in numpy, add the violators)
 fail at the final P are split (branch and bound, :func:`cover`) until every cell is proved, a
 budget is hit, or a point of a cell is found where the frozen closed loop is unstable (a
 counterexample). Cells whose enclosure cannot exclude an unreachable or singular pose are
-reported, never certified.
+reported, never certified. A failing cell is split across the coordinate whose width
+contributes most to its enclosure's radius (``Enclosure.split_axis``).
 
 Every check is re-done in numpy after the solve; a cell is proved when its bound is below
 -``MARGIN`` times the size of F(C), far above the rounding of the eigenvalue computation.
@@ -33,7 +36,7 @@ import cvxpy as cp
 import numpy as np
 from scipy.linalg import matrix_balance
 
-from rspm_drake.analysis.enclosure import Cell, Enclosure
+from rspm_drake.analysis.enclosure import Cell, Enclosure, MismatchBox
 from rspm_drake.analysis.error_model import ErrorFamily, error_family, frozen_instability
 from rspm_drake.analysis.sdp import SdpRecord, solve_recorded
 from rspm_drake.analysis.setups import ControllerSetup
@@ -230,37 +233,28 @@ def ellipsoid_lmi(family: AffineFamily, y: np.ndarray, alpha: float) -> AffineLm
 # -- the mismatch: enclosures on cells, values at points ------------------------------------------
 @dataclass(frozen=True)
 class MismatchSource:
-    """Where Δ/s_I comes from: rigorous enclosures over cells and float values at points
-    (N, 4) (for counterexamples); ``method`` says how the enclosures are made."""
+    """Where Δ comes from: rigorous enclosures over cells, at each inertia vertex of
+    ``box``, and float values at points (N, 3 + m) (N, V, 3, 3) (for counterexamples);
+    ``method`` says how the enclosures are made."""
 
     enclose: Callable[[list[Cell]], list[Enclosure]]
     evaluate: Callable[[np.ndarray], np.ndarray]
     method: str
+    box: MismatchBox
 
 
-def inertia_vertices(radius: float, half_width: float) -> np.ndarray:
-    """The two end points of the inertia scale's range [1 - r h, 1 + r h]."""
-    return np.array([1.0 - radius * half_width, 1.0 + radius * half_width])
-
-
-def box_margins(
-    lmi: AffineLmi, enclosures: list[Enclosure], scales: np.ndarray, multipliers=None
-) -> np.ndarray:
-    """Worst margin over the inertia end points ``scales`` per enclosure (inf if singular).
-
-    ``multipliers``: optional s_ij per end point, enclosure and vertex (len(scales), N, V, 3,
-    3), NaN where the balanced ones of ``AffineLmi.margins`` are to be used.
+def box_margins(lmi: AffineLmi, enclosures: list[Enclosure], multipliers=None) -> np.ndarray:
+    """Worst margin over the inertia vertices per enclosure (inf if singular).
 
     Parameters
     ----------
     lmi : AffineLmi
         The certificate's condition, affine in Δ.
     enclosures : list of Enclosure
-        D = Δ/s_I over each cell.
-    scales : (S,) array
-        The inertia scale's end points s_I (Δ = s_I D), e.g. :func:`inertia_vertices`.
-    multipliers : (S, N, V, 3, 3) array, optional
-        As above.
+        Δ over each cell at each inertia vertex (centres and radii (V, 3, 3)).
+    multipliers : (V, N, Vf, 3, 3) array, optional
+        s_ij per inertia vertex, enclosure and feedback vertex; NaN where the balanced ones
+        of ``AffineLmi.margins`` are to be used.
 
     Returns
     -------
@@ -273,9 +267,9 @@ def box_margins(
         centres = np.array([e.centre for e, good in zip(enclosures, ok, strict=True) if good])
         radii = np.array([e.radius for e, good in zip(enclosures, ok, strict=True) if good])
         worst = np.full(len(centres), -np.inf)
-        for k, s in enumerate(scales):
+        for k in range(centres.shape[1]):
             given = None if multipliers is None else multipliers[k][ok]
-            worst = np.maximum(worst, lmi.margins(s * centres, s * radii, given))
+            worst = np.maximum(worst, lmi.margins(centres[:, k], radii[:, k], given))
         out[ok] = worst
     return out
 
@@ -339,14 +333,13 @@ def _cell_lmi(family: AffineFamily, factors, p_var, vertex: int, centre, radius,
 def robust_lyapunov(
     family: AffineFamily,
     enclosures: list[Enclosure],
-    scales: np.ndarray,
     p_max: float = 1e3,
     initial: int = 24,
     batch: int = 24,
     max_rounds: int = 8,
 ) -> RobustLyapunov:
-    """One P with every cell's S-procedure LMI (every inertia end point s and feedback
-    vertex, multipliers per cell) ⪯ t I, I ⪯ P ⪯ p_max I; minimise t. Cutting planes over
+    """One P with every cell's S-procedure LMI (every inertia vertex and feedback vertex,
+    multipliers per cell) ⪯ t I, I ⪯ P ⪯ p_max I; minimise t. Cutting planes over
     the cells: solve on the worst, re-check all in numpy (the SDP's multipliers for its cells,
     balanced ones elsewhere), add the violators.
 
@@ -359,10 +352,8 @@ def robust_lyapunov(
     family : AffineFamily
         The error dynamics, affine in Δ.
     enclosures : list of Enclosure
-        The cells. Singular ones and those wider than ``RADIUS_CAP`` are left out of the
-        SDP; the wide ones are still re-checked.
-    scales : (S,) array
-        The inertia scale's end points s_I (:func:`inertia_vertices`).
+        The cells (Δ at each inertia vertex). Singular ones and those wider than
+        ``RADIUS_CAP`` are left out of the SDP; the wide ones are still re-checked.
     p_max : float
         The bound P ⪯ p_max I (balanced coordinates).
     initial : int
@@ -383,6 +374,7 @@ def robust_lyapunov(
     if not good:
         return RobustLyapunov(None, np.inf, margins_all, records)
     radii_good = np.array([enclosures[k].largest_radius for k in good])
+    n_inertia = enclosures[good[0]].centre.shape[0]
     order = list(np.argsort(-radii_good))
     active = set(order[: initial // 2]) | set(order[:: max(1, len(order) // (initial // 2))])
     n = family.base.shape[-1]
@@ -393,13 +385,14 @@ def robust_lyapunov(
         s_vars = {}
         for k in sorted(active):
             e = enclosures[good[k]]
-            for s_index, s in enumerate(scales):
+            for s_index in range(n_inertia):
                 for vertex in range(n_vertices):
                     s_var = cp.Variable(9, nonneg=True)
                     s_vars[(k, s_index, vertex)] = s_var
                     lmi = _cell_lmi(
-                        scaled, factors, p_var, vertex, s * e.centre, s * e.radius, s_var
-                    )
+                        scaled, factors, p_var, vertex, e.centre[s_index], e.radius[s_index],
+                        s_var,
+                    )  # fmt: skip
                     constraints.append(lmi << t_var * np.eye(lmi.shape[0]))
         problem = cp.Problem(cp.Minimize(t_var), constraints)
 
@@ -410,12 +403,12 @@ def robust_lyapunov(
             inv = 1.0 / t_scale
             p_original = inv[:, None] * p_var.value * inv[None, :]
             p_original = 0.5 * (p_original + p_original.T)
-            given = np.full((len(scales), len(enclosures), n_vertices, 3, 3), np.nan)
+            given = np.full((n_inertia, len(enclosures), n_vertices, 3, 3), np.nan)
             for (k, s_index, vertex), var in s_vars.items():
                 if var.value is not None:
                     given[s_index, good[k], vertex] = np.asarray(var.value).reshape(3, 3)
             lmi = lyapunov_lmi(scaled, 0.5 * (p_var.value + p_var.value.T))
-            margins_all = box_margins(lmi, enclosures, scales, given)
+            margins_all = box_margins(lmi, enclosures, given)
             return float(np.max(margins_all[[good[k] for k in active]]))
 
         record = solve_recorded(
@@ -447,17 +440,21 @@ class CoveringLog:
 
 @dataclass(frozen=True)
 class CoveringResult:
-    """A covering of ``region`` × the box scaled by ``radius`` for one certificate.
+    """A covering of ``region`` × the box scaled by ``radius`` (``uncertainty``: that box in
+    words, ``MismatchBox.describe``) for one certificate.
 
     ``proved``: every cell of the region proved (no open or singular cell). Cells: proved,
     open (budget hit), singular (may hold an unreachable or singular pose). ``counterexample``:
-    a point (phi, theta, psi deg, s_k, s_I) where the frozen closed loop is unstable, with its
-    growth rate, or None. ``largest_radius``: the largest enclosure radius among proved cells.
+    a point (orientation, deg, and the model: its coordinates and inertia vertex by label)
+    where the frozen closed loop is unstable, with its growth rate, or None.
+    ``largest_radius``: the largest enclosure radius among proved cells (of Δ per unit
+    inertia multiplier, ``Enclosure.largest_radius``).
     """
 
     name: str
     region: str
     radius: float
+    uncertainty: str
     method: str
     proved: bool
     n_proved: int
@@ -474,10 +471,10 @@ class CoveringResult:
     P: np.ndarray | None = None
 
 
-def _split_all(cells: list[Cell], widths: np.ndarray) -> list[Cell]:
+def _split_all(enclosures: list[Enclosure], widths: np.ndarray) -> list[Cell]:
     out = []
-    for cell in cells:
-        out.extend(cell.split(widths))
+    for e in enclosures:
+        out.extend(e.cell.split(e.split_axis(widths)))
     return out
 
 
@@ -489,24 +486,23 @@ def _volume(cell: Cell, extent: np.ndarray) -> float:
 
 
 def frozen_counterexample(
-    family: AffineFamily, source: MismatchSource, cells: list[Cell], scales: np.ndarray,
-    n_points: int = 16, seed: int = 0,
+    family: AffineFamily, source: MismatchSource, cells: list[Cell], n_points: int = 16,
+    seed: int = 0,
 ) -> dict | None:  # fmt: skip
     """The most unstable frozen point found at the centres and ``n_points`` random
-    orientations of ``cells`` (at the centre and both ends of each cell's kinematic scale,
-    both inertia end points): its (x deg, s_k, s_I) and growth; None if all are stable.
+    orientations of ``cells`` (each with the cell's model coordinates at their centre, at the
+    lower corner and at the upper corner, and every inertia vertex): its orientation, model and
+    growth; None if all are stable.
 
     Parameters
     ----------
     family : AffineFamily
         The error dynamics, affine in Δ.
     source : MismatchSource
-        Its float ``evaluate`` gives D at the points (a cell where it raises
-        ``WorkspaceError`` is skipped).
+        Its float ``evaluate`` gives Δ at the points and inertia vertices (a cell where it
+        raises ``WorkspaceError`` is skipped).
     cells : list of Cell
         The cells searched.
-    scales : (S,) array
-        The inertia scale's end points s_I.
     n_points : int
         Random orientations per cell beside its centre.
     seed : int
@@ -515,29 +511,32 @@ def frozen_counterexample(
     Returns
     -------
     dict or None
-        ``x_deg``, ``kinematic_scale``, ``inertia_scale`` and ``growth`` (spectral abscissa,
-        or spectral radius - 1 for a discrete family; >= 0) of the worst point.
+        ``x_deg``, ``model`` (the box's labels and their values, ``MismatchBox.point``) and
+        ``growth`` (spectral abscissa, or spectral radius - 1 for a discrete family; >= 0) of
+        the worst point.
     """
     rng = np.random.default_rng(seed)
+    vertices = source.box.vertices()
     best = None
     for cell in cells:
         b = cell.bounds
         x = np.vstack([cell.centre[:3], cell.sample(n_points, rng)[:, :3]])
-        points = np.vstack([np.column_stack([x, np.full(len(x), s)]) for s in (
-            cell.centre[3], b[3, 0], b[3, 1])])  # fmt: skip
+        points = np.vstack([
+            np.column_stack([x, np.broadcast_to(model, (len(x), len(model)))])
+            for model in (cell.centre[3:], b[3:, 0], b[3:, 1])
+        ])  # fmt: skip
         try:
             d = source.evaluate(points)
         except WorkspaceError:
             continue
-        for s in scales:
-            growth = frozen_instability(family.at(s * d)).reshape(family.base.shape[0], -1)
+        for v, vertex in enumerate(vertices):
+            growth = frozen_instability(family.at(d[:, v])).reshape(family.base.shape[0], -1)
             worst = growth.max(axis=0)
             k = int(np.argmax(worst))
             if worst[k] >= 0.0 and (best is None or worst[k] > best["growth"]):
                 best = {
                     "x_deg": np.degrees(points[k, :3]).round(4).tolist(),
-                    "kinematic_scale": float(points[k, 3]),
-                    "inertia_scale": float(s),
+                    "model": source.box.point(points[k, 3:], vertex),
                     "growth": float(worst[k]),
                 }
     return best
@@ -549,7 +548,6 @@ def cover(
     cells: list[Cell],
     family: AffineFamily,
     source: MismatchSource,
-    scales: np.ndarray,
     radius: float = 1.0,
     certificate: Callable[[list[Enclosure]], tuple[np.ndarray, list]] | None = None,
     max_cells: int = 20000,
@@ -569,15 +567,15 @@ def cover(
     region : str
         The region's name.
     cells : list of Cell
-        The first grid of the region × the kinematic range (already scaled by ``radius``).
+        The first grid of the region × the box's model coordinates (the box already scaled
+        by ``radius``).
     family : AffineFamily
         The error dynamics, affine in Δ.
     source : MismatchSource
-        The enclosures over cells and the values at points.
-    scales : (S,) array
-        The inertia scale's end points s_I (already scaled by ``radius``).
+        The enclosures over cells and the values at points, at the inertia vertices of its
+        box (already scaled by ``radius``).
     radius : float
-        r, the scale of the uncertainty box the cells and scales stand for (recorded).
+        r, the scale of the uncertainty box the cells and the source stand for (recorded).
     certificate : callable, optional
         A fixed certificate (e.g. the sampled ellipsoid): enclosures -> (margins (N,),
         SDP records); default a common P by :func:`robust_lyapunov`.
@@ -607,7 +605,7 @@ def cover(
         round_start = time.perf_counter()
         everything = proved + pending
         if certificate is None:
-            found = robust_lyapunov(family, everything, scales)
+            found = robust_lyapunov(family, everything)
             records.extend(found.records)
             margins = found.margins
             if found.P is not None:
@@ -638,7 +636,7 @@ def cover(
             key=lambda k: -margins[k],
         )[:SEARCHED_CELLS]
         counterexample = frozen_counterexample(
-            family, source, [everything[k].cell for k in searched], scales
+            family, source, [everything[k].cell for k in searched]
         )
         if counterexample is not None:
             pending = failing
@@ -651,7 +649,7 @@ def cover(
             pending = failing
             break
         kept = [e for e in failing if e.cell.depth >= max_depth]
-        children = _split_all(splittable, widths)
+        children = _split_all([e for e in failing if e.cell.depth < max_depth], widths)
         pending = kept + source.enclose(children)
         n_enclosed += len(children)
     open_cells = [e for e in pending if not e.singular] if pending else []
@@ -660,13 +658,16 @@ def cover(
         singular_examples.append({
             "lower_deg": np.degrees(e.cell.lower).round(3).tolist(),
             "upper_deg": np.degrees(e.cell.upper).round(3).tolist(),
-            "kinematic_scale": [e.cell.scale_lower, e.cell.scale_upper],
+            "model_bounds": {
+                label: list(e.cell.limits[3 + j])
+                for j, label in enumerate(source.box.labels[: source.box.n_coordinates])
+            },
             "reason": e.reason,
         })  # fmt: skip
     proved_volume = sum(_volume(e.cell, extent) for e in proved)
     largest = max((e.largest_radius for e in proved), default=np.nan)
     return CoveringResult(
-        name, region, radius, source.method,
+        name, region, radius, source.box.describe(), source.method,
         proved=not open_cells and not singular_cells and counterexample is None,
         n_proved=len(proved), n_open=len(open_cells), n_singular=len(singular_cells),
         max_depth=max((e.cell.depth for e in proved + (pending or [])), default=0),

@@ -15,7 +15,7 @@ import json
 
 import numpy as np
 
-from rspm_drake.analysis import error_simulation, margins, saturation, setups
+from rspm_drake.analysis import continuum, error_simulation, margins, saturation, setups
 from rspm_drake.analysis.families import family_title
 from rspm_drake.analysis.findings import (
     OVERSTATEMENT,
@@ -444,9 +444,9 @@ def _(finding: ContinuumFinding) -> str:
     )
     found = c.counterexample
     if found is not None:
+        model = ", ".join(f"{label} = {value:.4f}" for label, value in found["model"].items())
         where += (
-            f"; frozen counterexample at x = {found['x_deg']}°, s_k = "
-            f"{found['kinematic_scale']:.4f}, s_I = {found['inertia_scale']:.3f} (growth "
+            f"; frozen counterexample at x = {found['x_deg']}°, {model} (growth "
             f"{found['growth']:.3g} 1/s)"
         )
     return f"covering: {where}. Sampled CQLF: {finding.sampled}"
@@ -704,7 +704,9 @@ CONTINUUM_HEADER = [
     "time (s)",
     "sampled CQLF (section 3)",
 ]
-CONTINUUM_RADIUS_HEADER = ["family", "region", "box radius r", "verdict", CELLS, "time (s)"]
+CONTINUUM_RADIUS_HEADER = [
+    "family", "box", "region", "box radius r", "verdict", CELLS, "time (s)",
+]  # fmt: skip
 CONTINUUM_ELLIPSOID_HEADER = ["scenario", "family", "tube", "verdict", CELLS, "depth", "time (s)"]
 
 
@@ -758,30 +760,34 @@ def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
     radius_rows = [
         [
             family,
+            box,
             result.region,
             f"{result.radius:g}",
             _covering_verdict(result),
             _cells(result),
             f"{result.time_s:.0f}",
         ]
-        for family, results in c.lyapunov.radii.items()
+        for (box, family), results in c.lyapunov.radii.items()
         for result in results
     ]
     if radius_rows:
         summary = []
-        for family, results in c.lyapunov.radii.items():
-            proved = [x.radius for x in results if x.proved]
-            failed = [x.radius for x in results if not x.proved]
-            sampled = r.robustness.radii.get(family)
+        for (box, family), results in c.lyapunov.radii.items():
+            first = c.lyapunov.coverings.get((results[0].region, family))
+            floor = 1.0 if box == continuum.UNIFORM_SLICE and first and first.proved else 0.0
+            covered, refused = continuum.covered_radius(results, floor)
+            sampled = r.robustness.radii.get(family) if box == continuum.UNIFORM_SLICE else None
             summary.append(
-                f"{family}: covered certified radius >= {max([1.0, *proved]):g}"
-                + (f" (r = {min(failed):g} not proved)" if failed else "")
+                f"{family} over {box}: covered certified radius >= {covered:g}"
+                + (f" (r = {refused:g} not proved)" if refused is not None else "")
                 + (f"; sampled certified radius {sampled.radius:.3f}" if sampled else "")
             )
         parts += [
-            "\nThe covered certified radius: bisection on r over the first tube, from r = 1 "
-            "(the box scaled by r about the nominal model; a covering not proved within its "
-            "budget is not a refutation). " + "; ".join(summary) + ".\n",
+            "\nThe covered certified radius: over the first tube, bisection on r from r = 1 "
+            "for the uniform slice, and on log r in [0, 1] for the per-parameter box (every "
+            "body's mass and inertia and every angle on its own: 8 inertia vertices, cells of 8 "
+            "variables); the box scaled by r about the nominal model; a covering not proved "
+            "within its budget is not a refutation. " + "; ".join(summary) + ".\n",
             markdown_table(CONTINUUM_RADIUS_HEADER, radius_rows),
         ]
     unresolved = [
@@ -886,7 +892,10 @@ def _continuum_json(results: VerificationResults) -> dict | None:
         "cells_enclosed": c.lyapunov.n_enclosed,
         "enclosure_s": c.lyapunov.enclosure_s,
         "lyapunov": [dict(family=f, **summary(x)) for (_, f), x in c.lyapunov.coverings.items()],
-        "radii": {f: [summary(x) for x in xs] for f, xs in c.lyapunov.radii.items()},
+        "radii": {
+            f"{family} over {box}": [summary(x) for x in xs]
+            for (box, family), xs in c.lyapunov.radii.items()
+        },
         "ellipsoids": [
             dict(scenario=s, family=f, **summary(x)) for (s, f), x in c.ellipsoids.items()
         ],

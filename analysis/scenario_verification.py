@@ -13,10 +13,11 @@ and period) gets the families its law's structure gives (:mod:`.families`); each
 
 and, on the continuum, (d) a common quadratic Lyapunov function of each controller's primary
 family over every orientation of a tube about the scenario's trajectory and every model of
-the set's uniform slice (one inertia and one kinematic factor: the covering of
-``continuum.cover_tube``, branch and bound on rigorous enclosures of Δ; the per-parameter box
-itself is sampled only, above), and every controller (any law with a tick, whatever its
-structure) gets (c) the stability
+the set's uniform slice (one inertia and one kinematic factor), or of the set itself where
+it has no uniform slice (every angle a cell coordinate, every body's inertia at its
+vertices): the covering of ``continuum.cover_tube``, branch and bound on rigorous enclosures
+of Δ (a set with a uniform slice is itself sampled only, above), and every controller (any
+law with a tick, whatever its structure) gets (c) the stability
 and the disk margins of its sampled-data loop linearized at points of the scenario's
 trajectory (``margins.margin_study``), with the nominal controller model and the set's two
 extreme vertices (every factor at its high, every factor at its low end), and every
@@ -56,6 +57,7 @@ from threadpoolctl import threadpool_limits
 
 from rspm_drake.analysis import continuum, cqlf, ellipsoid, error_model, margins, saturation
 from rspm_drake.analysis.covering import CoveringResult
+from rspm_drake.analysis.enclosure import MismatchBox
 from rspm_drake.analysis.families import (
     DELAY,
     LINEAR,
@@ -64,6 +66,7 @@ from rspm_drake.analysis.families import (
     families_of,
 )
 from rspm_drake.analysis.setups import ControllerSetup
+from rspm_drake.errors import ParameterError
 from rspm_drake.io import staged_directory
 from rspm_drake.model.params import RobotParams
 from rspm_drake.model.trajectory import SmoothSinusoid
@@ -183,7 +186,8 @@ class ScenarioVerification:
     margins : tuple of margins.MarginRow
         (c): every controller × model × trajectory point.
     coverings : dict
-        (d): family name -> CoveringResult of its tube × the set's uniform slice.
+        (d): family name -> CoveringResult of its tube × the set's uniform slice (or the
+        set itself where it has none; the result's ``uncertainty`` says which).
     continuum_note : str
         Why (d) did not run, if it did not.
     saturation : dict
@@ -308,7 +312,7 @@ def verify_scenario(
                 )
             )  # fmt: skip
         coverings, note = _coverings(
-            params, runs[0].desired_trajectory(), registry, uniform, config, quiet
+            params, runs[0].desired_trajectory(), registry, uncertainty, uniform, config, quiet
         )
         regions = {}
         if config.saturation is not None:
@@ -363,15 +367,19 @@ def _ellipsoid(family, mismatch, uncertainty, radius, config):
     return found, scale
 
 
-def _coverings(params, trajectory, registry, uniform, config, quiet):
-    """(d) for each primary family but a delay estimate's, or why it does not run."""
+def _coverings(params, trajectory, registry, uncertainty, uniform, config, quiet):
+    """(d) for each primary family but a delay estimate's, or why it does not run: over the
+    set's uniform slice where it has one, else over the set itself, every factor on its own
+    (``MismatchBox.per_parameter``)."""
     if config.continuum_budget_s <= 0.0:
         return {}, "not run (no time budget)"
-    if uniform is None:
-        return {}, (
-            "not run: the set has no uniform slice (the covering is over one inertia and one "
-            "kinematic factor)"
-        )
+    if uniform is not None:
+        box = continuum.uniform_slice(uniform)
+    else:
+        try:
+            box = MismatchBox.per_parameter(uncertainty)
+        except ParameterError as e:
+            return {}, f"not run: {e}"
     if not isinstance(trajectory, SmoothSinusoid):
         kind = type(trajectory).__name__
         return {}, f"not run: the covering's tube needs a sinusoidal trajectory, not a {kind}"
@@ -380,7 +388,7 @@ def _coverings(params, trajectory, registry, uniform, config, quiet):
     for name, family in registry.items():
         if family.primary and family.structure != DELAY:
             _progress(f"verify: {name}: covering of the tube on the continuum", quiet)
-            found[name] = continuum.cover_tube(params, trajectory, family, uniform, settings,
+            found[name] = continuum.cover_tube(params, trajectory, family, box, settings,
                                                config.tube_deg, quiet=True)  # fmt: skip
     return found, ""
 
@@ -524,7 +532,8 @@ def ellipsoid_findings(v: ScenarioVerification) -> list[EllipsoidFinding]:
 
 @dataclass(frozen=True, kw_only=True)
 class ContinuumFinding(Finding):
-    """(d) one family's covering of the tube × the set's uniform slice."""
+    """(d) one family's covering of the tube × the set's uniform slice, or the set itself
+    where it has no uniform slice."""
 
     family: str
     covering: CoveringResult
@@ -554,8 +563,8 @@ def continuum_findings(v: ScenarioVerification) -> list[ContinuumFinding]:
                 family=name,
                 covering=result,
                 covers=(
-                    f"every orientation of the {result.region} × every model of the uniform "
-                    f"slice of {v.uncertainty.name} (one inertia and one kinematic factor)"
+                    f"every orientation of the {result.region} × every controller model of "
+                    f"{result.uncertainty} (of the set {v.uncertainty.name})"
                 ),
             )
         )
@@ -728,14 +737,17 @@ def _ellipsoid_lines(v: ScenarioVerification) -> list[str]:
 
 
 def _continuum_lines(v: ScenarioVerification) -> list[str]:
-    lines = ["## On the continuum: the trajectory's tube × the set's uniform slice", ""]
+    lines = ["## On the continuum: the trajectory's tube × the set's uniform slice (or the "
+             "set, where it has none)", ""]  # fmt: skip
     if v.continuum_note:
         return [*lines, f"The covering did {v.continuum_note}."]
     rows = [(f.family, f.verdict, f.covers, f.evidence) for f in continuum_findings(v)]
     return [
         *lines,
         "Branch and bound on rigorous enclosures of Δ (`continuum.cover_tube`), each "
-        "family's primary certificate; the per-parameter box itself is sampled only (above).",
+        "family's primary certificate, over the set's uniform slice where it has one (the "
+        "per-parameter set itself is then sampled only, above), else over the set itself: "
+        "every angle a cell coordinate, every body's inertia exact at its vertices.",
         "",
         markdown_table(("family", "verdict", "covers", "cells"), rows),
     ]

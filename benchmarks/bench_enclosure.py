@@ -28,7 +28,7 @@ def run_benchmark(repeats: int = 3) -> list[tuple[str, int, float]]:
     """Rows (case, cells or states per repeat, seconds per cell or state)."""
     params = RobotParams.paper()
     tube = continuum.tube_region(scenario_trajectories()[0], 3.0, 1.5)
-    cells = tube.cells(1.0, 0.01875)
+    cells = tube.cells(enclosure.MismatchBox.uniform((1.0, 1.0), (0.85, 1.15)), 0.01875)
     centres = np.array([c.centre for c in cells])
     tree = make_tree_model(params)
     rows = []

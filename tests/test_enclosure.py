@@ -1,15 +1,18 @@
 """Rigorous enclosures of Δ = H⁻¹Ĥ: the Taylor arithmetic, the re-bound kernels, containment
 at many points, tightness, and refusal of cells with unreachable poses."""
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 
 from rspm_drake.analysis import enclosure
+from rspm_drake.errors import ParameterError
 from rspm_drake.model import kernels
 from rspm_drake.model.dynamics import task_space_dynamics
-from rspm_drake.model.params import RobotParams, perturbed
+from rspm_drake.model.params import RobotParams, perturbed, scaled_parameters
+from rspm_drake.model.uncertainty import UncertaintySet
 
 PARAMS = RobotParams.paper()
 # The float evaluation of D at a point has its own rounding (~1e-15); containment is judged
@@ -72,7 +75,7 @@ def test_the_inertia_scale_factors_out_of_the_model_mass_matrix():
 
 def _cell(centre_deg, edge_deg, scales) -> enclosure.Cell:
     c, h = np.radians(centre_deg), 0.5 * np.radians(edge_deg)
-    return enclosure.Cell(tuple(c - h), tuple(c + h), *scales)
+    return enclosure.Cell.from_bounds(np.array([*zip(c - h, c + h, strict=True), scales]))
 
 
 @pytest.mark.parametrize(
@@ -96,7 +99,7 @@ def test_enclosure_holds_at_ten_thousand_points_and_is_within_a_factor_of_their_
 
 def test_at_the_nominal_kinematics_the_enclosure_is_the_identity():
     found = enclosure.enclose(PARAMS, _cell((5.0, 5.0, -5.0), 2.0, (1.0, 1.0)))
-    np.testing.assert_allclose(found.centre, np.eye(3), atol=1e-14)
+    np.testing.assert_allclose(found.centre, np.eye(3)[None], atol=1e-14)
     assert found.largest_radius < 1e-13
 
 
@@ -108,3 +111,67 @@ def test_a_cell_holding_an_unreachable_pose_is_refused():
     assert np.isnan(found.centre).all()
     reachable = enclosure.enclose(PARAMS, _cell((5.0, 0.0, 0.0), 1.0, (0.99, 1.01)))
     assert not reachable.singular
+
+
+# -- the per-parameter box: every angle a cell coordinate, every body an inertia group ----------
+PER_PARAMETER = enclosure.MismatchBox.per_parameter(UncertaintySet.uniform_box(0.3, 0.15))
+
+
+def test_the_factor_entries_scale_the_packed_parameters_as_scaled_parameters():
+    rng = np.random.default_rng(5)
+    for name in kernels.FACTOR_ENTRIES:
+        value = float(rng.uniform(0.8, 1.2))
+        expected = scaled_parameters(PARAMS, **{name: value}).packed
+        assert np.array_equal(enclosure.model_packed(PARAMS, {name: value}), expected), name
+    values = rng.uniform(0.8, 1.2, len(kernels.FACTOR_ENTRIES))
+    every = dict(zip(kernels.FACTOR_ENTRIES, values, strict=True))
+    expected = scaled_parameters(PARAMS, **every).packed
+    assert np.array_equal(enclosure.model_packed(PARAMS, every), expected)
+
+
+def test_the_per_parameter_box_has_five_coordinates_and_eight_inertia_vertices():
+    assert PER_PARAMETER.labels[:5] == ("alpha1", "alpha2", "gamma", "eta_2", "eta_3")
+    vertices = PER_PARAMETER.vertices()
+    assert vertices.shape == (8, 3)
+    assert {tuple(v) for v in vertices} == set(itertools.product((0.7, 1.3), repeat=3))
+    with pytest.raises(ParameterError, match="distal_com"):
+        enclosure.MismatchBox.per_parameter(
+            UncertaintySet.from_ranges("com", distal_com=(0.9, 1.1))
+        )
+
+
+@pytest.mark.parametrize(
+    "centre_deg, low", [((15.0, -10.0, 12.0), 1.03), ((-12.0, 6.0, -4.0), 0.9)]
+)
+def test_per_parameter_enclosure_on_eight_variable_cells_holds_at_ten_thousand_points(
+    centre_deg, low
+):
+    """Every Δ of 10^4 random points of a 1° x 0.01^5 cell, at each of the 8 inertia
+    vertices, lies in the enclosure, whose radius is at most 5 times the largest deviation
+    seen at those points."""
+    c, h = np.radians(centre_deg), 0.5 * np.radians(1.0)
+    cell = enclosure.Cell.from_bounds(
+        np.array([*zip(c - h, c + h, strict=True), *[(low, low + 0.01)] * 5])
+    )
+    found = enclosure.enclose(PARAMS, cell, PER_PARAMETER)
+    assert not found.singular and found.centre.shape == (8, 3, 3)
+    points = cell.sample(10_000, np.random.default_rng(6))
+    delta = enclosure.mismatch_at(PARAMS, points, PER_PARAMETER)
+    assert found.contains(delta, tolerance=FLOAT_SLACK).all()
+    deviation = np.abs(delta - found.centre).max()
+    assert np.abs(found.radius).max() <= 5.0 * deviation
+
+
+def test_mismatch_at_a_point_is_that_of_the_scaled_model():
+    """The float Δ of ``mismatch_at`` against an independent evaluation: the model built by
+    ``scaled_parameters`` and H solved by ``task_space_dynamics``."""
+    rng = np.random.default_rng(7)
+    points = np.column_stack([np.radians(rng.uniform(-20, 20, (5, 3))),
+                              rng.uniform(0.85, 1.15, (5, 5))])  # fmt: skip
+    delta = enclosure.mismatch_at(PARAMS, points, PER_PARAMETER)
+    for k, point in enumerate(points):
+        h = task_space_dynamics(PARAMS, point[:3], np.zeros(3))[0]
+        for v, vertex in enumerate(PER_PARAMETER.vertices()):
+            model = scaled_parameters(PARAMS, **PER_PARAMETER.factors_at(point[3:], vertex))
+            h_hat = task_space_dynamics(model, point[:3], np.zeros(3))[0]
+            np.testing.assert_allclose(delta[k, v], np.linalg.solve(h, h_hat), atol=1e-13)

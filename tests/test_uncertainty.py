@@ -25,6 +25,7 @@ from rspm_drake.model.params import (
     PAPER_YAML,
     RobotParams,
     perturbed,
+    scaled_parameters,
 )
 from rspm_drake.model.uncertainty import (
     UncertaintySet,
@@ -268,6 +269,47 @@ def test_a_proved_covering_of_the_tube_holds_at_random_points_of_it(paper):
     family = error_model.error_family("ctc", deltas)
     lmi = np.swapaxes(family.A, 1, 2) @ result.P + result.P @ family.A
     assert np.linalg.eigvalsh(lmi).max() < 0.0
+
+
+def test_a_set_without_a_uniform_slice_is_covered_on_the_continuum_factor_by_factor(paper):
+    """(d) of the scenario verification for a set whose bodies have ranges of their own (no
+    uniform slice): the covering runs over the set itself (each factor on its own: alpha1 a
+    cell coordinate, the inertia at its 4 vertices), says so, and its P re-checks at random
+    orientations of the tube and models *inside* the set (random per-body factors; Δ from
+    the scaled model, not the enclosures)."""
+    from rspm_drake.analysis import continuum
+    from rspm_drake.analysis.families import paper_families
+    from rspm_drake.analysis.scenario_verification import _coverings
+
+    tolerances = UncertaintySet.from_ranges(
+        "tolerances", proximal_inertia=(0.98, 1.02), distal_inertia=(0.99, 1.01),
+        alpha1=(0.995, 1.005),
+    )  # fmt: skip
+    with pytest.raises(ParameterError, match="no uniform slice"):
+        tolerances.uniform_slice()
+    trajectory = setups.paper_scenario("ideal").desired_trajectory()
+    config = dataclasses.replace(ScenarioVerifyConfig.quick(), continuum_budget_s=60.0)
+    found, note = _coverings(paper, trajectory, {"ctc": paper_families()["ctc"]}, tolerances,
+                             None, config, quiet=True)  # fmt: skip
+    assert note == ""
+    result = found["ctc"]
+    assert "alpha1 × [0.995, 1.005]" in result.uncertainty
+    assert "proximal_inertia × [0.98, 1.02]" in result.uncertainty
+    assert "together" not in result.uncertainty
+    assert result.proved, "a ±2 % set on the phi tube: proved within a minute"
+    region = continuum.tube_region(trajectory, config.tube_deg, config.continuum.tube_cell_deg)
+    rng = np.random.default_rng(9)
+    bounds = np.radians(np.asarray(region.bounds_deg))
+    for _ in range(40):
+        x = rng.uniform(bounds[:, 0], bounds[:, 1])
+        model = scaled_parameters(paper, proximal_inertia=rng.uniform(0.98, 1.02),
+                                  distal_inertia=rng.uniform(0.99, 1.01),
+                                  alpha1=rng.uniform(0.995, 1.005))  # fmt: skip
+        delta = inertia_mismatch(task_space_dynamics(paper, x, np.zeros(3))[0],
+                                 task_space_dynamics(model, x, np.zeros(3))[0])  # fmt: skip
+        a = error_model.error_family("ctc", delta[None]).A
+        lmi = np.swapaxes(a, 1, 2) @ result.P + result.P @ a
+        assert np.linalg.eigvalsh(lmi).max() < 0.0
 
 
 def test_a_robot_whose_box_is_partly_unreachable_gets_that_part_named(tmp_path):

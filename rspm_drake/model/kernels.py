@@ -37,6 +37,20 @@ class Status(IntEnum):
 OK = int(Status.OK)
 UNREACHABLE = int(Status.UNREACHABLE)
 
+# The packed base entries each factor of ``params.MODEL_SCALES`` multiplies (the layout
+# above): an angle's one entry, a body's mass and rotational inertia. The centre-of-mass
+# distances enter the geometry block and are not listed.
+FACTOR_ENTRIES = {
+    "proximal_inertia": (6, *range(8, 17)),
+    "distal_inertia": (17, *range(19, 28)),
+    "platform_inertia": (28, *range(32, 41)),
+    "alpha1": (0,),
+    "alpha2": (1,),
+    "gamma": (2,),
+    "eta_2": (4,),
+    "eta_3": (5,),
+}
+
 _jit = njit(cache=True, fastmath={"contract", "nsz", "arcp"}, error_model="numpy", nogil=True)
 
 
