@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from rspm_drake import cache
 from rspm_drake.analysis import (
     continuum,
     cqlf,
@@ -677,15 +678,48 @@ def run_from_args(args: argparse.Namespace) -> int:
         )
     config = dataclasses.replace(config, seed=args.seed)
     start = time.perf_counter()
-    results = run_verification(config, quiet=args.quiet)
-    results.timings["total"] = time.perf_counter() - start
-    path = write_report(results, out, overwrite=args.overwrite)
+    path, reused = cached_report(config, out, args.overwrite, args.quiet)
     if not args.quiet:
+        how = "reused from the result cache, " if reused else ""
         print(
             f"stability-verification report: {path / 'report.md'} "
-            f"({results.timings['total']:.0f} s)"
+            f"({how}{time.perf_counter() - start:.0f} s)"
         )
     return 0
+
+
+def cached_report(config: VerifyConfig, out: Path, overwrite: bool, quiet: bool
+                  ) -> tuple[Path, bool]:  # fmt: skip
+    """The verification report of ``config`` into ``out``: restored whole from the result
+    cache (:mod:`rspm_drake.cache`, keyed by this code and ``config``, so never trusted
+    across a change of either) when it made this report before, else computed, written and
+    stored.
+
+    Parameters
+    ----------
+    config : VerifyConfig
+        What runs (its repr is part of the key).
+    out : Path
+        The report folder.
+    overwrite : bool
+        Replace an existing ``out``.
+    quiet : bool
+        No progress messages on stderr.
+
+    Returns
+    -------
+    tuple of (Path, bool)
+        The report folder, and whether it was reused.
+    """
+    key = cache.entry_key("verify", repr(config))
+    if cache.restore("verify", key, out):
+        return out, True
+    start = time.perf_counter()
+    results = run_verification(config, quiet=quiet)
+    results.timings["total"] = time.perf_counter() - start
+    path = write_report(results, out, overwrite=overwrite)
+    cache.store("verify", key, path)
+    return path, False
 
 
 def _verify_scenario_from_args(args: argparse.Namespace, out: Path) -> int:

@@ -2,9 +2,10 @@
 
 Prints one table (median of repeats, per cell or per point): the batched Taylor-model
 enclosure of D over N cells (N = 256, 2048, 8192; 1.5° x 1.5° x 1.5° x 0.01875 cells of the
-phi tube), beside the float value of D at one point per cell from the compiled kernels
-(``mismatch_at``) and the compiled kernel's H alone (``task_space_dynamics_batch``), and the
-Drake baseline: the tree's mass matrix, bias and gravity projected by the natural orthogonal
+phi tube) and of Δ on the per-parameter box (cells of 8 variables, 1.5° x 0.01 per angle, at
+the 8 inertia vertices), beside the float value of D at one point per cell from the compiled
+kernels (``mismatch_at``) and the compiled kernel's H alone (``task_space_dynamics_batch``),
+and the Drake baseline: the tree's mass matrix, bias and gravity projected by the natural orthogonal
 complement (``make_tree_model``), per state.
 
 Usage: python benchmarks/bench_enclosure.py [--repeats 3]
@@ -22,6 +23,7 @@ from rspm_drake.analysis.error_model import scenario_trajectories
 from rspm_drake.model import dynamics, kinematics
 from rspm_drake.model.multibody import make_tree_model
 from rspm_drake.model.params import RobotParams
+from rspm_drake.model.uncertainty import UncertaintySet
 
 
 def run_benchmark(repeats: int = 3) -> list[tuple[str, int, float]]:
@@ -36,6 +38,16 @@ def run_benchmark(repeats: int = 3) -> list[tuple[str, int, float]]:
         part = cells[:n]
         seconds = median_seconds(lambda part=part: enclosure.enclose_cells(params, part), repeats)
         rows.append(("enclosure of D over a cell (Taylor models)", n, seconds / n))
+    # the per-parameter box: cells of 8 variables (1.5° x 0.01 per angle), Δ at 8 vertices
+    box = enclosure.MismatchBox.per_parameter(UncertaintySet.uniform_box(0.3, 0.15))
+    angles = [(1.0, 1.01)] * box.n_coordinates
+    wide = [enclosure.Cell.from_bounds(np.array([*c.limits[:3], *angles])) for c in cells[:2048]]
+    for n in (256, 2048):
+        part = wide[:n]
+        seconds = median_seconds(
+            lambda part=part: enclosure.enclose_cells(params, part, box), repeats
+        )
+        rows.append(("enclosure of Δ, 8 variables, 8 vertices", n, seconds / n))
     n = 2048
     seconds = median_seconds(lambda: enclosure.mismatch_at(params, centres[:n]), repeats)
     rows.append(("D at a point (compiled kernels, floats)", n, seconds / n))

@@ -5,6 +5,7 @@ import dataclasses
 import json
 import math
 import sys
+import types
 
 import control.exception
 import control.margins
@@ -151,3 +152,31 @@ def test_every_bound_is_at_least_every_simulation(quick_results):
     for comparison in quick_results.bounds.comparisons.values():
         for value in comparison.simulated.values():
             assert value <= comparison.ellipsoid.bound
+
+
+def test_a_second_verify_with_the_same_code_and_config_reuses_the_report(tmp_path, monkeypatch):
+    """``cached_report``: the first call computes and stores, the second restores the same
+    folder without computing, and a changed configuration (another seed) is a miss."""
+    monkeypatch.setenv("RSPM_CACHE_DIR", str(tmp_path / "cache"))
+    computed = []
+
+    def run(config, quiet):
+        computed.append(config.seed)
+        return types.SimpleNamespace(timings={})
+
+    def write(results, out, overwrite=False):
+        out.mkdir(parents=True, exist_ok=overwrite)
+        (out / "report.md").write_text(f"report {len(computed)}")
+        return out
+
+    monkeypatch.setattr(report, "run_verification", run)
+    monkeypatch.setattr(report, "write_report", write)
+    config = report.VerifyConfig.quick()
+    first, reused = report.cached_report(config, tmp_path / "a", False, True)
+    assert not reused and computed == [config.seed]
+    second, reused = report.cached_report(config, tmp_path / "b", False, True)
+    assert reused and computed == [config.seed]
+    assert (second / "report.md").read_text() == (first / "report.md").read_text()
+    other = dataclasses.replace(config, seed=config.seed + 1)
+    _, reused = report.cached_report(other, tmp_path / "c", False, True)
+    assert not reused and len(computed) == 2

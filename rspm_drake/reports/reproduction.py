@@ -43,7 +43,6 @@ from pathlib import Path
 
 import numpy as np
 
-from rspm_drake import cache
 from rspm_drake.analysis import verification
 from rspm_drake.control.common import format_gain
 from rspm_drake.control.laws import PcGains
@@ -485,14 +484,7 @@ def run_verification_into(out: Path, overwrite: bool, quiet: bool) -> Path:
     """
     target = out / "verification"
     check_writable(target, overwrite)  # before minutes of work
-    config = verification.VerifyConfig()
-    key = cache.entry_key("verify", repr(config))
-    if cache.restore("verify", key, target):  # the same code and configuration: reused
-        return target
-    results = verification.run_verification(config, quiet=quiet)
-    report = verification.write_report(results, target, overwrite=overwrite)
-    cache.store("verify", key, target)
-    return report
+    return verification.cached_report(verification.VerifyConfig(), target, overwrite, quiet)[0]
 
 
 # The runs' niceness while the verification runs beside them: the verification (its main
