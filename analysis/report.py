@@ -762,7 +762,7 @@ def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
             family,
             box,
             result.region,
-            f"{result.radius:g}",
+            f"{result.radius:.3g}",
             _covering_verdict(result),
             _cells(result),
             f"{result.time_s:.0f}",
@@ -778,8 +778,8 @@ def continuum_section(r: VerificationResults, findings: Findings) -> list[str]:
             covered, refused = continuum.covered_radius(results, floor)
             sampled = r.robustness.radii.get(family) if box == continuum.UNIFORM_SLICE else None
             summary.append(
-                f"{family} over {box}: covered certified radius >= {covered:g}"
-                + (f" (r = {refused:g} not proved)" if refused is not None else "")
+                f"{family} over {box}: covered certified radius >= {covered:.3g}"
+                + (f" (r = {refused:.3g} not proved)" if refused is not None else "")
                 + (f"; sampled certified radius {sampled.radius:.3f}" if sampled else "")
             )
         parts += [
