@@ -12,6 +12,7 @@ sampled invariant ellipsoids of (c), re-checked on the cells of their trajectory
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -254,6 +255,7 @@ def cover_regions(
     tubes: tuple | None = None,
     boxes: bool = True,
     radii: bool = True,
+    families: tuple | None = None,
 ) -> Coverings:
     """A common P per family on the trajectory tubes (``tubes``: indices into the shipped
     trajectories, default all) and on the centred boxes (``boxes``) × the paper's box; then
@@ -273,6 +275,9 @@ def cover_regions(
         No progress messages on stderr.
     tubes : tuple of int, optional
         Indices into ``scenario_trajectories()`` of the tubes covered at r = 1 (default all).
+    families : tuple of str, optional
+        The families covered on those tubes (default ``config.tube_families``; only those
+        of it are run).
     boxes : bool
         Also cover the centred boxes of ``config.boxes`` with ``config.box_families``.
     radii : bool
@@ -302,8 +307,9 @@ def cover_regions(
         return _run(region, family_name, source, radius, budget, config, quiet,
                     scale_slice=scale_slice)  # fmt: skip
 
+    on_tubes = [f for f in config.tube_families if families is None or f in families]
     for region in chosen:
-        for family_name in config.tube_families:
+        for family_name in on_tubes:
             coverings[(region.name, family_name)] = run(
                 region, family_name, 1.0, config.tube_budget_s
             )
@@ -396,19 +402,21 @@ def cover_tube(
                 scale_slice=scale_slice)  # fmt: skip
 
 
-def cover_regions_limited(params, tube_deg, config, quiet=False, **parts) -> Coverings:
-    """``cover_regions`` with single-threaded BLAS (for a worker process beside the sampled
-    analyses).
+def cover_regions_limited(params, tube_deg, config, quiet=False, parts=({},)) -> Coverings:
+    """``cover_regions`` of each part, merged, with single-threaded BLAS (for a worker process
+    beside the sampled analyses).
 
     Parameters
     ----------
     params, tube_deg, config, quiet
         As :func:`cover_regions`.
-    **parts
-        Its keywords ``tubes``, ``boxes`` and ``radii``.
+    parts : sequence of dict
+        Each one call's keywords of :func:`cover_regions` (``tubes``, ``boxes``, ``radii``,
+        ``families``).
     """
     with threadpool_limits(limits=1):
-        return cover_regions(params, tube_deg, config, quiet, **parts)
+        found = [cover_regions(params, tube_deg, config, quiet, **part) for part in parts]
+    return functools.reduce(merged, found)
 
 
 def merged(first: Coverings, second: Coverings) -> Coverings:

@@ -488,6 +488,12 @@ def run_verification(
         return _run_stages(config or VerifyConfig(), quiet)
 
 
+# The second tube's families covered on the second core beside the sampled stages, the rest
+# after them on this one: a split that balances the two processes (measured on a 2-core
+# machine: the second core's coverings 462 s against 612 s on this one before the split).
+SECOND_TUBE_ON_WORKER = ("smc_sector",)
+
+
 def _run_stages(config: VerifyConfig, quiet: bool) -> VerificationResults:
     baseline = setups.paper_scenario(setups.CONTROLLER_SCENARIO)
     params = baseline.robot()
@@ -512,10 +518,12 @@ def _run_stages(config: VerifyConfig, quiet: bool) -> VerificationResults:
         # (d)'s coverings need nothing of the sampled stages: on the second core meanwhile
         coverings = None
         if config.continuum is not None:
-            # the first tube, the boxes and the larger radii there; the other tubes here after
+            # the first tube, the boxes, the radii there and a share of the second tube; the
+            # rest of the second tube here after the sampled stages
             coverings = pool.submit(
                 continuum.cover_regions_limited, params, ops.tube_deg, config.continuum, quiet,
-                tubes=(0,),
+                parts=({"tubes": (0,)}, {"tubes": (1,), "families": SECOND_TUBE_ON_WORKER,
+                                         "boxes": False, "radii": False}),
             )  # fmt: skip
         mismatch = error_model.MismatchModel(params, ops)
         robustness = timed(
@@ -540,9 +548,12 @@ def _run_stages(config: VerifyConfig, quiet: bool) -> VerificationResults:
         continuum_results = None
         if coverings is not None:
             start = time.perf_counter()
+            here_families = tuple(
+                f for f in config.continuum.tube_families if f not in SECOND_TUBE_ON_WORKER
+            )
             here = continuum.cover_regions(
                 params, ops.tube_deg, config.continuum, quiet, tubes=(1,), boxes=False,
-                radii=False,
+                radii=False, families=here_families,
             )  # fmt: skip
             timings["(d) coverings of the second tube"] = time.perf_counter() - start
             start = time.perf_counter()
