@@ -230,8 +230,11 @@ def _progress(message: str, quiet: bool) -> None:
 
 
 def _run(region, family_name, source, radius, budget, config, quiet, certificate=None,
-         name=None, scale_slice=None) -> covering.CoveringResult:  # fmt: skip
-    cells = region.cells(source.box, scale_slice or config.scale_slice)
+         name=None) -> covering.CoveringResult:  # fmt: skip
+    # the first grid: ``per_parameter_slice`` per angle where the angles are coordinates of
+    # their own, ``scale_slice`` in the uniform slice's one kinematic scale
+    many = source.box.n_coordinates > 1
+    cells = region.cells(source.box, config.per_parameter_slice if many else config.scale_slice)
     result = covering.cover(
         name or family_name, region.name, cells, covering.affine_family(family_name), source,
         radius=radius, certificate=certificate, max_cells=config.max_cells,
@@ -301,11 +304,10 @@ def cover_regions(
     per_parameter = enclosure.MismatchBox.per_parameter(UncertaintySet.uniform_box(*paper_box()))
     coverings, tried_radii, regions = {}, {}, {}
 
-    def run(region, family_name, radius, budget, box=paper, scale_slice=None):
+    def run(region, family_name, radius, budget, box=paper):
         regions[region.name] = region
         source = mismatch.source(box.scaled(radius))
-        return _run(region, family_name, source, radius, budget, config, quiet,
-                    scale_slice=scale_slice)  # fmt: skip
+        return _run(region, family_name, source, radius, budget, config, quiet)
 
     on_tubes = [f for f in config.tube_families if families is None or f in families]
     for region in chosen:
@@ -329,8 +331,9 @@ def cover_regions(
         tried, low, high = [], 0.0, 1.0
         radius = config.per_parameter_start
         for _ in range(config.per_parameter_steps):
-            tried.append(run(all_tubes[0], family_name, radius, config.per_parameter_budget_s,
-                             per_parameter, config.per_parameter_slice))  # fmt: skip
+            tried.append(
+                run(all_tubes[0], family_name, radius, config.per_parameter_budget_s, per_parameter)
+            )
             low, high = (radius, high) if tried[-1].proved else (low, radius)
             radius = math.sqrt(low * high) if low > 0.0 else 0.5 * high
         tried_radii[(PER_PARAMETER, family_name)] = tried
@@ -395,11 +398,9 @@ def cover_tube(
     region = tube_region(trajectory, tube_deg, config.tube_cell_deg)
     if not isinstance(box, enclosure.MismatchBox):
         box = uniform_slice(box)
-    scale_slice = config.per_parameter_slice if box.n_coordinates > 1 else config.scale_slice
     source = CachedMismatch(params).source(box)
     name = getattr(family, "name", family)
-    return _run(region, family, source, 1.0, config.tube_budget_s, config, quiet, name=name,
-                scale_slice=scale_slice)  # fmt: skip
+    return _run(region, family, source, 1.0, config.tube_budget_s, config, quiet, name=name)
 
 
 def cover_regions_limited(params, tube_deg, config, quiet=False, parts=({},)) -> Coverings:

@@ -641,7 +641,7 @@ def cover(
         if counterexample is not None:
             pending = failing
             break
-        splittable = [e.cell for e in failing if e.cell.depth < max_depth]
+        splittable = [e for e in failing if e.cell.depth < max_depth]
         # stop if one more round as long as the last one would not fit in the budget
         now = time.perf_counter()
         out_of_time = now - start + (now - round_start) > time_budget_s
@@ -649,7 +649,7 @@ def cover(
             pending = failing
             break
         kept = [e for e in failing if e.cell.depth >= max_depth]
-        children = _split_all([e for e in failing if e.cell.depth < max_depth], widths)
+        children = _split_all(splittable, widths)
         pending = kept + source.enclose(children)
         n_enclosed += len(children)
     open_cells = [e for e in pending if not e.singular] if pending else []
